@@ -1,0 +1,238 @@
+"""Jitted contour error estimates (CEE) and the exact contour error, all from a measured position.
+
+Every estimate returns the vector eps (mm) from the position p toward the
+(estimated) nearest point of the contour, as in (4): eps = r(theta_hat) - p.
+
+Newton CEE (Section II; discrete form of Fig. 2 as reconstructed in NOTES.md):
+a warm start theta_hat(m-1) + theta_dot tau_s, then N steps
+theta <- theta - beta g / h with g = eps . r' (9) and h = |r'|^2 (11) or
+eps . r'' + |r'|^2 (10). Guards keep it finite and moving at cusps (r' = 0):
+h has a floor, a step has a bound, theta_hat may be kept within a window around
+the reference parameter, and the iterations may also be run from the reference
+parameter, keeping the end closer to p (a reconstruction; see NOTES.md).
+
+Static CEE at the reference point r(theta_ref), with e = p - r, unit tangent t,
+unit normal n = (-t_y, t_x), signed curvature kappa, e_t = e.t, e_n = e.n:
+tangent line eps = -e_n n; Koren-Lo variable gain eps = -(e_n - kappa e_t^2 / 2) n;
+osculating circle: the vector to the nearest point of the osculating circle.
+"""
+import numpy as np
+from numba import njit
+
+from .geometry import G_CLOSED, G_PERIOD, KIND_CIRCLE, G_KIND, G_P0, contour_eval
+from .layout import (
+    CEE_KOREN,
+    CEE_NEWTON,
+    CEE_NONE,
+    CEE_OSCULATING,
+    CEE_TANGENT,
+    C_BETA,
+    C_DUAL,
+    C_FILT_W,
+    C_HESS,
+    C_HFLOOR,
+    C_N,
+    C_STEP_MAX,
+    C_WINDOW,
+    TAU_S,
+)
+
+_TINY_SPEED_SQ = 1e-24  # |r'|^2 below this is a cusp (mm^2/rad^2)
+_MAX_CURVATURE = 1e9  # 1/mm: a bound so an osculating circle at a cusp stays finite
+
+
+@njit(cache=True)
+def _clamp_parameter(g, theta, theta_ref, window):
+    if window > 0.0:
+        if theta > theta_ref + window:
+            theta = theta_ref + window
+        elif theta < theta_ref - window:
+            theta = theta_ref - window
+    if g[G_CLOSED] < 0.5:  # an open curve ends at 0 and at its period
+        if theta < 0.0:
+            theta = 0.0
+        elif theta > g[G_PERIOD]:
+            theta = g[G_PERIOD]
+    return theta
+
+
+@njit(cache=True)
+def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_floor, step_max, window):
+    """Run n_iter guarded Newton steps on J = |r(theta) - p|^2 / 2 from theta.
+
+    Returns (theta, eps_x, eps_y) with eps = r(theta) - p at the final theta (mm).
+    """
+    theta = _clamp_parameter(g, theta, theta_ref, window)
+    for _ in range(n_iter):
+        x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
+        ex = x - px
+        ey = y - py
+        grad = ex * dx + ey * dy
+        h = dx * dx + dy * dy
+        if full_hessian:
+            h += ex * ddx + ey * ddy
+        if h < h_floor:
+            h = h_floor
+        step = beta * grad / h
+        if step > step_max:
+            step = step_max
+        elif step < -step_max:
+            step = -step_max
+        theta_new = _clamp_parameter(g, theta - step, theta_ref, window)
+        if theta_new == theta:
+            # a fixed point in float64: the remaining iterations would repeat this one
+            break
+        theta = theta_new
+    x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
+    return theta, x - px, y - py
+
+
+@njit(cache=True)
+def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot):
+    """Newton CEE of one sample; returns (theta_hat, filter_state, eps_x, eps_y)."""
+    n_iter = int(C[C_N])
+    full = C[C_HESS] > 0.5
+    beta = C[C_BETA]
+    h_floor = C[C_HFLOOR]
+    step_max = C[C_STEP_MAX]
+    window = C[C_WINDOW]
+    theta_warm = theta_prev + theta_dot * TAU_S  # the reference's own advance
+    th, ex, ey = newton_iterate(g, px, py, theta_warm, theta_ref, n_iter, full, beta, h_floor, step_max, window)
+    if C[C_DUAL] > 0.5:
+        th2, ex2, ey2 = newton_iterate(g, px, py, theta_ref, theta_ref, n_iter, full, beta, h_floor, step_max, window)
+        if ex2 * ex2 + ey2 * ey2 < ex * ex + ey * ey:
+            th, ex, ey = th2, ex2, ey2
+    filt = 0.0
+    w = C[C_FILT_W]
+    if w > 0.0:
+        # low-pass the correction beyond the warm start, not the reference's advance
+        alpha = 1.0 - np.exp(-w * TAU_S)
+        filt = filt_prev + alpha * ((th - theta_warm) - filt_prev)
+        th = _clamp_parameter(g, theta_warm + filt, theta_ref, window)
+        x, y, _, _, _, _ = contour_eval(g, th)
+        ex = x - px
+        ey = y - py
+    return th, filt, ex, ey
+
+
+@njit(cache=True)
+def static_cee(kind, g, px, py, theta_ref):
+    """Static CEE at the reference point (tangent, Koren-Lo or osculating); returns (eps_x, eps_y)."""
+    x, y, dx, dy, ddx, ddy = contour_eval(g, theta_ref)
+    speed_sq = dx * dx + dy * dy
+    if speed_sq > _TINY_SPEED_SQ:
+        speed = np.sqrt(speed_sq)
+        tx = dx / speed
+        ty = dy / speed
+        kappa = (dx * ddy - dy * ddx) / (speed_sq * speed)
+    else:
+        # at a cusp the tangent's limit lies along r''; the curvature is unbounded
+        acc = np.sqrt(ddx * ddx + ddy * ddy)
+        if acc > 0.0:
+            tx = ddx / acc
+            ty = ddy / acc
+        else:
+            tx = 1.0
+            ty = 0.0
+        kappa = 0.0
+    if kappa > _MAX_CURVATURE:
+        kappa = _MAX_CURVATURE
+    elif kappa < -_MAX_CURVATURE:
+        kappa = -_MAX_CURVATURE
+    nx = -ty
+    ny = tx
+    e_x = px - x
+    e_y = py - y
+    e_t = e_x * tx + e_y * ty
+    e_n = e_x * nx + e_y * ny
+    if kind == CEE_TANGENT or (kind == CEE_OSCULATING and kappa == 0.0):
+        return -e_n * nx, -e_n * ny
+    if kind == CEE_KOREN:
+        s = e_n - 0.5 * kappa * e_t * e_t
+        return -s * nx, -s * ny
+    # osculating circle: centre r + n / kappa, radius 1 / |kappa|
+    cx = x + nx / kappa
+    cy = y + ny / kappa
+    ox = px - cx
+    oy = py - cy
+    dist = np.sqrt(ox * ox + oy * oy)
+    if dist == 0.0:  # at the centre every point of the circle is nearest; take the reference
+        return x - px, y - py
+    rho = 1.0 / abs(kappa)
+    return cx + ox * rho / dist - px, cy + oy * rho / dist - py
+
+
+@njit(cache=True)
+def _local_foot(g, px, py, theta, period):
+    """Refine theta to a local minimum of J with full-Newton steps and backtracking (rad, mm)."""
+    x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
+    ex = x - px
+    ey = y - py
+    j = ex * ex + ey * ey
+    for _ in range(30):
+        grad = ex * dx + ey * dy
+        speed_sq = dx * dx + dy * dy
+        h = speed_sq + ex * ddx + ey * ddy
+        if h <= 1e-3 * speed_sq:  # not convex here: a Gauss-Newton step still descends
+            h = speed_sq
+        if h <= 1e-300:
+            h = 1e-300
+        step = grad / h
+        if step > 0.05:
+            step = 0.05
+        elif step < -0.05:
+            step = -0.05
+        improved = False
+        for _ in range(20):
+            t_new = theta - step
+            if g[G_CLOSED] < 0.5:
+                t_new = min(max(t_new, 0.0), period)
+            x2, y2, dx2, dy2, ddx2, ddy2 = contour_eval(g, t_new)
+            ex2 = x2 - px
+            ey2 = y2 - py
+            j2 = ex2 * ex2 + ey2 * ey2
+            if j2 <= j:
+                improved = True
+                break
+            step *= 0.5
+        if not improved:
+            break
+        moved = abs(t_new - theta)
+        theta = t_new
+        ex, ey, dx, dy, ddx, ddy, j = ex2, ey2, dx2, dy2, ddx2, ddy2, j2
+        if moved < 1e-15 * (1.0 + abs(theta)):
+            break
+    return theta, np.sqrt(j)
+
+
+@njit(cache=True)
+def exact_contour_error(g, px, py, theta_star_prev, theta_ref, theta_hint):
+    """The contour error |eps*| of p (mm) and the parameter of its foot point.
+
+    A circle uses the closed form. Other curves refine three starts (the previous
+    foot point, the reference parameter and a hint such as the CEE's estimate) and
+    keep the nearest; tests compare it with the global search of contours.distance.
+    """
+    if int(g[G_KIND]) == KIND_CIRCLE:
+        rad = np.sqrt(px * px + py * py)
+        return abs(rad - g[G_P0]), np.arctan2(py, px)
+    period = g[G_PERIOD]
+    best_t, best_d = _local_foot(g, px, py, theta_star_prev, period)
+    t2, d2 = _local_foot(g, px, py, theta_ref, period)
+    if d2 < best_d:
+        best_t, best_d = t2, d2
+    t3, d3 = _local_foot(g, px, py, theta_hint, period)
+    if d3 < best_d:
+        best_t, best_d = t3, d3
+    return best_d, best_t
+
+
+@njit(cache=True)
+def cee_dispatch(kind, g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot):
+    """Any CEE by kind; returns (theta_hat, filter_state, eps_x, eps_y) (static kinds pass theta_ref)."""
+    if kind == CEE_NEWTON:
+        return newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot)
+    if kind == CEE_NONE:
+        return theta_ref, 0.0, 0.0, 0.0
+    ex, ey = static_cee(kind, g, px, py, theta_ref)
+    return theta_ref, 0.0, ex, ey

@@ -1,0 +1,138 @@
+"""Column layout of the flat float64 arrays the closed-loop kernel works on.
+
+Every array has one row per stage, so a batch of stages with different plants,
+feeds, controllers and gains is one call. Per-axis quantities take two adjacent
+columns (axis 1 at ``X``, axis 2 at ``X + 1``). Units: mm, s, V, rad.
+
+The arrays:
+    G  contour rows (see geometry.py)
+    F  feed rows: the reference parameter schedule
+    P  plant rows: the true stage, its sensors and its actuator
+    C  controller rows: controller kind, nominal model, gains, CEE settings
+    S  state rows: everything that evolves sample to sample
+    A  accumulator rows: running sums and maxima for the metrics
+    rng  uint64 per stage: the state of the position-noise generator
+    L  optional log (stage, row, LOG_*), one row every ``log_every`` samples
+"""
+
+TAU_S = 1e-4  # sample period (s): the paper's 10 kHz
+MAX_DELAY = 4  # longest computation delay the command buffer holds (samples)
+
+# ---- feed F: theta_dot ramps from 0 to omega_c by a quintic smoothstep over F_RAMP
+F_OMEGA = 0  # steady parameter rate omega_c (rad/s)
+F_RAMP = 1  # ramp duration (s); 0 = start at full rate
+F_THETA0 = 2  # parameter at t = 0 (rad)
+NF = 3
+
+# ---- plant P
+P_K = 0  # DC gain k_i (mm/(V s)), 2 columns
+P_TAU = 2  # time constant tau_i (s), 2 columns
+P_FPOS = 4  # friction level opposing v > 0 (V), 2 columns
+P_FNEG = 6  # friction level opposing v < 0 (V, a magnitude), 2 columns
+P_UMAX = 8  # drive saturation (V)
+P_DAC_LSB = 9  # DAC step (V); 0 = no command quantization
+P_ENC_LSB = 10  # encoder step (mm); 0 = no position quantization
+P_NOISE = 11  # position noise std before quantization (mm)
+P_DELAY = 12  # computation delay (whole samples, 0..MAX_DELAY)
+P_VEL_W = 13  # velocity filter bandwidth (rad/s) on encoder differences; 0 = true velocity
+P_DIST_LEVEL = 14  # external disturbance level at the drive input (V), 2 columns
+P_DIST_TIME = 16  # time the disturbance steps on (s), 2 columns; 0 = constant
+NP = 18
+
+# ---- controller C
+CTRL_ISMC = 0  # ISMC on modified errors: MF-ISMC for gamma > 0, plain ISMC for gamma = 0
+CTRL_VG = 1  # plain ISMC plus G_c(s) = Kp + Kd s on the CEE vector (variable-gain CCC)
+
+CEE_NONE = -1  # no estimate (a monitor slot left unused)
+CEE_NEWTON = 0
+CEE_TANGENT = 1
+CEE_KOREN = 2
+CEE_OSCULATING = 3
+
+C_KIND = 0
+C_KNOM = 1  # nominal k_i (mm/(V s)), 2 columns
+C_TAUNOM = 3  # nominal tau_i (s), 2 columns
+C_GAMMA = 5  # cross-coupling gain gamma (-)
+C_A = 6  # a_i (1/s), 2 columns
+C_B = 8  # b_i (1/s), 2 columns
+C_KAPPA = 10  # switching gain kappa_i (-), 2 columns
+C_MU = 12  # boundary layer mu_i (mm/s), 2 columns
+C_C = 14  # adaptation gain c_i, 2 columns; 0 = no disturbance estimate
+C_DBAR = 16  # projection bound of the disturbance estimate (V)
+C_WEPS = 17  # bandwidth of the CEE derivative filter w_i (rad/s)
+C_GCP = 18  # VG-CCC proportional gain (V/mm)
+C_GCD = 19  # VG-CCC derivative gain (V s/mm)
+C_CEE = 20  # CEE the controller uses (CEE_*)
+C_MON_CEE = 21  # CEE evaluated alongside for monitoring only (CEE_*)
+C_N = 22  # Newton iterations per sample
+C_HESS = 23  # 0: approximate Hessian (11); 1: full Hessian (10)
+C_BETA = 24  # Newton step fraction in (0, 1]
+C_FILT_W = 25  # low-pass bandwidth on the Newton correction (rad/s); 0 = off
+C_WINDOW = 26  # keep theta_hat within +-window of the reference parameter (rad); 0 = off
+C_DUAL = 27  # 1: also iterate from the reference parameter and keep the closer end
+C_HFLOOR = 28  # floor of the Hessian h (mm^2/rad^2)
+C_STEP_MAX = 29  # bound of one Newton step (rad)
+C_ERR_LIMIT = 30  # contour error that stops the stage as diverged (mm)
+NC = 31
+
+# ---- state S
+S_M = 0  # samples taken since reset
+S_STATUS = 1  # STATUS_*
+S_POS = 2  # true position (mm), 2 columns
+S_VEL = 4  # true velocity (mm/s), 2 columns; exactly 0.0 while stuck
+S_UBUF = 6  # command ring buffer (V), 2 * (MAX_DELAY + 1) columns, slot j at S_UBUF + 2 j
+S_PMEAS_PREV = S_UBUF + 2 * (MAX_DELAY + 1)  # previous measured position (mm), 2 columns
+S_VFILT = S_PMEAS_PREV + 2  # filtered velocity estimate (mm/s), 2 columns
+S_Q = S_VFILT + 2  # ISMC integral state q_i (mm), 2 columns
+S_DHAT = S_Q + 2  # disturbance estimate d_hat_i (V), 2 columns
+S_EPS_PREV = S_DHAT + 2  # previous CEE vector (mm), 2 columns
+S_EPSD = S_EPS_PREV + 2  # filtered derivative of the CEE vector (mm/s), 2 columns
+S_THETA_HAT = S_EPSD + 2  # Newton estimate of theta* (rad)
+S_NEWTON_FILT = S_THETA_HAT + 1  # low-pass state of the Newton correction (rad)
+S_THETA_HAT_MON = S_NEWTON_FILT + 1  # the monitor CEE's Newton estimate (rad)
+S_NEWTON_FILT_MON = S_THETA_HAT_MON + 1
+S_THETA_STAR = S_NEWTON_FILT_MON + 1  # parameter of the exact foot point (rad)
+S_U = S_THETA_STAR + 1  # last command issued (V), 2 columns
+S_EPS = S_U + 2  # last CEE vector (mm), 2 columns
+S_EPS_MON = S_EPS + 2  # last monitor CEE vector (mm), 2 columns
+S_ESTAR = S_EPS_MON + 2  # last exact contour error (mm)
+S_PERR = S_ESTAR + 1  # last axis tracking error r - p_meas (mm), 2 columns
+S_VERR = S_PERR + 2  # last velocity error (mm/s), 2 columns
+S_SIGMA = S_VERR + 2  # last sliding variable (mm/s), 2 columns
+S_THETA_REF = S_SIGMA + 2  # last reference parameter (rad)
+S_PMEAS = S_THETA_REF + 1  # last measured position (mm), 2 columns
+NS = S_PMEAS + 2
+
+STATUS_RUNNING = 0
+STATUS_DIVERGED = 1  # the exact contour error passed C_ERR_LIMIT
+STATUS_NONFINITE = 2  # a state turned non-finite
+
+# ---- accumulators A (only samples with t >= the feed ramp count)
+A_COUNT = 0
+A_ESTAR_SUM = 1  # sum of |eps*| (mm)
+A_ESTAR_MAX = 2
+A_DELTA_SUM = 3  # sum of delta = | |eps| - |eps*| | for the controller's CEE (mm)
+A_DELTA_MAX = 4
+A_DMON_SUM = 5  # the same for the monitor CEE
+A_DMON_MAX = 6
+A_TRK_SQ = 7  # sum of squared axis tracking error (mm^2), 2 columns
+A_ABSU_SUM = 9  # sum over samples and axes of |u| (V)
+A_TV_U = 10  # total variation of u summed over axes (V)
+A_WIN_ESTAR_MAX = 11  # maxima since the caller last zeroed them (a window)
+A_WIN_DELTA_MAX = 12
+NA = 13
+
+# ---- log L
+LOG_T = 0
+LOG_X = 1  # measured position (mm)
+LOG_Y = 2
+LOG_XR = 3  # reference position (mm)
+LOG_YR = 4
+LOG_ESTAR = 5  # exact contour error (mm)
+LOG_EPS = 6  # |CEE vector| (mm)
+LOG_EPS_MON = 7  # |monitor CEE vector| (mm)
+LOG_U1 = 8  # command (V)
+LOG_U2 = 9
+LOG_THETA_REF = 10
+LOG_THETA_HAT = 11
+NL = 12

@@ -1,0 +1,287 @@
+"""The closed loop: advance a batch of stages by n samples of tau_s = 0.1 ms.
+
+One sample m of one stage, at t = m tau_s, in this order (twin.py repeats it):
+
+ 1. reference: theta, theta_dot, theta_ddot from the feed; r, r', r'' at theta;
+    r_d = r' theta_dot, r_dd = r'' theta_dot^2 + r' theta_ddot;
+ 2. measurement: p_meas = encoder(p + noise); the velocity the controller sees is
+    the true one, or a filtered difference of p_meas (P_VEL_W > 0);
+ 3. the controller's CEE and the monitor CEE from p_meas; the exact contour error
+    eps* of p_meas; the filtered derivative of the CEE vector;
+ 4. per axis ISMC on modified (MF) or plain errors, plus G_c on the CEE for VG-CCC;
+    saturation to +-u_max and DAC quantization;
+ 5. the command issued P_DELAY samples earlier, plus any external disturbance,
+    drives the exact zero-order-hold step of each axis;
+ 6. metrics accumulate when t >= the feed ramp; a stage whose eps* passes
+    C_ERR_LIMIT, or whose new state is non-finite, stops and is flagged
+    (a non-finite state is never stored).
+"""
+import numpy as np
+from numba import njit, prange
+
+from .controllers import ismc_axis
+from .estimators import cee_dispatch, exact_contour_error
+from .geometry import contour_eval
+from .layout import *  # noqa: F403 - the column names are the vocabulary of this module
+from .plant import zoh_axis
+
+_TWO_POW_M53 = 1.0 / 9007199254740992.0
+
+
+@njit(cache=True)
+def next_u64(rng, b):
+    """splitmix64: advance rng[b] and return 64 random bits (a uint64)."""
+    z = rng[b] + np.uint64(0x9E3779B97F4A7C15)
+    rng[b] = z
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True)
+def normal_pair(rng, b):
+    """Two independent standard normal numbers (Box-Muller on two 53-bit uniforms)."""
+    u1 = (float(next_u64(rng, b) >> np.uint64(11)) + 1.0) * _TWO_POW_M53  # (0, 1]
+    u2 = float(next_u64(rng, b) >> np.uint64(11)) * _TWO_POW_M53
+    radius = np.sqrt(-2.0 * np.log(u1))
+    angle = 2.0 * np.pi * u2
+    return radius * np.cos(angle), radius * np.sin(angle)
+
+
+@njit(cache=True)
+def feed(F, t):
+    """Reference parameter (rad), rate (rad/s) and acceleration (rad/s^2) at time t (s)."""
+    omega = F[F_OMEGA]
+    ramp = F[F_RAMP]
+    if ramp > 0.0 and t < ramp:
+        x = t / ramp
+        rate = x * x * x * (10.0 + x * (-15.0 + 6.0 * x))  # quintic smoothstep of theta_dot
+        area = x * x * x * x * (2.5 + x * (-3.0 + x))  # its integral over x
+        slope = 30.0 * x * x * (1.0 - x) * (1.0 - x)
+        return F[F_THETA0] + omega * ramp * area, omega * rate, omega * slope / ramp
+    return F[F_THETA0] + omega * (t - 0.5 * ramp), omega, 0.0
+
+
+@njit(cache=True)
+def _quantize(x, lsb):
+    if lsb > 0.0:
+        return np.floor(x / lsb + 0.5) * lsb
+    return x
+
+
+@njit(cache=True)
+def _is_finite(x):
+    return x - x == 0.0
+
+
+@njit(cache=True)
+def advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
+    """Advance stage b (rows g, F, P, C, S, A, L of the batch) by n samples in place."""
+    alpha_v = 1.0 - np.exp(-P[P_VEL_W] * TAU_S)
+    alpha_eps = 1.0 - np.exp(-C[C_WEPS] * TAU_S)
+    decay0 = np.exp(-TAU_S / P[P_TAU])
+    decay1 = np.exp(-TAU_S / P[P_TAU + 1])
+    delay = int(P[P_DELAY])
+    nbuf = MAX_DELAY + 1
+    kind = int(C[C_KIND])
+    cee_kind = int(C[C_CEE])
+    mon_kind = int(C[C_MON_CEE])
+    gamma = C[C_GAMMA] if kind == CTRL_ISMC else 0.0
+    umax = P[P_UMAX]
+    n_log = L.shape[0]
+    pe = np.empty(2)
+    ve = np.empty(2)
+    epsd = np.empty(2)
+    u_new = np.empty(2)
+    q_new = np.empty(2)
+    d_new = np.empty(2)
+    sig = np.empty(2)
+    for i in range(n):
+        if S[S_STATUS] != STATUS_RUNNING:
+            break
+        m = int(S[S_M])
+        t = m * TAU_S
+        # 1. reference
+        theta, theta_dot, theta_ddot = feed(F, t)
+        rx, ry, d1x, d1y, d2x, d2y = contour_eval(g, theta)
+        rdx = d1x * theta_dot
+        rdy = d1y * theta_dot
+        rddx = d2x * theta_dot * theta_dot + d1x * theta_ddot
+        rddy = d2y * theta_dot * theta_dot + d1y * theta_ddot
+        # 2. measurement
+        nx = 0.0
+        ny = 0.0
+        if P[P_NOISE] > 0.0:
+            zx, zy = normal_pair(rng, b)
+            nx = P[P_NOISE] * zx
+            ny = P[P_NOISE] * zy
+        px = _quantize(S[S_POS] + nx, P[P_ENC_LSB])
+        py = _quantize(S[S_POS + 1] + ny, P[P_ENC_LSB])
+        if m == 0:
+            S[S_PMEAS_PREV] = px
+            S[S_PMEAS_PREV + 1] = py
+        vfx = S[S_VFILT] + alpha_v * ((px - S[S_PMEAS_PREV]) / TAU_S - S[S_VFILT])
+        vfy = S[S_VFILT + 1] + alpha_v * ((py - S[S_PMEAS_PREV + 1]) / TAU_S - S[S_VFILT + 1])
+        if P[P_VEL_W] > 0.0:
+            vx = vfx
+            vy = vfy
+        else:
+            vx = S[S_VEL]
+            vy = S[S_VEL + 1]
+        # 3. estimates
+        th_hat, filt, ex, ey = cee_dispatch(
+            cee_kind, g, C, px, py, S[S_THETA_HAT], S[S_NEWTON_FILT], theta, theta_dot
+        )
+        th_mon, filt_mon, mx, my = cee_dispatch(
+            mon_kind, g, C, px, py, S[S_THETA_HAT_MON], S[S_NEWTON_FILT_MON], theta, theta_dot
+        )
+        estar, th_star = exact_contour_error(g, px, py, S[S_THETA_STAR], theta, th_hat)
+        if m == 0:
+            S[S_EPS_PREV] = ex
+            S[S_EPS_PREV + 1] = ey
+        epsd[0] = S[S_EPSD] + alpha_eps * ((ex - S[S_EPS_PREV]) / TAU_S - S[S_EPSD])
+        epsd[1] = S[S_EPSD + 1] + alpha_eps * ((ey - S[S_EPS_PREV + 1]) / TAU_S - S[S_EPSD + 1])
+        # 4. control, per axis
+        perr_x = rx - px
+        perr_y = ry - py
+        verr_x = rdx - vx
+        verr_y = rdy - vy
+        pe[0] = perr_x + gamma * ex
+        pe[1] = perr_y + gamma * ey
+        ve[0] = verr_x + gamma * epsd[0]
+        ve[1] = verr_y + gamma * epsd[1]
+        finite = True
+        for ax in range(2):
+            r_d = rdx if ax == 0 else rdy
+            r_dd = rddx if ax == 0 else rddy
+            u, sigma, q_next, d_next = ismc_axis(
+                pe[ax], ve[ax], r_d, r_dd, S[S_Q + ax], S[S_DHAT + ax],
+                C[C_KNOM + ax], C[C_TAUNOM + ax], C[C_A + ax], C[C_B + ax],
+                C[C_KAPPA + ax], C[C_MU + ax], C[C_C + ax], C[C_DBAR],
+            )
+            if kind == CTRL_VG:
+                eps_ax = ex if ax == 0 else ey
+                u += C[C_GCP] * eps_ax + C[C_GCD] * epsd[ax]
+            if u > umax:
+                u = umax
+            elif u < -umax:
+                u = -umax
+            u = _quantize(u, P[P_DAC_LSB])
+            if u > umax:  # a quantization level just past the rail
+                u = umax
+            elif u < -umax:
+                u = -umax
+            finite = finite and _is_finite(u) and _is_finite(q_next) and _is_finite(sigma)
+            u_new[ax] = u
+            q_new[ax] = q_next
+            d_new[ax] = d_next
+            sig[ax] = sigma
+        u_new_0 = u_new[0]
+        u_new_1 = u_new[1]
+        # 5. plant, with the command issued `delay` samples ago
+        if delay == 0:
+            u_app0 = u_new_0
+            u_app1 = u_new_1
+        else:
+            old = (m - delay) % nbuf  # an unwritten slot before m = delay holds the reset value 0
+            u_app0 = S[S_UBUF + 2 * old]
+            u_app1 = S[S_UBUF + 2 * old + 1]
+        if t >= P[P_DIST_TIME]:
+            u_app0 += P[P_DIST_LEVEL]
+        if t >= P[P_DIST_TIME + 1]:
+            u_app1 += P[P_DIST_LEVEL + 1]
+        p0, v0 = zoh_axis(S[S_POS], S[S_VEL], u_app0, P[P_K], P[P_TAU], P[P_FPOS], P[P_FNEG], TAU_S, decay0)
+        p1, v1 = zoh_axis(
+            S[S_POS + 1], S[S_VEL + 1], u_app1, P[P_K + 1], P[P_TAU + 1], P[P_FPOS + 1], P[P_FNEG + 1],
+            TAU_S, decay1,
+        )
+        finite = finite and _is_finite(p0) and _is_finite(p1) and _is_finite(v0) and _is_finite(v1)
+        finite = finite and _is_finite(estar) and _is_finite(ex) and _is_finite(ey) and _is_finite(th_hat)
+        # 6. metrics, log, stop
+        if t >= F[F_RAMP] and finite:
+            A[A_COUNT] += 1.0
+            A[A_ESTAR_SUM] += estar
+            A[A_ESTAR_MAX] = max(A[A_ESTAR_MAX], estar)
+            A[A_WIN_ESTAR_MAX] = max(A[A_WIN_ESTAR_MAX], estar)
+            delta = abs(np.sqrt(ex * ex + ey * ey) - estar)
+            A[A_DELTA_SUM] += delta
+            A[A_DELTA_MAX] = max(A[A_DELTA_MAX], delta)
+            A[A_WIN_DELTA_MAX] = max(A[A_WIN_DELTA_MAX], delta)
+            dmon = abs(np.sqrt(mx * mx + my * my) - estar)
+            A[A_DMON_SUM] += dmon
+            A[A_DMON_MAX] = max(A[A_DMON_MAX], dmon)
+            A[A_TRK_SQ] += perr_x * perr_x
+            A[A_TRK_SQ + 1] += perr_y * perr_y
+            A[A_ABSU_SUM] += abs(u_new_0) + abs(u_new_1)
+            A[A_TV_U] += abs(u_new_0 - S[S_U]) + abs(u_new_1 - S[S_U + 1])
+        if log_every > 0 and i % log_every == 0 and i // log_every < n_log:
+            row = i // log_every
+            L[row, LOG_T] = t
+            L[row, LOG_X] = px
+            L[row, LOG_Y] = py
+            L[row, LOG_XR] = rx
+            L[row, LOG_YR] = ry
+            L[row, LOG_ESTAR] = estar
+            L[row, LOG_EPS] = np.sqrt(ex * ex + ey * ey)
+            L[row, LOG_EPS_MON] = np.sqrt(mx * mx + my * my)
+            L[row, LOG_U1] = u_new_0
+            L[row, LOG_U2] = u_new_1
+            L[row, LOG_THETA_REF] = theta
+            L[row, LOG_THETA_HAT] = th_hat
+        if not finite:
+            S[S_STATUS] = STATUS_NONFINITE
+            break
+        slot = m % nbuf
+        for ax in range(2):
+            S[S_UBUF + 2 * slot + ax] = u_new[ax]
+            S[S_Q + ax] = q_new[ax]
+            S[S_DHAT + ax] = d_new[ax]
+            S[S_SIGMA + ax] = sig[ax]
+            S[S_EPSD + ax] = epsd[ax]
+        S[S_VFILT] = vfx
+        S[S_VFILT + 1] = vfy
+        S[S_PMEAS_PREV] = px
+        S[S_PMEAS_PREV + 1] = py
+        S[S_POS] = p0
+        S[S_POS + 1] = p1
+        S[S_VEL] = v0
+        S[S_VEL + 1] = v1
+        S[S_THETA_HAT] = th_hat
+        S[S_NEWTON_FILT] = filt
+        S[S_THETA_HAT_MON] = th_mon
+        S[S_NEWTON_FILT_MON] = filt_mon
+        S[S_THETA_STAR] = th_star
+        S[S_EPS_PREV] = ex
+        S[S_EPS_PREV + 1] = ey
+        S[S_EPS] = ex
+        S[S_EPS + 1] = ey
+        S[S_EPS_MON] = mx
+        S[S_EPS_MON + 1] = my
+        S[S_ESTAR] = estar
+        S[S_U] = u_new_0
+        S[S_U + 1] = u_new_1
+        S[S_PERR] = perr_x
+        S[S_PERR + 1] = perr_y
+        S[S_VERR] = verr_x
+        S[S_VERR + 1] = verr_y
+        S[S_THETA_REF] = theta
+        S[S_PMEAS] = px
+        S[S_PMEAS + 1] = py
+        S[S_M] = m + 1
+        if estar > C[C_ERR_LIMIT]:
+            S[S_STATUS] = STATUS_DIVERGED
+            break
+
+
+@njit(cache=True)
+def advance_serial(n, G, F, P, C, S, A, rng, L, log_every):
+    """Advance every stage of the batch by n samples on the calling thread."""
+    for b in range(G.shape[0]):
+        advance_stage(n, G[b], F[b], P[b], C[b], S[b], A[b], rng, b, L[b], log_every)
+
+
+@njit(cache=True, parallel=True)
+def advance_parallel(n, G, F, P, C, S, A, rng, L, log_every):
+    """Advance every stage of the batch by n samples, stages spread over the cores."""
+    for b in prange(G.shape[0]):
+        advance_stage(n, G[b], F[b], P[b], C[b], S[b], A[b], rng, b, L[b], log_every)

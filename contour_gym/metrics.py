@@ -1,0 +1,53 @@
+"""The paper's contour-error metrics and the effort metrics, from the kernel's accumulators.
+
+All in mm and V, over the samples after the feed's start ramp (the ramp is excluded
+so every run is judged at its steady feedrate):
+
+    contour_error_max / _ave     eps*_max, eps*_ave (37)-(38): eps* is the exact shortest
+                                 distance from the measured (encoder) position to the contour
+    estimation_error_max / _ave  delta_max, delta_ave (34)-(35): delta = | |eps| - |eps*| |
+                                 for the controller's CEE
+    monitor_estimation_error_*   the same for the monitor CEE (when one is set)
+    tracking_rms                 RMS over both axes of the axis error r_i - p_i (mm);
+                                 tracking_rms_x, tracking_rms_y per axis
+    effort                       mean |u| over samples and both axes (V)
+    chatter                      total variation of u per sample, summed over axes (V)
+    diverged                     1.0 if the stage was stopped (error limit or non-finite)
+"""
+from typing import Dict
+
+import numpy as np
+
+from .kernels import layout as K
+
+
+def metrics_from_accumulators(acc: np.ndarray, state: np.ndarray) -> Dict[str, float]:
+    n = max(acc[K.A_COUNT], 1.0)
+    return {
+        "contour_error_max": float(acc[K.A_ESTAR_MAX]),
+        "contour_error_ave": float(acc[K.A_ESTAR_SUM] / n),
+        "estimation_error_max": float(acc[K.A_DELTA_MAX]),
+        "estimation_error_ave": float(acc[K.A_DELTA_SUM] / n),
+        "monitor_estimation_error_max": float(acc[K.A_DMON_MAX]),
+        "monitor_estimation_error_ave": float(acc[K.A_DMON_SUM] / n),
+        "tracking_rms": float(np.sqrt((acc[K.A_TRK_SQ] + acc[K.A_TRK_SQ + 1]) / (2.0 * n))),
+        "tracking_rms_x": float(np.sqrt(acc[K.A_TRK_SQ] / n)),
+        "tracking_rms_y": float(np.sqrt(acc[K.A_TRK_SQ + 1] / n)),
+        "effort": float(acc[K.A_ABSU_SUM] / (2.0 * n)),
+        "chatter": float(acc[K.A_TV_U] / n),
+        "samples": float(acc[K.A_COUNT]),
+        "diverged": float(state[K.S_STATUS] != K.STATUS_RUNNING),
+    }
+
+
+def trajectory_metrics(contour, t: np.ndarray, xy: np.ndarray, exclude_before: float = 0.0) -> Dict[str, float]:
+    """eps*_max and eps*_ave (mm) of a recorded trajectory (t in s, xy (n, 2) in mm) by exact distance."""
+    keep = t >= exclude_before
+    if not np.any(keep):
+        raise ValueError(f"exclude_before = {exclude_before!r} leaves no sample of the trajectory")
+    d = contour.distance(xy[keep])
+    return {
+        "contour_error_max": float(d.max()),
+        "contour_error_ave": float(d.mean()),
+        "samples": float(d.size),
+    }

@@ -1,0 +1,128 @@
+"""A batch of closed-loop stages in Python terms: build the kernel's arrays, run, read metrics.
+
+>>> from contour_gym import contours
+>>> from contour_gym.simulate import StageSpec, Batch
+>>> batch = Batch([StageSpec(contours.make("circle", radius=10.0))])
+>>> batch.run()                                 # one pass after the start ramp
+>>> batch.metrics()[0]["contour_error_ave"]     # mm
+"""
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+
+from .config import ControllerConfig, FeedConfig, PlantConfig, plant_preset
+from .kernels import layout as K
+from .kernels.loop import advance_parallel, advance_serial
+from .metrics import metrics_from_accumulators
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    """One stage: its contour (a contours.Contour), feed, plant, controller and noise seed."""
+
+    contour: Any
+    feed: FeedConfig = field(default_factory=FeedConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.plant, str):
+            object.__setattr__(self, "plant", plant_preset(self.plant))
+        if not self.contour.closed and self.feed.revolutions > 1.0:
+            raise ValueError(
+                f"revolutions = {self.feed.revolutions!r} is outside the allowed range (0, 1] for an open contour"
+            )
+
+
+def pack_rows(rows: Sequence[np.ndarray]) -> np.ndarray:
+    """Stack rows of different lengths into one zero-padded float64 array."""
+    width = max(len(r) for r in rows)
+    out = np.zeros((len(rows), width))
+    for i, r in enumerate(rows):
+        out[i, : len(r)] = r
+    return out
+
+
+def seed_state(seed: int) -> np.uint64:
+    """The noise generator's start state for a seed, through numpy's SeedSequence."""
+    return np.random.SeedSequence(seed).generate_state(1, dtype=np.uint64)[0]
+
+
+class Batch:
+    """B stages advanced together by the jitted loop; arrays are public for the env layer.
+
+    ``parallel=None`` spreads stages over the cores when there are more than 4 of them.
+    """
+
+    def __init__(self, specs: Sequence[StageSpec], parallel: Optional[bool] = None) -> None:
+        if len(specs) == 0:
+            raise ValueError("specs = [] must hold at least one StageSpec")
+        self.specs = list(specs)
+        self.parallel = parallel
+        self.G = pack_rows([s.contour.packed() for s in self.specs])
+        self.F = np.stack([s.feed.pack() for s in self.specs])
+        self.P = np.stack([s.plant.pack() for s in self.specs])
+        self.C = np.stack([s.controller.pack() for s in self.specs])
+        self.S = np.zeros((len(self.specs), K.NS))
+        self.A = np.zeros((len(self.specs), K.NA))
+        self.rng = np.zeros(len(self.specs), dtype=np.uint64)
+        self._no_log = np.zeros((len(self.specs), 0, K.NL))
+        self.reset()
+
+    @property
+    def size(self) -> int:
+        return len(self.specs)
+
+    def reset(self, index: Optional[int] = None, seed: Optional[int] = None) -> None:
+        """Put stage ``index`` (all when None) at rest on its contour's start point."""
+        indices = range(self.size) if index is None else [index]
+        for b in indices:
+            spec = self.specs[b]
+            theta0 = spec.feed.theta0
+            x0, y0 = spec.contour.point(theta0)
+            self.S[b] = 0.0
+            self.S[b, K.S_POS] = x0
+            self.S[b, K.S_POS + 1] = y0
+            for col in (K.S_THETA_HAT, K.S_THETA_HAT_MON, K.S_THETA_STAR, K.S_THETA_REF):
+                self.S[b, col] = theta0
+            self.A[b] = 0.0
+            self.rng[b] = seed_state(spec.seed if seed is None else seed)
+
+    def advance(self, n: int, log_every: int = 0) -> Optional[np.ndarray]:
+        """Advance every running stage by n samples; returns the log (B, rows, NL) when log_every > 0."""
+        if log_every > 0:
+            log = np.full((self.size, -(-n // log_every), K.NL), np.nan)
+        else:
+            log = self._no_log
+        parallel = self.parallel if self.parallel is not None else self.size > 4
+        kernel = advance_parallel if parallel else advance_serial
+        kernel(int(n), self.G, self.F, self.P, self.C, self.S, self.A, self.rng, log, int(log_every))
+        return log if log_every > 0 else None
+
+    def run(self, log_every: int = 0) -> Optional[np.ndarray]:
+        """Run every stage to the end of its feed (the longest run sets n; shorter ones stop early)."""
+        n_each = np.array([s.feed.n_samples for s in self.specs])
+        if np.all(n_each == n_each[0]):
+            return self.advance(int(n_each[0]), log_every)
+        # different lengths: run the batch per group of equal length so none overruns its contour
+        logs = [None] * self.size
+        for n in np.unique(n_each):
+            saved_status = self.S[:, K.S_STATUS].copy()
+            self.S[n_each != n, K.S_STATUS] = -1.0  # park the others for this call
+            log = self.advance(int(n), log_every)
+            parked = n_each != n
+            self.S[parked, K.S_STATUS] = saved_status[parked]
+            if log is not None:
+                for b in np.flatnonzero(~parked):
+                    logs[b] = log[b]
+        return logs if log_every > 0 else None
+
+    @property
+    def status(self) -> np.ndarray:
+        return self.S[:, K.S_STATUS].astype(int)
+
+    def metrics(self) -> List[Dict[str, float]]:
+        """Run metrics of every stage (mm, V); see metrics.py for the definitions."""
+        return [metrics_from_accumulators(self.A[b], self.S[b]) for b in range(self.size)]

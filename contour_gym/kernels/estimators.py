@@ -88,8 +88,11 @@ def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_fl
 
 
 @njit(cache=True)
-def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot):
-    """Newton CEE of one sample; returns (theta_hat, filter_state, eps_x, eps_y)."""
+def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry):
+    """Newton CEE of one sample; returns (theta_hat, filter_state, eps_x, eps_y).
+
+    (rx, ry) is the reference point r(theta_ref), which the loop has already evaluated.
+    """
     n_iter = int(C[C_N])
     full = C[C_HESS] > 0.5
     beta = C[C_BETA]
@@ -98,7 +101,13 @@ def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot):
     window = C[C_WINDOW]
     theta_warm = theta_prev + theta_dot * TAU_S  # the reference's own advance
     th, ex, ey = newton_iterate(g, px, py, theta_warm, theta_ref, n_iter, full, beta, h_floor, step_max, window)
-    if C[C_DUAL] > 0.5:
+    # The second start from the reference parameter runs only when the warm start
+    # ended farther from p than the reference point itself: then it is surely not the
+    # nearest point (it stalled at a cusp or on another branch). Elsewhere the warm
+    # start is at a local minimum no farther than the reference point, and the cost
+    # of a second run is saved.
+    ref_sq = (rx - px) * (rx - px) + (ry - py) * (ry - py)
+    if C[C_DUAL] > 0.5 and ref_sq < ex * ex + ey * ey:
         th2, ex2, ey2 = newton_iterate(g, px, py, theta_ref, theta_ref, n_iter, full, beta, h_floor, step_max, window)
         if ex2 * ex2 + ey2 * ey2 < ex * ex + ey * ey:
             th, ex, ey = th2, ex2, ey2
@@ -215,7 +224,7 @@ def exact_contour_error(g, px, py, theta_star_prev, theta_ref, theta_hint):
     """
     if int(g[G_KIND]) == KIND_CIRCLE:
         rad = np.sqrt(px * px + py * py)
-        return abs(rad - g[G_P0]), np.arctan2(py, px)
+        return abs(rad - g[G_P0]), theta_ref  # the foot parameter is not needed for a circle
     period = g[G_PERIOD]
     best_t, best_d = _local_foot(g, px, py, theta_star_prev, period)
     t2, d2 = _local_foot(g, px, py, theta_ref, period)
@@ -228,10 +237,10 @@ def exact_contour_error(g, px, py, theta_star_prev, theta_ref, theta_hint):
 
 
 @njit(cache=True)
-def cee_dispatch(kind, g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot):
+def cee_dispatch(kind, g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry):
     """Any CEE by kind; returns (theta_hat, filter_state, eps_x, eps_y) (static kinds pass theta_ref)."""
     if kind == CEE_NEWTON:
-        return newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot)
+        return newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry)
     if kind == CEE_NONE:
         return theta_ref, 0.0, 0.0, 0.0
     ex, ey = static_cee(kind, g, px, py, theta_ref)

@@ -130,10 +130,10 @@ def advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
             vy = S[S_VEL + 1]
         # 3. estimates
         th_hat, filt, ex, ey = cee_dispatch(
-            cee_kind, g, C, px, py, S[S_THETA_HAT], S[S_NEWTON_FILT], theta, theta_dot
+            cee_kind, g, C, px, py, S[S_THETA_HAT], S[S_NEWTON_FILT], theta, theta_dot, rx, ry
         )
         th_mon, filt_mon, mx, my = cee_dispatch(
-            mon_kind, g, C, px, py, S[S_THETA_HAT_MON], S[S_NEWTON_FILT_MON], theta, theta_dot
+            mon_kind, g, C, px, py, S[S_THETA_HAT_MON], S[S_NEWTON_FILT_MON], theta, theta_dot, rx, ry
         )
         estar, th_star = exact_contour_error(g, px, py, S[S_THETA_STAR], theta, th_hat)
         if m == 0:

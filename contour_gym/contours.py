@@ -517,8 +517,8 @@ class Spline(Contour):
 
 # ----------------------------------------------------------------------------- distance
 @njit(cache=True)
-def _seg_dist(px, py, ax, ay, bx, by):
-    """Distance (mm) from p to the segment [a, b]."""
+def _seg_dist2(px, py, ax, ay, bx, by):
+    """Squared distance (mm^2) from p to the segment [a, b]."""
     ex = bx - ax
     ey = by - ay
     ee = ex * ex + ey * ey
@@ -526,7 +526,7 @@ def _seg_dist(px, py, ax, ay, bx, by):
     if ee > 0.0:
         s = ((px - ax) * ex + (py - ay) * ey) / ee
         s = min(1.0, max(0.0, s))
-    return math.hypot(ax + s * ex - px, ay + s * ey - py)
+    return (ax + s * ex - px) ** 2 + (ay + s * ey - py) ** 2
 
 
 @njit(cache=True)
@@ -547,7 +547,7 @@ def _newton(g, px, py, a, b, U, tbest):
     t = lo - fa * (hi - lo) / (fb - fa)  # secant start
     for _ in range(80):
         x, y, dx, dy, ddx, ddy = contour_eval(g, t)
-        d = math.hypot(x - px, y - py)
+        d = math.sqrt((x - px) ** 2 + (y - py) ** 2)
         if d < U:
             U = d
             tbest = t
@@ -601,16 +601,17 @@ def _refine(g, px, py, a, b, ra, rb, V, K2, K3, U, tbest, tol, stack):
         by = stack[sp, 5]
         w = b - a
         e = w * w * 0.125 * K2
-        if U == 0.0 or _seg_dist(px, py, ax, ay, bx, by) - e >= U - tol:
+        thr = U - tol + e  # survive iff chord distance < thr
+        if thr <= 0.0 or _seg_dist2(px, py, ax, ay, bx, by) >= thr * thr:
             continue
         m = 0.5 * (a + b)
         x, y, dx, dy, ddx, ddy = contour_eval(g, m)
-        dm = math.hypot(x - px, y - py)
+        dm = math.sqrt((x - px) ** 2 + (y - py) ** 2)
         if dm < U:
             U = dm
             tbest = m
-        da = math.hypot(ax - px, ay - py)
-        db = math.hypot(bx - px, by - py)
+        da = math.sqrt((ax - px) ** 2 + (ay - py) ** 2)
+        db = math.sqrt((bx - px) ** 2 + (by - py) ** 2)
         D = max(da, db) + e
         jpp = dx * dx + dy * dy + (x - px) * ddx + (y - py) * ddy
         if jpp - 0.5 * w * (3.0 * V * K2 + D * K3) > 0.0:
@@ -660,31 +661,37 @@ def _closest_kernel(g, ta, V, K2, K3, pts, tol, out_t, out_d):
         x, y, dx, dy, ddx, ddy = contour_eval(g, ta[i])
         rx[i] = x
         ry[i] = y
-    lb = np.empty(nI)
     stack = np.empty((256, 6))
     ra = np.empty(2)
     rb = np.empty(2)
     for k in range(pts.shape[0]):
         px = pts[k, 0]
         py = pts[k, 1]
-        U = np.inf
-        tbest = 0.0
-        for i in range(nI + 1):
-            d = math.hypot(rx[i] - px, ry[i] - py)
-            if d < U:
-                U = d
-                tbest = ta[i]
+        U2 = np.inf
         ibest = 0
-        for i in range(nI):
-            w = ta[i + 1] - ta[i]
-            lb[i] = _seg_dist(px, py, rx[i], ry[i], rx[i + 1], ry[i + 1]) - w * w * 0.125 * K2[i]
-            if lb[i] < lb[ibest]:
+        for i in range(nI + 1):
+            d2 = (rx[i] - px) ** 2 + (ry[i] - py) ** 2
+            if d2 < U2:
+                U2 = d2
                 ibest = i
+        U = math.sqrt(U2)
+        tbest = ta[ibest]
+        # start with the interval beside the best sample (the nearer neighbour's side)
+        if ibest == nI:
+            i0 = nI - 1
+        elif ibest == 0:
+            i0 = 0
+        else:
+            dl = (rx[ibest - 1] - px) ** 2 + (ry[ibest - 1] - py) ** 2
+            dr = (rx[ibest + 1] - px) ** 2 + (ry[ibest + 1] - py) ** 2
+            i0 = ibest - 1 if dl < dr else ibest
         for j in range(nI + 1):  # the most promising interval first, then all others
-            i = ibest if j == 0 else j - 1
-            if j > 0 and i == ibest:
+            i = i0 if j == 0 else j - 1
+            if j > 0 and i == i0:
                 continue
-            if lb[i] >= U - tol:
+            w = ta[i + 1] - ta[i]
+            thr = U - tol + w * w * 0.125 * K2[i]  # survive iff chord distance < thr
+            if thr <= 0.0 or _seg_dist2(px, py, rx[i], ry[i], rx[i + 1], ry[i + 1]) >= thr * thr:
                 continue
             ra[0] = rx[i]
             ra[1] = ry[i]

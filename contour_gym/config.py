@@ -173,7 +173,7 @@ class NewtonConfig:
     hessian: str = "approx"
     step_fraction: float = 1.0
     filter_bandwidth: float = 0.0  # rad/s low-pass on the correction; 0 = off
-    window: float = 0.3  # rad; 0 = off
+    window: float = 0.1  # rad; 0 = off (0.1 was best of 0.05-0.3 on the lab astroid, see README)
     dual_start: bool = True
     h_floor: float = 1e-6  # mm^2/rad^2
     step_max: float = 0.1  # rad

@@ -209,12 +209,12 @@ class Contour:
         return self._eval(theta)[..., 4:6]
 
     def curvature(self, theta):
-        """Signed curvature (x'y'' - y'x'')/|r'|^3 in 1/mm; +-inf (or nan) where r' = 0."""
+        """Signed curvature (x'y'' - y'x'')/|r'|^3 in 1/mm; +inf where r' = 0 (a cusp)."""
         e = self._eval(theta)
         num = e[..., 2] * e[..., 5] - e[..., 3] * e[..., 4]
         den = np.hypot(e[..., 2], e[..., 3]) ** 3
         with np.errstate(divide="ignore", invalid="ignore"):
-            k = num / den
+            k = np.where(den > 0.0, num / den, np.inf)
         return k[()] if np.ndim(k) == 0 else k
 
     # -- integral quantities

@@ -64,7 +64,7 @@ def truth_xy(c, t):
     return spline_xy(c.packed(), t)
 
 
-def brute_distance(c, pts, n=120000, chunk=40):
+def brute_distance(c, pts, n=120000, chunk=16):
     """Global min distance by dense sampling (n per pass, cusps and the lemniscate
     crossing on the grid) plus a golden-section refinement of every sample-local minimum."""
     closed = c.closed
@@ -111,7 +111,7 @@ def brute_distance(c, pts, n=120000, chunk=40):
     return np.sqrt(best)
 
 
-def test_points(c, k=80):
+def sample_points(c, k=80):
     """Random points around the curve, far away points, and curve points."""
     xy = truth_xy(c, np.linspace(0, TWO_PI, 2001))
     lo, hi = xy.min(0), xy.max(0)
@@ -197,14 +197,15 @@ def test_curvature():
     np.testing.assert_allclose(C.circle(R).curvature(np.linspace(0, 6, 7)), 1 / R, rtol=1e-14)
     lem = C.lemniscate(40.0)
     assert abs(lem.curvature(0.0)) == pytest.approx(3 / 40.0, rel=1e-12)  # kappa = 3 rho / a^2
-    assert abs(C.astroid(10.0).curvature(0.0)) > 1e12 or np.isinf(C.astroid(10.0).curvature(0.0))
+    assert C.astroid(10.0).curvature(0.0) == np.inf  # r' = 0 exactly at the cusp
+    assert abs(C.astroid(10.0).curvature(1e-9)) > 1e7
 
 
 # ------------------------------------------------------------------ distance
 @pytest.mark.parametrize("name", FAMILIES)
 def test_distance_against_brute_force(name):
     c = FAMILIES[name]
-    pts = np.concatenate([test_points(c), special_points(name, c)])
+    pts = np.concatenate([sample_points(c), special_points(name, c)])
     truth = brute_distance(c, pts)
     theta, d = c.closest(pts)
     err = np.abs(d - truth)
@@ -344,7 +345,8 @@ def test_max_speed(name):
     c = FAMILIES[name]
     t = np.linspace(0, TWO_PI, 400001)
     sampled = np.hypot(*c.derivative(t).T).max()
-    assert sampled <= c.max_speed_per_rad() <= sampled * (1 + 1e-6)
+    assert sampled <= c.max_speed_per_rad() * (1 + 1e-12)
+    assert c.max_speed_per_rad() <= sampled * (1 + 1e-6)
 
 
 # ------------------------------------------------------------------ validation

@@ -1,0 +1,519 @@
+"""Plain-Python twin of the jitted closed loop, written from docs/kernel.md alone.
+
+``advance_twin(n, G, F, P, C, S, A, rng, L, log_every)`` has the semantics of the
+spec's ``advance_serial``: it advances every stage of the batch by ``n`` samples in
+place (S, A, rng, L). It is a per-sample loop over Python floats and ``math``
+functions, meant as an independent check of the jitted kernel, not for speed.
+
+Nothing here imports the jitted modules (loop, plant, estimators, controllers,
+geometry): the contour evaluation, the noise generator, the plant step and the
+estimators are re-derived from the spec and the packed-row layout. Comments cite the
+spec's sections ("step 4" = "One sample", item 4). Units: mm, s, V, rad.
+"""
+import math
+
+from . import layout as K
+
+TAU_S = K.TAU_S
+NBUF = K.MAX_DELAY + 1
+MASK64 = (1 << 64) - 1
+TWO_PI = 2.0 * math.pi
+
+# packed contour row (geometry.py docstring)
+G_KIND, G_CLOSED, G_PERIOD, G_P0 = 0, 1, 2, 3
+KIND_CIRCLE, KIND_HYPOCYCLOID, KIND_LEMNISCATE, KIND_SPLINE = 0, 1, 2, 3
+
+
+# --------------------------------------------------------------------------- helpers
+def _clip(x, lo, hi):
+    return min(max(x, lo), hi)
+
+
+def _quantize(x, lsb):
+    """q(x, lsb) = floor(x/lsb + 0.5)*lsb for lsb > 0, identity for lsb == 0 (step 2)."""
+    if lsb > 0.0:
+        v = x / lsb + 0.5
+        if not math.isfinite(v):  # math.floor refuses inf/nan; q of a non-finite is itself
+            return v * lsb
+        return float(math.floor(v)) * lsb
+    return x
+
+
+# --------------------------------------------------------------------------- geometry
+def contour_eval(g, theta):
+    """(x, y, x', y', x'', y'') of packed row ``g`` at ``theta``; derivatives derived by hand."""
+    kind = int(g[G_KIND])
+    if kind == KIND_CIRCLE:
+        # (R cos t, R sin t)
+        R = g[G_P0]
+        c, s = math.cos(theta), math.sin(theta)
+        return R * c, R * s, -R * s, R * c, -R * c, -R * s
+    if kind == KIND_HYPOCYCLOID:
+        # (r((n-1)cos t + cos((n-1)t)), r((n-1)sin t - sin((n-1)t))), m = n - 1
+        r = g[G_P0]
+        m = g[G_P0 + 1] - 1.0
+        c, s = math.cos(theta), math.sin(theta)
+        cm, sm = math.cos(m * theta), math.sin(m * theta)
+        x = r * (m * c + cm)
+        y = r * (m * s - sm)
+        dx = r * (-m * s - m * sm)
+        dy = r * (m * c - m * cm)
+        ddx = r * (-m * c - m * m * cm)
+        ddy = r * (-m * s + m * m * sm)
+        return x, y, dx, dy, ddx, ddy
+    if kind == KIND_LEMNISCATE:
+        # (A cos t, A sin t cos t) / D, D = 1 + sin^2 t; with cos^2 = 1 - sin^2:
+        # x' = -A s (3 - s^2)/D^2,           y' = A (1 - 3 s^2)/D^2
+        # x'' = -A c (3 - 12 s^2 + s^4)/D^3, y'' = -2 A s c (5 - 3 s^2)/D^3
+        Aa = g[G_P0]
+        c, s = math.cos(theta), math.sin(theta)
+        s2 = s * s
+        D = 1.0 + s2
+        D2 = D * D
+        D3 = D2 * D
+        x = Aa * c / D
+        y = Aa * s * c / D
+        dx = -Aa * s * (3.0 - s2) / D2
+        dy = Aa * (1.0 - 3.0 * s2) / D2
+        ddx = -Aa * c * (3.0 - 12.0 * s2 + s2 * s2) / D3
+        ddy = -2.0 * Aa * s * c * (5.0 - 3.0 * s2) / D3
+        return x, y, dx, dy, ddx, ddy
+    # spline: g[3] = S segments, knots g[4 : 5+S], then 8 coefficients per segment
+    nseg = int(g[G_P0])
+    k0 = G_P0 + 1
+    c0 = k0 + nseg + 1
+    t = theta
+    if g[G_CLOSED] > 0.5:  # periodic: map into [0, period)
+        period = g[G_PERIOD]
+        t = t - period * math.floor(t / period)
+        if t >= period:
+            t -= period
+    # segment j with knot_j <= t < knot_{j+1}; the end segments extrapolate
+    j = 0
+    while j < nseg - 1 and g[k0 + j + 1] <= t:
+        j += 1
+    u = t - g[k0 + j]
+    a = c0 + 8 * j
+    x = g[a] + u * (g[a + 1] + u * (g[a + 2] + u * g[a + 3]))
+    dx = g[a + 1] + u * (2.0 * g[a + 2] + 3.0 * u * g[a + 3])
+    ddx = 2.0 * g[a + 2] + 6.0 * u * g[a + 3]
+    y = g[a + 4] + u * (g[a + 5] + u * (g[a + 6] + u * g[a + 7]))
+    dy = g[a + 5] + u * (2.0 * g[a + 6] + 3.0 * u * g[a + 7])
+    ddy = 2.0 * g[a + 6] + 6.0 * u * g[a + 7]
+    return x, y, dx, dy, ddx, ddy
+
+
+# --------------------------------------------------------------------------- noise
+def splitmix64(s):
+    """One splitmix64 step on the Python-int state ``s``: returns (new state, output)."""
+    s = (s + 0x9E3779B97F4A7C15) & MASK64
+    z = s
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK64
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK64
+    return s, z ^ (z >> 31)
+
+
+def normal_pair(s):
+    """Box-Muller pair from two draws (spec "Noise generator"): returns (state, z0, z1)."""
+    s, a = splitmix64(s)
+    u1 = float((a >> 11) + 1) * 2.0 ** -53
+    s, b = splitmix64(s)
+    u2 = float(b >> 11) * 2.0 ** -53
+    r = math.sqrt(-2.0 * math.log(u1))
+    return s, r * math.cos(TWO_PI * u2), r * math.sin(TWO_PI * u2)
+
+
+# --------------------------------------------------------------------------- plant
+def _free(p, v, vss, dt, decay, tau):
+    # free(p, v, vss, dt, decay)
+    return p + vss * dt + tau * (v - vss) * (1.0 - decay), vss + (v - vss) * decay
+
+
+def _rest(p, u, dt, decay, k, tau, f_pos, f_neg):
+    # rest(p, u, dt, decay): break away past the friction levels, else stay stuck
+    if u > f_pos:
+        return _free(p, 0.0, k * (u - f_pos), dt, decay, tau)
+    if u < -f_neg:
+        return _free(p, 0.0, k * (u + f_neg), dt, decay, tau)
+    return p, 0.0
+
+
+def zoh(p, v, u, k, tau, f_pos, f_neg, dt, decay):
+    """Zero-order-hold step of one axis with stick-slip friction (spec "Zero-order-hold step")."""
+    if v == 0.0:
+        return _rest(p, u, dt, decay, k, tau, f_pos, f_neg)
+    if v > 0.0:
+        vss = k * (u - f_pos)
+        if vss >= 0.0:
+            return _free(p, v, vss, dt, decay, tau)
+    else:
+        vss = k * (u + f_neg)
+        if vss <= 0.0:
+            return _free(p, v, vss, dt, decay, tau)
+    # the velocity heads for zero
+    t_stop = tau * math.log((v - vss) / (-vss))
+    if t_stop >= dt:
+        return _free(p, v, vss, dt, decay, tau)
+    p_stop = p + vss * t_stop + tau * (v - vss) * (1.0 - (-vss) / (v - vss))
+    return _rest(p_stop, u, dt - t_stop, math.exp(-(dt - t_stop) / tau), k, tau, f_pos, f_neg)
+
+
+# --------------------------------------------------------------------------- CEEs
+def static_cee(kind, geo, px, py):
+    """Tangent / Koren / osculating CEE vector from the reference point's geometry."""
+    x, y, dx, dy, ddx, ddy = geo
+    sp2 = dx * dx + dy * dy
+    if sp2 > 1e-24:
+        sq = math.sqrt(sp2)
+        tx, ty = dx / sq, dy / sq
+        kap = (dx * ddy - dy * ddx) / (sp2 * sq)
+    else:
+        na = math.sqrt(ddx * ddx + ddy * ddy)
+        if na == 0.0:
+            tx, ty = 1.0, 0.0
+        else:
+            tx, ty = ddx / na, ddy / na
+        kap = 0.0
+    kap = _clip(kap, -1e9, 1e9)
+    nx, ny = -ty, tx
+    ex, ey = px - x, py - y
+    e_t = ex * tx + ey * ty
+    e_n = ex * nx + ey * ny
+    if kind == K.CEE_TANGENT or (kind == K.CEE_OSCULATING and kap == 0.0):
+        return -e_n * nx, -e_n * ny
+    if kind == K.CEE_KOREN:
+        f = e_n - 0.5 * kap * e_t * e_t
+        return -f * nx, -f * ny
+    # osculating circle: centre c = r + n/kappa
+    cx, cy = x + nx / kap, y + ny / kap
+    ox, oy = px - cx, py - cy
+    d = math.sqrt(ox * ox + oy * oy)
+    if d == 0.0:
+        return x - px, y - py
+    ik = 1.0 / abs(kap)
+    return cx + ox * ik / d - px, cy + oy * ik / d - py
+
+
+def newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state):
+    """Newton CEE (spec "CEE", Newton): returns (th, filt, eps_x, eps_y)."""
+    N = int(C[K.C_N])
+    full = C[K.C_HESS] > 0.5
+    beta = C[K.C_BETA]
+    hf = C[K.C_HFLOOR]
+    smax = C[K.C_STEP_MAX]
+    W = C[K.C_WINDOW]
+    is_open = g[G_CLOSED] < 0.5
+    period = g[G_PERIOD]
+
+    def clamp(th):
+        if W > 0.0:
+            th = min(max(th, theta - W), theta + W)
+        if is_open:
+            th = min(max(th, 0.0), period)
+        return th
+
+    def iterate(th0):
+        th = clamp(th0)
+        for _ in range(N):
+            x, y, dx, dy, ddx, ddy = contour_eval(g, th)
+            ex, ey = x - px, y - py  # e = r(th) - p
+            grad = ex * dx + ey * dy
+            h = dx * dx + dy * dy
+            if full:
+                h = h + (ex * ddx + ey * ddy)
+            h = max(h, hf)
+            step = _clip(beta * grad / h, -smax, smax)
+            th_new = clamp(th - step)
+            if th_new == th:  # a float64 fixed point
+                break
+            th = th_new
+        x, y = contour_eval(g, th)[:2]
+        return th, x - px, y - py
+
+    th_warm = th_state + theta_dot * TAU_S
+    th, ex, ey = iterate(th_warm)
+    if C[K.C_DUAL] > 0.5:
+        rx, ry = geo_ref[0] - px, geo_ref[1] - py
+        e2 = ex * ex + ey * ey
+        if rx * rx + ry * ry < e2:
+            th2, ex2, ey2 = iterate(theta)
+            if ex2 * ex2 + ey2 * ey2 < e2:
+                th, ex, ey = th2, ex2, ey2
+    if C[K.C_FILT_W] > 0.0:
+        alpha = 1.0 - math.exp(-C[K.C_FILT_W] * TAU_S)
+        filt = filt_state + alpha * ((th - th_warm) - filt_state)
+        th = clamp(th_warm + filt)
+        x, y = contour_eval(g, th)[:2]
+        ex, ey = x - px, y - py
+    else:
+        filt = 0.0
+    return th, filt, ex, ey
+
+
+def cee(kind, g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state):
+    """Dispatch on the CEE kind: returns (th, filt, eps_x, eps_y)."""
+    if kind == K.CEE_NEWTON:
+        return newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state)
+    if kind == K.CEE_NONE:
+        return theta, 0.0, 0.0, 0.0
+    ex, ey = static_cee(kind, geo_ref, px, py)
+    return theta, 0.0, ex, ey
+
+
+# --------------------------------------------------------------------------- exact error
+def _foot(g, px, py, th):
+    """Local refinement of the foot point from ``th`` (spec "Exact contour error")."""
+    is_open = g[G_CLOSED] < 0.5
+    period = g[G_PERIOD]
+    x, y, dx, dy, ddx, ddy = contour_eval(g, th)
+    ex, ey = x - px, y - py
+    J = ex * ex + ey * ey
+    for _ in range(30):
+        grad = ex * dx + ey * dy
+        sp2 = dx * dx + dy * dy
+        h = sp2 + (ex * ddx + ey * ddy)
+        if h <= 1e-3 * sp2:
+            h = sp2
+        if h <= 1e-300:
+            h = 1e-300
+        step = _clip(grad / h, -0.05, 0.05)
+        accepted = False
+        for _try in range(20):
+            th_new = th - step
+            if is_open:
+                th_new = min(max(th_new, 0.0), period)
+            geo = contour_eval(g, th_new)
+            nex, ney = geo[0] - px, geo[1] - py
+            J_new = nex * nex + ney * ney
+            if J_new <= J:
+                accepted = True
+                break
+            step /= 2.0
+        if not accepted:
+            break
+        moved = abs(th_new - th)
+        th = th_new
+        x, y, dx, dy, ddx, ddy = geo
+        ex, ey, J = nex, ney, J_new
+        if moved < 1e-15 * (1.0 + abs(th)):
+            break
+    return th, math.sqrt(J)
+
+
+def exact(g, px, py, th_prev, theta, th_hint):
+    """(distance, parameter) of the exact contour error."""
+    if int(g[G_KIND]) == KIND_CIRCLE:
+        return abs(math.sqrt(px * px + py * py) - g[G_P0]), theta
+    best_th, best_d = _foot(g, px, py, th_prev)
+    for th0 in (theta, th_hint):
+        th, d = _foot(g, px, py, th0)
+        if d < best_d:  # ties keep the earlier
+            best_th, best_d = th, d
+    return best_d, best_th
+
+
+# --------------------------------------------------------------------------- the loop
+def _advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
+    # "Constants computed once per call and stage"
+    alpha_v = 1.0 - math.exp(-P[K.P_VEL_W] * TAU_S)
+    alpha_eps = 1.0 - math.exp(-C[K.C_WEPS] * TAU_S)
+    decay = [math.exp(-TAU_S / P[K.P_TAU + i]) for i in range(2)]
+    delay = int(P[K.P_DELAY])
+    kind = C[K.C_KIND]
+    gamma = C[K.C_GAMMA] if kind == K.CTRL_ISMC else 0.0
+    cee_kind = int(C[K.C_CEE])
+    mon_kind = int(C[K.C_MON_CEE])
+    w, T, th0 = F[K.F_OMEGA], F[K.F_RAMP], F[K.F_THETA0]
+    rows = L.shape[1] if log_every > 0 else 0
+
+    for li in range(n):
+        if S[K.S_STATUS] != 0.0:
+            break
+        m = int(S[K.S_M])
+        t = m * TAU_S
+
+        # 1. feed and reference
+        if T > 0.0 and t < T:
+            x = t / T
+            theta = th0 + w * T * x ** 4 * (2.5 + x * (-3.0 + x))
+            theta_dot = w * x ** 3 * (10.0 + x * (-15.0 + 6.0 * x))
+            theta_ddot = w * 30.0 * x ** 2 * (1.0 - x) ** 2 / T
+        else:
+            theta = th0 + w * (t - 0.5 * T)
+            theta_dot = w
+            theta_ddot = 0.0
+        geo = contour_eval(g, theta)
+        r = (geo[0], geo[1])
+        r1 = (geo[2], geo[3])
+        r2 = (geo[4], geo[5])
+        r_d = [r1[i] * theta_dot for i in range(2)]
+        r_dd = [r2[i] * theta_dot * theta_dot + r1[i] * theta_ddot for i in range(2)]
+
+        # 2. measurement: noise, encoder quantization, filtered velocity
+        noise = [0.0, 0.0]
+        if P[K.P_NOISE] > 0.0:
+            st, z0, z1 = normal_pair(int(rng[b]))
+            rng[b] = st
+            noise = [P[K.P_NOISE] * z0, P[K.P_NOISE] * z1]
+        p = [_quantize(S[K.S_POS + i] + noise[i], P[K.P_ENC_LSB]) for i in range(2)]
+        if m == 0:
+            for i in range(2):
+                S[K.S_PMEAS_PREV + i] = p[i]
+        vf = [S[K.S_VFILT + i] + alpha_v * ((p[i] - S[K.S_PMEAS_PREV + i]) / TAU_S - S[K.S_VFILT + i])
+              for i in range(2)]
+        v = vf if P[K.P_VEL_W] > 0.0 else [S[K.S_VEL], S[K.S_VEL + 1]]
+
+        # 3. estimates: controller CEE, monitor CEE, exact error, CEE derivative
+        th_hat, filt, e0, e1 = cee(cee_kind, g, C, p[0], p[1], theta, theta_dot, geo,
+                                   S[K.S_THETA_HAT], S[K.S_NEWTON_FILT])
+        eps = [e0, e1]
+        th_mon, filt_mon, m0, m1 = cee(mon_kind, g, C, p[0], p[1], theta, theta_dot, geo,
+                                       S[K.S_THETA_HAT_MON], S[K.S_NEWTON_FILT_MON])
+        eps_mon = [m0, m1]
+        estar, th_star = exact(g, p[0], p[1], S[K.S_THETA_STAR], theta, th_hat)
+        if m == 0:
+            for i in range(2):
+                S[K.S_EPS_PREV + i] = eps[i]
+        epsd = [S[K.S_EPSD + i] + alpha_eps * ((eps[i] - S[K.S_EPS_PREV + i]) / TAU_S - S[K.S_EPSD + i])
+                for i in range(2)]
+
+        # 4. control per axis
+        perr, verr, sigma, u, q_new, dh_new = [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2
+        umax = P[K.P_UMAX]
+        for i in range(2):
+            perr[i] = r[i] - p[i]
+            verr[i] = r_d[i] - v[i]
+            pe = perr[i] + gamma * eps[i]
+            ve = verr[i] + gamma * epsd[i]
+            k = C[K.C_KNOM + i]
+            tau = C[K.C_TAUNOM + i]
+            a, bb = C[K.C_A + i], C[K.C_B + i]
+            kappa, mu, c = C[K.C_KAPPA + i], C[K.C_MU + i], C[K.C_C + i]
+            dbar = C[K.C_DBAR]
+            q = S[K.S_Q + i]
+            dh = S[K.S_DHAT + i]
+            sg = ve + a * pe + bb * q
+            s = _clip(sg / mu, -1.0, 1.0)
+            ui = (((a + bb) * tau - 1.0) / k) * ve + (a * bb * tau / k) * pe + (tau / k) * r_dd[i] + r_d[i] / k
+            ui += kappa * mu * s - dh
+            q_new[i] = q + TAU_S * (-bb * q + mu * s)
+            dh_new[i] = _clip(dh - TAU_S * c * sg, -dbar, dbar)
+            if kind == K.CTRL_VG:
+                ui += C[K.C_GCP] * eps[i] + C[K.C_GCD] * epsd[i]
+            ui = _clip(ui, -umax, umax)
+            ui = _quantize(ui, P[K.P_DAC_LSB])
+            u[i] = _clip(ui, -umax, umax)
+            sigma[i] = sg
+
+        # 5. plant: delayed command, external disturbance, zero-order hold
+        pos_new, vel_new = [0.0] * 2, [0.0] * 2
+        for i in range(2):
+            if delay == 0:
+                ua = u[i]
+            else:
+                ua = S[K.S_UBUF + 2 * ((m - delay) % NBUF) + i]
+            if t >= P[K.P_DIST_TIME + i]:
+                ua = ua + P[K.P_DIST_LEVEL + i]
+            pos_new[i], vel_new[i] = zoh(S[K.S_POS + i], S[K.S_VEL + i], ua, P[K.P_K + i], P[K.P_TAU + i],
+                                         P[K.P_FPOS + i], P[K.P_FNEG + i], TAU_S, decay[i])
+
+        # 6. finite check
+        vals = u + q_new + sigma + pos_new + vel_new + [estar] + eps + [th_hat]
+        finite = all(math.isfinite(x) for x in vals)
+
+        # 7. metrics (after the ramp)
+        eps_abs = math.sqrt(eps[0] * eps[0] + eps[1] * eps[1])
+        mon_abs = math.sqrt(eps_mon[0] * eps_mon[0] + eps_mon[1] * eps_mon[1])
+        if t >= T and finite:
+            A[K.A_COUNT] += 1.0
+            A[K.A_ESTAR_SUM] += estar
+            A[K.A_ESTAR_MAX] = max(A[K.A_ESTAR_MAX], estar)
+            A[K.A_WIN_ESTAR_MAX] = max(A[K.A_WIN_ESTAR_MAX], estar)
+            delta = abs(eps_abs - estar)
+            A[K.A_DELTA_SUM] += delta
+            A[K.A_DELTA_MAX] = max(A[K.A_DELTA_MAX], delta)
+            A[K.A_WIN_DELTA_MAX] = max(A[K.A_WIN_DELTA_MAX], delta)
+            dmon = abs(mon_abs - estar)
+            A[K.A_DMON_SUM] += dmon
+            A[K.A_DMON_MAX] = max(A[K.A_DMON_MAX], dmon)
+            for i in range(2):
+                A[K.A_TRK_SQ + i] += perr[i] * perr[i]
+            A[K.A_ABSU_SUM] += abs(u[0]) + abs(u[1])
+            A[K.A_TV_U] += abs(u[0] - S[K.S_U]) + abs(u[1] - S[K.S_U + 1])
+
+        # 8. log (even when not finite)
+        if log_every > 0 and li % log_every == 0 and li // log_every < rows:
+            row = L[li // log_every]
+            row[K.LOG_T] = t
+            row[K.LOG_X], row[K.LOG_Y] = p
+            row[K.LOG_XR], row[K.LOG_YR] = r
+            row[K.LOG_ESTAR] = estar
+            row[K.LOG_EPS] = eps_abs
+            row[K.LOG_EPS_MON] = mon_abs
+            row[K.LOG_U1], row[K.LOG_U2] = u
+            row[K.LOG_THETA_REF] = theta
+            row[K.LOG_THETA_HAT] = th_hat
+
+        # 9. stop or commit
+        if not finite:
+            S[K.S_STATUS] = K.STATUS_NONFINITE
+            break
+        for i in range(2):
+            S[K.S_UBUF + 2 * (m % NBUF) + i] = u[i]
+            S[K.S_Q + i] = q_new[i]
+            S[K.S_DHAT + i] = dh_new[i]
+            S[K.S_SIGMA + i] = sigma[i]
+            S[K.S_EPSD + i] = epsd[i]
+            S[K.S_VFILT + i] = vf[i]
+            S[K.S_PMEAS_PREV + i] = p[i]
+            S[K.S_PMEAS + i] = p[i]
+            S[K.S_POS + i] = pos_new[i]
+            S[K.S_VEL + i] = vel_new[i]
+            S[K.S_EPS_PREV + i] = eps[i]
+            S[K.S_EPS + i] = eps[i]
+            S[K.S_EPS_MON + i] = eps_mon[i]
+            S[K.S_U + i] = u[i]
+            S[K.S_PERR + i] = perr[i]
+            S[K.S_VERR + i] = verr[i]
+        S[K.S_THETA_HAT] = th_hat
+        S[K.S_NEWTON_FILT] = filt
+        S[K.S_THETA_HAT_MON] = th_mon
+        S[K.S_NEWTON_FILT_MON] = filt_mon
+        S[K.S_THETA_STAR] = th_star
+        S[K.S_ESTAR] = estar
+        S[K.S_THETA_REF] = theta
+        S[K.S_M] = m + 1
+        if estar > C[K.C_ERR_LIMIT]:
+            S[K.S_STATUS] = K.STATUS_DIVERGED
+            break
+
+
+def advance_twin(n, G, F, P, C, S, A, rng, L, log_every):
+    """Advance every stage of the batch by ``n`` samples in place (spec ``advance_serial``).
+
+    ``S``, ``A`` (float64, one row per stage), ``rng`` (uint64, one state per stage) and
+    ``L`` (shape (B, rows, NL), written when ``log_every > 0``) are modified in place.
+    """
+    for b in range(S.shape[0]):
+        g = [float(x) for x in G[b]]
+        Fb = [float(x) for x in F[b]]
+        Pb = [float(x) for x in P[b]]
+        Cb = [float(x) for x in C[b]]
+        Sb = [float(x) for x in S[b]]
+        Ab = [float(x) for x in A[b]]
+        rb = [int(rng[b])]
+        Lb = [[float(x) for x in row] for row in L[b]] if log_every > 0 else []
+        _advance_stage(int(n), g, Fb, Pb, Cb, Sb, Ab, rb, 0, _Rows(Lb), int(log_every))
+        S[b, :] = Sb
+        A[b, :] = Ab
+        rng[b] = rb[0]
+        if log_every > 0 and len(Lb):
+            L[b, :, :] = Lb
+
+
+class _Rows(list):
+    """A list of log rows with the ``shape[1]`` the stage loop asks for."""
+
+    @property
+    def shape(self):
+        return (None, len(self))

@@ -56,10 +56,14 @@ def contour_eval(g, theta):
         cm, sm = math.cos(m * theta), math.sin(m * theta)
         x = r * (m * c + cm)
         y = r * (m * s - sm)
-        dx = r * (-m * s - m * sm)
-        dy = r * (m * c - m * cm)
-        ddx = r * (-m * c - m * m * cm)
-        ddy = r * (-m * s + m * m * sm)
+        # factor r m out of the derivatives: y' = r m (cos t - cos m t) cancels near a
+        # cusp, and every rounding before that subtraction is amplified (see the report
+        # in tests/test_twin.py); the factored form rounds only the two cosines first
+        rm = r * m
+        dx = -rm * (s + sm)
+        dy = rm * (c - cm)
+        ddx = -rm * (c + m * cm)
+        ddy = rm * (-s + m * sm)
         return x, y, dx, dy, ddx, ddy
     if kind == KIND_LEMNISCATE:
         # (A cos t, A sin t cos t) / D, D = 1 + sin^2 t; with cos^2 = 1 - sin^2:
@@ -182,7 +186,7 @@ def static_cee(kind, geo, px, py):
     if kind == K.CEE_TANGENT or (kind == K.CEE_OSCULATING and kap == 0.0):
         return -e_n * nx, -e_n * ny
     if kind == K.CEE_KOREN:
-        f = e_n - 0.5 * kap * e_t * e_t
+        f = e_n - 0.5 * kap * (e_t * e_t)
         return -f * nx, -f * ny
     # osculating circle: centre c = r + n/kappa
     cx, cy = x + nx / kap, y + ny / kap
@@ -324,7 +328,7 @@ def _advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
     cee_kind = int(C[K.C_CEE])
     mon_kind = int(C[K.C_MON_CEE])
     w, T, th0 = F[K.F_OMEGA], F[K.F_RAMP], F[K.F_THETA0]
-    rows = L.shape[1] if log_every > 0 else 0
+    rows = len(L) if log_every > 0 else 0
 
     for li in range(n):
         if S[K.S_STATUS] != 0.0:
@@ -334,10 +338,14 @@ def _advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
 
         # 1. feed and reference
         if T > 0.0 and t < T:
+            # quintic smoothstep ramp. The spec writes w*T*x^4*(...) and w*x^3*(...) without
+            # pinning the rounding order; here the powers are x*x*..., the polynomial in x is
+            # formed first and then scaled by (w*T) resp. w (the reading that agrees bit for
+            # bit with the kernel, found by black-box probing; see tests/test_twin.py).
             x = t / T
-            theta = th0 + w * T * x ** 4 * (2.5 + x * (-3.0 + x))
-            theta_dot = w * x ** 3 * (10.0 + x * (-15.0 + 6.0 * x))
-            theta_ddot = w * 30.0 * x ** 2 * (1.0 - x) ** 2 / T
+            theta = th0 + (w * T) * (x * x * x * x * (2.5 + x * (-3.0 + x)))
+            theta_dot = w * (x * x * x * (10.0 + x * (-15.0 + 6.0 * x)))
+            theta_ddot = w * 30.0 * (x * x) * ((1.0 - x) * (1.0 - x)) / T
         else:
             theta = th0 + w * (t - 0.5 * T)
             theta_dot = w
@@ -347,7 +355,8 @@ def _advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
         r1 = (geo[2], geo[3])
         r2 = (geo[4], geo[5])
         r_d = [r1[i] * theta_dot for i in range(2)]
-        r_dd = [r2[i] * theta_dot * theta_dot + r1[i] * theta_ddot for i in range(2)]
+        td2 = theta_dot * theta_dot  # theta_dot^2
+        r_dd = [r2[i] * td2 + r1[i] * theta_ddot for i in range(2)]
 
         # 2. measurement: noise, encoder quantization, filtered velocity
         noise = [0.0, 0.0]
@@ -503,17 +512,10 @@ def advance_twin(n, G, F, P, C, S, A, rng, L, log_every):
         Ab = [float(x) for x in A[b]]
         rb = [int(rng[b])]
         Lb = [[float(x) for x in row] for row in L[b]] if log_every > 0 else []
-        _advance_stage(int(n), g, Fb, Pb, Cb, Sb, Ab, rb, 0, _Rows(Lb), int(log_every))
+        _advance_stage(int(n), g, Fb, Pb, Cb, Sb, Ab, rb, 0, Lb, int(log_every))
         S[b, :] = Sb
         A[b, :] = Ab
         rng[b] = rb[0]
         if log_every > 0 and len(Lb):
             L[b, :, :] = Lb
 
-
-class _Rows(list):
-    """A list of log rows with the ``shape[1]`` the stage loop asks for."""
-
-    @property
-    def shape(self):
-        return (None, len(self))

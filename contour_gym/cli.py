@@ -1,0 +1,112 @@
+"""The `contour-gym` command: reproduce the paper, score a recorded trajectory, benchmark."""
+import argparse
+import json
+import sys
+from typing import List, Optional
+
+import numpy as np
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    reproduce(args.out, quick=args.quick, presets=args.presets, show_progress=not args.no_progress)
+    return 0
+
+
+def read_trajectory(path: str):
+    """A CSV with a header naming the columns t, x, y (s, mm, mm); other columns are ignored."""
+    with open(path) as fh:
+        header = [h.strip() for h in fh.readline().strip().split(",")]
+    missing = [c for c in ("t", "x", "y") if c not in header]
+    if missing:
+        raise ValueError(f"{path}: the header {header} lacks the column(s) {missing}; it needs t, x, y")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    cols = [header.index(c) for c in ("t", "x", "y")]
+    t, x, y = (data[:, c] for c in cols)
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise ValueError(f"{path}: t, x, y must all be finite numbers")
+    return t, np.column_stack([x, y])
+
+
+def _contour_from_args(args: argparse.Namespace):
+    from . import contours
+
+    params = {}
+    for name in ("radius", "a", "r", "n"):
+        value = getattr(args, name)
+        if value is not None:
+            params[name] = int(value) if name == "n" else value
+    if args.points is not None:
+        params["points"] = np.loadtxt(args.points, delimiter=",", ndmin=2)
+        params["closed"] = not args.open
+    return contours.make(args.contour, **params)
+
+
+def _cmd_score(args: argparse.Namespace) -> int:
+    from .metrics import trajectory_metrics
+
+    contour = _contour_from_args(args)
+    t, xy = read_trajectory(args.log)
+    m = trajectory_metrics(contour, t, xy, exclude_before=args.exclude_before)
+    m["contour_error_max_um"] = m["contour_error_max"] * 1e3
+    m["contour_error_ave_um"] = m["contour_error_ave"] * 1e3
+    m["contour"] = contour.describe()
+    if args.json:
+        print(json.dumps(m))
+    else:
+        print(f"{args.log}: {int(m['samples'])} samples against {contour.describe()}")
+        print(f"  eps*_max = {m['contour_error_max_um']:.4f} um")
+        print(f"  eps*_ave = {m['contour_error_ave_um']:.4f} um")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from . import bench
+
+    forwarded = (["--json"] if args.json else []) + (["--quick"] if args.quick else [])
+    return bench.main(forwarded)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="contour-gym", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("reproduce", help="run the paper's experiments and write tables and plots")
+    p.add_argument("--quick", action="store_true", help="fewer points per experiment (under a minute)")
+    p.add_argument("--out", default="reproduce_out", help="output folder (default: reproduce_out)")
+    p.add_argument("--presets", nargs="+", default=["ideal", "lab"], choices=["ideal", "lab"])
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("score", help="contour-error metrics of a recorded trajectory (CSV with t, x, y in s, mm)")
+    p.add_argument("log", help="CSV file with a header naming t, x, y")
+    p.add_argument("--contour", required=True, help="circle, astroid, lemniscate, hypocycloid or spline")
+    p.add_argument("--radius", type=float, help="circle radius (mm)")
+    p.add_argument("--a", type=float, help="astroid or lemniscate size (mm)")
+    p.add_argument("--r", type=float, help="hypocycloid rolling radius (mm)")
+    p.add_argument("--n", type=float, help="hypocycloid cusps")
+    p.add_argument("--points", help="spline points: a CSV of x,y rows (mm)")
+    p.add_argument("--open", action="store_true", help="an open spline (default closed)")
+    p.add_argument("--exclude-before", type=float, default=0.0, help="ignore samples before this time (s)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_score)
+
+    p = sub.add_parser("bench", help="measure the kernel's speed")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--quick", action="store_true")
+    p.set_defaults(func=_cmd_bench)
+    return parser
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        print(f"contour-gym {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,280 @@
+"""The paper's experiments (Section V) as simulated runs, and the estimator sweep.
+
+Each function runs its stages as one batch of the jitted loop and returns rows of
+plain numbers (errors in micrometres, as in reproduce.json) plus, where asked, the
+logs behind the plots. The reference sets are (36) and (39):
+R_pi = {omega_c = pi, feedrate 5 K pi mm/s, K = 1..8}, R_2pi = {omega_c = 2 pi,
+feedrate 10 K pi mm/s, K = 1..4}; by (33) every circle has radius 5 K mm.
+The astroid has A = 40 mm and one turn in 2 s (maximum feedrate 60 pi mm/s).
+"""
+import math
+from typing import Dict, Iterable, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import contours
+from .config import ControllerConfig, FeedConfig, NewtonConfig, plant_preset
+from .kernels import layout as K
+from .kernels.cee_track import cee_over_trajectory
+from .simulate import Batch, StageSpec
+
+UM = 1e3  # micrometres per millimetre
+
+#: what the paper reports, printed beside the simulated figures
+PAPER = {
+    "fig11": "delta_ave near zero from N = 5; delta_max a little lower at N = 10; no gain beyond",
+    "fig12": {"delta_max_factor": 37.0, "delta_ave_factor": 81.0},
+    "fig13": {"R_pi": {"max_reduction_pct": 29.0, "ave_reduction_pct": 60.0},
+              "R_2pi": {"max_reduction_pct": 27.0, "ave_reduction_pct": 65.0}},
+    "astroid": "Newton CEE delta below 20 um; the static CEE much worse at the corners",
+}
+
+REFERENCE_SETS = {
+    "R_pi": [(K_, math.pi, 5.0 * K_) for K_ in range(1, 9)],
+    "R_2pi": [(K_, 2.0 * math.pi, 5.0 * K_) for K_ in range(1, 5)],
+}
+ASTROID_A = 40.0  # mm
+ASTROID_OMEGA = math.pi  # rad/s: one turn in 2 s
+
+
+def _um(x: float) -> float:
+    return float(x) * UM
+
+
+def _run(specs: Sequence[StageSpec], log_every: int = 0):
+    batch = Batch(specs, parallel=True)
+    logs = batch.run(log_every=log_every)
+    return batch.metrics(), logs
+
+
+def fig11(preset: str, iterations: Iterable[int] = range(1, 21)) -> List[Dict]:
+    """Fig. 11: circle r = 10 mm at 10 pi mm/s, gamma = 0; Newton CEE precision against N."""
+    circle = contours.make("circle", radius=10.0)
+    plant = plant_preset(preset)
+    ns = list(iterations)
+    specs = [
+        StageSpec(circle, FeedConfig(omega=math.pi), plant,
+                  ControllerConfig(kind="ismc", cee="newton", newton=NewtonConfig(iterations=n)))
+        for n in ns
+    ]
+    metrics, _ = _run(specs)
+    return [
+        {"preset": preset, "iterations": n,
+         "delta_max_um": _um(m["estimation_error_max"]), "delta_ave_um": _um(m["estimation_error_ave"])}
+        for n, m in zip(ns, metrics)
+    ]
+
+
+def fig12(preset: str, ks: Optional[Iterable[int]] = None, static: str = "koren") -> List[Dict]:
+    """Fig. 12: on R_pi with MF-ISMC (gamma = 20, Newton CEE) the static CEE runs alongside
+    as a monitor, so both estimates see the same measured positions of one run."""
+    plant = plant_preset(preset)
+    cases = [c for c in REFERENCE_SETS["R_pi"] if ks is None or c[0] in set(ks)]
+    specs = [
+        StageSpec(contours.make("circle", radius=radius), FeedConfig(omega=omega), plant,
+                  ControllerConfig(kind="mf-ismc", cee="newton", monitor_cee=static))
+        for _, omega, radius in cases
+    ]
+    metrics, _ = _run(specs)
+    return [
+        {"preset": preset, "K": k_, "static_cee": static,
+         "static": {"delta_max_um": _um(m["monitor_estimation_error_max"]),
+                    "delta_ave_um": _um(m["monitor_estimation_error_ave"])},
+         "newton": {"delta_max_um": _um(m["estimation_error_max"]),
+                    "delta_ave_um": _um(m["estimation_error_ave"])}}
+        for (k_, _, _), m in zip(cases, metrics)
+    ]
+
+
+CONTROLLER_KINDS = {"mf": "mf-ismc", "vg": "vg-ccc", "ismc": "ismc"}
+
+
+def fig13(preset: str, sets: Sequence[str] = ("R_pi", "R_2pi"), ks: Optional[Iterable[int]] = None,
+          log_every: int = 0) -> Tuple[List[Dict], Dict]:
+    """Fig. 13-14: eps*_max and eps*_ave of MF-ISMC, VG-CCC and plain ISMC on R_pi and R_2pi."""
+    plant = plant_preset(preset)
+    keys, specs = [], []
+    for set_name in sets:
+        for k_, omega, radius in REFERENCE_SETS[set_name]:
+            if ks is not None and k_ not in set(ks):
+                continue
+            for short, kind in CONTROLLER_KINDS.items():
+                keys.append((set_name, k_, short))
+                specs.append(StageSpec(contours.make("circle", radius=radius), FeedConfig(omega=omega), plant,
+                                       ControllerConfig(kind=kind)))
+    metrics, logs = _run(specs, log_every)
+    rows: Dict[Tuple[str, int], Dict] = {}
+    traces = {}
+    for i, ((set_name, k_, short), m) in enumerate(zip(keys, metrics)):
+        row = rows.setdefault((set_name, k_), {"preset": preset, "set": set_name, "K": k_})
+        row[short] = {"contour_error_max_um": _um(m["contour_error_max"]),
+                      "contour_error_ave_um": _um(m["contour_error_ave"]),
+                      "tracking_rms_um": _um(m["tracking_rms"]), "diverged": bool(m["diverged"])}
+        if logs is not None:
+            traces[(set_name, k_, short)] = logs[i]
+    return list(rows.values()), traces
+
+
+ASTROID_RUNS = [  # (controller, cee, hessian)
+    ("mf-ismc", "newton", "approx"),
+    ("mf-ismc", "newton", "full"),
+    ("mf-ismc", "koren", "approx"),
+    ("vg-ccc", "koren", "approx"),
+    ("ismc", "newton", "approx"),
+]
+
+
+def astroid(preset: str, log_every: int = 0, monitor: str = "koren") -> Tuple[List[Dict], Dict]:
+    """Fig. 15-17: the astroid under each controller; each run also carries a static monitor CEE."""
+    curve = contours.make("astroid", a=ASTROID_A)
+    plant = plant_preset(preset)
+    specs = [
+        StageSpec(curve, FeedConfig(omega=ASTROID_OMEGA), plant,
+                  ControllerConfig(kind=kind, cee=cee, monitor_cee=monitor, newton=NewtonConfig(hessian=hess)))
+        for kind, cee, hess in ASTROID_RUNS
+    ]
+    metrics, logs = _run(specs, log_every)
+    rows, traces = [], {}
+    for i, ((kind, cee, hess), m) in enumerate(zip(ASTROID_RUNS, metrics)):
+        label = f"{cee} ({hess} Hessian)" if cee == "newton" else cee
+        rows.append({
+            "preset": preset, "controller": kind, "cee": label,
+            "delta_max_um": _um(m["estimation_error_max"]), "delta_ave_um": _um(m["estimation_error_ave"]),
+            "contour_error_max_um": _um(m["contour_error_max"]),
+            "contour_error_ave_um": _um(m["contour_error_ave"]),
+            "tracking_rms_um": _um(m["tracking_rms"]), "diverged": bool(m["diverged"]),
+            "monitor": {"cee": monitor, "delta_max_um": _um(m["monitor_estimation_error_max"]),
+                        "delta_ave_um": _um(m["monitor_estimation_error_ave"])},
+        })
+        if logs is not None:
+            traces[(kind, label)] = logs[i]
+    return rows, traces
+
+
+def astroid_iterations(preset: str, iterations: Iterable[int] = range(1, 21)) -> List[Dict]:
+    """MF-ISMC on the astroid with the Newton CEE for each Hessian and N: the guards' stress test."""
+    curve = contours.make("astroid", a=ASTROID_A)
+    plant = plant_preset(preset)
+    cases = [(h, n) for h in ("approx", "full") for n in iterations]
+    specs = [StageSpec(curve, FeedConfig(omega=ASTROID_OMEGA), plant,
+                       ControllerConfig(newton=NewtonConfig(iterations=n, hessian=h))) for h, n in cases]
+    metrics, _ = _run(specs)
+    return [{"preset": preset, "hessian": h, "iterations": n,
+             "delta_max_um": _um(m["estimation_error_max"]), "delta_ave_um": _um(m["estimation_error_ave"]),
+             "contour_error_ave_um": _um(m["contour_error_ave"]), "diverged": bool(m["diverged"]),
+             "finite": bool(np.isfinite(list(m.values())).all())}
+            for (h, n), m in zip(cases, metrics)]
+
+
+def guard_study(preset: str = "lab", windows: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.3)) -> List[Dict]:
+    """MF-ISMC on the astroid for several Newton windows, with and without the second start."""
+    curve = contours.make("astroid", a=ASTROID_A)
+    plant = plant_preset(preset)
+    cases = [(w, d) for w in windows for d in (False, True)]
+    specs = [StageSpec(curve, FeedConfig(omega=ASTROID_OMEGA), plant,
+                       ControllerConfig(newton=NewtonConfig(window=w, dual_start=d))) for w, d in cases]
+    specs.append(StageSpec(curve, FeedConfig(omega=ASTROID_OMEGA), plant, ControllerConfig(kind="vg-ccc")))
+    metrics, _ = _run(specs)
+    rows = [{"preset": preset, "window_rad": w, "dual_start": d,
+             "contour_error_ave_um": _um(m["contour_error_ave"]), "contour_error_max_um": _um(m["contour_error_max"]),
+             "delta_max_um": _um(m["estimation_error_max"]), "diverged": bool(m["diverged"])}
+            for (w, d), m in zip(cases, metrics)]
+    m = metrics[-1]
+    rows.append({"preset": preset, "window_rad": None, "dual_start": None, "controller": "vg-ccc",
+                 "contour_error_ave_um": _um(m["contour_error_ave"]), "contour_error_max_um": _um(m["contour_error_max"]),
+                 "delta_max_um": _um(m["estimation_error_max"]), "diverged": bool(m["diverged"])})
+    return rows
+
+
+# ------------------------------------------------------------------------------ estimator sweep
+SWEEP_CEES = {
+    "newton": ControllerConfig(newton=NewtonConfig(window=0.0)),
+    "newton-window": ControllerConfig(),  # the controller's default guard (window 0.1 rad)
+    "tangent": ControllerConfig(cee="tangent"),
+    "koren": ControllerConfig(cee="koren"),
+    "osculating": ControllerConfig(cee="osculating"),
+}
+SWEEP_OFFSET_MM = 0.2
+
+
+def _arc_table(curve, n: int = 200_001):
+    theta = np.linspace(0.0, 2.0 * math.pi, n)
+    speed = np.hypot(*curve.derivative(theta).T)
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(theta))])
+    return theta, s
+
+
+def lagged_trajectory(curve, omega: float, lag_mm: float, offset_mm: float = SWEEP_OFFSET_MM):
+    """Positions that trail the reference point by lag_mm of arc length and sit off the
+    contour by offset_mm sin(3 theta) along the normal, for one pass at rate omega."""
+    n = int(round(2.0 * math.pi / omega / K.TAU_S))
+    theta_ref = np.arange(n) * omega * K.TAU_S
+    theta_tab, s_tab = _arc_table(curve)
+    total = s_tab[-1]
+    s_ref = np.interp(theta_ref, theta_tab, s_tab)
+    s_lag = s_ref - lag_mm
+    turns = np.floor(s_lag / total)
+    theta_lag = np.interp(s_lag - turns * total, s_tab, theta_tab) + 2.0 * math.pi * turns
+    d1 = curve.derivative(theta_lag)
+    d2 = curve.second_derivative(theta_lag)
+    speed = np.hypot(d1[:, 0], d1[:, 1])
+    tangent = np.where(speed[:, None] > 1e-9, d1, d2) / np.maximum(
+        np.where(speed > 1e-9, speed, np.hypot(d2[:, 0], d2[:, 1])), 1e-300)[:, None]
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+    pos = curve.point(theta_lag) + (offset_mm * np.sin(3.0 * theta_ref))[:, None] * normal
+    return theta_ref, np.full(n, omega), pos, theta_lag
+
+
+def cee_sweep(lags: Sequence[float] = (0.1, 0.5, 1.0, 2.0, 5.0), radii_ks: Optional[Iterable[int]] = None,
+              stride: int = 5) -> List[Dict]:
+    """delta of every CEE against the exact distance on lagging positions, no controller involved.
+
+    Every sample runs through the estimators (Newton warm-starts sample to sample);
+    delta is scored on every ``stride``-th sample against contours.distance."""
+    curves = [(f"circle r={radius:g} (R_pi K={k_})", contours.make("circle", radius=radius), omega)
+              for k_, omega, radius in REFERENCE_SETS["R_pi"] if radii_ks is None or k_ in set(radii_ks)]
+    curves.append((f"astroid a={ASTROID_A:g}", contours.make("astroid", a=ASTROID_A), ASTROID_OMEGA))
+    rows = []
+    for name, curve, omega in curves:
+        g = curve.packed()
+        for lag in lags:
+            theta_ref, theta_dot, pos, theta_lag = lagged_trajectory(curve, omega, lag)
+            truth = curve.distance(pos[::stride])
+            start = float(curve.closest(pos[0])[0])
+            for cee, ctrl in SWEEP_CEES.items():
+                kind = {"tangent": K.CEE_TANGENT, "koren": K.CEE_KOREN, "osculating": K.CEE_OSCULATING}.get(
+                    ctrl.cee, K.CEE_NEWTON)
+                eps = cee_over_trajectory(kind, g, ctrl.pack(), theta_ref, theta_dot,
+                                          np.ascontiguousarray(pos[:, 0]), np.ascontiguousarray(pos[:, 1]), start)
+                delta = np.abs(np.hypot(eps[::stride, 0], eps[::stride, 1]) - truth)
+                rows.append({"contour": name, "lag_mm": float(lag), "cee": cee,
+                             "delta_max_um": _um(delta.max()), "delta_ave_um": _um(delta.mean())})
+    return rows
+
+
+# ------------------------------------------------------------------------------ summaries
+#: delta below this (um) is float64 round-off of mm positions; ratios divide by at least this
+DELTA_FLOOR_UM = 1e-6
+
+
+def fig12_factors(rows: List[Dict]) -> Dict[str, float]:
+    """Mean over K of static/newton for delta_max and delta_ave (the paper: 37 and 81).
+
+    A Newton delta under DELTA_FLOOR_UM counts as the floor, so the factor is a lower bound there;
+    ``newton_at_floor`` counts those rows."""
+    def ratio(key):
+        r = [row["static"][key] / max(row["newton"][key], DELTA_FLOOR_UM) for row in rows]
+        return float(np.mean(r))
+    at_floor = sum(row["newton"]["delta_max_um"] < DELTA_FLOOR_UM for row in rows)
+    return {"delta_max_factor": ratio("delta_max_um"), "delta_ave_factor": ratio("delta_ave_um"),
+            "newton_at_floor": int(at_floor), "rows": len(rows)}
+
+
+def fig13_reductions(rows: List[Dict], set_name: str, against: str = "vg") -> Dict[str, float]:
+    """Mean over K of the percentage by which MF lowers eps*_max and eps*_ave against VG (or ISMC)."""
+    sel = [r for r in rows if r["set"] == set_name]
+    if not sel:
+        return {}
+    def red(key):
+        return float(np.mean([100.0 * (1.0 - r["mf"][key] / r[against][key]) for r in sel]))
+    return {"max_reduction_pct": red("contour_error_max_um"), "ave_reduction_pct": red("contour_error_ave_um")}

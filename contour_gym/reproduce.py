@@ -1,0 +1,173 @@
+"""`contour-gym reproduce`: run the paper's experiments, print them beside the paper, write files.
+
+Writes DIR/reproduce.json (errors in micrometres), one CSV per table and PNG plots.
+"""
+import csv
+import json
+import os
+import sys
+import time
+from typing import Dict, List, Sequence
+
+from . import contours, paper_suite as ps, plots
+from .progress import Progress
+
+
+def _flatten(row: Dict, prefix: str = "") -> Dict:
+    flat = {}
+    for key, value in row.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def write_csv(path: str, rows: List[Dict]) -> None:
+    flat = [_flatten(r) for r in rows]
+    fields = list(dict.fromkeys(k for r in flat for k in r))
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(flat)
+
+
+def _fmt(x) -> str:
+    if isinstance(x, float):
+        return f"{x:.4g}"
+    return str(x)
+
+
+def print_table(title: str, rows: List[Dict], columns: Sequence[str], out=sys.stdout) -> None:
+    flat = [_flatten(r) for r in rows]
+    cells = [[_fmt(r.get(c, "")) for c in columns] for r in flat]
+    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
+    print(f"\n{title}", file=out)
+    print("  ".join(c.ljust(w) for c, w in zip(columns, widths)), file=out)
+    for row in cells:
+        print("  ".join(v.ljust(w) for v, w in zip(row, widths)), file=out)
+
+
+def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("ideal", "lab"),
+              show_progress: bool = True, out=sys.stdout) -> Dict:
+    """Run every experiment; return the dict written to out_dir/reproduce.json."""
+    os.makedirs(out_dir, exist_ok=True)
+    iterations = [1, 2, 3, 5, 10, 20] if quick else list(range(1, 21))
+    sweep_ks = [1, 4, 8] if quick else None
+    sweep_lags = (0.1, 1.0, 5.0) if quick else (0.1, 0.5, 1.0, 2.0, 5.0)
+    steps = len(presets) * (4 if quick else 6) + 2
+    bar = Progress(steps, "reproduce", enabled=show_progress)
+    started = time.perf_counter()
+    result: Dict = {"quick": quick, "paper": ps.PAPER, "fig11": [], "fig12": [], "fig13": [], "astroid": []}
+    if not quick:
+        result["astroid_iterations"] = []
+        result["guard_study"] = []
+    traces = {}
+    for preset in presets:
+        bar.step(f"{preset}: Fig. 11")
+        result["fig11"] += ps.fig11(preset, iterations)
+        bar.step(f"{preset}: Fig. 12")
+        result["fig12"] += ps.fig12(preset)
+        bar.step(f"{preset}: Fig. 13-14")
+        rows, logs13 = ps.fig13(preset, log_every=10)
+        result["fig13"] += rows
+        bar.step(f"{preset}: astroid")
+        rows, logs_ast = ps.astroid(preset, log_every=5)
+        result["astroid"] += rows
+        traces[preset] = (logs13, logs_ast)
+        if not quick:
+            bar.step(f"{preset}: astroid, N and Hessian")
+            result["astroid_iterations"] += ps.astroid_iterations(preset)
+            bar.step(f"{preset}: Newton guard study")
+            result["guard_study"] += ps.guard_study(preset)
+    bar.step("estimator sweep")
+    result["cee_sweep"] = ps.cee_sweep(lags=sweep_lags, radii_ks=sweep_ks)
+    result["summary"] = summarize(result, presets)
+    bar.step("files and plots")
+    _write_files(out_dir, result, traces, presets)
+    bar.close()
+    result["elapsed_s"] = time.perf_counter() - started
+    with open(os.path.join(out_dir, "reproduce.json"), "w") as fh:
+        json.dump(result, fh, indent=1)
+    report(result, out)
+    print(f"\nwrote {out_dir}/reproduce.json, CSV files and PNG plots in {result['elapsed_s']:.1f} s", file=out)
+    return result
+
+
+def summarize(result: Dict, presets: Sequence[str]) -> Dict:
+    summary = {}
+    for preset in presets:
+        f12 = [r for r in result["fig12"] if r["preset"] == preset]
+        f13 = [r for r in result["fig13"] if r["preset"] == preset]
+        summary[preset] = {
+            "fig12": ps.fig12_factors(f12),
+            "fig13_mf_vs_vg": {s: ps.fig13_reductions(f13, s, "vg") for s in ("R_pi", "R_2pi")},
+            "fig13_mf_vs_ismc": {s: ps.fig13_reductions(f13, s, "ismc") for s in ("R_pi", "R_2pi")},
+            "fig13_vg_vs_ismc_ave_pct": {
+                s: ps.fig13_reductions([dict(r, mf=r["vg"]) for r in f13], s, "ismc").get("ave_reduction_pct")
+                for s in ("R_pi", "R_2pi")},
+        }
+    return summary
+
+
+def report(result: Dict, out=sys.stdout) -> None:
+    print_table("Fig. 11 (paper: " + ps.PAPER["fig11"] + ")", result["fig11"],
+                ["preset", "iterations", "delta_max_um", "delta_ave_um"], out)
+    print_table("Fig. 12 (same run: Newton CEE in the loop, static CEE as monitor)", result["fig12"],
+                ["preset", "K", "static_cee", "static.delta_max_um", "static.delta_ave_um",
+                 "newton.delta_max_um", "newton.delta_ave_um"], out)
+    print_table("Fig. 13 (eps* in um)", result["fig13"],
+                ["preset", "set", "K", "mf.contour_error_max_um", "mf.contour_error_ave_um",
+                 "vg.contour_error_max_um", "vg.contour_error_ave_um",
+                 "ismc.contour_error_max_um", "ismc.contour_error_ave_um"], out)
+    print_table("Astroid, Fig. 15-17 (paper: " + ps.PAPER["astroid"] + ")", result["astroid"],
+                ["preset", "controller", "cee", "delta_max_um", "delta_ave_um", "contour_error_max_um",
+                 "contour_error_ave_um", "monitor.delta_max_um", "diverged"], out)
+    if "guard_study" in result:
+        print_table("Newton guard study (MF-ISMC on the astroid)", result["guard_study"],
+                    ["preset", "controller", "window_rad", "dual_start", "contour_error_ave_um",
+                     "contour_error_max_um", "delta_max_um", "diverged"], out)
+    print_table("Estimator sweep (no controller)", result["cee_sweep"],
+                ["contour", "lag_mm", "cee", "delta_max_um", "delta_ave_um"], out)
+    print("\nSummary against the paper", file=out)
+    paper13 = ps.PAPER["fig13"]
+    for preset, s in result["summary"].items():
+        f12 = s["fig12"]
+        print(f"  {preset}: Fig. 12 static/Newton delta_max x{f12['delta_max_factor']:.3g} (paper x37), "
+              f"delta_ave x{f12['delta_ave_factor']:.3g} (paper x81); Newton delta_max at the "
+              f"{ps.DELTA_FLOOR_UM:g} um round-off floor in {f12['newton_at_floor']} of {f12['rows']} runs", file=out)
+        for set_name in ("R_pi", "R_2pi"):
+            red = s["fig13_mf_vs_vg"][set_name]
+            if red:
+                p = paper13[set_name]
+                print(f"  {preset}: Fig. 13 {set_name}: MF lowers eps*_max by {red['max_reduction_pct']:.0f} % "
+                      f"(paper {p['max_reduction_pct']:.0f} %) and eps*_ave by {red['ave_reduction_pct']:.0f} % "
+                      f"(paper {p['ave_reduction_pct']:.0f} %) against VG; VG lowers eps*_ave by "
+                      f"{s['fig13_vg_vs_ismc_ave_pct'][set_name]:.0f} % against plain ISMC", file=out)
+
+
+def _write_files(out_dir: str, result: Dict, traces: Dict, presets: Sequence[str]) -> None:
+    for key in ("fig11", "fig12", "fig13", "astroid", "cee_sweep", "astroid_iterations", "guard_study"):
+        if result.get(key):
+            write_csv(os.path.join(out_dir, f"{key}.csv"), result[key])
+    plots.plot_fig11(os.path.join(out_dir, "fig11.png"), result["fig11"])
+    plots.plot_fig12(os.path.join(out_dir, "fig12.png"), result["fig12"])
+    plots.plot_fig13(os.path.join(out_dir, "fig13.png"), result["fig13"])
+    plots.plot_cee_sweep(os.path.join(out_dir, "cee_sweep.png"), result["cee_sweep"])
+    curve = contours.make("astroid", a=ps.ASTROID_A)
+    for preset in presets:
+        logs13, logs_ast = traces[preset]
+        for set_name, k_ in (("R_pi", 8), ("R_2pi", 4)):
+            pick = {lab: logs13[(set_name, k_, short)] for short, lab in (("mf", "MF-ISMC"), ("vg", "VG-CCC"))
+                    if (set_name, k_, short) in logs13}
+            if pick:
+                plots.plot_error_time(os.path.join(out_dir, f"fig14_{preset}_{set_name}.png"), pick,
+                                      f"Fig. 14 ({preset}): {set_name}, K = {k_}")
+        newton_mf = logs_ast[("mf-ismc", "newton (approx Hessian)")]
+        plots.plot_estimation_error_time(os.path.join(out_dir, f"fig16_{preset}.png"), curve, newton_mf,
+                                         f"Fig. 16 ({preset}): astroid, MF-ISMC run")
+        pick = {"MF-ISMC (Newton CEE)": newton_mf, "VG-CCC (Koren CEE)": logs_ast[("vg-ccc", "koren")]}
+        plots.plot_paths(os.path.join(out_dir, f"fig17_{preset}.png"), curve, pick,
+                         f"Fig. 17 ({preset}): astroid, A = 40 mm, one turn in 2 s")
+        plots.plot_error_time(os.path.join(out_dir, f"astroid_error_{preset}.png"), pick,
+                              f"Astroid contour error ({preset})")

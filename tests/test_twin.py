@@ -5,6 +5,17 @@ builders make (config.*.pack() through simulate.Batch, stage at rest at r(theta0
 run 2,500 samples in two calls (to cross the call boundary); S, A and the log must
 agree to rtol 1e-9 (atol 1e-12 for values near zero) and the noise state exactly.
 The kernel is called as a black box only.
+
+Two rounding orders the spec leaves open had to be chosen for 1e-9 agreement on the
+astroid (its cusp at theta = 0 is where every run starts, and there the Newton CEE
+works on a floored Hessian, amplifying last-bit differences by ~1e4 per sample):
+  * the feed ramp: the kernel forms the polynomial in x first, theta = th0 +
+    (w*T)*(x*x*x*x*(2.5 + ...)), theta_dot = w*(x*x*x*(10 + ...)); the literal left-to-right
+    reading of the spec's "w*T*x^4*(...)" differs in the last bit and makes the
+    astroid/ismc cases fail (first at sample 5 of the lab case, S_THETA_HAT);
+  * the hypocycloid derivatives: r m (cos t - cos m t), not r (m cos t - m cos m t).
+The twin's own lemniscate derivatives (closed forms) differ from the kernel's in the last
+bits; that case agrees to ~1e-11.
 """
 import math
 

@@ -56,9 +56,10 @@ def contour_eval(g, theta):
         cm, sm = math.cos(m * theta), math.sin(m * theta)
         x = r * (m * c + cm)
         y = r * (m * s - sm)
-        # factor r m out of the derivatives: y' = r m (cos t - cos m t) cancels near a
-        # cusp, and every rounding before that subtraction is amplified (see the report
-        # in tests/test_twin.py); the factored form rounds only the two cosines first
+        # r m factored out. Near a cusp y' = r m (cos t - cos m t) cancels (relative error
+        # ~1e-7 at t ~ 1e-5) and the Newton CEE, whose Hessian sits on its floor there,
+        # amplifies any rounding difference, so the twin must round like geometry.py; the
+        # expanded form r (m cos t - m cos m t) is equally valid maths but rounds differently.
         rm = r * m
         dx = -rm * (s + sm)
         dy = rm * (c - cm)

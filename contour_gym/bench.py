@@ -1,0 +1,392 @@
+"""Speed benchmarks of the closed-loop kernel (``contour-gym bench [--json] [--quick]``).
+
+Everything is measured in one run. Each figure is the median of ``REPEATS`` (>= 5)
+timed repeats, and every ratio is formed from the medians of this same run. The
+samples counted are the ones the kernel really advanced (the change of ``S[:, S_M]``),
+never the ones that were asked for. A run in which a stage stops (diverged or
+non-finite) is an error, not a figure.
+
+Figures (see benchmarks/README.md for what they mean and how they are measured):
+
+    kernel_samples_per_s   jitted advance_serial, one stage (circle R = 10 mm,
+                           omega = pi rad/s, default ControllerConfig, ideal plant)
+    python_samples_per_s   the plain-Python twin (kernels/twin.py) on the same case
+    ratio                  kernel / python
+    batched                advance_parallel over 1 ... 256 stages, summed samples/s
+    batched_speedup_2cores best batched samples/s / kernel_samples_per_s
+    threads                numba.get_num_threads()
+    cold_start_s           fresh process, empty NUMBA_CACHE_DIR: import + Batch + advance(100)
+    warm_start_s           the same with the cache the cold run wrote
+    machine                cpu count, python, numpy, numba versions
+"""
+import argparse
+import json
+import math
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any, Callable, Dict, List, Optional, Sequence
+
+import numpy as np
+
+REPEATS = 5  # timed repeats per figure (the median is reported)
+STAGE_COUNTS = (1, 2, 4, 8, 16, 32, 64, 128, 256)
+WARMUP_SAMPLES = 5000  # past the 0.25 s feed ramp (2500 samples): steady tracking
+
+#: the targets: (key, comparison, value)
+TARGETS = {
+    "kernel_samples_per_s": (">=", 2.0e6),
+    "ratio": (">=", 100.0),
+    "batched_speedup_2cores": (">=", 1.6),
+    "warm_start_s": ("<", 2.0),
+}
+
+#: per-repeat work: normal / quick
+SETTINGS = {
+    False: {"kernel_samples": 200_000, "python_samples": 2_000, "batched_total_samples": 2_000_000},
+    True: {"kernel_samples": 50_000, "python_samples": 500, "batched_total_samples": 400_000},
+}
+
+_REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _log(progress: bool, msg: str) -> None:
+    if progress:
+        print(msg, file=sys.stderr, flush=True)
+
+
+# ----------------------------------------------------------------------------- cases
+def _benchmark_batch(radii: Sequence[float], parallel: Optional[bool] = None):
+    """A Batch of circles (mm) at omega = pi rad/s with the default controller and the ideal plant."""
+    from . import contours
+    from .config import ControllerConfig, FeedConfig, PlantConfig
+    from .simulate import Batch, StageSpec
+
+    specs = [
+        StageSpec(contours.make("circle", radius=float(r)), feed=FeedConfig(omega=math.pi),
+                  plant=PlantConfig(), controller=ControllerConfig(), seed=i)
+        for i, r in enumerate(radii)
+    ]
+    return Batch(specs, parallel=parallel)
+
+
+def _check_case(batch) -> None:
+    """The benchmark case really is MF-ISMC with the Newton CEE, N = 10, on the ideal plant."""
+    from .config import ControllerConfig, ideal_plant
+    from .kernels import layout as K
+
+    c = ControllerConfig()
+    if not (c.kind == "mf-ismc" and c.cee == "newton" and c.newton.iterations == 10):
+        raise RuntimeError(f"the default ControllerConfig changed: {c.kind}/{c.cee}/N={c.newton.iterations}")
+    if not np.array_equal(batch.P[0], ideal_plant().pack()):
+        raise RuntimeError("the benchmark plant is not the ideal plant")
+    if int(batch.C[0, K.C_CEE]) != K.CEE_NEWTON or int(batch.C[0, K.C_N]) != 10:
+        raise RuntimeError("the packed controller row is not the Newton CEE with N = 10")
+
+
+def _kernel_args(batch):
+    return (batch.G, batch.F, batch.P, batch.C, batch.S, batch.A, batch.rng, batch._no_log, 0)
+
+
+def _timed_advance(kernel: Callable, n: int, batch) -> Dict[str, float]:
+    """Time one kernel call of n samples; count the samples every stage really advanced."""
+    from .kernels import layout as K
+
+    m0 = batch.S[:, K.S_M].copy()
+    t0 = time.perf_counter()
+    kernel(int(n), *_kernel_args(batch))
+    dt = time.perf_counter() - t0
+    done = batch.S[:, K.S_M] - m0
+    status = batch.S[:, K.S_STATUS]
+    if np.any(status != K.STATUS_RUNNING) or np.any(done != n):
+        bad = np.flatnonzero((status != K.STATUS_RUNNING) | (done != n))
+        raise RuntimeError(
+            f"{getattr(kernel, '__name__', kernel)}: stages {bad.tolist()} stopped "
+            f"(status {status[bad].tolist()}, advanced {done[bad].tolist()} of {n} samples)"
+        )
+    return {"seconds": dt, "samples": float(done.sum()), "samples_per_s": float(done.sum()) / dt}
+
+
+def _median(values: List[float]) -> float:
+    return float(statistics.median(values))
+
+
+# ----------------------------------------------------------------------------- measurements
+def measure_kernel_and_twin(kernel_samples: int, python_samples: int, repeats: int,
+                            progress: bool = False) -> Dict[str, Any]:
+    """kernel_samples_per_s, python_samples_per_s and ratio; the repeats interleave the two."""
+    from .kernels.loop import advance_serial
+
+    try:
+        from .kernels.twin import advance_twin
+    except ImportError as exc:  # the twin is written by someone else; say so instead of failing
+        advance_twin = None
+        twin_error = f"{type(exc).__name__}: {exc}"
+    else:
+        twin_error = None
+
+    kb = _benchmark_batch([10.0], parallel=False)
+    _check_case(kb)
+    t0 = time.perf_counter()
+    advance_serial(WARMUP_SAMPLES, *_kernel_args(kb))  # compiles (or loads the cache) and runs the ramp
+    warmup_s = time.perf_counter() - t0
+    tb = _benchmark_batch([10.0], parallel=False)
+    for name in ("S", "A", "rng"):  # the twin starts from the same steady state
+        getattr(tb, name)[...] = getattr(kb, name)
+
+    kernel_runs, twin_runs = [], []
+    for r in range(repeats):
+        kernel_runs.append(_timed_advance(advance_serial, kernel_samples, kb))
+        if advance_twin is not None:
+            twin_runs.append(_timed_advance(advance_twin, python_samples, tb))
+        _log(progress, f"  repeat {r + 1}/{repeats}: kernel {kernel_runs[-1]['samples_per_s']:,.0f}/s"
+             + (f", twin {twin_runs[-1]['samples_per_s']:,.0f}/s" if twin_runs else ""))
+    kernel = _median([x["samples_per_s"] for x in kernel_runs])
+    python = _median([x["samples_per_s"] for x in twin_runs]) if twin_runs else None
+    return {
+        "kernel_samples_per_s": kernel,
+        "python_samples_per_s": python,
+        "ratio": kernel / python if python else None,
+        "raw": {
+            "kernel_samples_per_s": [x["samples_per_s"] for x in kernel_runs],
+            "python_samples_per_s": [x["samples_per_s"] for x in twin_runs],
+            "kernel_first_call_s": warmup_s,
+            "twin_error": twin_error,
+        },
+    }
+
+
+def measure_batched(total_samples: int, repeats: int, progress: bool = False) -> Dict[str, Any]:
+    """advance_parallel over STAGE_COUNTS stages, stages * n ~ total_samples per repeat."""
+    import numba
+
+    from .kernels.loop import advance_parallel
+
+    points, raw = [], {}
+    for stages in STAGE_COUNTS:
+        # radii 8 ... 12 mm spread over the batch (one stage: 10 mm), all at omega = pi rad/s
+        radii = [10.0] if stages == 1 else list(np.linspace(8.0, 12.0, stages))
+        batch = _benchmark_batch(radii, parallel=True)
+        advance_parallel(WARMUP_SAMPLES, *_kernel_args(batch))  # compile/load once, then past the ramp
+        n = max(1, int(round(total_samples / stages)))
+        runs = [_timed_advance(advance_parallel, n, batch) for _ in range(repeats)]
+        sps = _median([x["samples_per_s"] for x in runs])
+        points.append({"stages": stages, "samples_per_stage": n, "samples_per_s": sps})
+        raw[str(stages)] = [x["samples_per_s"] for x in runs]
+        _log(progress, f"  {stages:4d} stages x {n:8d} samples: {sps:,.0f} samples/s")
+    try:
+        layer = numba.threading_layer()
+    except ValueError:
+        layer = None
+    return {"batched": points, "threads": int(numba.get_num_threads()), "threading_layer": layer,
+            "raw": {"batched_samples_per_s": raw}}
+
+
+_START_SCRIPT = r"""
+import json, time
+t0 = time.perf_counter()
+import contour_gym.simulate as simulate
+from contour_gym import contours
+batch = simulate.Batch([simulate.StageSpec(contours.make("circle", radius=10.0))])
+batch.advance(100)
+dt = time.perf_counter() - t0
+from contour_gym.kernels.loop import advance_serial
+st = advance_serial.stats
+print("BENCH_START " + json.dumps({"seconds": dt, "status": int(batch.status[0]),
+      "cache_hits": int(sum(st.cache_hits.values())), "cache_misses": int(sum(st.cache_misses.values()))}))
+"""
+
+
+def _start_once(cache_dir: str) -> Dict[str, Any]:
+    env = dict(os.environ)
+    env["NUMBA_CACHE_DIR"] = cache_dir
+    env["PYTHONPATH"] = _REPO_ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", _START_SCRIPT], env=env, cwd=cache_dir,
+                          capture_output=True, text=True, timeout=900)
+    wall = time.perf_counter() - t0
+    line = [x for x in proc.stdout.splitlines() if x.startswith("BENCH_START ")]
+    if proc.returncode != 0 or not line:
+        raise RuntimeError(f"start-up subprocess failed (rc {proc.returncode}):\n{proc.stderr[-2000:]}")
+    out = json.loads(line[-1][len("BENCH_START "):])
+    out["process_wall_s"] = wall
+    return out
+
+
+def measure_start(repeats: int, progress: bool = False) -> Dict[str, Any]:
+    """cold_start_s / warm_start_s: each repeat is a new empty cache dir, used cold then warm."""
+    cold, warm = [], []
+    for r in range(repeats):
+        cache_dir = tempfile.mkdtemp(prefix="contour_gym_bench_cache_")
+        try:
+            cold.append(_start_once(cache_dir))
+            warm.append(_start_once(cache_dir))
+        finally:
+            shutil.rmtree(cache_dir, ignore_errors=True)
+        _log(progress, f"  repeat {r + 1}/{repeats}: cold {cold[-1]['seconds']:.2f} s, warm {warm[-1]['seconds']:.2f} s")
+    for name, runs, want_hits in (("cold", cold, False), ("warm", warm, True)):
+        for x in runs:
+            if x["status"] != 0:
+                raise RuntimeError(f"{name} start: the stage stopped with status {x['status']}")
+            if want_hits and (x["cache_hits"] == 0 or x["cache_misses"] > 0):
+                raise RuntimeError(f"warm start did not use the cache: {x}")
+            if not want_hits and x["cache_hits"] > 0:
+                raise RuntimeError(f"cold start found a cache: {x}")
+    return {
+        "cold_start_s": _median([x["seconds"] for x in cold]),
+        "warm_start_s": _median([x["seconds"] for x in warm]),
+        "cold_start_process_s": _median([x["process_wall_s"] for x in cold]),
+        "warm_start_process_s": _median([x["process_wall_s"] for x in warm]),
+        "raw": {"cold_start_s": [x["seconds"] for x in cold], "warm_start_s": [x["seconds"] for x in warm],
+                "warm_cache_hits": [x["cache_hits"] for x in warm]},
+    }
+
+
+def machine_info() -> Dict[str, Any]:
+    import numba
+
+    try:
+        affinity = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        affinity = None
+    try:
+        load = list(os.getloadavg())
+    except OSError:
+        load = None
+    return {
+        "cpu_count": os.cpu_count(),
+        "cpus_usable": affinity,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "platform": platform.platform(),
+        "loadavg_at_start": load,
+    }
+
+
+# ----------------------------------------------------------------------------- driver
+def _met(key: str, value: Optional[float]) -> Optional[bool]:
+    if value is None:
+        return False
+    op, target = TARGETS[key]
+    return value >= target if op == ">=" else value < target
+
+
+def run_benchmarks(quick: bool = False, progress: bool = False) -> Dict[str, Any]:
+    """Measure every figure in this one run; returns the dict ``--json`` prints."""
+    cfg = SETTINGS[bool(quick)]
+    result: Dict[str, Any] = {"machine": machine_info()}
+    t_start = time.perf_counter()
+    raw: Dict[str, Any] = {}
+
+    _log(progress, f"single stage: kernel {cfg['kernel_samples']:,} / twin {cfg['python_samples']:,} samples per repeat")
+    kt = measure_kernel_and_twin(cfg["kernel_samples"], cfg["python_samples"], REPEATS, progress)
+    raw.update(kt.pop("raw"))
+    result.update(kt)
+
+    _log(progress, f"batched (advance_parallel), ~{cfg['batched_total_samples']:,} samples per repeat")
+    bt = measure_batched(cfg["batched_total_samples"], REPEATS, progress)
+    raw.update(bt.pop("raw"))
+    result.update(bt)
+    best = max(bt["batched"], key=lambda p: p["samples_per_s"])
+    result["batched_best_stages"] = best["stages"]
+    result["batched_speedup_2cores"] = best["samples_per_s"] / result["kernel_samples_per_s"]
+
+    _log(progress, "start-up in fresh subprocesses (cold: empty NUMBA_CACHE_DIR, warm: the same dir again)")
+    st = measure_start(REPEATS, progress)
+    raw.update(st.pop("raw"))
+    result.update(st)
+
+    result["targets"] = {k: {"op": op, "value": v} for k, (op, v) in TARGETS.items()}
+    result["met"] = {k: _met(k, result.get(k)) for k in TARGETS}
+    result["settings"] = dict(cfg, repeats=REPEATS, quick=bool(quick), warmup_samples=WARMUP_SAMPLES,
+                              statistic="median", case="circle R=10 mm, omega=pi rad/s, "
+                              "default ControllerConfig (MF-ISMC, Newton CEE, N=10), ideal plant")
+    result["raw"] = raw
+    result["bench_wall_s"] = time.perf_counter() - t_start
+    return result
+
+
+def _fmt_rate(x: Optional[float]) -> str:
+    return "n/a" if x is None else f"{x:,.0f} samples/s"
+
+
+def format_table(r: Dict[str, Any]) -> str:
+    def target(key):
+        op, v = TARGETS[key]
+        unit = {"kernel_samples_per_s": " samples/s", "ratio": "", "batched_speedup_2cores": "",
+                "warm_start_s": " s"}[key]
+        return f"{op} {v:,.6g}{unit}"
+
+    def met(key):
+        return "yes" if r["met"][key] else "NO"
+
+    rows = [
+        ("kernel_samples_per_s", _fmt_rate(r["kernel_samples_per_s"]), target("kernel_samples_per_s"),
+         met("kernel_samples_per_s")),
+        ("python_samples_per_s", _fmt_rate(r["python_samples_per_s"]), "-", "-"),
+        ("ratio (kernel / python)", "n/a" if r["ratio"] is None else f"{r['ratio']:,.1f}", target("ratio"),
+         met("ratio")),
+        (f"batched_speedup_2cores (best: {r['batched_best_stages']} stages)", f"{r['batched_speedup_2cores']:.2f}",
+         target("batched_speedup_2cores"), met("batched_speedup_2cores")),
+        ("cold_start_s", f"{r['cold_start_s']:.2f} s", "-", "-"),
+        ("warm_start_s", f"{r['warm_start_s']:.2f} s", target("warm_start_s"), met("warm_start_s")),
+    ]
+    w0 = max(len(x[0]) for x in rows)
+    w1 = max(len(x[1]) for x in rows)
+    w2 = max(len(x[2]) for x in rows)
+    m = r["machine"]
+    s = r["settings"]
+    lines = [
+        f"contour-gym bench{' --quick' if s['quick'] else ''}: {s['case']}",
+        f"machine: {m['cpu_count']} CPUs ({m['cpus_usable']} usable), Python {m['python']}, numpy {m['numpy']}, "
+        f"numba {m['numba']}, {r['threads']} numba threads ({r['threading_layer']}); "
+        f"load average at start {', '.join(f'{x:.2f}' for x in m['loadavg_at_start'] or [])}",
+        f"every figure: median of {s['repeats']} repeats in this run; ratios from those medians",
+        "",
+        f"{'figure':<{w0}}  {'value':>{w1}}  {'target':<{w2}}  met",
+        f"{'-' * w0}  {'-' * w1}  {'-' * w2}  ---",
+    ]
+    lines += [f"{a:<{w0}}  {b:>{w1}}  {c:<{w2}}  {d}" for a, b, c, d in rows]
+    lines += [
+        "",
+        f"per repeat: kernel {s['kernel_samples']:,} samples, twin {s['python_samples']:,} samples, "
+        f"batched ~{s['batched_total_samples']:,} samples in all",
+        f"start-up (fresh process, import + Batch + advance(100)); whole process incl. interpreter: "
+        f"cold {r['cold_start_process_s']:.2f} s, warm {r['warm_start_process_s']:.2f} s",
+        "",
+        "batched (advance_parallel, radii 8-12 mm, samples/s summed over stages):",
+        f"  {'stages':>6}  {'samples/stage':>13}  {'samples/s':>14}  {'vs kernel':>9}",
+    ]
+    for p in r["batched"]:
+        lines.append(f"  {p['stages']:>6}  {p['samples_per_stage']:>13,}  {p['samples_per_s']:>14,.0f}  "
+                     f"{p['samples_per_s'] / r['kernel_samples_per_s']:>9.2f}")
+    if r["raw"].get("twin_error"):
+        lines.append(f"\ntwin not measured: {r['raw']['twin_error']}")
+    lines.append(f"\nbenchmark wall time {r['bench_wall_s']:.0f} s")
+    return "\n".join(lines)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="contour-gym bench", description="Measure the closed-loop kernel's speed.")
+    parser.add_argument("--json", action="store_true", help="print only the JSON dict of the figures")
+    parser.add_argument("--quick", action="store_true", help="shorter runs (same number of repeats)")
+    parser.add_argument("--strict", action="store_true", help="exit with 1 when a target is not met")
+    args = parser.parse_args(list(argv) if argv is not None else None)
+    result = run_benchmarks(quick=args.quick, progress=not args.json)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(format_table(result))
+    if args.strict and not all(result["met"].values()):
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,135 @@
+"""Contour error estimates against independent truths: a brute-force foot point and analytic limits."""
+import math
+
+import numpy as np
+import pytest
+
+from contour_gym import contours
+from contour_gym.config import ControllerConfig, NewtonConfig
+from contour_gym.kernels import layout as K
+from contour_gym.kernels.estimators import exact_contour_error, newton_iterate, static_cee
+
+
+def brute_force_foot(curve, p, theta_lo, theta_hi, n=200_001):
+    """The nearest point by dense sampling of [theta_lo, theta_hi], then a golden-section polish."""
+    t = np.linspace(theta_lo, theta_hi, n)
+    d2 = np.sum((curve.point(t) - p) ** 2, axis=1)
+    i = int(np.argmin(d2))
+    a, b = t[max(i - 1, 0)], t[min(i + 1, n - 1)]
+    f = lambda s: float(np.sum((curve.point(s) - p) ** 2))  # noqa: E731
+    phi = (math.sqrt(5) - 1) / 2
+    for _ in range(100):
+        c, d = b - phi * (b - a), a + phi * (b - a)
+        if f(c) < f(d):
+            b = d
+        else:
+            a = c
+    s = 0.5 * (a + b)
+    return s, math.sqrt(f(s))
+
+
+CURVES = [
+    contours.make("circle", radius=10.0),
+    contours.make("astroid", a=40.0),
+    contours.make("lemniscate", a=30.0),
+    contours.make("hypocycloid", r=5.0, n=5),
+    contours.make("spline", points=[[0, 0], [20, 5], [30, 25], [10, 35], [-10, 20]], closed=True),
+]
+
+
+@pytest.mark.parametrize("curve", CURVES, ids=lambda c: c.name)
+@pytest.mark.parametrize("hessian", [0, 1])
+def test_newton_converges_to_the_brute_force_foot_point(curve, hessian):
+    rng = np.random.default_rng(3)
+    g = curve.packed()
+    checked = 0
+    for _ in range(40):
+        theta0 = rng.uniform(0.2, 2 * math.pi - 0.2)
+        d1 = curve.derivative(theta0)
+        if np.hypot(*d1) < 0.3 * curve.max_speed_per_rad():
+            continue  # near a cusp the nearest point may sit on the other branch: Newton is local by design
+        normal = np.array([-d1[1], d1[0]]) / np.hypot(*d1)
+        p = curve.point(theta0) + rng.uniform(-0.2, 0.2) * normal
+        start = theta0 + rng.uniform(-0.02, 0.02)
+        th, ex, ey = newton_iterate(g, p[0], p[1], start, start, 50, hessian == 1, 1.0, 1e-6, 0.1, 0.0)
+        t_bf, d_bf = brute_force_foot(curve, p, theta0 - 0.1, theta0 + 0.1)
+        assert abs(math.hypot(ex, ey) - d_bf) < 1e-9
+        assert abs(th - t_bf) < 1e-6
+        checked += 1
+    assert checked >= 20
+
+
+def test_newton_cee_vector_points_from_the_position_to_the_foot():
+    curve = contours.make("circle", radius=10.0)
+    p = np.array([10.5 * math.cos(1.0), 10.5 * math.sin(1.0)])
+    th, ex, ey = newton_iterate(curve.packed(), p[0], p[1], 0.9, 0.9, 20, False, 1.0, 1e-6, 0.1, 0.0)
+    assert abs(th - 1.0) < 1e-12
+    assert np.allclose([ex, ey], -0.5 * np.array([math.cos(1.0), math.sin(1.0)]), atol=1e-12)
+
+
+def test_static_estimates_in_their_limits_on_a_circle():
+    R = 10.0
+    g = contours.make("circle", radius=R).packed()
+    theta_ref = 0.7
+    radial = np.array([math.cos(theta_ref), math.sin(theta_ref)])
+    tangent = np.array([-math.sin(theta_ref), math.cos(theta_ref)])
+    # on the normal through the reference point (e_t = 0) tangent and Koren are exact
+    for off in (-0.3, 0.01, 0.3):
+        p = (R + off) * radial
+        for kind in (K.CEE_TANGENT, K.CEE_KOREN, K.CEE_OSCULATING):
+            ex, ey = static_cee(kind, g, p[0], p[1], theta_ref)
+            assert abs(math.hypot(ex, ey) - abs(off)) < 1e-12
+    # an error e = s (e_n, e_t) shrinking with s: the tangent line errs at second order in s,
+    # the Koren-Lo second-order expansion at third; the osculating circle of a circle is exact
+    errs = {K.CEE_TANGENT: [], K.CEE_KOREN: []}
+    lags = [0.4, 0.2, 0.1]
+    for lag in lags:
+        p = (R + 0.5 * lag) * radial + lag * tangent
+        exact = abs(math.hypot(*p) - R)
+        for kind in errs:
+            ex, ey = static_cee(kind, g, p[0], p[1], theta_ref)
+            errs[kind].append(abs(math.hypot(ex, ey) - exact))
+        ex, ey = static_cee(K.CEE_OSCULATING, g, p[0], p[1], theta_ref)
+        assert abs(math.hypot(ex, ey) - exact) < 1e-12
+    order = lambda e: math.log(e[0] / e[-1]) / math.log(lags[0] / lags[-1])  # noqa: E731
+    assert 1.8 < order(errs[K.CEE_TANGENT]) < 2.2
+    assert order(errs[K.CEE_KOREN]) > 2.8
+    assert all(k < t for k, t in zip(errs[K.CEE_KOREN], errs[K.CEE_TANGENT]))
+
+
+def test_static_estimates_stay_finite_at_a_cusp():
+    g = contours.make("astroid", a=40.0).packed()
+    for kind in (K.CEE_TANGENT, K.CEE_KOREN, K.CEE_OSCULATING):
+        ex, ey = static_cee(kind, g, 39.9, 0.05, 0.0)  # the reference point is the cusp (40, 0)
+        assert math.isfinite(ex) and math.isfinite(ey)
+
+
+@pytest.mark.parametrize("curve", CURVES[1:], ids=lambda c: c.name)
+def test_exact_contour_error_matches_the_global_distance_near_the_hints(curve):
+    rng = np.random.default_rng(11)
+    g = curve.packed()
+    thetas = rng.uniform(0, 2 * math.pi, 200)
+    pts = curve.point(thetas) + rng.normal(scale=0.3, size=(200, 2))
+    want = curve.distance(pts)
+    for (x, y), th, w in zip(pts, thetas, want):
+        got, _ = exact_contour_error(g, x, y, th, th + 0.01, th - 0.01)
+        assert got >= w - 1e-12  # never below the true minimum
+        # the three local starts lie near the foot point here, so they must find it
+        if abs(got - w) > 1e-9:
+            t_glob = curve.closest(np.array([[x, y]]))[0][0]
+            assert abs(((t_glob - th + math.pi) % (2 * math.pi)) - math.pi) > 0.05, (got, w)
+
+
+def test_newton_stays_finite_and_moving_at_the_astroid_cusps():
+    curve = contours.make("astroid", a=40.0)
+    g = curve.packed()
+    C = ControllerConfig(newton=NewtonConfig(window=0.0, dual_start=False)).pack()
+    from contour_gym.kernels.estimators import newton_cee
+    th = 0.0
+    for m in range(4000):  # the point traces the contour across the cusps at theta = 0 and pi/2
+        theta_ref = m * math.pi * 1e-4
+        p = curve.point(theta_ref)
+        r = curve.point(theta_ref)
+        th, _, ex, ey = newton_cee(g, C, p[0], p[1], th, 0.0, theta_ref, math.pi, r[0], r[1])
+        assert math.isfinite(th) and math.isfinite(ex) and math.isfinite(ey)
+    assert abs(th - theta_ref) < 1e-3  # not stuck at a cusp while the reference moved on

@@ -20,6 +20,7 @@ Figures (see benchmarks/README.md for what they mean and how they are measured):
     machine                cpu count, python, numpy, numba versions
 """
 import argparse
+import inspect
 import json
 import math
 import os
@@ -89,8 +90,16 @@ def _check_case(batch) -> None:
         raise RuntimeError("the packed controller row is not the Newton CEE with N = 10")
 
 
-def _kernel_args(batch):
-    return (batch.G, batch.F, batch.P, batch.C, batch.S, batch.A, batch.rng, batch._no_log, 0)
+def _kernel_args(kernel: Callable, batch) -> tuple:
+    """The arguments after n of ``kernel`` (jitted or the twin) for ``batch``, no log.
+
+    Taken by name from the kernel's signature (G, GL, F, P, C, S, A, rng, L, log_every ...)
+    so that the benchmark follows the kernel when it gains an array the Batch holds.
+    """
+    fn = getattr(kernel, "py_func", kernel)
+    names = list(inspect.signature(fn).parameters)[1:]
+    special = {"L": batch._no_log, "log_every": 0}
+    return tuple(special[k] if k in special else getattr(batch, k) for k in names)
 
 
 def _timed_advance(kernel: Callable, n: int, batch) -> Dict[str, float]:
@@ -98,9 +107,11 @@ def _timed_advance(kernel: Callable, n: int, batch) -> Dict[str, float]:
     from .kernels import layout as K
 
     m0 = batch.S[:, K.S_M].copy()
+    c0 = time.process_time()
     t0 = time.perf_counter()
-    kernel(int(n), *_kernel_args(batch))
+    kernel(int(n), *_kernel_args(kernel, batch))
     dt = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     done = batch.S[:, K.S_M] - m0
     status = batch.S[:, K.S_STATUS]
     if np.any(status != K.STATUS_RUNNING) or np.any(done != n):
@@ -109,7 +120,8 @@ def _timed_advance(kernel: Callable, n: int, batch) -> Dict[str, float]:
             f"{getattr(kernel, '__name__', kernel)}: stages {bad.tolist()} stopped "
             f"(status {status[bad].tolist()}, advanced {done[bad].tolist()} of {n} samples)"
         )
-    return {"seconds": dt, "samples": float(done.sum()), "samples_per_s": float(done.sum()) / dt}
+    return {"seconds": dt, "samples": float(done.sum()), "samples_per_s": float(done.sum()) / dt,
+            "cpu_per_wall": cpu / dt}
 
 
 def _median(values: List[float]) -> float:
@@ -133,7 +145,7 @@ def measure_kernel_and_twin(kernel_samples: int, python_samples: int, repeats: i
     kb = _benchmark_batch([10.0], parallel=False)
     _check_case(kb)
     t0 = time.perf_counter()
-    advance_serial(WARMUP_SAMPLES, *_kernel_args(kb))  # compiles (or loads the cache) and runs the ramp
+    advance_serial(WARMUP_SAMPLES, *_kernel_args(advance_serial, kb))  # compiles (or loads the cache) and runs the ramp
     warmup_s = time.perf_counter() - t0
     tb = _benchmark_batch([10.0], parallel=False)
     for name in ("S", "A", "rng"):  # the twin starts from the same steady state
@@ -155,6 +167,7 @@ def measure_kernel_and_twin(kernel_samples: int, python_samples: int, repeats: i
         "raw": {
             "kernel_samples_per_s": [x["samples_per_s"] for x in kernel_runs],
             "python_samples_per_s": [x["samples_per_s"] for x in twin_runs],
+            "kernel_cpu_per_wall": [x["cpu_per_wall"] for x in kernel_runs],
             "kernel_first_call_s": warmup_s,
             "twin_error": twin_error,
         },
@@ -172,13 +185,16 @@ def measure_batched(total_samples: int, repeats: int, progress: bool = False) ->
         # radii 8 ... 12 mm spread over the batch (one stage: 10 mm), all at omega = pi rad/s
         radii = [10.0] if stages == 1 else list(np.linspace(8.0, 12.0, stages))
         batch = _benchmark_batch(radii, parallel=True)
-        advance_parallel(WARMUP_SAMPLES, *_kernel_args(batch))  # compile/load once, then past the ramp
+        advance_parallel(WARMUP_SAMPLES, *_kernel_args(advance_parallel, batch))  # compile/load once, then past the ramp
         n = max(1, int(round(total_samples / stages)))
         runs = [_timed_advance(advance_parallel, n, batch) for _ in range(repeats)]
         sps = _median([x["samples_per_s"] for x in runs])
-        points.append({"stages": stages, "samples_per_stage": n, "samples_per_s": sps})
+        # CPU seconds this process got per wall second (all threads): ~threads when the cores
+        # were free, lower when other processes took them
+        cpu = _median([x["cpu_per_wall"] for x in runs])
+        points.append({"stages": stages, "samples_per_stage": n, "samples_per_s": sps, "cpu_per_wall": cpu})
         raw[str(stages)] = [x["samples_per_s"] for x in runs]
-        _log(progress, f"  {stages:4d} stages x {n:8d} samples: {sps:,.0f} samples/s")
+        _log(progress, f"  {stages:4d} stages x {n:8d} samples: {sps:,.0f} samples/s (cpu/wall {cpu:.2f})")
     try:
         layer = numba.threading_layer()
     except ValueError:
@@ -361,11 +377,13 @@ def format_table(r: Dict[str, Any]) -> str:
         f"cold {r['cold_start_process_s']:.2f} s, warm {r['warm_start_process_s']:.2f} s",
         "",
         "batched (advance_parallel, radii 8-12 mm, samples/s summed over stages):",
-        f"  {'stages':>6}  {'samples/stage':>13}  {'samples/s':>14}  {'vs kernel':>9}",
+        f"  {'stages':>6}  {'samples/stage':>13}  {'samples/s':>14}  {'vs kernel':>9}  {'cpu/wall':>8}",
     ]
     for p in r["batched"]:
         lines.append(f"  {p['stages']:>6}  {p['samples_per_stage']:>13,}  {p['samples_per_s']:>14,.0f}  "
-                     f"{p['samples_per_s'] / r['kernel_samples_per_s']:>9.2f}")
+                     f"{p['samples_per_s'] / r['kernel_samples_per_s']:>9.2f}  {p['cpu_per_wall']:>8.2f}")
+    lines.append("  (cpu/wall: CPU seconds the process got per wall second over its threads; "
+                 f"{r['threads']} means every thread had a core)")
     if r["raw"].get("twin_error"):
         lines.append(f"\ntwin not measured: {r['raw']['twin_error']}")
     lines.append(f"\nbenchmark wall time {r['bench_wall_s']:.0f} s")

@@ -484,7 +484,8 @@ class Spline(Contour):
         return self.knots
 
     def _segment_bounds(self):
-        """Per segment: max |r'| (exact), max |r''| (exact, r'' is linear), |r'''| (constant)."""
+        """Per segment: max |r'| (the quartic |r'|^2 maximised over its critical
+        points), max |r''| (exact: r'' is linear in u) and |r'''| (constant)."""
         _, knots, c = _spline_parts(self._row)
         h = np.diff(knots)
         d2a = np.hypot(2 * c[:, 2], 2 * c[:, 6])
@@ -492,14 +493,14 @@ class Spline(Contour):
         k3 = 6.0 * np.hypot(c[:, 3], c[:, 7])
         v = np.empty(len(h))
         for j in range(len(h)):
-            # |r'|^2 is a quartic in u; its max on [0, h] is at an end or a critical point
             dx = np.array([3 * c[j, 3], 2 * c[j, 2], c[j, 1]])
             dy = np.array([3 * c[j, 7], 2 * c[j, 6], c[j, 5]])
             s2 = np.polyadd(np.polymul(dx, dx), np.polymul(dy, dy))
-            cand = [0.0, h[j]]
-            for z in np.roots(np.polyder(s2)) if np.any(np.polyder(s2)) else []:
-                if abs(z.imag) < 1e-12 * (1 + abs(z.real)) and 0.0 < z.real < h[j]:
-                    cand.append(z.real)
+            ds2 = np.polyder(s2)
+            # real parts of all roots inside the segment: a superset of the critical
+            # points, each a real curve parameter, so the max is never overstated
+            roots = np.roots(ds2).real if np.any(ds2) else np.empty(0)
+            cand = np.concatenate([[0.0, h[j]], roots[(roots > 0.0) & (roots < h[j])]])
             v[j] = math.sqrt(max(np.polyval(s2, cand).max(), 0.0))
         return knots, v, np.maximum(d2a, d2b), k3
 
@@ -508,9 +509,16 @@ class Spline(Contour):
 
     @cached_property
     def _search_grid(self):
-        knots, v, k2, k3 = self._segment_bounds()
+        knots, _, k2, k3 = self._segment_bounds()
+        c = _spline_parts(self._row)[2]
+        h = np.diff(knots)
+        # rigorous speed bound: r' is quadratic, so |r'| <= max at the ends + h^2/8 |r'''|
+        va = np.hypot(c[:, 1], c[:, 5])
+        vb = np.hypot(c[:, 1] + h * (2 * c[:, 2] + 3 * h * c[:, 3]),
+                      c[:, 5] + h * (2 * c[:, 6] + 3 * h * c[:, 7]))
+        v = np.maximum(va, vb) + h * h / 8.0 * k3
         ta = _subdivide(knots, TWO_PI / _COARSE_INTERVALS)
-        seg = np.clip(np.searchsorted(knots, 0.5 * (ta[:-1] + ta[1:])) - 1, 0, len(v) - 1)
+        seg = np.clip(np.searchsorted(knots, 0.5 * (ta[:-1] + ta[1:])) - 1, 0, len(h) - 1)
         # 1e-9 relative headroom covers rounding in the bounds
         return ta, v[seg] * (1 + 1e-9), k2[seg] * (1 + 1e-9), k3[seg] * (1 + 1e-9)
 

@@ -11,6 +11,7 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
+from .bounds import leaf_table
 from .config import ControllerConfig, FeedConfig, PlantConfig, plant_preset
 from .kernels import layout as K
 from .kernels.loop import advance_parallel, advance_serial
@@ -62,6 +63,7 @@ class Batch:
         self.specs = list(specs)
         self.parallel = parallel
         self.G = pack_rows([s.contour.packed() for s in self.specs])
+        self.GL = pack_rows([leaf_table(s.contour) for s in self.specs])
         self.F = np.stack([s.feed.pack() for s in self.specs])
         self.P = np.stack([s.plant.pack() for s in self.specs])
         self.C = np.stack([s.controller.pack() for s in self.specs])
@@ -98,7 +100,7 @@ class Batch:
             log = self._no_log
         parallel = self.parallel if self.parallel is not None else self.size > 4
         kernel = advance_parallel if parallel else advance_serial
-        kernel(int(n), self.G, self.F, self.P, self.C, self.S, self.A, self.rng, log, int(log_every))
+        kernel(int(n), self.G, self.GL, self.F, self.P, self.C, self.S, self.A, self.rng, log, int(log_every))
         return log if log_every > 0 else None
 
     def run(self, log_every: int = 0) -> Optional[np.ndarray]:

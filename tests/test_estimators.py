@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from contour_gym import contours
+from contour_gym.bounds import leaf_table
 from contour_gym.config import ControllerConfig, NewtonConfig
 from contour_gym.kernels import layout as K
 from contour_gym.kernels.estimators import exact_contour_error, newton_iterate, static_cee
@@ -112,7 +113,7 @@ def test_exact_contour_error_matches_the_global_distance_near_the_hints(curve):
     pts = curve.point(thetas) + rng.normal(scale=0.3, size=(200, 2))
     want = curve.distance(pts)
     for (x, y), th, w in zip(pts, thetas, want):
-        got, _ = exact_contour_error(g, x, y, th, th + 0.01, th - 0.01)
+        got, _ = exact_contour_error(g, leaf_table(curve), x, y, th, th + 0.01, th - 0.01)
         assert got >= w - 1e-12  # never below the true minimum
         # the three local starts lie near the foot point here, so they must find it
         if abs(got - w) > 1e-9:

@@ -45,15 +45,15 @@ def _s_col(j):
 
 def _arrays(contour, plant, controller, feed=FEED, seed=11):
     batch = Batch([StageSpec(contour, feed=feed, plant=plant, controller=controller, seed=seed)], parallel=False)
-    return batch.G, batch.F, batch.P, batch.C, batch.S, batch.A, batch.rng
+    return batch.G, batch.GL, batch.F, batch.P, batch.C, batch.S, batch.A, batch.rng
 
 
 def _run(fn, arrays, chunks=CHUNKS, log_every=LOG_EVERY):
-    G, F, P, C, S, A, rng = [a.copy() for a in arrays]
+    G, GL, F, P, C, S, A, rng = [a.copy() for a in arrays]
     logs = []
     for n in chunks:
         L = np.full((S.shape[0], -(-n // log_every), K.NL), np.nan)
-        fn(n, G, F, P, C, S, A, rng, L, log_every)
+        fn(n, G, GL, F, P, C, S, A, rng, L, log_every)
         logs.append(L)
     return S, A, rng, np.concatenate(logs, axis=1)
 
@@ -69,13 +69,13 @@ def _first_difference(arrays, n):
     """Step both implementations one sample at a time; name the first sample and S column that differ."""
     k = [a.copy() for a in arrays]
     t = [a.copy() for a in arrays]
-    nolog = np.zeros((k[4].shape[0], 0, K.NL))
+    nolog = np.zeros((k[5].shape[0], 0, K.NL))
     for i in range(n):
         advance_serial(1, *k, nolog, 0)
         advance_twin(1, *t, nolog, 0)
-        bad = ~np.isclose(t[4], k[4], rtol=RTOL, atol=ATOL, equal_nan=True)
-        if bad.any() or not np.array_equal(t[6], k[6]):
-            cols = [f"{_s_col(j)}: kernel {k[4][0, j]!r} twin {t[4][0, j]!r}" for j in np.flatnonzero(bad[0])]
+        bad = ~np.isclose(t[5], k[5], rtol=RTOL, atol=ATOL, equal_nan=True)
+        if bad.any() or not np.array_equal(t[7], k[7]):
+            cols = [f"{_s_col(j)}: kernel {k[5][0, j]!r} twin {t[5][0, j]!r}" for j in np.flatnonzero(bad[0])]
             return f"first difference at sample {i}: " + "; ".join(cols)
     return "no difference when stepping one sample at a time"
 
@@ -123,8 +123,8 @@ def test_twin_matches_kernel_lemniscate_full_hessian_filter_monitor_disturbance(
         newton=NewtonConfig(hessian="full", filter_bandwidth=3000.0),
     )
     arrays = _arrays(contours.make("lemniscate", a=10.0), plant, controller)
-    assert arrays[3][0, K.C_HESS] == 1.0 and arrays[3][0, K.C_FILT_W] == 3000.0
-    assert arrays[3][0, K.C_MON_CEE] == K.CEE_OSCULATING
+    assert arrays[4][0, K.C_HESS] == 1.0 and arrays[4][0, K.C_FILT_W] == 3000.0
+    assert arrays[4][0, K.C_MON_CEE] == K.CEE_OSCULATING
     _compare(arrays, "lemniscate/full-hessian/filter/osculating-monitor/disturbance")
 
 

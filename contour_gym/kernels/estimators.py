@@ -19,7 +19,7 @@ osculating circle: the vector to the nearest point of the osculating circle.
 import numpy as np
 from numba import njit
 
-from .geometry import G_CLOSED, G_PERIOD, KIND_CIRCLE, G_KIND, G_P0, contour_eval
+from .geometry import G_CLOSED, G_KIND, G_P0, G_PERIOD, KIND_CIRCLE, contour_eval, wrap_parameter
 from .layout import (
     CEE_KOREN,
     CEE_NEWTON,
@@ -178,7 +178,7 @@ def _local_foot(g, px, py, theta, period):
     ex = x - px
     ey = y - py
     j = ex * ex + ey * ey
-    for _ in range(30):
+    for _ in range(100):  # a degenerate minimum (p at a cusp) converges only linearly
         grad = ex * dx + ey * dy
         speed_sq = dx * dx + dy * dy
         h = speed_sq + ex * ddx + ey * ddy
@@ -215,12 +215,14 @@ def _local_foot(g, px, py, theta, period):
 
 
 @njit(cache=True)
-def exact_contour_error(g, px, py, theta_star_prev, theta_ref, theta_hint):
+def exact_contour_error(g, leaves, px, py, theta_star_prev, theta_ref, theta_hint):
     """The contour error |eps*| of p (mm) and the parameter of its foot point.
 
     A circle uses the closed form. Other curves refine three starts (the previous
-    foot point, the reference parameter and a hint such as the CEE's estimate) and
-    keep the nearest; tests compare it with the global search of contours.distance.
+    foot point, the reference parameter and a hint such as the CEE's estimate), then
+    every leaf of ``leaves`` (bounds.py) whose bounding circle passes closer to p than
+    the best distance so far, and keep the nearest: so a jump of the nearest point
+    to another branch (at a cusp, at a crossing) is found too.
     """
     if int(g[G_KIND]) == KIND_CIRCLE:
         rad = np.sqrt(px * px + py * py)
@@ -233,6 +235,26 @@ def exact_contour_error(g, px, py, theta_star_prev, theta_ref, theta_hint):
     t3, d3 = _local_foot(g, px, py, theta_hint, period)
     if d3 < best_d:
         best_t, best_d = t3, d3
+    n_leaves = int(leaves[0])
+    home = wrap_parameter(g, best_t)
+    _, _, dx, dy, _, _ = contour_eval(g, best_t)
+    if dx * dx + dy * dy < _TINY_SPEED_SQ:
+        home = -1.0  # stuck on a cusp (r' = 0 makes it stationary): search its own leaf too
+    for i in range(n_leaves):
+        j = 1 + 5 * i
+        ta = leaves[j]
+        tb = leaves[j + 1]
+        if ta <= home <= tb:
+            continue  # the best foot so far lies in this leaf already
+        dx = px - leaves[j + 2]
+        dy = py - leaves[j + 3]
+        reach = best_d + leaves[j + 4]
+        if dx * dx + dy * dy >= reach * reach:
+            continue  # no point of this leaf can be nearer than best_d
+        t4, d4 = _local_foot(g, px, py, 0.5 * (ta + tb), period)
+        if d4 < best_d:
+            best_t, best_d = t4, d4
+            home = wrap_parameter(g, best_t)
     return best_d, best_t
 
 

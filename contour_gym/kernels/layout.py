@@ -6,6 +6,7 @@ columns (axis 1 at ``X``, axis 2 at ``X + 1``). Units: mm, s, V, rad.
 
 The arrays:
     G  contour rows (see geometry.py)
+    GL bounding-circle rows of the contours' pieces (see bounds.py)
     F  feed rows: the reference parameter schedule
     P  plant rows: the true stage, its sensors and its actuator
     C  controller rows: controller kind, nominal model, gains, CEE settings

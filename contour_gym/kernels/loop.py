@@ -75,8 +75,8 @@ def _is_finite(x):
 
 
 @njit(cache=True)
-def advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
-    """Advance stage b (rows g, F, P, C, S, A, L of the batch) by n samples in place."""
+def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
+    """Advance stage b (rows g, leaves, F, P, C, S, A, L of the batch) by n samples in place."""
     alpha_v = 1.0 - np.exp(-P[P_VEL_W] * TAU_S)
     alpha_eps = 1.0 - np.exp(-C[C_WEPS] * TAU_S)
     decay0 = np.exp(-TAU_S / P[P_TAU])
@@ -135,7 +135,7 @@ def advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
         th_mon, filt_mon, mx, my = cee_dispatch(
             mon_kind, g, C, px, py, S[S_THETA_HAT_MON], S[S_NEWTON_FILT_MON], theta, theta_dot, rx, ry
         )
-        estar, th_star = exact_contour_error(g, px, py, S[S_THETA_STAR], theta, th_hat)
+        estar, th_star = exact_contour_error(g, leaves, px, py, S[S_THETA_STAR], theta, th_hat)
         if m == 0:
             S[S_EPS_PREV] = ex
             S[S_EPS_PREV + 1] = ey
@@ -274,14 +274,14 @@ def advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
 
 
 @njit(cache=True)
-def advance_serial(n, G, F, P, C, S, A, rng, L, log_every):
+def advance_serial(n, G, GL, F, P, C, S, A, rng, L, log_every):
     """Advance every stage of the batch by n samples on the calling thread."""
     for b in range(G.shape[0]):
-        advance_stage(n, G[b], F[b], P[b], C[b], S[b], A[b], rng, b, L[b], log_every)
+        advance_stage(n, G[b], GL[b], F[b], P[b], C[b], S[b], A[b], rng, b, L[b], log_every)
 
 
 @njit(cache=True, parallel=True)
-def advance_parallel(n, G, F, P, C, S, A, rng, L, log_every):
+def advance_parallel(n, G, GL, F, P, C, S, A, rng, L, log_every):
     """Advance every stage of the batch by n samples, stages spread over the cores."""
     for b in prange(G.shape[0]):
-        advance_stage(n, G[b], F[b], P[b], C[b], S[b], A[b], rng, b, L[b], log_every)
+        advance_stage(n, G[b], GL[b], F[b], P[b], C[b], S[b], A[b], rng, b, L[b], log_every)

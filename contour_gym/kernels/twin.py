@@ -273,7 +273,7 @@ def _foot(g, px, py, th):
     x, y, dx, dy, ddx, ddy = contour_eval(g, th)
     ex, ey = x - px, y - py
     J = ex * ex + ey * ey
-    for _ in range(30):
+    for _ in range(100):
         grad = ex * dx + ey * dy
         sp2 = dx * dx + dy * dy
         h = sp2 + (ex * ddx + ey * ddy)
@@ -305,7 +305,16 @@ def _foot(g, px, py, th):
     return th, math.sqrt(J)
 
 
-def exact(g, px, py, th_prev, theta, th_hint):
+def _wrap(g, th):
+    if g[G_CLOSED] > 0.5:
+        period = g[G_PERIOD]
+        th = th - period * math.floor(th / period)
+        if th >= period:
+            th -= period
+    return th
+
+
+def exact(g, leaves, px, py, th_prev, theta, th_hint):
     """(distance, parameter) of the exact contour error."""
     if int(g[G_KIND]) == KIND_CIRCLE:
         return abs(math.sqrt(px * px + py * py) - g[G_P0]), theta
@@ -314,11 +323,26 @@ def exact(g, px, py, th_prev, theta, th_hint):
         th, d = _foot(g, px, py, th0)
         if d < best_d:  # ties keep the earlier
             best_th, best_d = th, d
+    # spec: every leaf whose bounding circle reaches closer than best_d, except the one holding the foot
+    home = _wrap(g, best_th)
+    geo = contour_eval(g, best_th)
+    if geo[2] * geo[2] + geo[3] * geo[3] < 1e-24:
+        home = -1.0  # spec: a foot on a cusp does not exempt its leaf
+    for i in range(int(leaves[0])):
+        ta, tb, cx, cy, rad = leaves[1 + 5 * i:6 + 5 * i]
+        if ta <= home <= tb:
+            continue
+        if (px - cx) ** 2 + (py - cy) ** 2 >= (best_d + rad) ** 2:
+            continue
+        th, d = _foot(g, px, py, 0.5 * (ta + tb))
+        if d < best_d:
+            best_th, best_d = th, d
+            home = _wrap(g, best_th)
     return best_d, best_th
 
 
 # --------------------------------------------------------------------------- the loop
-def _advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
+def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     # "Constants computed once per call and stage"
     alpha_v = 1.0 - math.exp(-P[K.P_VEL_W] * TAU_S)
     alpha_eps = 1.0 - math.exp(-C[K.C_WEPS] * TAU_S)
@@ -380,7 +404,7 @@ def _advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
         th_mon, filt_mon, m0, m1 = cee(mon_kind, g, C, p[0], p[1], theta, theta_dot, geo,
                                        S[K.S_THETA_HAT_MON], S[K.S_NEWTON_FILT_MON])
         eps_mon = [m0, m1]
-        estar, th_star = exact(g, p[0], p[1], S[K.S_THETA_STAR], theta, th_hat)
+        estar, th_star = exact(g, leaves, p[0], p[1], S[K.S_THETA_STAR], theta, th_hat)
         if m == 0:
             for i in range(2):
                 S[K.S_EPS_PREV + i] = eps[i]
@@ -498,7 +522,7 @@ def _advance_stage(n, g, F, P, C, S, A, rng, b, L, log_every):
             break
 
 
-def advance_twin(n, G, F, P, C, S, A, rng, L, log_every):
+def advance_twin(n, G, GL, F, P, C, S, A, rng, L, log_every):
     """Advance every stage of the batch by ``n`` samples in place (spec ``advance_serial``).
 
     ``S``, ``A`` (float64, one row per stage), ``rng`` (uint64, one state per stage) and
@@ -506,6 +530,7 @@ def advance_twin(n, G, F, P, C, S, A, rng, L, log_every):
     """
     for b in range(S.shape[0]):
         g = [float(x) for x in G[b]]
+        leaves = [float(x) for x in GL[b]]
         Fb = [float(x) for x in F[b]]
         Pb = [float(x) for x in P[b]]
         Cb = [float(x) for x in C[b]]
@@ -513,7 +538,7 @@ def advance_twin(n, G, F, P, C, S, A, rng, L, log_every):
         Ab = [float(x) for x in A[b]]
         rb = [int(rng[b])]
         Lb = [[float(x) for x in row] for row in L[b]] if log_every > 0 else []
-        _advance_stage(int(n), g, Fb, Pb, Cb, Sb, Ab, rb, 0, Lb, int(log_every))
+        _advance_stage(int(n), g, leaves, Fb, Pb, Cb, Sb, Ab, rb, 0, Lb, int(log_every))
         S[b, :] = Sb
         A[b, :] = Ab
         rng[b] = rb[0]

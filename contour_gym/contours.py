@@ -248,7 +248,8 @@ class Contour:
     def closest(self, points):
         """(theta, distance) of the globally nearest curve point to each point (rad, mm).
 
-        ``points``: (n, 2) or (2,) mm.  theta lies in [0, 2*pi)."""
+        ``points``: (n, 2) or (2,) mm.  theta lies in [0, 2*pi) for a closed curve and in
+        [0, 2*pi] for an open one (whose end points count)."""
         p, single = _as_points(points)
         t, d = self._closest(p)
         return (t[0], d[0]) if single else (t, d)

@@ -60,13 +60,23 @@ def _clamp_parameter(g, theta, theta_ref, window):
 def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_floor, step_max, window):
     """Run n_iter guarded Newton steps on J = |r(theta) - p|^2 / 2 from theta.
 
-    Returns (theta, eps_x, eps_y) with eps = r(theta) - p at the final theta (mm).
+    Returns (theta, eps_x, eps_y) with eps = r(theta) - p (mm) at the iterate nearest to p:
+    near a cusp J is flat and a full step can overshoot, and keeping the best iterate
+    (which costs nothing, every iterate is evaluated anyway) means the estimate is never
+    worse than its start.
     """
     theta = _clamp_parameter(g, theta, theta_ref, window)
+    best_t = theta
+    best_j = np.inf
+    best_ex = 0.0
+    best_ey = 0.0
     for _ in range(n_iter):
         x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
         ex = x - px
         ey = y - py
+        j = ex * ex + ey * ey
+        if j < best_j:
+            best_t, best_j, best_ex, best_ey = theta, j, ex, ey
         grad = ex * dx + ey * dy
         h = dx * dx + dy * dy
         if full_hessian:
@@ -84,7 +94,12 @@ def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_fl
             break
         theta = theta_new
     x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
-    return theta, x - px, y - py
+    ex = x - px
+    ey = y - py
+    # the last iterate stands unless an earlier one is clearly nearer (not by round-off)
+    if ex * ex + ey * ey <= best_j * (1.0 + 1e-6):
+        return theta, ex, ey
+    return best_t, best_ex, best_ey
 
 
 @njit(cache=True)

@@ -42,6 +42,8 @@ def wrap_parameter(g, theta):
         theta = theta - period * np.floor(theta / period)
         if theta >= period:  # floor rounding at the top end
             theta -= period
+        elif theta < 0.0:  # and just below a multiple of the period
+            theta += period
     return theta
 
 

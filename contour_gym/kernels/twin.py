@@ -93,6 +93,8 @@ def contour_eval(g, theta):
         t = t - period * math.floor(t / period)
         if t >= period:
             t -= period
+        elif t < 0.0:
+            t += period
     # segment j with knot_j <= t < knot_{j+1}; the end segments extrapolate
     j = 0
     while j < nseg - 1 and g[k0 + j + 1] <= t:
@@ -219,9 +221,12 @@ def newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state):
 
     def iterate(th0):
         th = clamp(th0)
+        best = (math.inf, th, 0.0, 0.0)  # (J, th, ex, ey) of the nearest iterate so far
         for _ in range(N):
             x, y, dx, dy, ddx, ddy = contour_eval(g, th)
             ex, ey = x - px, y - py  # e = r(th) - p
+            if ex * ex + ey * ey < best[0]:
+                best = (ex * ex + ey * ey, th, ex, ey)
             grad = ex * dx + ey * dy
             h = dx * dx + dy * dy
             if full:
@@ -233,7 +238,10 @@ def newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state):
                 break
             th = th_new
         x, y = contour_eval(g, th)[:2]
-        return th, x - px, y - py
+        ex, ey = x - px, y - py
+        if ex * ex + ey * ey <= best[0] * (1.0 + 1e-6):  # spec: the last stands unless clearly worse
+            return th, ex, ey
+        return best[1], best[2], best[3]
 
     th_warm = th_state + theta_dot * TAU_S
     th, ex, ey = iterate(th_warm)
@@ -311,6 +319,8 @@ def _wrap(g, th):
         th = th - period * math.floor(th / period)
         if th >= period:
             th -= period
+        elif th < 0.0:
+            th += period
     return th
 
 

@@ -1,0 +1,73 @@
+"""The command line: score a recorded trajectory, reproduce (quick) and its JSON contract."""
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from contour_gym.cli import main
+
+
+def test_score_a_circle_trajectory_with_a_known_radial_error(tmp_path, capsys):
+    t = np.linspace(0.0, 2.0, 2001)
+    offset = 0.002 + 0.001 * np.sin(5 * t)  # mm, the exact contour error of each sample
+    x = (10.0 + offset) * np.cos(math.pi * t)
+    y = (10.0 + offset) * np.sin(math.pi * t)
+    log = tmp_path / "run.csv"
+    np.savetxt(log, np.column_stack([t, x, y, np.zeros_like(t)]), delimiter=",", header="t,x,y,u", comments="")
+    assert main(["score", str(log), "--contour", "circle", "--radius", "10", "--json",
+                 "--exclude-before", "0.5"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    keep = t >= 0.5
+    assert out["contour_error_max"] == pytest.approx(offset[keep].max(), abs=1e-12)
+    assert out["contour_error_ave"] == pytest.approx(offset[keep].mean(), abs=1e-12)
+    assert out["samples"] == keep.sum()
+
+
+def test_score_rejects_a_file_without_the_columns(tmp_path, capsys):
+    log = tmp_path / "bad.csv"
+    log.write_text("time,x\n0,1\n")
+    assert main(["score", str(log), "--contour", "circle", "--radius", "10"]) == 2
+    assert "t, x, y" in capsys.readouterr().err
+
+
+def test_score_rejects_a_bad_contour_parameter(tmp_path, capsys):
+    log = tmp_path / "run.csv"
+    log.write_text("t,x,y\n0,1,0\n")
+    assert main(["score", str(log), "--contour", "circle", "--radius", "-1"]) == 2
+    assert "radius" in capsys.readouterr().err
+
+
+def test_reproduce_quick_writes_the_json_contract(tmp_path):
+    out = tmp_path / "rep"
+    assert main(["reproduce", "--quick", "--out", str(out), "--no-progress"]) == 0
+    data = json.loads((out / "reproduce.json").read_text())
+    f11 = data["fig11"][0]
+    assert set(f11) >= {"preset", "iterations", "delta_max_um", "delta_ave_um"}
+    f12 = data["fig12"][0]
+    assert set(f12) >= {"preset", "K", "static", "newton"} and set(f12["static"]) == {"delta_max_um", "delta_ave_um"}
+    f13 = data["fig13"][0]
+    assert f13["set"] in ("R_pi", "R_2pi")
+    for ctrl in ("mf", "vg", "ismc"):
+        assert {"contour_error_max_um", "contour_error_ave_um"} <= set(f13[ctrl])
+    ast = data["astroid"][0]
+    assert set(ast) >= {"preset", "controller", "cee", "delta_max_um", "delta_ave_um",
+                        "contour_error_max_um", "contour_error_ave_um"}
+    sw = data["cee_sweep"][0]
+    assert set(sw) >= {"contour", "lag_mm", "cee", "delta_max_um", "delta_ave_um"}
+    assert {r["preset"] for r in data["fig13"]} == {"ideal", "lab"}
+    for name in ("fig11.png", "fig12.png", "fig13.png", "fig17_lab.png", "fig16_ideal.png", "fig13.csv",
+                 "cee_sweep.csv"):
+        assert os.path.getsize(out / name) > 1000, name
+    # every number in the file is finite
+    def walk(x):
+        if isinstance(x, dict):
+            for v in x.values():
+                walk(v)
+        elif isinstance(x, list):
+            for v in x:
+                walk(v)
+        elif isinstance(x, float):
+            assert math.isfinite(x)
+    walk(data)

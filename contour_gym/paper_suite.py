@@ -253,17 +253,19 @@ def cee_sweep(lags: Sequence[float] = (0.1, 0.5, 1.0, 2.0, 5.0), radii_ks: Optio
 
 
 # ------------------------------------------------------------------------------ summaries
-#: delta below this (um) is float64 round-off of mm positions; ratios divide by at least this
-DELTA_FLOOR_UM = 1e-6
+#: a delta below this (um) is float64 round-off: about 100 times the spacing of doubles near
+#: 40 mm (9e-15 mm); ratios of deltas take at least this on both sides
+DELTA_FLOOR_UM = 1e-9
 
 
 def fig12_factors(rows: List[Dict]) -> Dict[str, float]:
     """Mean over K of static/newton for delta_max and delta_ave (the paper: 37 and 81).
 
-    A Newton delta under DELTA_FLOOR_UM counts as the floor, so the factor is a lower bound there;
-    ``newton_at_floor`` counts those rows."""
+    A delta under DELTA_FLOOR_UM counts as the floor on either side (so two round-off
+    values give 1, and a Newton value at the floor makes the factor a lower bound);
+    ``newton_at_floor`` counts the rows whose Newton delta_max is at the floor."""
     def ratio(key):
-        r = [row["static"][key] / max(row["newton"][key], DELTA_FLOOR_UM) for row in rows]
+        r = [max(row["static"][key], DELTA_FLOOR_UM) / max(row["newton"][key], DELTA_FLOOR_UM) for row in rows]
         return float(np.mean(r))
     at_floor = sum(row["newton"]["delta_max_um"] < DELTA_FLOOR_UM for row in rows)
     return {"delta_max_factor": ratio("delta_max_um"), "delta_ave_factor": ratio("delta_ave_um"),

@@ -40,6 +40,17 @@ def _quantize(x, lsb):
 
 
 # --------------------------------------------------------------------------- geometry
+def _wrap(g, th):
+    if g[G_CLOSED] > 0.5:
+        period = g[G_PERIOD]
+        th = th - period * math.floor(th / period)
+        if th >= period:
+            th -= period
+        elif th < 0.0:
+            th += period
+    return th
+
+
 def contour_eval(g, theta):
     """(x, y, x', y', x'', y'') of packed row ``g`` at ``theta``; derivatives derived by hand."""
     kind = int(g[G_KIND])
@@ -87,14 +98,7 @@ def contour_eval(g, theta):
     nseg = int(g[G_P0])
     k0 = G_P0 + 1
     c0 = k0 + nseg + 1
-    t = theta
-    if g[G_CLOSED] > 0.5:  # periodic: map into [0, period)
-        period = g[G_PERIOD]
-        t = t - period * math.floor(t / period)
-        if t >= period:
-            t -= period
-        elif t < 0.0:
-            t += period
+    t = _wrap(g, theta)  # periodic: map into [0, period)
     # segment j with knot_j <= t < knot_{j+1}; the end segments extrapolate
     j = 0
     while j < nseg - 1 and g[k0 + j + 1] <= t:
@@ -311,17 +315,6 @@ def _foot(g, px, py, th):
         if moved < 1e-15 * (1.0 + abs(th)):
             break
     return th, math.sqrt(J)
-
-
-def _wrap(g, th):
-    if g[G_CLOSED] > 0.5:
-        period = g[G_PERIOD]
-        th = th - period * math.floor(th / period)
-        if th >= period:
-            th -= period
-        elif th < 0.0:
-            th += period
-    return th
 
 
 def exact(g, leaves, px, py, th_prev, theta, th_hint):

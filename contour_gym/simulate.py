@@ -89,11 +89,13 @@ class Batch:
             self.S[b, K.S_POS + 1] = y0
             for col in (K.S_THETA_HAT, K.S_THETA_HAT_MON, K.S_THETA_STAR, K.S_THETA_REF):
                 self.S[b, col] = theta0
+            self.S[b, K.S_M_END] = spec.feed.n_samples
             self.A[b] = 0.0
             self.rng[b] = seed_state(spec.seed if seed is None else seed)
 
     def advance(self, n: int, log_every: int = 0) -> Optional[np.ndarray]:
-        """Advance every running stage by n samples; returns the log (B, rows, NL) when log_every > 0."""
+        """Advance every running stage by n samples, none past the end of its run (S_M_END, set by
+        reset to the feed's length; zero it to run on); returns the log (B, rows, NL) when log_every > 0."""
         if log_every > 0:
             log = np.full((self.size, -(-n // log_every), K.NL), np.nan)
         else:
@@ -103,23 +105,11 @@ class Batch:
         kernel(int(n), self.G, self.GL, self.F, self.P, self.C, self.S, self.A, self.rng, log, int(log_every))
         return log if log_every > 0 else None
 
-    def run(self, log_every: int = 0) -> Optional[np.ndarray]:
-        """Run every stage to the end of its feed (the longest run sets n; shorter ones stop early)."""
-        n_each = np.array([s.feed.n_samples for s in self.specs])
-        if np.all(n_each == n_each[0]):
-            return self.advance(int(n_each[0]), log_every)
-        # different lengths: run the batch per group of equal length so none overruns its contour
-        logs = [None] * self.size
-        for n in np.unique(n_each):
-            saved_status = self.S[:, K.S_STATUS].copy()
-            self.S[n_each != n, K.S_STATUS] = -1.0  # park the others for this call
-            log = self.advance(int(n), log_every)
-            parked = n_each != n
-            self.S[parked, K.S_STATUS] = saved_status[parked]
-            if log is not None:
-                for b in np.flatnonzero(~parked):
-                    logs[b] = log[b]
-        return logs if log_every > 0 else None
+    def run(self, log_every: int = 0):
+        """Run every stage to the end of its feed; with log_every > 0 returns the log (B, rows, NL)."""
+        n_each = np.array([s.feed.n_samples for s in self.specs], dtype=float)
+        self.S[:, K.S_M_END] = n_each  # a shorter run stops at its own end
+        return self.advance(int(n_each.max()), log_every)
 
     @property
     def status(self) -> np.ndarray:

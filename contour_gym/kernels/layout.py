@@ -102,13 +102,15 @@ S_VERR = S_PERR + 2  # last velocity error (mm/s), 2 columns
 S_SIGMA = S_VERR + 2  # last sliding variable (mm/s), 2 columns
 S_THETA_REF = S_SIGMA + 2  # last reference parameter (rad)
 S_PMEAS = S_THETA_REF + 1  # last measured position (mm), 2 columns
-NS = S_PMEAS + 2
+S_M_END = S_PMEAS + 2  # the stage stops (still running) when S_M reaches this; 0 = never
+NS = S_M_END + 1
 
 STATUS_RUNNING = 0
 STATUS_DIVERGED = 1  # the exact contour error passed C_ERR_LIMIT
 STATUS_NONFINITE = 2  # a state turned non-finite
 
-# ---- accumulators A (only samples with t >= the feed ramp count)
+# ---- accumulators A: the run's (only samples with t >= the feed ramp count) and a window's
+# (A_WIN_*: every sample, the ramp included, since the caller last zeroed them)
 A_COUNT = 0
 A_ESTAR_SUM = 1  # sum of |eps*| (mm)
 A_ESTAR_MAX = 2
@@ -119,9 +121,16 @@ A_DMON_MAX = 6
 A_TRK_SQ = 7  # sum of squared axis tracking error (mm^2), 2 columns
 A_ABSU_SUM = 9  # sum over samples and axes of |u| (V)
 A_TV_U = 10  # total variation of u summed over axes (V)
-A_WIN_ESTAR_MAX = 11  # maxima since the caller last zeroed them (a window)
+A_WIN_ESTAR_MAX = 11
 A_WIN_DELTA_MAX = 12
-NA = 13
+A_WIN_COUNT = 13
+A_WIN_ESTAR_SUM = 14
+A_WIN_TRK_SQ = 15  # summed over both axes (mm^2)
+A_WIN_ABSU_SUM = 16
+A_WIN_TV_U = 17
+NA = 18
+WINDOW_COLUMNS = (A_WIN_ESTAR_MAX, A_WIN_DELTA_MAX, A_WIN_COUNT, A_WIN_ESTAR_SUM, A_WIN_TRK_SQ, A_WIN_ABSU_SUM,
+                  A_WIN_TV_U)
 
 # ---- log L
 LOG_T = 0

@@ -100,6 +100,8 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         if S[S_STATUS] != STATUS_RUNNING:
             break
         m = int(S[S_M])
+        if S[S_M_END] > 0.0 and m >= S[S_M_END]:
+            break
         t = m * TAU_S
         # 1. reference
         theta, theta_dot, theta_ddot = feed(F, t)
@@ -198,22 +200,32 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         finite = finite and _is_finite(p0) and _is_finite(p1) and _is_finite(v0) and _is_finite(v1)
         finite = finite and _is_finite(estar) and _is_finite(ex) and _is_finite(ey) and _is_finite(th_hat)
         # 6. metrics, log, stop
-        if t >= F[F_RAMP] and finite:
-            A[A_COUNT] += 1.0
-            A[A_ESTAR_SUM] += estar
-            A[A_ESTAR_MAX] = max(A[A_ESTAR_MAX], estar)
-            A[A_WIN_ESTAR_MAX] = max(A[A_WIN_ESTAR_MAX], estar)
+        if finite:
             delta = abs(np.sqrt(ex * ex + ey * ey) - estar)
-            A[A_DELTA_SUM] += delta
-            A[A_DELTA_MAX] = max(A[A_DELTA_MAX], delta)
+            trk_x = perr_x * perr_x
+            trk_y = perr_y * perr_y
+            absu = abs(u_new_0) + abs(u_new_1)
+            tv = abs(u_new_0 - S[S_U]) + abs(u_new_1 - S[S_U + 1])
+            A[A_WIN_COUNT] += 1.0
+            A[A_WIN_ESTAR_SUM] += estar
+            A[A_WIN_ESTAR_MAX] = max(A[A_WIN_ESTAR_MAX], estar)
             A[A_WIN_DELTA_MAX] = max(A[A_WIN_DELTA_MAX], delta)
-            dmon = abs(np.sqrt(mx * mx + my * my) - estar)
-            A[A_DMON_SUM] += dmon
-            A[A_DMON_MAX] = max(A[A_DMON_MAX], dmon)
-            A[A_TRK_SQ] += perr_x * perr_x
-            A[A_TRK_SQ + 1] += perr_y * perr_y
-            A[A_ABSU_SUM] += abs(u_new_0) + abs(u_new_1)
-            A[A_TV_U] += abs(u_new_0 - S[S_U]) + abs(u_new_1 - S[S_U + 1])
+            A[A_WIN_TRK_SQ] += trk_x + trk_y
+            A[A_WIN_ABSU_SUM] += absu
+            A[A_WIN_TV_U] += tv
+            if t >= F[F_RAMP]:
+                A[A_COUNT] += 1.0
+                A[A_ESTAR_SUM] += estar
+                A[A_ESTAR_MAX] = max(A[A_ESTAR_MAX], estar)
+                A[A_DELTA_SUM] += delta
+                A[A_DELTA_MAX] = max(A[A_DELTA_MAX], delta)
+                dmon = abs(np.sqrt(mx * mx + my * my) - estar)
+                A[A_DMON_SUM] += dmon
+                A[A_DMON_MAX] = max(A[A_DMON_MAX], dmon)
+                A[A_TRK_SQ] += trk_x
+                A[A_TRK_SQ + 1] += trk_y
+                A[A_ABSU_SUM] += absu
+                A[A_TV_U] += tv
         if log_every > 0 and i % log_every == 0 and i // log_every < n_log:
             row = i // log_every
             L[row, LOG_T] = t

@@ -362,6 +362,8 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         if S[K.S_STATUS] != 0.0:
             break
         m = int(S[K.S_M])
+        if S[K.S_M_END] > 0.0 and m >= S[K.S_M_END]:  # the stage's run is over
+            break
         t = m * TAU_S
 
         # 1. feed and reference
@@ -461,15 +463,21 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         # 7. metrics (after the ramp)
         eps_abs = math.sqrt(eps[0] * eps[0] + eps[1] * eps[1])
         mon_abs = math.sqrt(eps_mon[0] * eps_mon[0] + eps_mon[1] * eps_mon[1])
-        if t >= T and finite:
+        delta = abs(eps_abs - estar)
+        if finite:  # the window: every sample
+            A[K.A_WIN_COUNT] += 1.0
+            A[K.A_WIN_ESTAR_SUM] += estar
+            A[K.A_WIN_ESTAR_MAX] = max(A[K.A_WIN_ESTAR_MAX], estar)
+            A[K.A_WIN_DELTA_MAX] = max(A[K.A_WIN_DELTA_MAX], delta)
+            A[K.A_WIN_TRK_SQ] += perr[0] * perr[0] + perr[1] * perr[1]
+            A[K.A_WIN_ABSU_SUM] += abs(u[0]) + abs(u[1])
+            A[K.A_WIN_TV_U] += abs(u[0] - S[K.S_U]) + abs(u[1] - S[K.S_U + 1])
+        if t >= T and finite:  # the run: after the ramp
             A[K.A_COUNT] += 1.0
             A[K.A_ESTAR_SUM] += estar
             A[K.A_ESTAR_MAX] = max(A[K.A_ESTAR_MAX], estar)
-            A[K.A_WIN_ESTAR_MAX] = max(A[K.A_WIN_ESTAR_MAX], estar)
-            delta = abs(eps_abs - estar)
             A[K.A_DELTA_SUM] += delta
             A[K.A_DELTA_MAX] = max(A[K.A_DELTA_MAX], delta)
-            A[K.A_WIN_DELTA_MAX] = max(A[K.A_WIN_DELTA_MAX], delta)
             dmon = abs(mon_abs - estar)
             A[K.A_DMON_SUM] += dmon
             A[K.A_DMON_MAX] = max(A[K.A_DMON_MAX], dmon)

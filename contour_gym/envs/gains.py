@@ -1,0 +1,75 @@
+"""The action: one entry in [-1, 1] per tuned gain, log-scaled around the paper's value.
+
+gain = paper_value * span ** action, so action 0 is exactly the paper's gain and the
+ends of the box are paper_value / span and paper_value * span (span = 4 by default).
+Gains apply to both axes alike. Units: gamma (-), a and b (1/s), kappa (-), mu (mm/s).
+"""
+import math
+from typing import Dict, Sequence, Tuple
+
+import numpy as np
+
+from ..kernels import layout as K
+from ..validation import check_range
+
+#: the paper's gains (Section IV) and the kernel columns each one sets
+PAPER_GAINS: Dict[str, float] = {"gamma": 20.0, "a": 20.0, "b": 20.0, "kappa": 4.0, "mu": 0.125}
+GAIN_COLUMNS: Dict[str, Tuple[int, ...]] = {
+    "gamma": (K.C_GAMMA,),
+    "a": (K.C_A, K.C_A + 1),
+    "b": (K.C_B, K.C_B + 1),
+    "kappa": (K.C_KAPPA, K.C_KAPPA + 1),
+    "mu": (K.C_MU, K.C_MU + 1),
+}
+GAIN_NAMES = tuple(PAPER_GAINS)
+
+
+class GainMap:
+    """Maps actions to gains for the tuned subset of GAIN_NAMES, and writes them into C rows."""
+
+    def __init__(self, tuned: Sequence[str], span: float = 4.0, paper: Dict[str, float] = None) -> None:
+        tuned = tuple(tuned)
+        if len(tuned) == 0:
+            raise ValueError("tuned_gains = () must name at least one of " + ", ".join(GAIN_NAMES))
+        for name in tuned:
+            if name not in PAPER_GAINS:
+                raise ValueError(f"tuned_gains entry {name!r} is not one of {', '.join(GAIN_NAMES)}")
+        if len(set(tuned)) != len(tuned):
+            raise ValueError(f"tuned_gains = {tuned!r} names a gain twice")
+        self.tuned = tuned
+        self.span = check_range("gain_span", span, 1.0, 1e3, low_open=True)
+        self.paper = dict(PAPER_GAINS if paper is None else paper)
+        self.base = np.array([self.paper[n] for n in tuned])
+        self.log_span = math.log(self.span)
+        # flat column list and, per column, which action entry feeds it
+        self.columns = np.array([c for n in tuned for c in GAIN_COLUMNS[n]], dtype=np.int64)
+        self.column_source = np.array([i for i, n in enumerate(tuned) for _ in GAIN_COLUMNS[n]], dtype=np.int64)
+
+    @property
+    def size(self) -> int:
+        return len(self.tuned)
+
+    def bounds(self) -> Dict[str, Tuple[float, float]]:
+        """Each tuned gain's range (low, high)."""
+        return {n: (b / self.span, b * self.span) for n, b in zip(self.tuned, self.base)}
+
+    def gains(self, action: np.ndarray) -> np.ndarray:
+        """Gains for an action (clipped to [-1, 1]); shape (..., size)."""
+        return self.base * np.exp(self.log_span * np.clip(action, -1.0, 1.0))
+
+    def action(self, gains: np.ndarray) -> np.ndarray:
+        """The action that gives these gains (inverse of gains())."""
+        return np.log(np.asarray(gains) / self.base) / self.log_span
+
+    def write(self, C: np.ndarray, gains: np.ndarray) -> None:
+        """Write gains (B, size) into the controller rows C (B, NC), both axes alike."""
+        C[:, self.columns] = gains[:, self.column_source]
+
+
+def gain_observation(C: np.ndarray, paper: Dict[str, float], span: float) -> np.ndarray:
+    """log(gain / paper) / log(span) of every gain in GAIN_NAMES, axis 1's value (B, 5)."""
+    cols = [GAIN_COLUMNS[n][0] for n in GAIN_NAMES]
+    base = np.array([paper[n] for n in GAIN_NAMES])
+    with np.errstate(divide="ignore"):
+        out = np.log(np.maximum(C[:, cols], 1e-300) / base) / math.log(span)
+    return np.clip(out, -10.0, 10.0)

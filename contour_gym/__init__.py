@@ -1,2 +1,12 @@
-"""contour-gym: the Ghaffari-Ulsoy two-axis contouring stage as a Gymnasium environment."""
+"""contour-gym: the Ghaffari-Ulsoy two-axis contouring stage as a Gymnasium environment.
+
+``import contour_gym`` registers the environment ids (contour_gym/Contouring-v0, Circle-v0,
+Astroid-v0, PaperSuite-v0, Randomized-v0).
+"""
 __version__ = "0.1.0"
+
+from . import envs  # noqa: E402,F401  (registers the ids)
+from .envs import ContouringEnv, ContouringVectorEnv  # noqa: E402
+from .policies import ReferencePolicy  # noqa: E402
+
+__all__ = ["ContouringEnv", "ContouringVectorEnv", "ReferencePolicy", "envs"]

@@ -62,14 +62,22 @@ def _log(progress: bool, msg: str) -> None:
 
 
 # ----------------------------------------------------------------------------- cases
-def _benchmark_batch(radii: Sequence[float], parallel: Optional[bool] = None):
-    """A Batch of circles (mm) at omega = pi rad/s with the default controller and the ideal plant."""
+def _benchmark_batch(radii: Sequence[float], samples_needed: int, parallel: Optional[bool] = None):
+    """A Batch of circles (mm) at omega = pi rad/s with the default controller and the ideal plant.
+
+    The feed has enough passes of the circle that no stage reaches the end of its run
+    (S_M_END) within ``samples_needed`` samples.
+    """
     from . import contours
     from .config import ControllerConfig, FeedConfig, PlantConfig
+    from .kernels import layout as K
     from .simulate import Batch, StageSpec
 
+    omega = math.pi
+    revolutions = float(math.ceil(samples_needed * K.TAU_S * omega / (2.0 * math.pi)) + 1)
+    feed = FeedConfig(omega=omega, revolutions=revolutions)
     specs = [
-        StageSpec(contours.make("circle", radius=float(r)), feed=FeedConfig(omega=math.pi),
+        StageSpec(contours.make("circle", radius=float(r)), feed=feed,
                   plant=PlantConfig(), controller=ControllerConfig(), seed=i)
         for i, r in enumerate(radii)
     ]
@@ -142,12 +150,13 @@ def measure_kernel_and_twin(kernel_samples: int, python_samples: int, repeats: i
     else:
         twin_error = None
 
-    kb = _benchmark_batch([10.0], parallel=False)
+    needed = WARMUP_SAMPLES + repeats * max(kernel_samples, python_samples)
+    kb = _benchmark_batch([10.0], needed, parallel=False)
     _check_case(kb)
     t0 = time.perf_counter()
     advance_serial(WARMUP_SAMPLES, *_kernel_args(advance_serial, kb))  # compiles (or loads the cache) and runs the ramp
     warmup_s = time.perf_counter() - t0
-    tb = _benchmark_batch([10.0], parallel=False)
+    tb = _benchmark_batch([10.0], needed, parallel=False)
     for name in ("S", "A", "rng"):  # the twin starts from the same steady state
         getattr(tb, name)[...] = getattr(kb, name)
 
@@ -184,9 +193,9 @@ def measure_batched(total_samples: int, repeats: int, progress: bool = False) ->
     for stages in STAGE_COUNTS:
         # radii 8 ... 12 mm spread over the batch (one stage: 10 mm), all at omega = pi rad/s
         radii = [10.0] if stages == 1 else list(np.linspace(8.0, 12.0, stages))
-        batch = _benchmark_batch(radii, parallel=True)
-        advance_parallel(WARMUP_SAMPLES, *_kernel_args(advance_parallel, batch))  # compile/load once, then past the ramp
         n = max(1, int(round(total_samples / stages)))
+        batch = _benchmark_batch(radii, WARMUP_SAMPLES + repeats * n, parallel=True)
+        advance_parallel(WARMUP_SAMPLES, *_kernel_args(advance_parallel, batch))  # compile/load once, then past the ramp
         runs = [_timed_advance(advance_parallel, n, batch) for _ in range(repeats)]
         sps = _median([x["samples_per_s"] for x in runs])
         # CPU seconds this process got per wall second (all threads): ~threads when the cores
@@ -234,32 +243,62 @@ def _start_once(cache_dir: str) -> Dict[str, Any]:
     return out
 
 
-def measure_start(repeats: int, progress: bool = False) -> Dict[str, Any]:
-    """cold_start_s / warm_start_s: each repeat is a new empty cache dir, used cold then warm."""
-    cold, warm = [], []
+def _source_stamp() -> Dict[str, float]:
+    """Modification times of the package's sources (numba's cache index is keyed on them)."""
+    out = {}
+    for root, _, files in os.walk(os.path.join(_REPO_ROOT, "contour_gym")):
+        for f in files:
+            if f.endswith(".py"):
+                path = os.path.join(root, f)
+                try:
+                    out[path] = os.stat(path).st_mtime
+                except OSError:
+                    pass
+    return out
+
+
+def measure_start(repeats: int, progress: bool = False, max_retries: int = 3) -> Dict[str, Any]:
+    """cold_start_s / warm_start_s: each repeat is a new empty cache dir, used cold then warm.
+
+    A pair is measured again (at most ``max_retries`` times per repeat) when a source file
+    of the package changed between its cold and warm run, or when the warm run compiled
+    advance_serial or the cold run found it cached: then the pair did not measure what
+    it says (this happens while someone edits the tree); the number of such retries is
+    reported in raw["start_retries"].
+    """
+    cold, warm, retries = [], [], 0
     for r in range(repeats):
-        cache_dir = tempfile.mkdtemp(prefix="contour_gym_bench_cache_")
-        try:
-            cold.append(_start_once(cache_dir))
-            warm.append(_start_once(cache_dir))
-        finally:
-            shutil.rmtree(cache_dir, ignore_errors=True)
-        _log(progress, f"  repeat {r + 1}/{repeats}: cold {cold[-1]['seconds']:.2f} s, warm {warm[-1]['seconds']:.2f} s")
-    for name, runs, want_hits in (("cold", cold, False), ("warm", warm, True)):
-        for x in runs:
-            if x["status"] != 0:
-                raise RuntimeError(f"{name} start: the stage stopped with status {x['status']}")
-            if want_hits and (x["cache_hits"] == 0 or x["cache_misses"] > 0):
-                raise RuntimeError(f"warm start did not use the cache: {x}")
-            if not want_hits and x["cache_hits"] > 0:
-                raise RuntimeError(f"cold start found a cache: {x}")
+        for attempt in range(max_retries + 1):
+            cache_dir = tempfile.mkdtemp(prefix="contour_gym_bench_cache_")
+            try:
+                stamp = _source_stamp()
+                c = _start_once(cache_dir)
+                w = _start_once(cache_dir)
+                changed = _source_stamp() != stamp
+            finally:
+                shutil.rmtree(cache_dir, ignore_errors=True)
+            for name, x in (("cold", c), ("warm", w)):
+                if x["status"] != 0:
+                    raise RuntimeError(f"{name} start: the stage stopped with status {x['status']}")
+            valid = not changed and c["cache_hits"] == 0 and w["cache_hits"] > 0 and w["cache_misses"] == 0
+            if valid:
+                break
+            retries += 1
+            why = "the sources changed" if changed else f"cache hits/misses cold {c['cache_hits']}/{c['cache_misses']}, " \
+                f"warm {w['cache_hits']}/{w['cache_misses']}"
+            _log(progress, f"  repeat {r + 1}: pair not valid ({why}); measuring it again")
+        else:
+            raise RuntimeError(f"start-up repeat {r + 1}: no valid cold/warm pair in {max_retries + 1} attempts")
+        cold.append(c)
+        warm.append(w)
+        _log(progress, f"  repeat {r + 1}/{repeats}: cold {c['seconds']:.2f} s, warm {w['seconds']:.2f} s")
     return {
         "cold_start_s": _median([x["seconds"] for x in cold]),
         "warm_start_s": _median([x["seconds"] for x in warm]),
         "cold_start_process_s": _median([x["process_wall_s"] for x in cold]),
         "warm_start_process_s": _median([x["process_wall_s"] for x in warm]),
         "raw": {"cold_start_s": [x["seconds"] for x in cold], "warm_start_s": [x["seconds"] for x in warm],
-                "warm_cache_hits": [x["cache_hits"] for x in warm]},
+                "warm_cache_hits": [x["cache_hits"] for x in warm], "start_retries": retries},
     }
 
 
@@ -384,6 +423,9 @@ def format_table(r: Dict[str, Any]) -> str:
                      f"{p['samples_per_s'] / r['kernel_samples_per_s']:>9.2f}  {p['cpu_per_wall']:>8.2f}")
     lines.append("  (cpu/wall: CPU seconds the process got per wall second over its threads; "
                  f"{r['threads']} means every thread had a core)")
+    if r["raw"].get("start_retries"):
+        lines.append(f"start-up pairs measured again because the tree changed or the cache was not "
+                     f"what it should be: {r['raw']['start_retries']}")
     if r["raw"].get("twin_error"):
         lines.append(f"\ntwin not measured: {r['raw']['twin_error']}")
     lines.append(f"\nbenchmark wall time {r['bench_wall_s']:.0f} s")

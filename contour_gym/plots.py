@@ -1,13 +1,10 @@
-"""Matplotlib figures of the reproduction (Agg backend; PNG files). Errors are drawn in micrometres."""
+"""Matplotlib figures of the reproduction (PNG files). Errors are drawn in micrometres."""
 from typing import Dict, List, Sequence
 
-import matplotlib
+import matplotlib.pyplot as plt  # matplotlib picks a headless backend itself where there is no display
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .kernels import layout as K  # noqa: E402
+from .kernels import layout as K
 
 
 def _nearest(contour, log: np.ndarray):

@@ -46,6 +46,31 @@ def pack_rows(rows: Sequence[np.ndarray]) -> np.ndarray:
     return out
 
 
+def _put_row(arr: np.ndarray, index: int, row: np.ndarray) -> np.ndarray:
+    """Write a row into a zero-padded array, widening the array when the row is longer."""
+    if len(row) > arr.shape[1]:
+        wider = np.zeros((arr.shape[0], len(row)))
+        wider[:, : arr.shape[1]] = arr
+        arr = wider
+    arr[index] = 0.0
+    arr[index, : len(row)] = row
+    return arr
+
+
+_LEAF_CACHE: Dict[bytes, np.ndarray] = {}
+
+
+def leaf_table_cached(contour) -> np.ndarray:
+    """leaf_table of a contour, remembered by its packed row (resets often redraw the same ones)."""
+    key = contour.packed().tobytes()
+    table = _LEAF_CACHE.get(key)
+    if table is None:
+        if len(_LEAF_CACHE) > 256:
+            _LEAF_CACHE.clear()
+        table = _LEAF_CACHE[key] = leaf_table(contour)
+    return table
+
+
 def seed_state(seed: int) -> np.uint64:
     """The noise generator's start state for a seed, through numpy's SeedSequence."""
     return np.random.SeedSequence(seed).generate_state(1, dtype=np.uint64)[0]
@@ -63,7 +88,7 @@ class Batch:
         self.specs = list(specs)
         self.parallel = parallel
         self.G = pack_rows([s.contour.packed() for s in self.specs])
-        self.GL = pack_rows([leaf_table(s.contour) for s in self.specs])
+        self.GL = pack_rows([leaf_table_cached(s.contour) for s in self.specs])
         self.F = np.stack([s.feed.pack() for s in self.specs])
         self.P = np.stack([s.plant.pack() for s in self.specs])
         self.C = np.stack([s.controller.pack() for s in self.specs])
@@ -72,6 +97,16 @@ class Batch:
         self.rng = np.zeros(len(self.specs), dtype=np.uint64)
         self._no_log = np.zeros((len(self.specs), 0, K.NL))
         self.reset()
+
+    def set_stage(self, index: int, spec: StageSpec, seed: Optional[int] = None) -> None:
+        """Give stage ``index`` a new spec (contour, feed, plant, controller) and reset it."""
+        self.specs[index] = spec
+        self.G = _put_row(self.G, index, spec.contour.packed())
+        self.GL = _put_row(self.GL, index, leaf_table_cached(spec.contour))
+        self.F[index] = spec.feed.pack()
+        self.P[index] = spec.plant.pack()
+        self.C[index] = spec.controller.pack()
+        self.reset(index, seed)
 
     @property
     def size(self) -> int:

@@ -1,0 +1,97 @@
+"""A thin stable-baselines3 VecEnv over a Gymnasium VectorEnv with next-step autoreset.
+
+SB3 expects same-step autoreset: when an episode ends, the returned observation is
+already the next episode's first one and the last one goes in
+``infos[i]["terminal_observation"]``. The native ContouringVectorEnv resets on the
+step after; this adapter performs that reset step itself, right away, so the
+trajectories are the same and SB3 sees its own convention.
+"""
+from typing import Any, List, Optional, Sequence
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+
+def _unstack(info: dict, index: int, n: int) -> dict:
+    out = {}
+    for key, value in info.items():
+        if key.startswith("_"):
+            continue
+        mask = info.get("_" + key)
+        if mask is not None and not mask[index]:
+            continue
+        if isinstance(value, dict):
+            out[key] = _unstack(value, index, n)
+        elif isinstance(value, np.ndarray) and value.shape[:1] == (n,):
+            out[key] = value[index].item() if value.ndim == 1 else value[index]
+        else:
+            out[key] = value
+    return out
+
+
+class SB3VecEnv(VecEnv):
+    """stable-baselines3 view of a Gymnasium VectorEnv (e.g. ContouringVectorEnv)."""
+
+    def __init__(self, vector_env) -> None:
+        self.venv = vector_env
+        super().__init__(vector_env.num_envs, vector_env.single_observation_space, vector_env.single_action_space)
+        self._actions: Optional[np.ndarray] = None
+        self._seeds: List[Optional[int]] = [None] * self.num_envs
+
+    # -- SB3 API
+    def reset(self) -> np.ndarray:
+        seed = self._seeds if any(s is not None for s in self._seeds) else None
+        obs, _ = self.venv.reset(seed=seed)
+        self._seeds = [None] * self.num_envs
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self):
+        n = self.num_envs
+        obs, reward, terminated, truncated, info = self.venv.step(self._actions)
+        done = terminated | truncated
+        infos = [_unstack(info, i, n) for i in range(n)]
+        for i in range(n):
+            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        if done.any():
+            terminal = obs.copy()
+            # the next-step reset, done now: the ended stages restart, the others stand still
+            # (they are parked for this call, so no sample of theirs is simulated)
+            obs = self._reset_done(done)
+            for i in np.flatnonzero(done):
+                infos[i]["terminal_observation"] = terminal[i]
+        return obs, reward.astype(np.float32), done, infos
+
+    def _reset_done(self, done: np.ndarray) -> np.ndarray:
+        task = self.venv.task
+        for i in np.flatnonzero(done):
+            task.reset_stage(i)
+        self.venv._prev_done[:] = False
+        return task.obs.copy()
+
+    def seed(self, seed: Optional[int] = None) -> Sequence[Optional[int]]:
+        self._seeds = [None if seed is None else seed + i for i in range(self.num_envs)]
+        return self._seeds
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices=None) -> List[Any]:
+        value = getattr(self.venv, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> List[Any]:
+        result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+        return [result for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> List[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[Optional[np.ndarray]]:
+        frames = self.venv.render()
+        return list(frames) if frames is not None else [None] * self.num_envs

@@ -1,0 +1,31 @@
+"""Gymnasium environments for online gain tuning; importing this module registers the ids."""
+from gymnasium.envs.registration import register, registry
+
+from .contouring_env import ContouringEnv
+from .task import RewardConfig
+from .vector_env import ContouringVectorEnv
+
+ENV_IDS = {
+    "contour_gym/Contouring-v0": {},
+    "contour_gym/Circle-v0": {"contour": "circle"},
+    "contour_gym/Astroid-v0": {"contour": "astroid"},
+    "contour_gym/PaperSuite-v0": {"suite": "paper"},
+    "contour_gym/Randomized-v0": {"suite": "randomized"},
+}
+
+
+def register_envs() -> None:
+    for env_id, kwargs in ENV_IDS.items():
+        if env_id in registry:
+            continue
+        register(
+            id=env_id,
+            entry_point="contour_gym.envs.contouring_env:ContouringEnv",
+            vector_entry_point="contour_gym.envs.vector_env:ContouringVectorEnv",
+            kwargs=dict(kwargs),
+        )
+
+
+register_envs()
+
+__all__ = ["ContouringEnv", "ContouringVectorEnv", "RewardConfig", "ENV_IDS", "register_envs"]

@@ -1,0 +1,175 @@
+"""The single-stage Gymnasium environment."""
+from typing import Any, Dict, Optional
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..kernels import layout as K
+from ..kernels.observe import OBS_BOUND
+from .options import build_task
+from .render import Renderer
+
+INFO_METRIC_KEYS = ("contour_error_max", "contour_error_ave", "estimation_error_max", "estimation_error_ave",
+                    "tracking_rms", "effort", "chatter")
+
+
+class ContouringEnv(gym.Env):
+    """
+    ## Description
+
+    A two-axis servo stage (Ghaffari and Ulsoy's identified axis models with stick-slip
+    friction, simulated at 10 kHz) contours a reference curve under the modified-feedback
+    integral sliding mode controller (MF-ISMC) with the Newton contour error estimate. Every
+    decision period (default 10 ms, 100 samples) the agent sets the controller's gains:
+    the cross-coupling gain gamma and the ISMC gains a, b, kappa, mu. The goal is a small
+    contour error (the distance from the measured position to the curve) without giving
+    up axis tracking or chattering the drive. Units: mm, s, V.
+
+    ## Action Space
+
+    `Box(-1, 1, (n,), float32)`, one entry per tuned gain (`tuned_gains`, default all five
+    for MF-ISMC), log-scaled around the paper's value: gain = paper * span ** action, with
+    span = `gain_span` (default 4). The zero action is exactly the paper's gains.
+
+    | entry | gain | paper value | range (span 4) |
+    |-------|------|-------------|----------------|
+    | gamma | cross-coupling gain | 20 | [5, 80] |
+    | a | error pole (1/s) | 20 | [5, 80] |
+    | b | integral pole (1/s) | 20 | [5, 80] |
+    | kappa | switching gain | 4 | [1, 16] |
+    | mu | boundary layer (mm/s) | 0.125 | [0.03125, 0.5] |
+
+    Out-of-range actions are clipped; a non-finite action raises ValueError.
+
+    ## Observation Space
+
+    `Box(-10, 10, (17 + 2 preview + n,), float32)` (26 with the defaults), every entry
+    clipped to +-10:
+
+    | index | observation | scale |
+    |-------|-------------|-------|
+    | 0 | CEE magnitude, signed by the side of the reference normal | 10 um |
+    | 1 | rate of the CEE along that normal | 1 mm/s |
+    | 2, 3 | axis tracking errors r - p | 0.1 mm |
+    | 4, 5 | sliding variables sigma | 1 mm/s |
+    | 6, 7 | mean and max of the exact contour error over the last window | 10 um |
+    | 8, 9 | feedrate and bounded curvature kappa R0 / (1 + abs(kappa) R0), R0 = 10 mm, at the reference point | 100 mm/s, - |
+    | 10 .. | feedrate and curvature at each preview point, one decision period apart | as above |
+    | next 5 | gains in force: log(g / paper) / log(span) for gamma, a, b, kappa, mu (0 if not tuned) | - |
+    | next 2 | drive commands | 10 V |
+    | last n | the last action (clipped) | - |
+
+    ## Rewards
+
+    Per step, over the samples of the window just run (the start ramp included):
+    `-(mean eps*) / 10 um - 0.1 (RMS axis error) / 0.1 mm - 0.01 (total variation of u per
+    sample) / 1 V`; scales and weights in `RewardConfig` (`reward=`, or
+    `tracking_weight`, `chatter_weight`, `divergence_penalty`). eps* is the exact contour
+    error of the measured position, never the CEE's, so fooling the estimator earns nothing.
+    A diverging stage gets `-divergence_penalty` (default 100) once.
+
+    ## Starting State
+
+    At rest on the contour's start point with the paper's gains; the reference parameter's
+    rate ramps from zero over 0.25 s. `reset(seed=...)` seeds every random part (scenario
+    draw, position noise) through one `numpy.random.SeedSequence`. The reset info carries
+    the contour, the feed, the plant's physical parameters, the gains and the episode length.
+
+    ## Episode End
+
+    Truncation at the end of the contour run (`revolutions` passes after the ramp; 213 steps
+    for the default circle). Termination when the stage diverges (contour error above the
+    controller's `error_limit`, 1 mm, or a non-finite state), with `info["diverged"] = True`.
+    The last step's `info["metrics"]` holds the run's metrics (mm, V; the ramp excluded):
+    `contour_error_max`, `contour_error_ave`, `estimation_error_max`,
+    `estimation_error_ave`, `tracking_rms`, `effort`, `chatter`, as in `contour_gym.metrics`.
+
+    ## Arguments
+
+    | argument | default | meaning |
+    |----------|---------|---------|
+    | contour | "circle" | a name (circle, astroid, lemniscate, hypocycloid, spline) or a `contours.make` object |
+    | contour_kwargs | None | parameters of a named contour (mm), e.g. {"a": 40.0} |
+    | radius, feedrate | 10 mm, 10 pi mm/s | a circle's radius; the contour's top speed (mm/s) |
+    | omega | pi | parameter rate (rad/s), instead of feedrate |
+    | revolutions | 1 | passes after the ramp |
+    | plant | "lab" | "ideal", "lab" or a `PlantConfig` |
+    | controller | "mf-ismc" | "mf-ismc", "ismc" or "vg-ccc" (or a `ControllerConfig`) |
+    | cee | per controller | "newton", "tangent", "koren", "osculating" |
+    | decision_period | 0.01 | seconds between actions (whole samples of 0.1 ms) |
+    | tuned_gains | all for mf-ismc | subset of gamma, a, b, kappa, mu (gamma only with mf-ismc) |
+    | gain_span | 4 | factor between the paper's gain and an end of the action range |
+    | reward, tracking_weight, chatter_weight, divergence_penalty | see Rewards | |
+    | preview | 2 | reference preview points in the observation |
+    | render_mode | None | "rgb_array" or "human" |
+
+    ## Vectorized environment
+
+    `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")` returns
+    `ContouringVectorEnv`: all N stages step in one call of the jitted batched loop, with
+    Gymnasium's next-step autoreset. `agents.sb3_vec_env.SB3VecEnv` adapts it to
+    stable-baselines3.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
+
+    def __init__(self, render_mode: Optional[str] = None, **kwargs: Any) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode = {render_mode!r} is not one of None, 'rgb_array', 'human'")
+        self.render_mode = render_mode
+        self._kwargs = dict(kwargs)
+        self.task = build_task(num_stages=1, log_every=10 if render_mode else 0, **kwargs)
+        n = self.task.gain_map.size
+        self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.task.obs_dim,), dtype=np.float32)
+        self._renderer = Renderer(self.task) if render_mode else None
+        self._needs_reset = True
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[Dict] = None):
+        super().reset(seed=seed)
+        if seed is None and self.task.draw_rngs[0] is None:
+            seed = int(self.np_random.integers(2 ** 63))
+        info = self.task.reset_stage(0, seed)
+        self._needs_reset = False
+        if self.render_mode == "human":
+            self.render()
+        return self.task.obs[0].copy(), info
+
+    def step(self, action):
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step(): the episode has ended or not begun")
+        task = self.task
+        reward, terminated, truncated = task.step(action)
+        term = bool(terminated[0])
+        trunc = bool(truncated[0])
+        info = task.window_info(0)
+        info["gains"] = task.gains_in_force(0)
+        info["diverged"] = term
+        if term or trunc:
+            self._needs_reset = True
+            metrics = task.run_metrics(0)
+            info["metrics"] = {k: metrics[k] for k in INFO_METRIC_KEYS}
+            info["metrics"]["diverged"] = metrics["diverged"]
+            info["status"] = int(task.batch.S[0, K.S_STATUS])
+        if self.render_mode == "human":
+            self.render()
+        return task.obs[0].copy(), float(reward[0]), term, trunc, info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() without render_mode: make the env with render_mode='rgb_array'")
+            return None
+        frame = self._renderer.frame(0)
+        if self.render_mode == "human":
+            self._renderer.show(frame)
+            return None
+        return frame
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()

@@ -1,0 +1,120 @@
+"""Keyword arguments of the environments, validated, turned into a ContouringTask."""
+import math
+from typing import Any, Dict, Mapping, Optional, Sequence, Union
+
+from .. import contours
+from ..config import CEES, CONTROLLERS, ControllerConfig, FeedConfig, PlantConfig, plant_preset
+from ..validation import check_choice, check_range
+from .gains import GAIN_NAMES
+from .suites import FixedDraw, PaperSuiteDraw, RandomizedDraw
+from .task import ContouringTask, RewardConfig
+
+SUITES = ("fixed", "paper", "randomized")
+DEFAULT_SIZES = {"circle": {"radius": 10.0}, "astroid": {"a": 40.0}, "lemniscate": {"a": 30.0},
+                 "hypocycloid": {"r": 8.0, "n": 5}}
+
+
+def make_contour(contour: Union[str, contours.Contour], contour_kwargs: Optional[Mapping], radius: Optional[float]):
+    if isinstance(contour, contours.Contour):
+        if contour_kwargs or radius is not None:
+            raise ValueError("contour_kwargs and radius apply only when contour is a name, not a contour object")
+        return contour
+    if not isinstance(contour, str):
+        raise ValueError(f"contour = {contour!r} must be a name ({', '.join(contours.KNOWN_CONTOURS)}) "
+                         "or a contour from contour_gym.contours.make")
+    params = dict(DEFAULT_SIZES.get(contour, {}))
+    params.update(contour_kwargs or {})
+    if radius is not None:
+        if contour != "circle":
+            raise ValueError(f"radius = {radius!r} applies to a circle only, not to contour = {contour!r}")
+        params["radius"] = radius
+    return contours.make(contour, **params)
+
+
+def make_feed(contour, feedrate: Optional[float], omega: Optional[float], revolutions: float) -> FeedConfig:
+    """The feed: feedrate (mm/s) is the contour's top speed (a circle's constant speed, (33))."""
+    if feedrate is not None and omega is not None:
+        raise ValueError(f"feedrate = {feedrate!r} and omega = {omega!r}: give one of them")
+    if feedrate is not None:
+        feedrate = check_range("feedrate", feedrate, 0.0, 1e4, low_open=True)
+        omega = feedrate / contour.max_speed_per_rad()
+    if omega is None:
+        omega = math.pi
+    if not contour.closed:
+        revolutions = min(revolutions, 1.0)
+    return FeedConfig(omega=omega, revolutions=revolutions)
+
+
+def make_controller(controller: Union[str, ControllerConfig], cee: Optional[str]) -> ControllerConfig:
+    if isinstance(controller, ControllerConfig):
+        return controller.replace(cee=cee) if cee else controller
+    check_choice("controller", controller, CONTROLLERS)
+    if cee is not None:
+        check_choice("cee", cee, [c for c in CEES if c != "none"])
+    return ControllerConfig(kind=controller, cee=cee or "")
+
+
+def make_reward(reward: Union[None, RewardConfig, Mapping], weights: Dict[str, Any]) -> RewardConfig:
+    if isinstance(reward, RewardConfig):
+        base = reward.__dict__.copy()
+    elif reward is None:
+        base = {}
+    else:
+        base = dict(reward)
+    base.update({k: v for k, v in weights.items() if v is not None})
+    try:
+        return RewardConfig(**base)
+    except TypeError as exc:
+        raise ValueError(f"reward = {base!r}: {exc}") from None
+
+
+def default_tuned(controller: ControllerConfig) -> Sequence[str]:
+    return GAIN_NAMES if controller.kind == "mf-ismc" else tuple(g for g in GAIN_NAMES if g != "gamma")
+
+
+def build_task(
+    num_stages: int = 1,
+    suite: str = "fixed",
+    contour: Union[str, contours.Contour] = "circle",
+    contour_kwargs: Optional[Mapping] = None,
+    radius: Optional[float] = None,
+    feedrate: Optional[float] = None,
+    omega: Optional[float] = None,
+    revolutions: float = 1.0,
+    plant: Union[str, PlantConfig, None] = None,
+    controller: Union[str, ControllerConfig] = "mf-ismc",
+    cee: Optional[str] = None,
+    decision_period: float = 0.01,
+    tuned_gains: Optional[Sequence[str]] = None,
+    gain_span: float = 4.0,
+    reward: Union[None, RewardConfig, Mapping] = None,
+    tracking_weight: Optional[float] = None,
+    chatter_weight: Optional[float] = None,
+    divergence_penalty: Optional[float] = None,
+    preview: int = 2,
+    log_every: int = 0,
+) -> ContouringTask:
+    check_choice("suite", suite, SUITES)
+    revolutions = check_range("revolutions", revolutions, 0.0, 1e3, low_open=True)
+    ctrl = make_controller(controller, cee)
+    if suite == "randomized":
+        if plant is not None:
+            raise ValueError(f"plant = {plant!r}: the randomized suite draws its own plants")
+        draw = RandomizedDraw(revolutions)
+    else:
+        plant_cfg = plant_preset("lab" if plant is None else plant)
+        if suite == "paper":
+            draw = PaperSuiteDraw(plant_cfg, revolutions)
+        else:
+            curve = make_contour(contour, contour_kwargs, radius)
+            feed = make_feed(curve, feedrate, omega, revolutions)
+            draw = FixedDraw(curve.name, curve, feed, plant_cfg)
+    if not isinstance(preview, int) or not 0 <= preview <= 10:
+        raise ValueError(f"preview = {preview!r} must be an integer in [0, 10]")
+    return ContouringTask(
+        num_stages, draw, ctrl, tuple(tuned_gains) if tuned_gains is not None else default_tuned(ctrl),
+        decision_period=decision_period,
+        reward=make_reward(reward, {"tracking_weight": tracking_weight, "chatter_weight": chatter_weight,
+                                    "divergence_penalty": divergence_penalty}),
+        n_preview=preview, gain_span=gain_span, log_every=log_every,
+    )

@@ -1,0 +1,202 @@
+"""The task over a batch of stages: actions to gains, observations, reward, episode ends, metrics.
+
+The physics lives in the kernel (simulate.Batch); this module is the dm_control-style
+Task on top of it, shared by the single env (one stage) and the vector env (many), so
+both step through exactly the same code.
+"""
+import math
+from dataclasses import dataclass
+from typing import Dict, List, Optional, Sequence
+
+import numpy as np
+
+from ..config import ControllerConfig
+from ..kernels import layout as K
+from ..kernels.env_step import after_step, before_step
+from ..kernels.observe import N_BASE, observe
+from ..metrics import metrics_from_accumulators
+from ..simulate import Batch, StageSpec
+from ..validation import check_range
+from .gains import GAIN_NAMES, GainMap
+from .suites import Draw, Scenario
+
+PARKED = -1.0  # a status the kernel skips: a stage reset in this step does not advance
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """reward = -(mean eps* over the window) / contour_scale
+                - tracking_weight * (RMS axis error over the window) / tracking_scale
+                - chatter_weight * (total variation of u per sample) / chatter_scale,
+    and -divergence_penalty (once, terminating) when the stage diverges. mm, V."""
+
+    contour_scale: float = 0.01  # mm (10 um)
+    tracking_weight: float = 0.1
+    tracking_scale: float = 0.1  # mm
+    chatter_weight: float = 0.01
+    chatter_scale: float = 1.0  # V per sample
+    divergence_penalty: float = 100.0
+
+    def __post_init__(self) -> None:
+        for name in ("contour_scale", "tracking_scale", "chatter_scale"):
+            check_range(name, getattr(self, name), 0.0, 1e6, low_open=True)
+        for name in ("tracking_weight", "chatter_weight", "divergence_penalty"):
+            check_range(name, getattr(self, name), 0.0, 1e6)
+
+
+def observation_names(tuned: Sequence[str], n_preview: int) -> List[str]:
+    names = ["cee_signed", "cee_rate", "track_err_x", "track_err_y", "sigma_x", "sigma_y",
+             "window_contour_err_mean", "window_contour_err_max", "feedrate", "curvature"]
+    for k in range(n_preview):
+        names += [f"feedrate_ahead_{k + 1}", f"curvature_ahead_{k + 1}"]
+    names += [f"gain_{g}" for g in GAIN_NAMES] + ["command_x", "command_y"]
+    names += [f"last_action_{g}" for g in tuned]
+    return names
+
+
+class ContouringTask:
+    """B stages with their own scenario, gains and random streams."""
+
+    def __init__(self, num_stages: int, draw: Draw, controller: ControllerConfig, tuned_gains: Sequence[str],
+                 decision_period: float = 0.01, reward: RewardConfig = RewardConfig(), n_preview: int = 2,
+                 gain_span: float = 4.0, log_every: int = 0) -> None:
+        check_range("decision_period", decision_period, K.TAU_S, 10.0)
+        self.samples_per_step = int(round(decision_period / K.TAU_S))
+        if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
+            raise ValueError(f"decision_period = {decision_period!r} must be a whole number of 0.1 ms samples")
+        if controller.kind != "mf-ismc" and "gamma" in tuned_gains:
+            raise ValueError(f"tuned_gains = {tuple(tuned_gains)!r} includes gamma, which controller = "
+                             f"{controller.kind!r} does not use; tune it with 'mf-ismc' only")
+        self.decision_period = self.samples_per_step * K.TAU_S
+        self.num_stages = int(num_stages)
+        self.draw = draw
+        self.controller = controller
+        base = {"gamma": controller.gamma, "a": controller.a[0], "b": controller.b[0],
+                "kappa": controller.kappa[0], "mu": controller.mu[0]}
+        self.gain_map = GainMap(tuned_gains, gain_span, paper=base)
+        self.reward_config = reward
+        self.n_preview = int(n_preview)
+        self.log_every = int(log_every)
+        self.obs_names = observation_names(self.gain_map.tuned, self.n_preview)
+        self.obs_dim = len(self.obs_names)
+        self._tuned_gain_index = np.array([GAIN_NAMES.index(g) for g in self.gain_map.tuned], dtype=np.int64)
+        r = reward
+        self._reward_cfg = np.array([r.contour_scale, r.tracking_weight, r.tracking_scale, r.chatter_weight,
+                                     r.chatter_scale, r.divergence_penalty])
+        self._reward = np.zeros(num_stages)
+        self._terminated = np.zeros(num_stages, dtype=bool)
+        self._truncated = np.zeros(num_stages, dtype=bool)
+        self._all_active = np.ones(num_stages, dtype=bool)
+        placeholder = draw(np.random.default_rng(0))
+        self.scenarios: List[Scenario] = [placeholder] * self.num_stages
+        self.batch = Batch([self._spec(placeholder, 0) for _ in range(self.num_stages)],
+                           parallel=self.num_stages > 4)
+        self.draw_rngs: List[Optional[np.random.Generator]] = [None] * self.num_stages
+        self.noise_rngs: List[Optional[np.random.Generator]] = [None] * self.num_stages
+        self.last_action = np.zeros((self.num_stages, self.gain_map.size))
+        self.obs = np.zeros((self.num_stages, self.obs_dim), dtype=np.float32)
+        self.logs: List[List[np.ndarray]] = [[] for _ in range(self.num_stages)]
+        self.steps = np.zeros(self.num_stages, dtype=np.int64)
+
+    def _spec(self, scenario: Scenario, noise_seed: int) -> StageSpec:
+        return StageSpec(scenario.contour, scenario.feed, scenario.plant, self.controller, noise_seed)
+
+    # ------------------------------------------------------------------ reset
+    def reset_stage(self, index: int, seed: Optional[int] = None) -> Dict:
+        """Draw stage ``index``'s next scenario and put it at rest on its contour.
+
+        A seed starts the stage's random parts anew from one SeedSequence (one child for
+        the scenario draw, one for the position noise); without one they continue."""
+        if seed is not None or self.draw_rngs[index] is None:
+            draw_seq, noise_seq = np.random.SeedSequence(seed).spawn(2)
+            self.draw_rngs[index] = np.random.default_rng(draw_seq)
+            self.noise_rngs[index] = np.random.default_rng(noise_seq)
+        scenario = self.draw(self.draw_rngs[index])
+        noise_seed = int(self.noise_rngs[index].integers(2 ** 63))
+        self.scenarios[index] = scenario
+        self.batch.set_stage(index, self._spec(scenario, noise_seed))
+        self.last_action[index] = 0.0
+        self.steps[index] = 0
+        self.logs[index] = []
+        self._observe()
+        return self.reset_info(index)
+
+    def reset_info(self, index: int) -> Dict:
+        s = self.scenarios[index]
+        return {
+            "scenario": s.name,
+            "contour": s.contour.describe(),
+            "feed": {"omega": s.feed.omega, "ramp_time": s.feed.ramp_time, "revolutions": s.feed.revolutions,
+                     "duration": s.feed.duration},
+            "plant": s.plant.as_dict(),
+            "controller": self.controller.kind,
+            "gains": self.gains_in_force(index),
+            "decision_period": self.decision_period,
+            "episode_steps": self.episode_steps(index),
+            "noise_seed": self.batch.specs[index].seed,  # rebuilds this run with simulate.StageSpec
+        }
+
+    def episode_steps(self, index: int) -> int:
+        return -(-self.scenarios[index].feed.n_samples // self.samples_per_step)
+
+    def gains_in_force(self, index: int) -> Dict[str, float]:
+        C = self.batch.C[index]
+        return {"gamma": float(C[K.C_GAMMA]), "a": float(C[K.C_A]), "b": float(C[K.C_B]),
+                "kappa": float(C[K.C_KAPPA]), "mu": float(C[K.C_MU])}
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: np.ndarray, active: Optional[np.ndarray] = None):
+        """Apply actions (B, n_tuned), advance the active stages one decision period.
+
+        Returns (reward, terminated, truncated) arrays; the observation is in self.obs."""
+        a = np.asarray(actions, dtype=np.float64)
+        if a.size != self.num_stages * self.gain_map.size:
+            raise ValueError(f"action of shape {a.shape} must have {self.gain_map.size} entries per stage")
+        a = a.reshape(self.num_stages, self.gain_map.size)
+        batch = self.batch
+        gm = self.gain_map
+        if not before_step(a, self._all_active if active is None else active, self.last_action, batch.C, batch.A,
+                           gm.columns, gm.column_source, gm.base, gm.log_span):
+            raise ValueError(f"action = {np.asarray(actions)!r} must be finite; the allowed range is [-1, 1]")
+        if active is not None and not active.all():
+            status = batch.S[:, K.S_STATUS].copy()
+            batch.S[~active, K.S_STATUS] = PARKED
+        log = batch.advance(self.samples_per_step, self.log_every)
+        if active is not None and not active.all():
+            batch.S[~active, K.S_STATUS] = status[~active]
+        if log is not None:
+            for i in range(self.num_stages) if active is None else np.flatnonzero(active):
+                self.logs[i].append(log[i][np.isfinite(log[i, :, K.LOG_T])])
+        self.steps += 1 if active is None else active
+        reward, terminated, truncated = self._reward, self._terminated, self._truncated
+        after_step(batch.S, batch.A, self._reward_cfg, reward, terminated, truncated)
+        self._observe()
+        return reward, terminated, truncated
+
+    def _observe(self) -> None:
+        b = self.batch
+        observe(b.G, b.F, b.S, b.A, self.decision_period, self.n_preview, self.last_action,
+                self._tuned_gain_index, self.obs)
+
+    # ------------------------------------------------------------------ reporting
+    def window_info(self, index: int) -> Dict[str, float]:
+        A = self.batch.A[index]
+        count = max(A[K.A_WIN_COUNT], 1.0)
+        return {
+            "window_contour_error_ave": float(A[K.A_WIN_ESTAR_SUM] / count),
+            "window_contour_error_max": float(A[K.A_WIN_ESTAR_MAX]),
+            "window_estimation_error_max": float(A[K.A_WIN_DELTA_MAX]),
+            "window_tracking_rms": float(math.sqrt(A[K.A_WIN_TRK_SQ] / (2.0 * count))),
+            "window_effort": float(A[K.A_WIN_ABSU_SUM] / (2.0 * count)),
+            "window_chatter": float(A[K.A_WIN_TV_U] / count),
+        }
+
+    def run_metrics(self, index: int) -> Dict[str, float]:
+        """The whole run's metrics (mm, V), as the core computes them (metrics.py)."""
+        return metrics_from_accumulators(self.batch.A[index], self.batch.S[index])
+
+    def trajectory(self, index: int) -> np.ndarray:
+        """The logged rows (LOG_* columns) of stage ``index`` since its reset."""
+        rows = self.logs[index]
+        return np.concatenate(rows) if rows else np.zeros((0, K.NL))
+

@@ -1,0 +1,135 @@
+"""The native batched environment: every stage steps in one call of the jitted loop."""
+from typing import Any, Dict, Optional, Sequence, Union
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..kernels import layout as K
+from ..kernels.observe import OBS_BOUND
+from .contouring_env import INFO_METRIC_KEYS, ContouringEnv
+from .options import build_task
+from .render import Renderer
+
+
+_VECTOR_INTRO = """
+    ## Description
+
+    ``num_envs`` stages of ContouringEnv (the same keyword arguments) stepped together: one
+    call of the jitted batched loop advances every stage, spread over the cores. Stage i
+    behaves exactly as a ContouringEnv reset with seed + i; its scenario draws and noise come
+    from its own SeedSequence, so the batch and N single envs give identical trajectories.
+    Autoreset is Gymnasium's next-step mode: the step after a stage's episode ends resets it
+    (its action is ignored, its reward is 0, terminated and truncated are False). Infos are
+    dicts of arrays with Gymnasium's "_key" masks; ``info["metrics"]`` holds the run metrics
+    of the stages whose episode ended in this step. Spaces are the single env's, batched.
+    Rendering ("rgb_array") returns one frame per stage.
+
+    """
+
+
+class ContouringVectorEnv(VectorEnv):
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, render_mode: Optional[str] = None, **kwargs: Any) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs = {num_envs!r} must be an integer >= 1")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode = {render_mode!r} is not one of None, 'rgb_array'")
+        self.num_envs = int(num_envs)
+        self.render_mode = render_mode
+        self.task = build_task(num_stages=self.num_envs, log_every=10 if render_mode else 0, **kwargs)
+        n = self.task.gain_map.size
+        self.single_action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
+        self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.task.obs_dim,), dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._renderer = Renderer(self.task) if render_mode else None
+        self._prev_done = np.zeros(self.num_envs, dtype=bool)
+        self._started = False
+
+    def reset(self, *, seed: Union[int, Sequence[Optional[int]], None] = None, options: Optional[Dict] = None):
+        listed = seed is not None and not isinstance(seed, (int, np.integer))
+        super().reset(seed=(seed[0] if listed else seed))
+        if seed is None:
+            seeds = [int(s) for s in self.np_random.integers(2 ** 63, size=self.num_envs)]
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed = {seed!r} must be an int or a list of {self.num_envs} seeds")
+        infos = [self.task.reset_stage(i, s) for i, s in enumerate(seeds)]
+        self._prev_done[:] = False
+        self._started = True
+        return self.task.obs.copy(), self._stack(infos, np.ones(self.num_envs, dtype=bool))
+
+    def step(self, actions):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        task = self.task
+        resetting = self._prev_done.copy()
+        reset_infos = {}
+        for i in np.flatnonzero(resetting):
+            reset_infos[i] = task.reset_stage(i)
+        active = ~resetting
+        reward, terminated, truncated = task.step(actions, active=active if resetting.any() else None)
+        reward = reward.astype(np.float64)
+        reward[resetting] = 0.0
+        terminated = terminated & active
+        truncated = truncated & active
+        done = terminated | truncated
+        self._prev_done = done
+        infos = self._step_infos(active, terminated, done)
+        return task.obs.copy(), reward, terminated, truncated, infos
+
+    # ------------------------------------------------------------------ infos
+    def _stack(self, per_stage: Sequence[Dict], mask: np.ndarray) -> Dict:
+        info: Dict[str, Any] = {}
+        for i, d in enumerate(per_stage):
+            info = self._add_info(info, d, i)
+        return info
+
+    def _step_infos(self, active: np.ndarray, terminated: np.ndarray, done: np.ndarray) -> Dict:
+        task = self.task
+        A = task.batch.A
+        count = np.maximum(A[:, K.A_WIN_COUNT], 1.0)
+        info: Dict[str, Any] = {
+            "window_contour_error_ave": A[:, K.A_WIN_ESTAR_SUM] / count,
+            "window_contour_error_max": A[:, K.A_WIN_ESTAR_MAX].copy(),
+            "window_estimation_error_max": A[:, K.A_WIN_DELTA_MAX].copy(),
+            "window_tracking_rms": np.sqrt(A[:, K.A_WIN_TRK_SQ] / (2.0 * count)),
+            "window_effort": A[:, K.A_WIN_ABSU_SUM] / (2.0 * count),
+            "window_chatter": A[:, K.A_WIN_TV_U] / count,
+            "diverged": terminated.copy(),
+        }
+        for key in list(info):
+            info["_" + key] = active.copy()
+        C = task.batch.C
+        info["gains"] = {"gamma": C[:, K.C_GAMMA].copy(), "a": C[:, K.C_A].copy(), "b": C[:, K.C_B].copy(),
+                         "kappa": C[:, K.C_KAPPA].copy(), "mu": C[:, K.C_MU].copy()}
+        info["_gains"] = active.copy()
+        if done.any():
+            metrics = {k: np.zeros(self.num_envs) for k in INFO_METRIC_KEYS + ("diverged",)}
+            for i in np.flatnonzero(done):
+                m = task.run_metrics(i)
+                for k in metrics:
+                    metrics[k][i] = m[k]
+            info["metrics"] = metrics
+            info["_metrics"] = done.copy()
+        return info
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        return tuple(self._renderer.frame(i) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+
+
+# the card: the vector description, then the single env's sections from the action space on
+ContouringVectorEnv.__doc__ = _VECTOR_INTRO + "## Action Space" + ContouringEnv.__doc__.split("## Action Space", 1)[1]

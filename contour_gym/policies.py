@@ -1,0 +1,30 @@
+"""Policies in the environments' action space, with stable-baselines3's predict() signature."""
+from typing import Any, Optional, Tuple
+
+import numpy as np
+
+
+class ConstantPolicy:
+    """Always the same action: fixed gains (the zero action is the paper's gains)."""
+
+    def __init__(self, action: np.ndarray) -> None:
+        self.action = np.asarray(action, dtype=np.float32)
+
+    def predict(self, observation: np.ndarray, state: Optional[Any] = None, episode_start: Optional[Any] = None,
+                deterministic: bool = True) -> Tuple[np.ndarray, Optional[Any]]:
+        obs = np.asarray(observation)
+        if obs.ndim == 2:  # a batch of observations (a vector env)
+            return np.tile(self.action, (obs.shape[0], 1)), state
+        return self.action.copy(), state
+
+
+class ReferencePolicy(ConstantPolicy):
+    """The paper's hand-tuned MF-ISMC gains: the zero action of any of the environments."""
+
+    def __init__(self, action_size: int) -> None:
+        super().__init__(np.zeros(int(action_size), dtype=np.float32))
+
+    @classmethod
+    def for_env(cls, env) -> "ReferencePolicy":
+        space = getattr(env, "single_action_space", None) or env.action_space
+        return cls(space.shape[-1])

@@ -45,6 +45,9 @@ TARGETS = {
     "ratio": (">=", 100.0),
     "batched_speedup_2cores": (">=", 1.6),
     "warm_start_s": ("<", 2.0),
+    "env_steps_per_s": (">=", 10_000.0),
+    "vector_speedup": (">=", 3.0),
+    "memory_1024_stages_mb": ("<", 200.0),
 }
 
 #: per-repeat work: normal / quick
@@ -357,6 +360,11 @@ def run_benchmarks(quick: bool = False, progress: bool = False) -> Dict[str, Any
     raw.update(st.pop("raw"))
     result.update(st)
 
+    _log(progress, "environments: single env, native vector env against SyncVectorEnv (64 stages), memory")
+    from .bench_env import run_env_benchmarks
+
+    result.update(run_env_benchmarks(quick))
+
     result["targets"] = {k: {"op": op, "value": v} for k, (op, v) in TARGETS.items()}
     result["met"] = {k: _met(k, result.get(k)) for k in TARGETS}
     result["settings"] = dict(cfg, repeats=REPEATS, quick=bool(quick), warmup_samples=WARMUP_SAMPLES,
@@ -375,7 +383,8 @@ def format_table(r: Dict[str, Any]) -> str:
     def target(key):
         op, v = TARGETS[key]
         unit = {"kernel_samples_per_s": " samples/s", "ratio": "", "batched_speedup_2cores": "",
-                "warm_start_s": " s"}[key]
+                "warm_start_s": " s", "env_steps_per_s": " steps/s", "vector_speedup": "",
+                "memory_1024_stages_mb": " MB"}[key]
         return f"{op} {v:,.6g}{unit}"
 
     def met(key):
@@ -391,6 +400,14 @@ def format_table(r: Dict[str, Any]) -> str:
          target("batched_speedup_2cores"), met("batched_speedup_2cores")),
         ("cold_start_s", f"{r['cold_start_s']:.2f} s", "-", "-"),
         ("warm_start_s", f"{r['warm_start_s']:.2f} s", target("warm_start_s"), met("warm_start_s")),
+        ("env_steps_per_s (Circle-v0, 10 ms steps)", f"{r['env_steps_per_s']:,.0f} steps/s",
+         target("env_steps_per_s"), met("env_steps_per_s")),
+        ("vector_env_steps_per_s (64 stages)", f"{r['vector_env_steps_per_s']:,.0f} steps/s", "-", "-"),
+        ("sync_vector_env_steps_per_s (64 envs)", f"{r['sync_vector_env_steps_per_s']:,.0f} steps/s", "-", "-"),
+        ("vector_speedup (native / SyncVectorEnv)", f"{r['vector_speedup']:.2f}", target("vector_speedup"),
+         met("vector_speedup")),
+        ("memory_1024_stages_mb", f"{r['memory_1024_stages_mb']:.1f} MB", target("memory_1024_stages_mb"),
+         met("memory_1024_stages_mb")),
     ]
     w0 = max(len(x[0]) for x in rows)
     w1 = max(len(x[1]) for x in rows)
@@ -433,7 +450,7 @@ def format_table(r: Dict[str, Any]) -> str:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="contour-gym bench", description="Measure the closed-loop kernel's speed.")
+    parser = argparse.ArgumentParser(prog="contour-gym bench", description="Measure the closed-loop kernel's and the environments' speed.")
     parser.add_argument("--json", action="store_true", help="print only the JSON dict of the figures")
     parser.add_argument("--quick", action="store_true", help="shorter runs (same number of repeats)")
     parser.add_argument("--strict", action="store_true", help="exit with 1 when a target is not met")

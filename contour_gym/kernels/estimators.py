@@ -19,6 +19,8 @@ osculating circle: the vector to the nearest point of the osculating circle.
 import numpy as np
 from numba import njit
 
+from .jit import njit_leaf
+
 from .geometry import G_CLOSED, G_KIND, G_P0, G_PERIOD, KIND_CIRCLE, contour_eval, wrap_parameter
 from .layout import (
     CEE_KOREN,
@@ -41,7 +43,7 @@ _TINY_SPEED_SQ = 1e-24  # |r'|^2 below this is a cusp (mm^2/rad^2)
 _MAX_CURVATURE = 1e9  # 1/mm: a bound so an osculating circle at a cusp stays finite
 
 
-@njit(cache=True)
+@njit_leaf
 def _clamp_parameter(g, theta, theta_ref, window):
     if window > 0.0:
         if theta > theta_ref + window:
@@ -56,7 +58,7 @@ def _clamp_parameter(g, theta, theta_ref, window):
     return theta
 
 
-@njit(cache=True)
+@njit_leaf
 def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_floor, step_max, window):
     """Run n_iter guarded Newton steps on J = |r(theta) - p|^2 / 2 from theta.
 
@@ -70,6 +72,9 @@ def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_fl
     best_j = np.inf
     best_ex = 0.0
     best_ey = 0.0
+    ex = 0.0
+    ey = 0.0
+    fixed = False
     for _ in range(n_iter):
         x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
         ex = x - px
@@ -90,19 +95,22 @@ def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_fl
             step = -step_max
         theta_new = _clamp_parameter(g, theta - step, theta_ref, window)
         if theta_new == theta:
-            # a fixed point in float64: the remaining iterations would repeat this one
+            # a fixed point in float64: the remaining iterations would repeat this one,
+            # and (ex, ey) already belong to theta
+            fixed = True
             break
         theta = theta_new
-    x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
-    ex = x - px
-    ey = y - py
+    if not fixed:
+        x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
+        ex = x - px
+        ey = y - py
     # the last iterate stands unless an earlier one is clearly nearer (not by round-off)
     if ex * ex + ey * ey <= best_j * (1.0 + 1e-6):
         return theta, ex, ey
     return best_t, best_ex, best_ey
 
 
-@njit(cache=True)
+@njit_leaf
 def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry):
     """Newton CEE of one sample; returns (theta_hat, filter_state, eps_x, eps_y).
 
@@ -139,7 +147,7 @@ def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry
     return th, filt, ex, ey
 
 
-@njit(cache=True)
+@njit_leaf
 def static_cee(kind, g, px, py, theta_ref):
     """Static CEE at the reference point (tangent, Koren-Lo or osculating); returns (eps_x, eps_y)."""
     x, y, dx, dy, ddx, ddy = contour_eval(g, theta_ref)
@@ -186,7 +194,7 @@ def static_cee(kind, g, px, py, theta_ref):
     return cx + ox * rho / dist - px, cy + oy * rho / dist - py
 
 
-@njit(cache=True)
+@njit_leaf
 def _local_foot(g, px, py, theta, period):
     """Refine theta to a local minimum of J with full-Newton steps and backtracking (rad, mm)."""
     x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
@@ -229,7 +237,7 @@ def _local_foot(g, px, py, theta, period):
     return theta, np.sqrt(j)
 
 
-@njit(cache=True)
+@njit_leaf
 def exact_contour_error(g, leaves, px, py, theta_star_prev, theta_ref, theta_hint):
     """The contour error |eps*| of p (mm) and the parameter of its foot point.
 
@@ -273,7 +281,7 @@ def exact_contour_error(g, leaves, px, py, theta_star_prev, theta_ref, theta_hin
     return best_d, best_t
 
 
-@njit(cache=True)
+@njit_leaf
 def cee_dispatch(kind, g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry):
     """Any CEE by kind; returns (theta_hat, filter_state, eps_x, eps_y) (static kinds pass theta_ref)."""
     if kind == CEE_NEWTON:

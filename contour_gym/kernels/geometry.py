@@ -21,6 +21,8 @@ Nothing here imports gymnasium or allocates; every function is cache=True.
 import numpy as np
 from numba import njit
 
+from .jit import njit_leaf
+
 KIND_CIRCLE = 0
 KIND_HYPOCYCLOID = 1
 KIND_LEMNISCATE = 2
@@ -34,7 +36,7 @@ G_P0 = 3  # first kind-specific parameter
 TWO_PI = 2.0 * np.pi
 
 
-@njit(cache=True)
+@njit_leaf
 def wrap_parameter(g, theta):
     """Map theta into [0, period) for a closed curve; leave an open curve's theta alone."""
     if g[G_CLOSED] > 0.5:
@@ -47,7 +49,7 @@ def wrap_parameter(g, theta):
     return theta
 
 
-@njit(cache=True)
+@njit_leaf
 def _spline_eval(g, theta):
     nseg = int(g[G_P0])
     knots0 = G_P0 + 1
@@ -75,7 +77,7 @@ def _spline_eval(g, theta):
     return x, y, dx, dy, ddx, ddy
 
 
-@njit(cache=True)
+@njit_leaf
 def contour_eval(g, theta):
     """Return (x, y, x', y', x'', y'') of the packed contour ``g`` at ``theta`` (mm, mm/rad, mm/rad^2)."""
     kind = int(g[G_KIND])

@@ -22,6 +22,7 @@ from numba import njit, prange
 from .controllers import ismc_axis
 from .estimators import cee_dispatch, exact_contour_error
 from .geometry import contour_eval
+from .jit import njit_leaf
 from .layout import *  # noqa: F403 - the column names are the vocabulary of this module
 from .plant import zoh_axis
 
@@ -48,7 +49,7 @@ def normal_pair(rng, b):
     return radius * np.cos(angle), radius * np.sin(angle)
 
 
-@njit(cache=True)
+@njit_leaf
 def feed(F, t):
     """Reference parameter (rad), rate (rad/s) and acceleration (rad/s^2) at time t (s)."""
     omega = F[F_OMEGA]

@@ -14,6 +14,8 @@ Columns (see OBS_NAMES; every entry is clipped to +-OBS_BOUND):
 import numpy as np
 from numba import njit
 
+from .jit import njit_leaf
+
 from .geometry import contour_eval
 from .layout import A_WIN_COUNT, A_WIN_ESTAR_MAX, A_WIN_ESTAR_SUM, S_EPS, S_EPSD, S_M, S_PERR, S_SIGMA, S_U, TAU_S
 from .loop import feed
@@ -40,7 +42,7 @@ def _clip(x):
     return x
 
 
-@njit(cache=True)
+@njit_leaf
 def _reference_features(g, F, t):
     """(feedrate mm/s, bounded curvature, unit normal x, unit normal y) of the reference at time t."""
     theta, theta_dot, _ = feed(F, t)

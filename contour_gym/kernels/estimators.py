@@ -75,6 +75,7 @@ def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_fl
     ex = 0.0
     ey = 0.0
     fixed = False
+    theta_back = np.nan  # the iterate before the current one
     for _ in range(n_iter):
         x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
         ex = x - px
@@ -94,11 +95,12 @@ def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_fl
         elif step < -step_max:
             step = -step_max
         theta_new = _clamp_parameter(g, theta - step, theta_ref, window)
-        if theta_new == theta:
-            # a fixed point in float64: the remaining iterations would repeat this one,
-            # and (ex, ey) already belong to theta
+        if theta_new == theta or theta_new == theta_back:
+            # a fixed point, or a 2-cycle between neighbouring doubles: the remaining
+            # iterations would only repeat these, and (ex, ey) already belong to theta
             fixed = True
             break
+        theta_back = theta
         theta = theta_new
     if not fixed:
         x, y, dx, dy, ddx, ddy = contour_eval(g, theta)

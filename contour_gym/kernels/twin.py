@@ -226,6 +226,7 @@ def newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state):
     def iterate(th0):
         th = clamp(th0)
         best = (math.inf, th, 0.0, 0.0)  # (J, th, ex, ey) of the nearest iterate so far
+        th_back = math.nan
         for _ in range(N):
             x, y, dx, dy, ddx, ddy = contour_eval(g, th)
             ex, ey = x - px, y - py  # e = r(th) - p
@@ -238,8 +239,9 @@ def newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state):
             h = max(h, hf)
             step = _clip(beta * grad / h, -smax, smax)
             th_new = clamp(th - step)
-            if th_new == th:  # a float64 fixed point
+            if th_new == th or th_new == th_back:  # a float64 fixed point or 2-cycle
                 break
+            th_back = th
             th = th_new
         x, y = contour_eval(g, th)[:2]
         ex, ey = x - px, y - py

@@ -93,7 +93,7 @@ def test_random_and_corner_actions_run_whole_episodes_finite(env_id):
     n = env.action_space.shape[0]
     corners = [np.array(c, dtype=np.float32) for c in itertools.product((-1.0, 1.0), repeat=n)]
     rng = np.random.default_rng(1)
-    plans = [lambda k, c=c: c for c in corners[:: max(1, len(corners) // 8)]]
+    plans = [lambda k, c=c: c for c in corners]  # every corner of the box
     plans.append(lambda k: rng.uniform(-1, 1, n).astype(np.float32))
     plans.append(lambda k: np.full(n, 5.0 * (-1) ** k, dtype=np.float32))  # beyond the box: clipped
     for seed, plan in enumerate(plans):

@@ -273,3 +273,15 @@ def test_sb3_adapter_runs_and_resets_like_sb3_expects():
             assert "terminal_observation" in infos[i] and "metrics" in infos[i]
             ended += 1
     assert ended >= 2
+
+
+def test_human_render_mode_runs_headless(monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display here: the window code runs on a non-interactive canvas
+    env = ContouringEnv(render_mode="human", revolutions=0.05)
+    env.reset(seed=0)
+    for _ in range(3):
+        assert env.step(np.zeros(5, np.float32))[0].shape == (26,)
+    assert env.render() is None
+    env.close()

@@ -68,6 +68,17 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return bench.main(forwarded)
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from baselines.evaluation import evaluate, print_summary, write_outputs
+
+    rows, traces = evaluate(args.policy, suite=args.suite, plant=args.plant, seeds=args.seeds,
+                            record=not args.no_plots)
+    print_summary(rows)
+    write_outputs(args.out, rows, traces)
+    print(f"wrote {args.out}/evaluate.json, evaluate.csv" + ("" if args.no_plots else " and PNG plots"))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="contour-gym", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -92,7 +103,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_score)
 
-    p = sub.add_parser("bench", help="measure the kernel's speed")
+    p = sub.add_parser("evaluate", help="run policies over a suite of contours and seeds")
+    p.add_argument("--policy", nargs="+", default=["reference"],
+                   help="reference, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH or pretrained (several allowed)")
+    p.add_argument("--suite", default="heldout", help="paper, heldout or all")
+    p.add_argument("--plant", default="lab", help="ideal or lab")
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--out", default="evaluate_out")
+    p.add_argument("--no-plots", action="store_true")
+    p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("bench", help="measure the kernel's and the environments' speed")
     p.add_argument("--json", action="store_true")
     p.add_argument("--quick", action="store_true")
     p.set_defaults(func=_cmd_bench)

@@ -6,10 +6,10 @@ from .. import contours
 from ..config import CEES, CONTROLLERS, ControllerConfig, FeedConfig, PlantConfig, plant_preset
 from ..validation import check_choice, check_range
 from .gains import GAIN_NAMES
-from .suites import FixedDraw, PaperSuiteDraw, RandomizedDraw
+from .suites import FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases
 from .task import ContouringTask, RewardConfig
 
-SUITES = ("fixed", "paper", "randomized")
+SUITES = ("fixed", "paper", "randomized", "heldout", "paper-cases")
 DEFAULT_SIZES = {"circle": {"radius": 10.0}, "astroid": {"a": 40.0}, "lemniscate": {"a": 30.0},
                  "hypocycloid": {"r": 8.0, "n": 5}}
 
@@ -97,7 +97,13 @@ def build_task(
     check_choice("suite", suite, SUITES)
     revolutions = check_range("revolutions", revolutions, 0.0, 1e3, low_open=True)
     ctrl = make_controller(controller, cee)
-    if suite == "randomized":
+    if suite in ("heldout", "paper-cases"):
+        # an evaluation suite: stage i always runs case i % n of the suite
+        plant_cfg = plant_preset("lab" if plant is None else plant)
+        cases = heldout_cases() if suite == "heldout" else paper_cases(revolutions)
+        draw = [FixedDraw(name, curve, feed, plant_cfg) for name, curve, feed in
+                (cases[i % len(cases)] for i in range(num_stages))]
+    elif suite == "randomized":
         if plant is not None:
             raise ValueError(f"plant = {plant!r}: the randomized suite draws its own plants")
         draw = RandomizedDraw(revolutions)

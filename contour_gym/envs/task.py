@@ -6,7 +6,7 @@ both step through exactly the same code.
 """
 import math
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -57,7 +57,7 @@ def observation_names(tuned: Sequence[str], n_preview: int) -> List[str]:
 class ContouringTask:
     """B stages with their own scenario, gains and random streams."""
 
-    def __init__(self, num_stages: int, draw: Draw, controller: ControllerConfig, tuned_gains: Sequence[str],
+    def __init__(self, num_stages: int, draw: Union[Draw, Sequence[Draw]], controller: ControllerConfig, tuned_gains: Sequence[str],
                  decision_period: float = 0.01, reward: RewardConfig = RewardConfig(), n_preview: int = 2,
                  gain_span: float = 4.0, log_every: int = 0) -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
@@ -69,7 +69,10 @@ class ContouringTask:
                              f"{controller.kind!r} does not use; tune it with 'mf-ismc' only")
         self.decision_period = self.samples_per_step * K.TAU_S
         self.num_stages = int(num_stages)
-        self.draw = draw
+        # one draw for every stage, or one per stage (an evaluation suite: stage i runs case i)
+        self.draws = list(draw) if isinstance(draw, (list, tuple)) else [draw] * int(num_stages)
+        if len(self.draws) != int(num_stages):
+            raise ValueError(f"{len(self.draws)} draws for num_stages = {num_stages}: give one, or one per stage")
         self.controller = controller
         base = {"gamma": controller.gamma, "a": controller.a[0], "b": controller.b[0],
                 "kappa": controller.kappa[0], "mu": controller.mu[0]}
@@ -87,10 +90,8 @@ class ContouringTask:
         self._terminated = np.zeros(num_stages, dtype=bool)
         self._truncated = np.zeros(num_stages, dtype=bool)
         self._all_active = np.ones(num_stages, dtype=bool)
-        placeholder = draw(np.random.default_rng(0))
-        self.scenarios: List[Scenario] = [placeholder] * self.num_stages
-        self.batch = Batch([self._spec(placeholder, 0) for _ in range(self.num_stages)],
-                           parallel=self.num_stages > 4)
+        self.scenarios: List[Scenario] = [d(np.random.default_rng(0)) for d in self.draws]  # placeholders
+        self.batch = Batch([self._spec(s, 0) for s in self.scenarios], parallel=self.num_stages > 4)
         self.draw_rngs: List[Optional[np.random.Generator]] = [None] * self.num_stages
         self.noise_rngs: List[Optional[np.random.Generator]] = [None] * self.num_stages
         self.last_action = np.zeros((self.num_stages, self.gain_map.size))
@@ -111,7 +112,7 @@ class ContouringTask:
             draw_seq, noise_seq = np.random.SeedSequence(seed).spawn(2)
             self.draw_rngs[index] = np.random.default_rng(draw_seq)
             self.noise_rngs[index] = np.random.default_rng(noise_seq)
-        scenario = self.draw(self.draw_rngs[index])
+        scenario = self.draws[index](self.draw_rngs[index])
         noise_seed = int(self.noise_rngs[index].integers(2 ** 63))
         self.scenarios[index] = scenario
         self.batch.set_stage(index, self._spec(scenario, noise_seed))

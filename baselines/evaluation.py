@@ -1,0 +1,157 @@
+"""Run policies over a suite of contours and seeds, in one batch per policy; tables and files.
+
+Each (contour, seed) is one stage of a ContouringTask (the environments' own task layer),
+so the numbers are those of the env and of the core for the same run (a test checks it).
+Metrics are reported in micrometres and volts, named as in reproduce.json.
+"""
+import csv
+import json
+import os
+from typing import Dict, List, Sequence
+
+import numpy as np
+
+from contour_gym.envs.options import build_task
+from contour_gym.envs.suites import heldout_cases, paper_cases
+from contour_gym.validation import check_choice
+
+from .policies import NamedPolicy, make_policy
+
+SUITE_PARTS = {"paper": ("paper-cases",), "heldout": ("heldout",), "all": ("paper-cases", "heldout")}
+PLANTS = ("ideal", "lab")
+
+
+def _um_metrics(m: Dict[str, float]) -> Dict[str, float]:
+    return {
+        "contour_error_max_um": 1e3 * m["contour_error_max"],
+        "contour_error_ave_um": 1e3 * m["contour_error_ave"],
+        "delta_max_um": 1e3 * m["estimation_error_max"],
+        "delta_ave_um": 1e3 * m["estimation_error_ave"],
+        "tracking_rms_um": 1e3 * m["tracking_rms"],
+        "effort_v": m["effort"],
+        "chatter_v": m["chatter"],
+        "diverged": bool(m["diverged"]),
+    }
+
+
+def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[int], record: bool = False):
+    """Rows {policy, suite, plant, contour, seed, metrics} and, with record, per-stage traces."""
+    n_cases = len(heldout_cases() if suite_part == "heldout" else paper_cases())
+    n = n_cases * len(seeds)
+    task = build_task(num_stages=n, suite=suite_part, plant=plant, controller=named.controller,
+                      tuned_gains=named.tuned_gains, log_every=10 if record else 0)
+    for i in range(n):
+        task.reset_stage(i, int(seeds[i // n_cases]))
+    done = np.zeros(n, dtype=bool)
+    gains_log: List[List[np.ndarray]] = [[] for _ in range(n)]
+    while not done.all():
+        actions, _ = named.policy.predict(task.obs, deterministic=True)
+        _, terminated, truncated = task.step(np.asarray(actions, dtype=np.float64).reshape(n, -1), active=~done)
+        if record:
+            gains = task.gain_map.gains(task.last_action)
+            for i in np.flatnonzero(~done):
+                gains_log[i].append(gains[i])
+        done |= terminated | truncated
+    rows, traces = [], []
+    for i in range(n):
+        rows.append({"policy": named.name, "suite": "heldout" if suite_part == "heldout" else "paper",
+                     "plant": plant, "contour": task.scenarios[i].name, "seed": int(seeds[i // n_cases]),
+                     "metrics": _um_metrics(task.run_metrics(i))})
+        if record:
+            traces.append({"log": task.trajectory(i), "gains": np.array(gains_log[i]),
+                           "gain_names": task.gain_map.tuned, "contour": task.scenarios[i].contour,
+                           "decision_period": task.decision_period})
+    return rows, traces
+
+
+def evaluate(policies: Sequence[str], suite: str = "heldout", plant: str = "lab", seeds: int = 3,
+             record: bool = False):
+    """Every policy over every contour of the suite and seeds 0..seeds-1."""
+    check_choice("suite", suite, SUITE_PARTS)
+    check_choice("plant", plant, PLANTS)
+    if not isinstance(seeds, int) or seeds < 1:
+        raise ValueError(f"seeds = {seeds!r} must be an integer >= 1")
+    named = [make_policy(p) for p in policies]
+    rows, traces = [], {}
+    for pol in named:
+        for part in SUITE_PARTS[suite]:
+            r, t = run_suite(pol, part, plant, list(range(seeds)), record)
+            rows += r
+            for row, trace in zip(r, t):
+                traces[(pol.name, row["contour"], row["seed"])] = trace
+    return rows, traces
+
+
+def paired_differences(rows: List[Dict], reference: str = "reference") -> List[Dict]:
+    """Per policy and contour: mean and spread over seeds of (policy - reference) eps*_ave, eps*_max."""
+    ref = {(r["contour"], r["seed"]): r["metrics"] for r in rows if r["policy"] == reference}
+    out = []
+    for policy in dict.fromkeys(r["policy"] for r in rows):
+        if policy == reference:
+            continue
+        for contour in dict.fromkeys(r["contour"] for r in rows):
+            sel = [r for r in rows if r["policy"] == policy and r["contour"] == contour and
+                   (contour, r["seed"]) in ref]
+            if not sel:
+                continue
+            diff = {k: np.array([r["metrics"][k] - ref[(contour, r["seed"])][k] for r in sel])
+                    for k in ("contour_error_ave_um", "contour_error_max_um", "tracking_rms_um")}
+            out.append({"policy": policy, "contour": contour, "seeds": len(sel),
+                        **{f"{k}_diff_mean": float(v.mean()) for k, v in diff.items()},
+                        **{f"{k}_diff_std": float(v.std(ddof=1)) if len(v) > 1 else 0.0 for k, v in diff.items()}})
+    return out
+
+
+def summary_table(rows: List[Dict]) -> List[Dict]:
+    """Per policy and contour: the metrics' mean and std over seeds."""
+    out = []
+    keys = ("contour_error_ave_um", "contour_error_max_um", "delta_max_um", "delta_ave_um", "tracking_rms_um",
+            "effort_v", "chatter_v")
+    for policy in dict.fromkeys(r["policy"] for r in rows):
+        for contour in dict.fromkeys(r["contour"] for r in rows):
+            sel = [r["metrics"] for r in rows if r["policy"] == policy and r["contour"] == contour]
+            if sel:
+                entry = {"policy": policy, "contour": contour, "seeds": len(sel),
+                         "diverged": sum(m["diverged"] for m in sel)}
+                for k in keys:
+                    v = np.array([m[k] for m in sel])
+                    entry[k] = float(v.mean())
+                    entry[k + "_std"] = float(v.std(ddof=1)) if len(v) > 1 else 0.0
+                out.append(entry)
+    return out
+
+
+def write_outputs(out_dir: str, rows: List[Dict], traces: Dict) -> None:
+    os.makedirs(out_dir, exist_ok=True)
+    with open(os.path.join(out_dir, "evaluate.json"), "w") as fh:
+        json.dump(rows, fh, indent=1)
+    table = summary_table(rows)
+    with open(os.path.join(out_dir, "evaluate.csv"), "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(table[0]))
+        writer.writeheader()
+        writer.writerows(table)
+    diffs = paired_differences(rows)
+    if diffs:
+        with open(os.path.join(out_dir, "paired_differences.csv"), "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(diffs[0]))
+            writer.writeheader()
+            writer.writerows(diffs)
+    if traces:
+        from .plots import plot_evaluation
+
+        plot_evaluation(out_dir, traces)
+
+
+def print_summary(rows: List[Dict]) -> None:
+    table = summary_table(rows)
+    cols = ("policy", "contour", "contour_error_ave_um", "contour_error_max_um", "delta_max_um", "delta_ave_um",
+            "tracking_rms_um", "effort_v", "chatter_v", "diverged")
+    cells = [[(f"{r[c]:.4g}" + (f" +- {r[c + '_std']:.2g}" if c + "_std" in r and r["seeds"] > 1 else ""))
+              if isinstance(r[c], float) else str(r[c]) for c in cols] for r in table]
+    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]
+    print("  ".join(c.ljust(w) for c, w in zip(cols, widths)))
+    for row in cells:
+        print("  ".join(v.ljust(w) for v, w in zip(row, widths)))
+    for d in paired_differences(rows):
+        print(f"{d['policy']} - reference on {d['contour']}: eps*_ave {d['contour_error_ave_um_diff_mean']:+.3g} "
+              f"+- {d['contour_error_ave_um_diff_std']:.2g} um over {d['seeds']} seeds")

@@ -1,0 +1,96 @@
+"""Named policies for evaluation: the paper's baselines, tuned fixed gains, trained agents.
+
+A policy spec is a string:
+    reference       the paper's MF-ISMC gains (the zero action)
+    ismc            plain ISMC (gamma = 0), the paper's a, b, kappa, mu
+    vg-ccc          variable-gain cross-coupling control with the paper's gains
+    tuned:PATH      fixed gains found by `contour-gym tune-gains` (a JSON file)
+    tuned           the tuned gains shipped with the package
+    agent:PATH      a stable-baselines3 agent trained by `contour-gym train` (its output folder)
+    pretrained      the agent shipped with the package
+"""
+import json
+import os
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import numpy as np
+
+from contour_gym.envs.gains import GAIN_NAMES, PAPER_GAINS, GainMap
+from contour_gym.policies import ConstantPolicy
+
+SHIPPED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "contour_gym", "shipped")
+POLICY_NAMES = ("reference", "ismc", "vg-ccc", "tuned", "tuned:PATH", "agent:PATH", "pretrained")
+
+
+@dataclass
+class NamedPolicy:
+    """A policy with the controller it drives: ``policy.predict(obs)`` gives the actions."""
+
+    name: str
+    controller: str
+    tuned_gains: tuple
+    policy: Any
+
+
+def load_tuned_gains(path: str) -> dict:
+    """The gains (gamma, a, b, kappa, mu) saved by the tuner."""
+    if not os.path.isfile(path):
+        raise ValueError(f"tuned gains file {path!r} does not exist")
+    with open(path) as fh:
+        data = json.load(fh)
+    gains = data.get("gains", data)
+    missing = [g for g in GAIN_NAMES if g not in gains]
+    if missing:
+        raise ValueError(f"tuned gains file {path!r} lacks {missing}")
+    return {g: float(gains[g]) for g in GAIN_NAMES}
+
+
+def gains_policy(gains: dict, span: float = 4.0) -> ConstantPolicy:
+    """The constant action that gives these gains in an MF-ISMC env (clipped to the action box)."""
+    action = GainMap(GAIN_NAMES, span, paper=PAPER_GAINS).action(np.array([gains[g] for g in GAIN_NAMES]))
+    if np.any(np.abs(action) > 1.0 + 1e-9):
+        raise ValueError(f"gains {gains} lie outside the action range x[1/{span:g}, {span:g}] of the paper's")
+    return ConstantPolicy(np.clip(action, -1.0, 1.0))
+
+
+class AgentPolicy:
+    """A trained SB3 model with its observation normalisation (VecNormalize statistics)."""
+
+    def __init__(self, run_dir: str) -> None:
+        from agents.train import load_agent
+
+        self.model, self.normalizer, self.config = load_agent(run_dir)
+
+    def predict(self, observation: np.ndarray, state: Optional[Any] = None, episode_start=None,
+                deterministic: bool = True):
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.normalizer is not None:
+            obs = self.normalizer.normalize_obs(obs)
+        return self.model.predict(obs, deterministic=deterministic)
+
+
+def make_policy(spec: str) -> NamedPolicy:
+    """A NamedPolicy from a spec string (see the module docstring)."""
+    if not isinstance(spec, str) or not spec:
+        raise ValueError(f"policy = {spec!r} must be one of {', '.join(POLICY_NAMES)}")
+    mf = ("gamma", "a", "b", "kappa", "mu")
+    if spec == "reference":
+        return NamedPolicy(spec, "mf-ismc", mf, ConstantPolicy(np.zeros(5)))
+    if spec in ("ismc", "vg-ccc"):
+        return NamedPolicy(spec, spec, mf[1:], ConstantPolicy(np.zeros(4)))
+    if spec == "tuned" or spec.startswith("tuned:"):
+        path = spec[len("tuned:"):] if spec.startswith("tuned:") else os.path.join(SHIPPED_DIR, "tuned_gains.json")
+        if spec == "tuned" and not os.path.isfile(path):
+            raise ValueError("policy = 'tuned': no tuned gains are shipped with this version yet; "
+                             "run `contour-gym tune-gains` and use tuned:PATH")
+        return NamedPolicy(spec, "mf-ismc", mf, gains_policy(load_tuned_gains(path)))
+    if spec == "pretrained" or spec.startswith("agent:"):
+        path = spec[len("agent:"):] if spec.startswith("agent:") else os.path.join(SHIPPED_DIR, "agent")
+        if not os.path.exists(path):
+            if spec == "pretrained":
+                raise ValueError("policy = 'pretrained': no agent is shipped with this version yet; "
+                                 "train one with `contour-gym train` and use agent:PATH")
+            raise ValueError(f"agent folder {path!r} does not exist")
+        return NamedPolicy(spec, "mf-ismc", mf, AgentPolicy(path))
+    raise ValueError(f"policy = {spec!r} is not one of {', '.join(POLICY_NAMES)}")

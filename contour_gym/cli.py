@@ -79,6 +79,27 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from baselines.tune import tune
+
+    if args.suite != "train":
+        raise ValueError(f"suite = {args.suite!r}: the tuner searches on the training scenarios ('train') only")
+    result = tune(args.trials, storage=args.storage, study_name=args.study, out_dir=args.out,
+                  n_scenarios=args.scenarios, seed=args.seed, show_progress=not args.no_progress)
+    print(json.dumps(result, indent=1))
+    return 0
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from agents.train import train
+
+    summary = train(args.algo, env_id=args.env, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
+                    out=args.out, config=args.config, resume=args.resume, checkpoint_freq=args.checkpoint_freq,
+                    eval_freq=args.eval_freq, progress_bar=not args.no_progress)
+    print(json.dumps({k: summary[k] for k in ("algo", "env_id", "num_timesteps", "command")}, indent=1))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="contour-gym", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -112,6 +133,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="evaluate_out")
     p.add_argument("--no-plots", action="store_true")
     p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("train", help="train a stable-baselines3 agent on the native vector env")
+    p.add_argument("--algo", default="ppo", help="ppo, sac or td3")
+    p.add_argument("--env", default="contour_gym/Randomized-v0")
+    p.add_argument("--timesteps", type=int, default=100_000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-envs", type=int, default=8)
+    p.add_argument("--out", default="runs/agent")
+    p.add_argument("--config", default=None, help="a hyperparameter TOML file (default agents/hyperparams/ALGO.toml)")
+    p.add_argument("--resume", default=None, help="a run folder to continue from its newest checkpoint")
+    p.add_argument("--checkpoint-freq", type=int, default=20_000)
+    p.add_argument("--eval-freq", type=int, default=20_000)
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("tune-gains", help="search constant gains with Optuna on the training scenarios")
+    p.add_argument("--suite", default="train")
+    p.add_argument("--trials", type=int, default=50)
+    p.add_argument("--storage", default=None, help="an Optuna storage URL (default: sqlite file in --out)")
+    p.add_argument("--study", default="contour-gym-fixed-gains")
+    p.add_argument("--scenarios", type=int, default=16)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="tune_out")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_cmd_tune)
 
     p = sub.add_parser("bench", help="measure the kernel's and the environments' speed")
     p.add_argument("--json", action="store_true")

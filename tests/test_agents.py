@@ -1,0 +1,108 @@
+"""Training, tuning and evaluation: small runs that must save, load, resume and agree with the core."""
+import json
+import os
+
+import numpy as np
+import pytest
+
+from contour_gym.config import ControllerConfig
+from contour_gym.simulate import Batch, StageSpec
+
+pytest.importorskip("stable_baselines3")
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_short_training_saves_loads_and_resumes(tmp_path, algo):
+    from agents.train import load_agent, train
+
+    out = str(tmp_path / algo)
+    kwargs = dict(timesteps=300, n_envs=2, out=out, checkpoint_freq=100, eval_freq=10_000, progress_bar=False,
+                  env_kwargs={"revolutions": 0.2})
+    if algo == "sac":
+        with open(tmp_path / "sac.toml", "w") as fh:  # a smaller buffer and earlier start keep the test short
+            fh.write('algo = "sac"\nbuffer_size = 5000\nlearning_starts = 50\nbatch_size = 32\n'
+                     '[policy_kwargs]\nnet_arch = [16, 16]\n')
+        kwargs["config"] = str(tmp_path / "sac.toml")
+    first = train(algo, **kwargs)
+    assert first["num_timesteps"] >= 300
+    assert json.load(open(os.path.join(out, "config.json")))["versions"]["stable_baselines3"]
+    model, normalizer, _ = load_agent(out, which="final")
+    obs = np.random.default_rng(0).uniform(-2, 2, (5, model.observation_space.shape[0])).astype(np.float32)
+    a1, _ = model.predict(normalizer.normalize_obs(obs), deterministic=True)
+    again, normalizer2, _ = load_agent(out, which="final")
+    a2, _ = again.predict(normalizer2.normalize_obs(obs), deterministic=True)
+    assert np.array_equal(a1, a2)
+    # resume from the newest checkpoint: the step count goes on from there
+    resumed = train(algo, resume=out, timesteps=first["num_timesteps"] + 200, progress_bar=False)
+    assert resumed["resumed_from_steps"] > 0
+    assert 0 < resumed["resumed_from_steps"] <= first["num_timesteps"]
+    assert resumed["num_timesteps"] >= first["num_timesteps"] + 200
+
+
+def test_tuner_is_no_worse_than_its_first_trial_and_resumes(tmp_path):
+    pytest.importorskip("optuna")
+    from baselines.tune import tune
+
+    out = str(tmp_path / "tune")
+    first = tune(3, out_dir=out, n_scenarios=3)
+    assert first["objective_contour_error_ave_um"] <= first["first_trial_um"]
+    assert first["trials"] == 3
+    second = tune(2, out_dir=out, n_scenarios=3)  # the same default storage: the study continues
+    assert second["trials"] == 5
+    assert second["objective_contour_error_ave_um"] <= first["objective_contour_error_ave_um"]
+    saved = json.load(open(os.path.join(out, "tuned_gains.json")))
+    assert set(saved["gains"]) == {"gamma", "a", "b", "kappa", "mu"}
+
+
+def test_evaluation_of_the_reference_equals_a_direct_core_run():
+    from baselines.evaluation import run_suite
+    from baselines.policies import make_policy
+    from contour_gym.envs.suites import heldout_cases
+
+    rows, _ = run_suite(make_policy("reference"), "heldout", "lab", [4])
+    cases = heldout_cases()
+    assert [r["contour"] for r in rows] == [c[0] for c in cases]
+    # the stage's noise seed comes from the same SeedSequence a ContouringTask uses
+    from contour_gym.envs.options import build_task
+
+    task = build_task(num_stages=len(cases), suite="heldout", plant="lab")
+    for i in range(len(cases)):
+        task.reset_stage(i, 4)
+    for i, (name, contour, feed) in enumerate(cases):
+        core = Batch([StageSpec(contour, feed, "lab", ControllerConfig(), task.batch.specs[i].seed)])
+        core.run()
+        m = core.metrics()[0]
+        assert rows[i]["metrics"]["contour_error_ave_um"] == 1e3 * m["contour_error_ave"]
+        assert rows[i]["metrics"]["contour_error_max_um"] == 1e3 * m["contour_error_max"]
+        assert rows[i]["metrics"]["tracking_rms_um"] == 1e3 * m["tracking_rms"]
+
+
+@pytest.mark.parametrize("spec, message", [
+    ("greedy", "not one of"),
+    ("tuned:/no/such/file.json", "does not exist"),
+    ("agent:/no/such/run", "does not exist"),
+])
+def test_unknown_policy_or_path_gets_a_clear_error(spec, message):
+    from baselines.policies import make_policy
+
+    with pytest.raises(ValueError, match=message):
+        make_policy(spec)
+
+
+def test_unknown_suite_or_plant_gets_a_clear_error():
+    from baselines.evaluation import evaluate
+
+    with pytest.raises(ValueError, match="suite"):
+        evaluate(["reference"], suite="everything")
+    with pytest.raises(ValueError, match="plant"):
+        evaluate(["reference"], plant="factory")
+
+
+def test_tuned_gains_file_is_usable_as_a_policy(tmp_path):
+    from baselines.policies import make_policy
+
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps({"gains": {"gamma": 40.0, "a": 10.0, "b": 20.0, "kappa": 8.0, "mu": 0.25}}))
+    pol = make_policy(f"tuned:{path}")
+    action, _ = pol.policy.predict(np.zeros(26, np.float32))
+    assert np.allclose(action, [0.5, -0.5, 0.0, 0.5, 0.5])

@@ -105,10 +105,26 @@ def _save_best_statistics(out: str):
     return SaveStatistics()
 
 
+def _stop_after(minutes: float):
+    """A callback that ends training once the wall-clock budget is spent (checked every step)."""
+    import time
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class StopAfter(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.deadline = time.monotonic() + 60.0 * minutes
+
+        def _on_step(self) -> bool:
+            return time.monotonic() < self.deadline
+
+    return StopAfter()
+
+
 def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timesteps: int = 100_000, seed: int = 0,
           n_envs: int = 8, out: str = "runs/ppo", config: Optional[str] = None, resume: Optional[str] = None,
           checkpoint_freq: int = 20_000, eval_freq: int = 20_000, progress_bar: bool = True,
-          env_kwargs: Optional[Dict] = None) -> Dict[str, Any]:
+          env_kwargs: Optional[Dict] = None, max_minutes: Optional[float] = None) -> Dict[str, Any]:
     """Train (or resume) one agent; returns the run's summary (also in out/config.json)."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
@@ -129,7 +145,7 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timestep
     os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
     summary = {"algo": algo, "env_id": env_id, "timesteps": timesteps, "seed": seed, "n_envs": n_envs,
                "hyperparams": hp, "env_kwargs": env_kwargs, "checkpoint_freq": checkpoint_freq,
-               "eval_freq": eval_freq, "versions": versions(),
+               "eval_freq": eval_freq, "max_minutes": max_minutes, "versions": versions(),
                "command": (f"contour-gym train --algo {algo} --env {env_id} --timesteps {timesteps} --seed {seed} "
                            f"--n-envs {n_envs} --out {out}")}
     with open(os.path.join(out, "config.json"), "w") as fh:
@@ -149,7 +165,8 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timestep
         env = VecNormalize(env, norm_obs=True, norm_reward=True, gamma=hp.get("gamma", 0.99))
         model = _build_model(algo, env, hp, seed, os.path.join(out, "tb"))
     eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
-    callbacks = CallbackList([
+    extra = [_stop_after(max_minutes)] if max_minutes else []
+    callbacks = CallbackList(extra + [
         CheckpointCallback(save_freq=max(checkpoint_freq // n_envs, 1), save_path=os.path.join(out, "checkpoints"),
                            save_replay_buffer=algo != "ppo", save_vecnormalize=True),
         EvalCallback(eval_env, n_eval_episodes=9, eval_freq=max(eval_freq // n_envs, 1),

@@ -95,7 +95,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     summary = train(args.algo, env_id=args.env, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
                     out=args.out, config=args.config, resume=args.resume, checkpoint_freq=args.checkpoint_freq,
-                    eval_freq=args.eval_freq, progress_bar=not args.no_progress)
+                    eval_freq=args.eval_freq, progress_bar=not args.no_progress, max_minutes=args.max_minutes)
     print(json.dumps({k: summary[k] for k in ("algo", "env_id", "num_timesteps", "command")}, indent=1))
     return 0
 
@@ -145,6 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", default=None, help="a run folder to continue from its newest checkpoint")
     p.add_argument("--checkpoint-freq", type=int, default=20_000)
     p.add_argument("--eval-freq", type=int, default=20_000)
+    p.add_argument("--max-minutes", type=float, default=None, help="stop training after this wall time")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cmd_train)
 

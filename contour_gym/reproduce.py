@@ -55,7 +55,7 @@ def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("idea
     iterations = [1, 2, 3, 5, 10, 20] if quick else list(range(1, 21))
     sweep_ks = [1, 4, 8] if quick else None
     sweep_lags = (0.1, 1.0, 5.0) if quick else (0.1, 0.5, 1.0, 2.0, 5.0)
-    steps = len(presets) * (4 if quick else 6) + 2
+    steps = len(presets) * (4 if quick else 6) + 3
     bar = Progress(steps, "reproduce", enabled=show_progress)
     started = time.perf_counter()
     result: Dict = {"quick": quick, "paper": ps.PAPER, "fig11": [], "fig12": [], "fig13": [], "astroid": []}
@@ -82,6 +82,8 @@ def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("idea
             result["guard_study"] += ps.guard_study(preset)
     bar.step("estimator sweep")
     result["cee_sweep"] = ps.cee_sweep(lags=sweep_lags, radii_ks=sweep_ks)
+    bar.step("held-out comparison of the shipped policies")
+    result["heldout_comparison"] = heldout_comparison(seeds=1 if quick else 3)
     result["summary"] = summarize(result, presets)
     bar.step("files and plots")
     _write_files(out_dir, result, traces, presets)
@@ -92,6 +94,30 @@ def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("idea
     report(result, out)
     print(f"\nwrote {out_dir}/reproduce.json, CSV files and PNG plots in {result['elapsed_s']:.1f} s", file=out)
     return result
+
+
+def shipped_policies() -> List[str]:
+    """The policies to compare: the baselines, plus the shipped tuned gains and agent where present
+    (the agent needs the rl extra: stable-baselines3 and torch)."""
+    import importlib.util
+
+    from baselines.policies import SHIPPED_DIR
+
+    policies = ["reference", "vg-ccc", "ismc"]
+    if os.path.isfile(os.path.join(SHIPPED_DIR, "tuned_gains.json")):
+        policies.insert(0, "tuned")
+    if os.path.isdir(os.path.join(SHIPPED_DIR, "agent")) and importlib.util.find_spec("stable_baselines3"):
+        policies.insert(0, "pretrained")
+    return policies
+
+
+def heldout_comparison(seeds: int = 3) -> Dict:
+    """The shipped policies on the held-out suite, lab preset: per policy and contour, in um."""
+    from baselines.evaluation import evaluate, summary_table
+
+    policies = shipped_policies()
+    rows, _ = evaluate(policies, suite="heldout", plant="lab", seeds=seeds)
+    return {"policies": policies, "seeds": seeds, "table": summary_table(rows)}
 
 
 def summarize(result: Dict, presets: Sequence[str]) -> Dict:
@@ -129,6 +155,14 @@ def report(result: Dict, out=sys.stdout) -> None:
                      "contour_error_max_um", "delta_max_um", "diverged"], out)
     print_table("Estimator sweep (no controller)", result["cee_sweep"],
                 ["contour", "lag_mm", "cee", "delta_max_um", "delta_ave_um"], out)
+    comp = result.get("heldout_comparison")
+    if comp:
+        means = {}
+        for row in comp["table"]:
+            means.setdefault(row["policy"], []).append(row["contour_error_ave_um"])
+        print(f"\nHeld-out suite, lab preset, {comp['seeds']} seed(s): mean eps*_ave over the contours (um)", file=out)
+        for policy, values in means.items():
+            print(f"  {policy:12s} {sum(values) / len(values):8.3f}", file=out)
     print("\nSummary against the paper", file=out)
     paper13 = ps.PAPER["fig13"]
     for preset, s in result["summary"].items():
@@ -150,6 +184,8 @@ def _write_files(out_dir: str, result: Dict, traces: Dict, presets: Sequence[str
     for key in ("fig11", "fig12", "fig13", "astroid", "cee_sweep", "astroid_iterations", "guard_study"):
         if result.get(key):
             write_csv(os.path.join(out_dir, f"{key}.csv"), result[key])
+    if result.get("heldout_comparison"):
+        write_csv(os.path.join(out_dir, "heldout_comparison.csv"), result["heldout_comparison"]["table"])
     plots.plot_fig11(os.path.join(out_dir, "fig11.png"), result["fig11"])
     plots.plot_fig12(os.path.join(out_dir, "fig12.png"), result["fig12"])
     plots.plot_fig13(os.path.join(out_dir, "fig13.png"), result["fig13"])

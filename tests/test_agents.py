@@ -106,3 +106,23 @@ def test_tuned_gains_file_is_usable_as_a_policy(tmp_path):
     pol = make_policy(f"tuned:{path}")
     action, _ = pol.policy.predict(np.zeros(26, np.float32))
     assert np.allclose(action, [0.5, -0.5, 0.0, 0.5, 0.5])
+
+
+def test_shipped_policies_load_and_act():
+    from baselines.policies import SHIPPED_DIR, make_policy
+
+    if not os.path.isfile(os.path.join(SHIPPED_DIR, "tuned_gains.json")):
+        pytest.skip("no tuned gains shipped")
+    tuned = make_policy("tuned")
+    assert np.all(np.abs(tuned.policy.action) <= 1.0)
+    agent_dir = os.path.join(SHIPPED_DIR, "agent")
+    if not os.path.isdir(agent_dir):
+        pytest.skip("no agent shipped")
+    size = sum(os.path.getsize(os.path.join(agent_dir, f)) for f in os.listdir(agent_dir))
+    assert size <= 2 * 1024 * 1024
+    agent = make_policy("pretrained")
+    obs = np.zeros((3, 26), np.float32)
+    a1, _ = agent.policy.predict(obs, deterministic=True)
+    a2, _ = agent.policy.predict(obs, deterministic=True)
+    assert a1.shape == (3, 5) and np.array_equal(a1, a2) and np.all(np.abs(a1) <= 1.0)
+    assert "command" in json.load(open(os.path.join(agent_dir, "config.json")))

@@ -152,7 +152,10 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timestep
         json.dump(summary, fh, indent=1)
 
     env = make_vec_env(env_id, n_envs, seed, env_kwargs)
-    eval_env = make_vec_env("contour_gym/Contouring-v0", 9, 10_000 + seed, {"plant": "lab"}, suite="heldout")
+    eval_kwargs = {"plant": "lab"}
+    if env_kwargs and "controller" in env_kwargs:  # the same gains behind the zero action
+        eval_kwargs["controller"] = env_kwargs["controller"]
+    eval_env = make_vec_env("contour_gym/Contouring-v0", 9, 10_000 + seed, eval_kwargs, suite="heldout")
     checkpoint, done_steps = _latest_checkpoint(out) if resume else (None, 0)
     if checkpoint:
         vecnorm_path = checkpoint.replace("rl_model_", "rl_model_vecnormalize_").replace(".zip", ".pkl")

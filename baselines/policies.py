@@ -28,7 +28,7 @@ class NamedPolicy:
     """A policy with the controller it drives: ``policy.predict(obs)`` gives the actions."""
 
     name: str
-    controller: str
+    controller: Any  # a name, or a dict of ControllerConfig fields
     tuned_gains: tuple
     policy: Any
 
@@ -92,5 +92,8 @@ def make_policy(spec: str) -> NamedPolicy:
                 raise ValueError("policy = 'pretrained': no agent is shipped with this version yet; "
                                  "train one with `contour-gym train` and use agent:PATH")
             raise ValueError(f"agent folder {path!r} does not exist")
-        return NamedPolicy(spec, "mf-ismc", mf, AgentPolicy(path))
+        agent = AgentPolicy(path)
+        # the controller the agent was trained on: its gains are what the zero action means
+        controller = (agent.config.get("env_kwargs") or {}).get("controller", "mf-ismc")
+        return NamedPolicy(spec, controller, mf, agent)
     raise ValueError(f"policy = {spec!r} is not one of {', '.join(POLICY_NAMES)}")

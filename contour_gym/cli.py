@@ -93,7 +93,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     from agents.train import train
 
+    env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else None
     summary = train(args.algo, env_id=args.env, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
+                    env_kwargs=env_kwargs,
                     out=args.out, config=args.config, resume=args.resume, checkpoint_freq=args.checkpoint_freq,
                     eval_freq=args.eval_freq, progress_bar=not args.no_progress, max_minutes=args.max_minutes)
     print(json.dumps({k: summary[k] for k in ("algo", "env_id", "num_timesteps", "command")}, indent=1))
@@ -146,6 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint-freq", type=int, default=20_000)
     p.add_argument("--eval-freq", type=int, default=20_000)
     p.add_argument("--max-minutes", type=float, default=None, help="stop training after this wall time")
+    p.add_argument("--env-kwargs", default=None,
+                   help='JSON keyword arguments of the env, e.g. \'{"controller": {"gamma": 5.2, "a": 80}}\'')
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cmd_train)
 

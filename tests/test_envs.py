@@ -285,3 +285,12 @@ def test_human_render_mode_runs_headless(monkeypatch):
         assert env.step(np.zeros(5, np.float32))[0].shape == (26,)
     assert env.render() is None
     env.close()
+
+
+def test_controller_fields_as_a_dict_set_what_the_zero_action_means():
+    env = ContouringEnv(controller={"gamma": 10.0, "a": 40.0})
+    env.reset(seed=0)
+    info = env.step(np.zeros(5, np.float32))[4]
+    assert info["gains"]["gamma"] == 10.0 and info["gains"]["a"] == 40.0 and info["gains"]["kappa"] == 4.0
+    with pytest.raises(ValueError, match="controller"):
+        ContouringEnv(controller={"gama": 10.0})

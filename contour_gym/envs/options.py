@@ -45,7 +45,14 @@ def make_feed(contour, feedrate: Optional[float], omega: Optional[float], revolu
     return FeedConfig(omega=omega, revolutions=revolutions)
 
 
-def make_controller(controller: Union[str, ControllerConfig], cee: Optional[str]) -> ControllerConfig:
+def make_controller(controller: Union[str, ControllerConfig, Mapping], cee: Optional[str]) -> ControllerConfig:
+    """A name, a ControllerConfig, or a dict of ControllerConfig fields (JSON-friendly: the gains an
+    agent's zero action stands for, e.g. tuned gains for a residual schedule)."""
+    if isinstance(controller, Mapping):
+        try:
+            controller = ControllerConfig(**dict(controller))
+        except TypeError as exc:
+            raise ValueError(f"controller = {dict(controller)!r}: {exc}") from None
     if isinstance(controller, ControllerConfig):
         return controller.replace(cee=cee) if cee else controller
     check_choice("controller", controller, CONTROLLERS)

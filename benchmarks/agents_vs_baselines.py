@@ -50,7 +50,7 @@ def main(argv=None) -> int:
     means = per_policy_means(rows)
     groups = defaultdict(list)  # algorithm or fixed policy -> list of per-run (or per-eval-seed) figures
     for policy, by_seed in means.items():
-        m = re.search(r"/([a-z0-9]+)_s(\d+)$", policy)
+        m = re.search(r"/([a-z0-9_]+?)_s(\d+)$", policy)
         if m:  # an agent: one figure per training run, the mean over evaluation seeds
             groups[m.group(1)].append({k: float(np.mean([v[k] for v in by_seed.values()])) for k in KEYS} |
                                       {"diverged": sum(v["diverged"] for v in by_seed.values()), "run": policy})

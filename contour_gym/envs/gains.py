@@ -60,16 +60,3 @@ class GainMap:
     def action(self, gains: np.ndarray) -> np.ndarray:
         """The action that gives these gains (inverse of gains())."""
         return np.log(np.asarray(gains) / self.base) / self.log_span
-
-    def write(self, C: np.ndarray, gains: np.ndarray) -> None:
-        """Write gains (B, size) into the controller rows C (B, NC), both axes alike."""
-        C[:, self.columns] = gains[:, self.column_source]
-
-
-def gain_observation(C: np.ndarray, paper: Dict[str, float], span: float) -> np.ndarray:
-    """log(gain / paper) / log(span) of every gain in GAIN_NAMES, axis 1's value (B, 5)."""
-    cols = [GAIN_COLUMNS[n][0] for n in GAIN_NAMES]
-    base = np.array([paper[n] for n in GAIN_NAMES])
-    with np.errstate(divide="ignore"):
-        out = np.log(np.maximum(C[:, cols], 1e-300) / base) / math.log(span)
-    return np.clip(out, -10.0, 10.0)

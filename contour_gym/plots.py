@@ -7,6 +7,15 @@ import numpy as np
 from .kernels import layout as K
 
 
+def _save(fig, path_png: str, title: str = None) -> None:
+    """Title, tight layout, write the PNG, free the figure."""
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path_png, dpi=110)
+    plt.close(fig)
+
+
 def _nearest(contour, log: np.ndarray):
     xy = log[:, [K.LOG_X, K.LOG_Y]]
     xy = xy[np.all(np.isfinite(xy), axis=1)]
@@ -43,10 +52,7 @@ def plot_paths(path_png: str, contour, logs: Dict[str, np.ndarray], title: str) 
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
         ax.legend(loc="upper right", fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path_png, dpi=110)
-    plt.close(fig)
+    _save(fig, path_png, title)
 
 
 def plot_error_time(path_png: str, logs: Dict[str, np.ndarray], title: str, column: int = K.LOG_ESTAR,
@@ -59,9 +65,7 @@ def plot_error_time(path_png: str, logs: Dict[str, np.ndarray], title: str, colu
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path_png, dpi=110)
-    plt.close(fig)
+    _save(fig, path_png)
 
 
 def plot_estimation_error_time(path_png: str, contour, log: np.ndarray, title: str,
@@ -77,9 +81,7 @@ def plot_estimation_error_time(path_png: str, contour, log: np.ndarray, title: s
     ax.set_ylabel("delta (um)")
     ax.set_title(title)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path_png, dpi=110)
-    plt.close(fig)
+    _save(fig, path_png)
 
 
 def plot_fig11(path_png: str, rows: List[Dict]) -> None:
@@ -93,9 +95,7 @@ def plot_fig11(path_png: str, rows: List[Dict]) -> None:
     ax.set_ylabel("estimation error (um)")
     ax.set_title("Fig. 11: Newton CEE precision against N (circle r = 10 mm, 10 pi mm/s, gamma = 0)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path_png, dpi=110)
-    plt.close(fig)
+    _save(fig, path_png)
 
 
 def plot_fig12(path_png: str, rows: List[Dict]) -> None:
@@ -109,10 +109,7 @@ def plot_fig12(path_png: str, rows: List[Dict]) -> None:
         ax.set_xlabel("K (feedrate 5 K pi mm/s)")
         ax.set_ylabel(key.replace("_um", " (um)"))
         ax.legend(fontsize=8)
-    fig.suptitle("Fig. 12: static against Newton CEE on R_pi (MF-ISMC, gamma = 20)")
-    fig.tight_layout()
-    fig.savefig(path_png, dpi=110)
-    plt.close(fig)
+    _save(fig, path_png, "Fig. 12: static against Newton CEE on R_pi (MF-ISMC, gamma = 20)")
 
 
 def plot_fig13(path_png: str, rows: List[Dict]) -> None:
@@ -130,10 +127,7 @@ def plot_fig13(path_png: str, rows: List[Dict]) -> None:
             ax.set_ylabel(key.replace("contour_error_", "eps*_").replace("_um", " (um)"))
             ax.set_title(set_name)
             ax.legend(fontsize=7)
-    fig.suptitle("Fig. 13: MF-ISMC against VG-CCC and plain ISMC")
-    fig.tight_layout()
-    fig.savefig(path_png, dpi=110)
-    plt.close(fig)
+    _save(fig, path_png, "Fig. 13: MF-ISMC against VG-CCC and plain ISMC")
 
 
 def plot_cee_sweep(path_png: str, rows: List[Dict]) -> None:
@@ -148,7 +142,4 @@ def plot_cee_sweep(path_png: str, rows: List[Dict]) -> None:
         ax.set_ylabel("delta_ave (um)")
         ax.set_title(pick)
         ax.legend(fontsize=8)
-    fig.suptitle("Estimator sweep: positions lagging the reference point, 0.2 mm off the contour")
-    fig.tight_layout()
-    fig.savefig(path_png, dpi=110)
-    plt.close(fig)
+    _save(fig, path_png, "Estimator sweep: positions lagging the reference point, 0.2 mm off the contour")

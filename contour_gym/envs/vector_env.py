@@ -64,7 +64,7 @@ class ContouringVectorEnv(VectorEnv):
         infos = [self.task.reset_stage(i, s) for i, s in enumerate(seeds)]
         self._prev_done[:] = False
         self._started = True
-        return self.task.obs.copy(), self._stack(infos, np.ones(self.num_envs, dtype=bool))
+        return self.task.obs.copy(), self._stack(infos)
 
     def step(self, actions):
         if not self._started:
@@ -86,7 +86,7 @@ class ContouringVectorEnv(VectorEnv):
         return task.obs.copy(), reward, terminated, truncated, infos
 
     # ------------------------------------------------------------------ infos
-    def _stack(self, per_stage: Sequence[Dict], mask: np.ndarray) -> Dict:
+    def _stack(self, per_stage: Sequence[Dict]) -> Dict:
         info: Dict[str, Any] = {}
         for i, d in enumerate(per_stage):
             info = self._add_info(info, d, i)

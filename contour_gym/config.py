@@ -12,6 +12,7 @@ from typing import Any, Dict, Tuple, Union
 
 import numpy as np
 
+from .discretize import mode_coefficients
 from .kernels import layout as K
 from .validation import check_choice, check_int, check_pair, check_range
 
@@ -37,12 +38,21 @@ class PlantConfig:
     friction_neg: Pair = (0.91, 0.84)  # V
     u_max: float = 10.0  # drive saturation (V)
     dac_bits: int = 16  # command quantization over [-u_max, u_max]; 0 = off
-    encoder_counts_per_mm: float = 8000.0  # 0 = no position quantization
-    noise_std: float = 0.0  # position noise before quantization (mm)
+    encoder_counts_per_mm: float = 8000.0  # incremental counter (truncates to the count); 0 = exact position
+    encoder_noise_counts: float = 0.0  # interpolation noise before counting, std in counts
     delay_samples: int = 0  # computation delay (samples of 0.1 ms)
     velocity_filter_bandwidth: float = 0.0  # rad/s on encoder differences; 0 = true velocity
     disturbance_level: Pair = (0.0, 0.0)  # external disturbance at the drive input (V)
     disturbance_time: Pair = (0.0, 0.0)  # when it steps on (s); 0 = from the start
+    drive_bandwidth: float = 0.0  # rad/s, the servo drive's current loop; 0 = ideal (instant)
+    mode_frequency: Pair = (0.0, 0.0)  # Hz, motor-to-table structural mode; 0 = rigid
+    mode_damping: Pair = (0.05, 0.05)  # damping ratio of that mode (-)
+    cee_delay_samples: int = 0  # transport delay of the CEE from its own board (samples)
+    friction_ripple: Pair = (0.0, 0.0)  # friction level varies by +-this fraction along travel
+    friction_ripple_period: Pair = (5.0, 5.0)  # mm of travel per period of that variation
+    force_ripple: Pair = (0.0, 0.0)  # motor force ripple (cogging) amplitude, V at the drive input
+    force_ripple_period: Pair = (1.0, 1.0)  # mm of travel per cogging period
+    stiction_excess: Pair = (0.0, 0.0)  # an axis at rest breaks away at (1 + this) x its friction level
 
     def __post_init__(self) -> None:
         _set(self, "k", check_pair("k", self.k, 0.0, 1e6, low_open=True))
@@ -52,12 +62,25 @@ class PlantConfig:
         _set(self, "u_max", check_range("u_max", self.u_max, 0.0, 1e3, low_open=True))
         _set(self, "dac_bits", check_int("dac_bits", self.dac_bits, 0, 32))
         _set(self, "encoder_counts_per_mm", check_range("encoder_counts_per_mm", self.encoder_counts_per_mm, 0.0, 1e9))
-        _set(self, "noise_std", check_range("noise_std", self.noise_std, 0.0, 1.0))
+        _set(self, "encoder_noise_counts", check_range("encoder_noise_counts", self.encoder_noise_counts, 0.0, 0.5))
+        if self.encoder_noise_counts > 0.0 and self.encoder_counts_per_mm == 0.0:
+            raise ValueError(f"encoder_noise_counts = {self.encoder_noise_counts!r} needs an encoder: "
+                             "encoder_counts_per_mm = 0.0 is outside the allowed range (0, 1e9] then")
         _set(self, "delay_samples", check_int("delay_samples", self.delay_samples, 0, K.MAX_DELAY))
         _set(self, "velocity_filter_bandwidth",
              check_range("velocity_filter_bandwidth", self.velocity_filter_bandwidth, 0.0, 1e6))
         _set(self, "disturbance_level", check_pair("disturbance_level", self.disturbance_level, -100.0, 100.0))
         _set(self, "disturbance_time", check_pair("disturbance_time", self.disturbance_time, 0.0, 1e6))
+        _set(self, "drive_bandwidth", check_range("drive_bandwidth", self.drive_bandwidth, 0.0, 1e6))
+        _set(self, "mode_frequency", check_pair("mode_frequency", self.mode_frequency, 0.0, 2000.0))
+        _set(self, "mode_damping", check_pair("mode_damping", self.mode_damping, 0.001, 0.99))
+        _set(self, "cee_delay_samples", check_int("cee_delay_samples", self.cee_delay_samples, 0, K.MAX_DELAY))
+        _set(self, "friction_ripple", check_pair("friction_ripple", self.friction_ripple, 0.0, 0.9))
+        _set(self, "friction_ripple_period",
+             check_pair("friction_ripple_period", self.friction_ripple_period, 0.01, 1e4))
+        _set(self, "force_ripple", check_pair("force_ripple", self.force_ripple, 0.0, 10.0))
+        _set(self, "force_ripple_period", check_pair("force_ripple_period", self.force_ripple_period, 0.01, 1e4))
+        _set(self, "stiction_excess", check_pair("stiction_excess", self.stiction_excess, 0.0, 2.0))
 
     def replace(self, **changes: Any) -> "PlantConfig":
         return dataclasses.replace(self, **changes)
@@ -71,11 +94,23 @@ class PlantConfig:
         row[K.P_UMAX] = self.u_max
         row[K.P_DAC_LSB] = 2.0 * self.u_max / 2.0 ** self.dac_bits if self.dac_bits > 0 else 0.0
         row[K.P_ENC_LSB] = 1.0 / self.encoder_counts_per_mm if self.encoder_counts_per_mm > 0 else 0.0
-        row[K.P_NOISE] = self.noise_std
+        row[K.P_NOISE] = self.encoder_noise_counts * row[K.P_ENC_LSB]  # std in mm
         row[K.P_DELAY] = self.delay_samples
         row[K.P_VEL_W] = self.velocity_filter_bandwidth
         row[K.P_DIST_LEVEL:K.P_DIST_LEVEL + 2] = self.disturbance_level
         row[K.P_DIST_TIME:K.P_DIST_TIME + 2] = self.disturbance_time
+        row[K.P_DRIVE_W] = self.drive_bandwidth
+        row[K.P_CEE_DELAY] = self.cee_delay_samples
+        for i in range(2):
+            row[K.P_MODE_F + i] = self.mode_frequency[i]
+            if self.mode_frequency[i] > 0.0:
+                row[K.P_MODE + 10 * i:K.P_MODE + 10 * i + 10] = mode_coefficients(
+                    self.mode_frequency[i], self.mode_damping[i], K.TAU_S)
+        row[K.P_FRIC_RIP:K.P_FRIC_RIP + 2] = self.friction_ripple
+        row[K.P_FRIC_RIP_PER:K.P_FRIC_RIP_PER + 2] = self.friction_ripple_period
+        row[K.P_FORCE_RIP:K.P_FORCE_RIP + 2] = self.force_ripple
+        row[K.P_FORCE_RIP_PER:K.P_FORCE_RIP_PER + 2] = self.force_ripple_period
+        row[K.P_STICK:K.P_STICK + 2] = self.stiction_excess
         return row
 
     def as_dict(self) -> Dict[str, Any]:
@@ -92,23 +127,78 @@ def ideal_plant(**overrides: Any) -> PlantConfig:
 
 
 def lab_plant(**overrides: Any) -> PlantConfig:
-    """Plant mismatch, one sample of delay, filtered encoder velocity and 0.5 um position noise."""
+    """Plant mismatch, one sample of delay, filtered encoder velocity and a fifth of a count of
+    interpolation noise; mild enough that every case of the paper and held-out suites is feasible."""
     base = dict(
-        k=(NOMINAL_K[0] * 0.8, NOMINAL_K[1] * 1.2),
-        tau=(NOMINAL_TAU[0] * 1.3, NOMINAL_TAU[1] * 0.8),
+        k=(NOMINAL_K[0] * 0.9, NOMINAL_K[1] * 1.2),
+        tau=(NOMINAL_TAU[0] * 1.15, NOMINAL_TAU[1] * 0.8),
         delay_samples=1,
         velocity_filter_bandwidth=3000.0,
-        noise_std=0.5e-3,
+        encoder_noise_counts=0.2,
     )
     base.update(overrides)
     return PlantConfig(**base)
 
 
-PLANT_PRESETS = {"ideal": ideal_plant, "lab": lab_plant}
+#: What a real bench has and the ideal model lacks: for each effect, the reason and the range a
+#: motion-control engineer would call plausible for a stage of this size (units of the field).
+BENCH_EFFECTS = {
+    "drive_bandwidth": ("current loop of a PWM servo drive, 100 Hz to 2 kHz", (628.0, 12566.0)),
+    "mode_frequency": ("first axial mode of a ball-screw table (screw, coupling, nut), 40-400 Hz",
+                       (40.0, 400.0)),
+    "mode_damping": ("that mode is lightly damped", (0.01, 0.1)),
+    "cee_delay_samples": ("the CEE runs on a second board (Fig. 6): read, compute, write back", (0, 4)),
+    "friction_ripple": ("friction varies along travel (screw preload, way waviness), fraction of the level",
+                        (0.0, 0.3)),
+    "friction_ripple_period": ("its period: a screw lead or a waviness wavelength (mm)", (2.0, 20.0)),
+    "force_ripple": ("motor cogging and commutation ripple, V at the drive input", (0.0, 0.3)),
+    "force_ripple_period": ("its period in table travel (mm)", (0.5, 30.0)),
+    "encoder_noise_counts": ("interpolation noise of the encoder, std in counts", (0.0, 0.3)),
+    "stiction_excess": ("break-away (static) friction above the sliding level; the paper's levels (28)-(29) "
+                        "average stiction and Coulomb friction", (0.0, 0.5)),
+}
+
+
+def bench_plant(**overrides: Any) -> PlantConfig:
+    """The lab plant plus the bench effects: BENCH_FIXED (representative values, not fitted)
+    and BENCH_CALIBRATION (fitted to the paper's Fig. 12-13 by benchmarks/calibrate_bench.py;
+    the fit and its residuals are in the README). Every value lies inside its BENCH_EFFECTS range."""
+    base = dict(lab_plant().as_dict())
+    base.update(BENCH_FIXED)
+    base.update(BENCH_CALIBRATION)
+    base.update(overrides)
+    return PlantConfig(**base)
+
+
+#: bench effects at representative values of such a stage (documented in BENCH_EFFECTS), not fitted
+BENCH_FIXED: Dict[str, Any] = {
+    "friction_ripple": (0.1, 0.1),
+    "friction_ripple_period": (5.0, 5.0),  # a 5 mm screw lead
+    "force_ripple_period": (2.0, 2.0),
+    "mode_frequency": (300.0, 375.0),
+    "mode_damping": (0.05, 0.05),
+    "drive_bandwidth": 6283.0,
+    "cee_delay_samples": 1,
+    "force_ripple": (0.05, 0.05),
+}
+
+# written by benchmarks/calibrate_bench.py --write; do not edit by hand
+# calibration begins
+BENCH_CALIBRATION: Dict[str, Any] = {
+    'friction_ripple': (0.01263850102064416, 0.01263850102064416),
+    'drive_bandwidth': 2596.645734981661,
+    'cee_delay_samples': 4,
+    'force_ripple': (0.28044816153084134, 0.28044816153084134),
+    'stiction_excess': (0.13297812066614834, 0.13297812066614834),
+}
+# calibration ends
+
+
+PLANT_PRESETS = {"ideal": ideal_plant, "lab": lab_plant, "bench": bench_plant}
 
 
 def plant_preset(name: Union[str, PlantConfig], **overrides: Any) -> PlantConfig:
-    """A preset by name ("ideal" or "lab") with field overrides, or a PlantConfig as it is."""
+    """A preset by name ("ideal", "lab" or "bench") with field overrides, or a PlantConfig as it is."""
     if isinstance(name, PlantConfig):
         return name.replace(**overrides) if overrides else name
     check_choice("plant", name, PLANT_PRESETS)
@@ -162,20 +252,25 @@ HESSIANS = {"approx": 0, "full": 1}
 class NewtonConfig:
     """The Newton CEE: N iterations per sample of theta <- theta - beta g / h, with guards.
 
-    ``hessian``: "approx" is (11), |r'|^2; "full" is (10). ``window`` (rad) keeps
-    theta_hat within +-window of the reference parameter and ``dual_start`` also runs
-    the iterations from the reference parameter, keeping the end closer to the
-    position: both are reconstructions (NOTES.md) that keep the estimate on the right
-    branch at cusps; set window = 0 and dual_start = False for the plain algorithm.
+    ``hessian``: "approx" is (11), |r'|^2; "full" is (10). ``window_mm`` keeps the
+    estimated foot point within +-window_mm of arc length of the reference point (the
+    kernel turns it into parameter units each sample from |r'| and |r''|, so it means
+    the same on a small and a large contour and stays finite at a cusp), and
+    ``dual_start`` also runs the iterations from the reference parameter, keeping the end
+    closer to the position, with a bumpless hand-over of the CEE's derivative filter:
+    both are reconstructions (NOTES.md) that keep the estimate on the right branch at
+    cusps; set window_mm = 0 and dual_start = False for the plain algorithm.
+    ``h_floor_rel`` floors h at h_floor_rel * (length / period)^2, the contour's mean
+    |r'|^2, so the guard scales with the contour's size.
     """
 
     iterations: int = 10
     hessian: str = "approx"
     step_fraction: float = 1.0
     filter_bandwidth: float = 0.0  # rad/s low-pass on the correction; 0 = off
-    window: float = 0.1  # rad; 0 = off (0.1 was best of 0.05-0.3 on the lab astroid, see README)
+    window_mm: float = 0.25  # mm of arc length; 0 = off (best of 0.05-4 mm in the guard study, see README)
     dual_start: bool = True
-    h_floor: float = 1e-6  # mm^2/rad^2
+    h_floor_rel: float = 1e-6  # fraction of the contour's mean |r'|^2
     step_max: float = 0.1  # rad
 
     def __post_init__(self) -> None:
@@ -183,9 +278,9 @@ class NewtonConfig:
         check_choice("hessian", self.hessian, HESSIANS)
         _set(self, "step_fraction", check_range("step_fraction", self.step_fraction, 0.0, 1.0, low_open=True))
         _set(self, "filter_bandwidth", check_range("filter_bandwidth", self.filter_bandwidth, 0.0, 1e6))
-        _set(self, "window", check_range("window", self.window, 0.0, 100.0))
+        _set(self, "window_mm", check_range("window_mm", self.window_mm, 0.0, 1e4))
         _set(self, "dual_start", bool(self.dual_start))
-        _set(self, "h_floor", check_range("h_floor", self.h_floor, 0.0, 1e6, low_open=True))
+        _set(self, "h_floor_rel", check_range("h_floor_rel", self.h_floor_rel, 0.0, 1.0, low_open=True))
         _set(self, "step_max", check_range("step_max", self.step_max, 0.0, 10.0, low_open=True))
 
 
@@ -248,7 +343,10 @@ class ControllerConfig:
     def effective_gamma(self) -> float:
         return self.gamma if self.kind == "mf-ismc" else 0.0
 
-    def pack(self) -> np.ndarray:
+    def pack(self, speed_scale: float) -> np.ndarray:
+        """The kernel's row; ``speed_scale`` (mm/rad) is the contour's length / period, which
+        scales the Newton h floor (contours.Contour.speed_scale())."""
+        speed_scale = check_range("speed_scale", speed_scale, 0.0, 1e9, low_open=True)
         row = np.zeros(K.NC)
         row[K.C_KIND] = CONTROLLERS[self.kind]
         row[K.C_KNOM:K.C_KNOM + 2] = self.k_nominal
@@ -270,9 +368,9 @@ class ControllerConfig:
         row[K.C_HESS] = HESSIANS[nw.hessian]
         row[K.C_BETA] = nw.step_fraction
         row[K.C_FILT_W] = nw.filter_bandwidth
-        row[K.C_WINDOW] = nw.window
+        row[K.C_WINDOW] = nw.window_mm
         row[K.C_DUAL] = 1.0 if nw.dual_start else 0.0
-        row[K.C_HFLOOR] = nw.h_floor
+        row[K.C_HFLOOR] = nw.h_floor_rel * speed_scale * speed_scale
         row[K.C_STEP_MAX] = nw.step_max
         row[K.C_ERR_LIMIT] = self.error_limit
         return row

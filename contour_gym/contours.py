@@ -226,6 +226,10 @@ class Contour:
         """Arc length of one pass (mm): adaptive Gauss-Legendre between analytic breaks."""
         return _arc_length(self, self._breaks())
 
+    def speed_scale(self) -> float:
+        """Mean |r'| over one pass (mm/rad): length / period, the contour's size in the Newton CEE's units."""
+        return self.length() / self.period
+
     def max_speed_per_rad(self) -> float:
         """max |r'(theta)| over one pass (mm/rad)."""
         raise NotImplementedError

@@ -5,13 +5,18 @@ so every run is judged at its steady feedrate):
 
     contour_error_max / _ave     eps*_max, eps*_ave (37)-(38): eps* is the exact shortest
                                  distance from the measured (encoder) position to the contour
+    contour_error_true_max/_ave  the same from the true table position (no quantization, no
+                                 noise; with a structural mode, the table, not the motor)
     estimation_error_max / _ave  delta_max, delta_ave (34)-(35): delta = | |eps| - |eps*| |
                                  for the controller's CEE
     monitor_estimation_error_*   the same for the monitor CEE (when one is set)
     tracking_rms                 RMS over both axes of the axis error r_i - p_i (mm);
                                  tracking_rms_x, tracking_rms_y per axis
+    tracking_rms_true            the same at the true table position
     effort                       mean |u| over samples and both axes (V)
-    chatter                      total variation of u per sample, summed over axes (V)
+    chatter                      mean |u[m] - u[m-1]| over samples and both axes (V per sample)
+    saturation_fraction          share of samples (both axes) with the command at the rail +-u_max
+    u_peak                       largest |u| (V)
     diverged                     1.0 if the stage was stopped (error limit or non-finite)
 """
 from typing import Dict
@@ -33,8 +38,13 @@ def metrics_from_accumulators(acc: np.ndarray, state: np.ndarray) -> Dict[str, f
         "tracking_rms": float(np.sqrt((acc[K.A_TRK_SQ] + acc[K.A_TRK_SQ + 1]) / (2.0 * n))),
         "tracking_rms_x": float(np.sqrt(acc[K.A_TRK_SQ] / n)),
         "tracking_rms_y": float(np.sqrt(acc[K.A_TRK_SQ + 1] / n)),
+        "contour_error_true_max": float(acc[K.A_ESTAR_TRUE_MAX]),
+        "contour_error_true_ave": float(acc[K.A_ESTAR_TRUE_SUM] / n),
+        "tracking_rms_true": float(np.sqrt(acc[K.A_TRK_TRUE_SQ] / (2.0 * n))),
         "effort": float(acc[K.A_ABSU_SUM] / (2.0 * n)),
-        "chatter": float(acc[K.A_TV_U] / n),
+        "chatter": float(acc[K.A_TV_U] / (2.0 * n)),
+        "saturation_fraction": float(acc[K.A_SAT_COUNT] / (2.0 * n)),
+        "u_peak": float(acc[K.A_UPEAK]),
         "samples": float(acc[K.A_COUNT]),
         "diverged": float(state[K.S_STATUS] != K.STATUS_RUNNING),
     }

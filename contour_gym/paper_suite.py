@@ -8,12 +8,12 @@ feedrate 10 K pi mm/s, K = 1..4}; by (33) every circle has radius 5 K mm.
 The astroid has A = 40 mm and one turn in 2 s (maximum feedrate 60 pi mm/s).
 """
 import math
-from typing import Dict, Iterable, List, Optional, Sequence, Tuple
+from typing import Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from . import contours
-from .config import ControllerConfig, FeedConfig, NewtonConfig, plant_preset
+from .config import ControllerConfig, FeedConfig, NewtonConfig, PlantConfig, plant_preset
 from .kernels import layout as K
 from .kernels.cee_track import cee_over_trajectory
 from .simulate import Batch, StageSpec
@@ -37,6 +37,11 @@ ASTROID_A = 40.0  # mm
 ASTROID_OMEGA = math.pi  # rad/s: one turn in 2 s
 
 
+def _plant(preset: Union[str, PlantConfig]) -> Tuple[PlantConfig, str]:
+    """A preset name or a PlantConfig, and the label the rows carry."""
+    return plant_preset(preset), preset if isinstance(preset, str) else "custom"
+
+
 def _um(x: float) -> float:
     return float(x) * UM
 
@@ -50,7 +55,7 @@ def _run(specs: Sequence[StageSpec], log_every: int = 0):
 def fig11(preset: str, iterations: Iterable[int] = range(1, 21)) -> List[Dict]:
     """Fig. 11: circle r = 10 mm at 10 pi mm/s, gamma = 0; Newton CEE precision against N."""
     circle = contours.make("circle", radius=10.0)
-    plant = plant_preset(preset)
+    plant, preset = _plant(preset)
     ns = list(iterations)
     specs = [
         StageSpec(circle, FeedConfig(omega=math.pi), plant,
@@ -68,7 +73,7 @@ def fig11(preset: str, iterations: Iterable[int] = range(1, 21)) -> List[Dict]:
 def fig12(preset: str, ks: Optional[Iterable[int]] = None, static: str = "koren") -> List[Dict]:
     """Fig. 12: on R_pi with MF-ISMC (gamma = 20, Newton CEE) the static CEE runs alongside
     as a monitor, so both estimates see the same measured positions of one run."""
-    plant = plant_preset(preset)
+    plant, preset = _plant(preset)
     cases = [c for c in REFERENCE_SETS["R_pi"] if ks is None or c[0] in set(ks)]
     specs = [
         StageSpec(contours.make("circle", radius=radius), FeedConfig(omega=omega), plant,
@@ -92,7 +97,7 @@ CONTROLLER_KINDS = {"mf": "mf-ismc", "vg": "vg-ccc", "ismc": "ismc"}
 def fig13(preset: str, sets: Sequence[str] = ("R_pi", "R_2pi"), ks: Optional[Iterable[int]] = None,
           log_every: int = 0) -> Tuple[List[Dict], Dict]:
     """Fig. 13-14: eps*_max and eps*_ave of MF-ISMC, VG-CCC and plain ISMC on R_pi and R_2pi."""
-    plant = plant_preset(preset)
+    plant, preset = _plant(preset)
     keys, specs = [], []
     for set_name in sets:
         for k_, omega, radius in REFERENCE_SETS[set_name]:
@@ -127,7 +132,7 @@ ASTROID_RUNS = [  # (controller, cee, hessian)
 def astroid(preset: str, log_every: int = 0, monitor: str = "koren") -> Tuple[List[Dict], Dict]:
     """Fig. 15-17: the astroid under each controller; each run also carries a static monitor CEE."""
     curve = contours.make("astroid", a=ASTROID_A)
-    plant = plant_preset(preset)
+    plant, preset = _plant(preset)
     specs = [
         StageSpec(curve, FeedConfig(omega=ASTROID_OMEGA), plant,
                   ControllerConfig(kind=kind, cee=cee, monitor_cee=monitor, newton=NewtonConfig(hessian=hess)))
@@ -154,7 +159,7 @@ def astroid(preset: str, log_every: int = 0, monitor: str = "koren") -> Tuple[Li
 def astroid_iterations(preset: str, iterations: Iterable[int] = range(1, 21)) -> List[Dict]:
     """MF-ISMC on the astroid with the Newton CEE for each Hessian and N: the guards' stress test."""
     curve = contours.make("astroid", a=ASTROID_A)
-    plant = plant_preset(preset)
+    plant, preset = _plant(preset)
     cases = [(h, n) for h in ("approx", "full") for n in iterations]
     specs = [StageSpec(curve, FeedConfig(omega=ASTROID_OMEGA), plant,
                        ControllerConfig(newton=NewtonConfig(iterations=n, hessian=h))) for h, n in cases]
@@ -169,7 +174,7 @@ def astroid_iterations(preset: str, iterations: Iterable[int] = range(1, 21)) ->
 def guard_study(preset: str = "lab", windows: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.3)) -> List[Dict]:
     """MF-ISMC on the astroid for several Newton windows, with and without the second start."""
     curve = contours.make("astroid", a=ASTROID_A)
-    plant = plant_preset(preset)
+    plant, preset = _plant(preset)
     cases = [(w, d) for w in windows for d in (False, True)]
     specs = [StageSpec(curve, FeedConfig(omega=ASTROID_OMEGA), plant,
                        ControllerConfig(newton=NewtonConfig(window=w, dual_start=d))) for w, d in cases]
@@ -188,8 +193,8 @@ def guard_study(preset: str = "lab", windows: Sequence[float] = (0.0, 0.05, 0.1,
 
 # ------------------------------------------------------------------------------ estimator sweep
 SWEEP_CEES = {
-    "newton": ControllerConfig(newton=NewtonConfig(window=0.0)),
-    "newton-window": ControllerConfig(),  # the controller's default guard (window 0.1 rad)
+    "newton": ControllerConfig(newton=NewtonConfig(window_mm=0.0)),
+    "newton-window": ControllerConfig(),  # the controller's default guard
     "tangent": ControllerConfig(cee="tangent"),
     "koren": ControllerConfig(cee="koren"),
     "osculating": ControllerConfig(cee="osculating"),
@@ -244,7 +249,7 @@ def cee_sweep(lags: Sequence[float] = (0.1, 0.5, 1.0, 2.0, 5.0), radii_ks: Optio
             for cee, ctrl in SWEEP_CEES.items():
                 kind = {"tangent": K.CEE_TANGENT, "koren": K.CEE_KOREN, "osculating": K.CEE_OSCULATING}.get(
                     ctrl.cee, K.CEE_NEWTON)
-                eps = cee_over_trajectory(kind, g, ctrl.pack(), theta_ref, theta_dot,
+                eps = cee_over_trajectory(kind, g, ctrl.pack(curve.speed_scale()), theta_ref, theta_dot,
                                           np.ascontiguousarray(pos[:, 0]), np.ascontiguousarray(pos[:, 1]), start)
                 delta = np.abs(np.hypot(eps[::stride, 0], eps[::stride, 1]) - truth)
                 rows.append({"contour": name, "lag_mm": float(lag), "cee": cee,

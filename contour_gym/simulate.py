@@ -71,6 +71,25 @@ def leaf_table_cached(contour) -> np.ndarray:
     return table
 
 
+_SCALE_CACHE: Dict[bytes, float] = {}
+
+
+def speed_scale_cached(contour) -> float:
+    """contour.speed_scale() (mm/rad), remembered by the packed row like leaf_table_cached."""
+    key = contour.packed().tobytes()
+    scale = _SCALE_CACHE.get(key)
+    if scale is None:
+        if len(_SCALE_CACHE) > 256:
+            _SCALE_CACHE.clear()
+        scale = _SCALE_CACHE[key] = float(contour.speed_scale())
+    return scale
+
+
+def controller_row(spec: "StageSpec") -> np.ndarray:
+    """The controller's kernel row for this stage's contour (the Newton h floor scales with it)."""
+    return spec.controller.pack(speed_scale_cached(spec.contour))
+
+
 def seed_state(seed: int) -> np.uint64:
     """The noise generator's start state for a seed, through numpy's SeedSequence."""
     return np.random.SeedSequence(seed).generate_state(1, dtype=np.uint64)[0]
@@ -91,7 +110,7 @@ class Batch:
         self.GL = pack_rows([leaf_table_cached(s.contour) for s in self.specs])
         self.F = np.stack([s.feed.pack() for s in self.specs])
         self.P = np.stack([s.plant.pack() for s in self.specs])
-        self.C = np.stack([s.controller.pack() for s in self.specs])
+        self.C = np.stack([controller_row(s) for s in self.specs])
         self.S = np.zeros((len(self.specs), K.NS))
         self.A = np.zeros((len(self.specs), K.NA))
         self.rng = np.zeros(len(self.specs), dtype=np.uint64)
@@ -105,7 +124,7 @@ class Batch:
         self.GL = _put_row(self.GL, index, leaf_table_cached(spec.contour))
         self.F[index] = spec.feed.pack()
         self.P[index] = spec.plant.pack()
-        self.C[index] = spec.controller.pack()
+        self.C[index] = controller_row(spec)
         self.reset(index, seed)
 
     @property
@@ -120,9 +139,10 @@ class Batch:
             theta0 = spec.feed.theta0
             x0, y0 = spec.contour.point(theta0)
             self.S[b] = 0.0
-            self.S[b, K.S_POS] = x0
-            self.S[b, K.S_POS + 1] = y0
-            for col in (K.S_THETA_HAT, K.S_THETA_HAT_MON, K.S_THETA_STAR, K.S_THETA_REF):
+            for col in (K.S_POS, K.S_TABLE):  # motor and table at rest on the start point
+                self.S[b, col] = x0
+                self.S[b, col + 1] = y0
+            for col in (K.S_THETA_HAT, K.S_THETA_HAT_MON, K.S_THETA_STAR, K.S_THETA_STAR_TRUE, K.S_THETA_REF):
                 self.S[b, col] = theta0
             self.S[b, K.S_M_END] = spec.feed.n_samples
             self.A[b] = 0.0

@@ -1,6 +1,7 @@
 """Bad configuration raises ValueError naming the field, the value and the allowed range."""
 import math
 
+import numpy as np
 import pytest
 
 from contour_gym import contours
@@ -25,7 +26,12 @@ from contour_gym.kernels import layout as K
     (lambda v: PlantConfig(k=v), "k[0]", -28.2),
     (lambda v: PlantConfig(tau=v), "tau[1]", (0.1, math.nan)),
     (lambda v: PlantConfig(delay_samples=v), "delay_samples", K.MAX_DELAY + 1),
-    (lambda v: PlantConfig(noise_std=v), "noise_std", -1e-3),
+    (lambda v: PlantConfig(encoder_noise_counts=v), "encoder_noise_counts", -1e-3),
+    (lambda v: PlantConfig(encoder_noise_counts=v), "encoder_noise_counts", 0.6),
+    (lambda v: PlantConfig(cee_delay_samples=v), "cee_delay_samples", 5),
+    (lambda v: PlantConfig(mode_damping=v), "mode_damping", 0.0),
+    (lambda v: PlantConfig(drive_bandwidth=v), "drive_bandwidth", -1.0),
+    (lambda v: NewtonConfig(window_mm=v), "window_mm", -0.1),
     (lambda v: FeedConfig(omega=v), "omega", 0.0),
     (lambda v: FeedConfig(revolutions=v), "revolutions", -1.0),
     (lambda v: plant_preset(v), "plant", "factory"),
@@ -54,9 +60,10 @@ def test_range_is_named_in_the_message():
 
 def test_presets_and_overrides():
     lab = lab_plant()
-    assert lab.k == pytest.approx((28.2 * 0.8, 41.8 * 1.2)) and lab.tau == pytest.approx((0.11 * 1.3, 0.17 * 0.8))
-    assert lab.delay_samples == 1 and lab.velocity_filter_bandwidth == 3000.0 and lab.noise_std == 0.5e-3
-    assert plant_preset("lab", noise_std=0.0).noise_std == 0.0
+    assert lab.k == pytest.approx((28.2 * 0.9, 41.8 * 1.2)) and lab.tau == pytest.approx((0.11 * 1.15, 0.17 * 0.8))
+    assert lab.delay_samples == 1 and lab.velocity_filter_bandwidth == 3000.0 and lab.encoder_noise_counts == 0.2
+    assert plant_preset("lab", encoder_noise_counts=0.0).encoder_noise_counts == 0.0
+    assert lab.pack()[K.P_NOISE] == pytest.approx(0.2 / 8000.0)  # a fifth of a count, in mm
     ideal = plant_preset("ideal")
     assert ideal.k == (28.2, 41.8) and ideal.velocity_filter_bandwidth == 0.0 and ideal.delay_samples == 0
     row = ideal.pack()
@@ -70,4 +77,17 @@ def test_the_paper_gains_are_the_defaults():
     assert c.eps_filter_bandwidth == 3000.0 and c.newton.iterations == 10 and c.cee == "newton"
     vg = ControllerConfig(kind="vg-ccc")
     assert vg.cee == "koren" and (vg.gc_p, vg.gc_d) == (5.0, 0.5)
-    assert ControllerConfig(kind="ismc").pack()[K.C_GAMMA] == 0.0
+    assert ControllerConfig(kind="ismc").pack(1.0)[K.C_GAMMA] == 0.0
+
+
+def test_bench_preset_stays_inside_its_documented_ranges():
+    from contour_gym.config import BENCH_EFFECTS, bench_plant
+    bench = bench_plant()
+    for name, (_, (low, high)) in BENCH_EFFECTS.items():
+        for value in np.atleast_1d(getattr(bench, name)):
+            assert low <= value <= high, (name, value)
+
+
+def test_h_floor_scales_with_the_contour():
+    c = ControllerConfig()
+    assert c.pack(40.0)[K.C_HFLOOR] == pytest.approx(400.0 * c.pack(2.0)[K.C_HFLOOR])

@@ -124,13 +124,45 @@ def test_exact_contour_error_matches_the_global_distance_near_the_hints(curve):
 def test_newton_stays_finite_and_moving_at_the_astroid_cusps():
     curve = contours.make("astroid", a=40.0)
     g = curve.packed()
-    C = ControllerConfig(newton=NewtonConfig(window=0.0, dual_start=False)).pack()
+    C = ControllerConfig(newton=NewtonConfig(window_mm=0.0, dual_start=False)).pack(1.0)
     from contour_gym.kernels.estimators import newton_cee
     th = 0.0
     for m in range(4000):  # the point traces the contour across the cusps at theta = 0 and pi/2
         theta_ref = m * math.pi * 1e-4
         p = curve.point(theta_ref)
         r = curve.point(theta_ref)
-        th, _, ex, ey = newton_cee(g, C, p[0], p[1], th, 0.0, theta_ref, math.pi, r[0], r[1])
+        th, _, ex, ey, _ = newton_cee(g, C, p[0], p[1], th, 0.0, theta_ref, math.pi, r[0], r[1], 0.0)
         assert math.isfinite(th) and math.isfinite(ex) and math.isfinite(ey)
     assert abs(th - theta_ref) < 1e-3  # not stuck at a cusp while the reference moved on
+
+
+def _window_arcs(curve, window_mm, thetas):
+    """Arc length (mm, by quadrature) of the parameter span window_parameter gives, both ways."""
+    from contour_gym.kernels.estimators import window_parameter
+    arcs = []
+    for theta in thetas:
+        d1 = curve.derivative(theta)
+        d2 = curve.second_derivative(theta)
+        w = window_parameter(window_mm, d1[0], d1[1], d2[0], d2[1])
+        for sign in (1.0, -1.0):
+            t = np.linspace(theta, theta + sign * w, 2001)
+            arcs.append(np.trapezoid(np.hypot(*curve.derivative(t).T), t) * sign)
+    return np.array(arcs)
+
+
+@pytest.mark.parametrize("name, small, large", [("astroid", {"a": 10.0}, {"a": 40.0}),
+                                                ("hypocycloid", {"r": 2.0, "n": 7}, {"r": 8.0, "n": 7})])
+def test_window_bounds_arc_length_not_parameter(name, small, large):
+    """The window in mm means the same on a small and a large contour (the arc lengths it allows
+    agree at the same parameters), never allows more arc length than the window (by quadrature),
+    matches it within 2 % on smooth curves, and shrinks to no less than a fifth of it next to a
+    cusp, where |r'| folds through 0."""
+    thetas = np.linspace(0.0, 2 * math.pi, 181)[:-1] + 1e-3
+    a_small = _window_arcs(contours.make(name, **small), 0.25, thetas)
+    a_large = _window_arcs(contours.make(name, **large), 1.0, thetas)  # four times the size and window
+    assert np.allclose(4.0 * a_small, a_large, rtol=1e-6)
+    assert np.all((a_small > 0.2 * 0.25) & (a_small < 0.25 * (1 + 1e-4)))
+    for smooth in (contours.make("circle", radius=10.0), contours.make("lemniscate", a=30.0)):
+        assert np.allclose(_window_arcs(smooth, 0.25, thetas), 0.25, rtol=0.02)
+    from contour_gym.kernels.estimators import window_parameter
+    assert window_parameter(0.0, 1.0, 0.0, 0.0, 0.0) == 0.0  # 0 = no window

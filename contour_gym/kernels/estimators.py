@@ -7,9 +7,10 @@ Newton CEE (Section II; discrete form of Fig. 2 as reconstructed in NOTES.md):
 a warm start theta_hat(m-1) + theta_dot tau_s, then N steps
 theta <- theta - beta g / h with g = eps . r' (9) and h = |r'|^2 (11) or
 eps . r'' + |r'|^2 (10). Guards keep it finite and moving at cusps (r' = 0):
-h has a floor, a step has a bound, theta_hat may be kept within a window around
-the reference parameter, and the iterations may also be run from the reference
-parameter, keeping the end closer to p (a reconstruction; see NOTES.md).
+h has a floor (scaled with the contour's size when packed), a step has a bound,
+theta_hat may be kept within a window of arc length (mm) around the reference point,
+and the iterations may also be run from the reference parameter, keeping the end
+closer to p (a reconstruction; see NOTES.md).
 
 Static CEE at the reference point r(theta_ref), with e = p - r, unit tangent t,
 unit normal n = (-t_y, t_x), signed curvature kappa, e_t = e.t, e_n = e.n:
@@ -35,12 +36,28 @@ from .layout import (
     C_HFLOOR,
     C_N,
     C_STEP_MAX,
-    C_WINDOW,
     TAU_S,
 )
 
 _TINY_SPEED_SQ = 1e-24  # |r'|^2 below this is a cusp (mm^2/rad^2)
 _MAX_CURVATURE = 1e9  # 1/mm: a bound so an osculating circle at a cusp stays finite
+
+
+@njit_leaf
+def window_parameter(window_mm, d1x, d1y, d2x, d2y):
+    """The Newton window in parameter units (rad) for a window of arc length (mm).
+
+    Solves s1 w + s2 w^2 / 2 = window_mm with s1 = |r'|, s2 = |r''| at the reference point:
+    the window bounds the arc length to second order, so it means the same on any contour
+    size and stays finite at a cusp (s1 = 0). 0 = no window."""
+    if window_mm <= 0.0:
+        return 0.0
+    s1 = np.sqrt(d1x * d1x + d1y * d1y)
+    s2 = np.sqrt(d2x * d2x + d2y * d2y)
+    den = s1 + np.sqrt(s1 * s1 + 2.0 * s2 * window_mm)
+    if den > 0.0:
+        return 2.0 * window_mm / den
+    return np.inf
 
 
 @njit_leaf
@@ -113,17 +130,19 @@ def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_fl
 
 
 @njit_leaf
-def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry):
-    """Newton CEE of one sample; returns (theta_hat, filter_state, eps_x, eps_y).
+def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry, window):
+    """Newton CEE of one sample; returns (theta_hat, filter_state, eps_x, eps_y, switched).
 
-    (rx, ry) is the reference point r(theta_ref), which the loop has already evaluated.
+    (rx, ry) is the reference point r(theta_ref), which the loop has already evaluated;
+    ``window`` (rad) is this sample's window_parameter. ``switched`` is True when the
+    second start won: the estimate jumped to another branch, which the loop does not
+    differentiate (a bumpless hand-over of the CEE's derivative filter).
     """
     n_iter = int(C[C_N])
     full = C[C_HESS] > 0.5
     beta = C[C_BETA]
     h_floor = C[C_HFLOOR]
     step_max = C[C_STEP_MAX]
-    window = C[C_WINDOW]
     theta_warm = theta_prev + theta_dot * TAU_S  # the reference's own advance
     th, ex, ey = newton_iterate(g, px, py, theta_warm, theta_ref, n_iter, full, beta, h_floor, step_max, window)
     # The second start from the reference parameter runs only when the warm start
@@ -132,10 +151,12 @@ def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry
     # start is at a local minimum no farther than the reference point, and the cost
     # of a second run is saved.
     ref_sq = (rx - px) * (rx - px) + (ry - py) * (ry - py)
+    switched = False
     if C[C_DUAL] > 0.5 and ref_sq < ex * ex + ey * ey:
         th2, ex2, ey2 = newton_iterate(g, px, py, theta_ref, theta_ref, n_iter, full, beta, h_floor, step_max, window)
         if ex2 * ex2 + ey2 * ey2 < ex * ex + ey * ey:
             th, ex, ey = th2, ex2, ey2
+            switched = True
     filt = 0.0
     w = C[C_FILT_W]
     if w > 0.0:
@@ -146,7 +167,7 @@ def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry
         x, y, _, _, _, _ = contour_eval(g, th)
         ex = x - px
         ey = y - py
-    return th, filt, ex, ey
+    return th, filt, ex, ey, switched
 
 
 @njit_leaf
@@ -284,11 +305,12 @@ def exact_contour_error(g, leaves, px, py, theta_star_prev, theta_ref, theta_hin
 
 
 @njit_leaf
-def cee_dispatch(kind, g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry):
-    """Any CEE by kind; returns (theta_hat, filter_state, eps_x, eps_y) (static kinds pass theta_ref)."""
+def cee_dispatch(kind, g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry, window):
+    """Any CEE by kind; returns (theta_hat, filter_state, eps_x, eps_y, switched) (static kinds
+    pass theta_ref and never switch)."""
     if kind == CEE_NEWTON:
-        return newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry)
+        return newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry, window)
     if kind == CEE_NONE:
-        return theta_ref, 0.0, 0.0, 0.0
+        return theta_ref, 0.0, 0.0, 0.0, False
     ex, ey = static_cee(kind, g, px, py, theta_ref)
-    return theta_ref, 0.0, ex, ey
+    return theta_ref, 0.0, ex, ey, False

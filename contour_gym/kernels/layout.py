@@ -38,7 +38,17 @@ P_DELAY = 12  # computation delay (whole samples, 0..MAX_DELAY)
 P_VEL_W = 13  # velocity filter bandwidth (rad/s) on encoder differences; 0 = true velocity
 P_DIST_LEVEL = 14  # external disturbance level at the drive input (V), 2 columns
 P_DIST_TIME = 16  # time the disturbance steps on (s), 2 columns; 0 = constant
-NP = 18
+P_DRIVE_W = 18  # current-loop bandwidth of the servo drive (rad/s); 0 = ideal drive
+P_CEE_DELAY = 19  # transport delay of the CEE board's estimates (whole samples, 0..MAX_DELAY)
+P_MODE_F = 20  # structural mode frequency (Hz), 2 columns; 0 = rigid table (table = motor)
+P_MODE = 22  # mode coefficients, 10 per axis (axis i at P_MODE + 10 i), see config.mode_coefficients:
+#            phi11, phi12, phi21, phi22, ga1, ga2, gb1, gb2, omega^2, 2 zeta omega
+P_FRIC_RIP = 42  # friction ripple along travel (fraction of the level), 2 columns
+P_FRIC_RIP_PER = 44  # its period (mm of motor travel), 2 columns
+P_FORCE_RIP = 46  # motor force ripple amplitude (V at the drive input), 2 columns
+P_FORCE_RIP_PER = 48  # its period (mm of motor travel), 2 columns
+P_STICK = 50  # stiction above the sliding friction level (fraction), 2 columns
+NP = 52
 
 # ---- controller C
 CTRL_ISMC = 0  # ISMC on modified errors: MF-ISMC for gamma > 0, plain ISMC for gamma = 0
@@ -69,9 +79,9 @@ C_N = 22  # Newton iterations per sample
 C_HESS = 23  # 0: approximate Hessian (11); 1: full Hessian (10)
 C_BETA = 24  # Newton step fraction in (0, 1]
 C_FILT_W = 25  # low-pass bandwidth on the Newton correction (rad/s); 0 = off
-C_WINDOW = 26  # keep theta_hat within +-window of the reference parameter (rad); 0 = off
+C_WINDOW = 26  # keep theta_hat within +-window of arc length (mm) of the reference point; 0 = off
 C_DUAL = 27  # 1: also iterate from the reference parameter and keep the closer end
-C_HFLOOR = 28  # floor of the Hessian h (mm^2/rad^2)
+C_HFLOOR = 28  # floor of the Hessian h (mm^2/rad^2), packed as h_floor_rel * (length / period)^2
 C_STEP_MAX = 29  # bound of one Newton step (rad)
 C_ERR_LIMIT = 30  # contour error that stops the stage as diverged (mm)
 NC = 31
@@ -103,7 +113,14 @@ S_SIGMA = S_VERR + 2  # last sliding variable (mm/s), 2 columns
 S_THETA_REF = S_SIGMA + 2  # last reference parameter (rad)
 S_PMEAS = S_THETA_REF + 1  # last measured position (mm), 2 columns
 S_M_END = S_PMEAS + 2  # the stage stops (still running) when S_M reaches this; 0 = never
-NS = S_M_END + 1
+S_TABLE = S_M_END + 1  # true table position (mm), 2 columns; equals S_POS for a rigid table
+S_TABLE_VEL = S_TABLE + 2  # true table velocity (mm/s), 2 columns
+S_UDRIVE = S_TABLE_VEL + 2  # the drive's output at the sample start (V), 2 columns
+S_CEEBUF = S_UDRIVE + 2  # CEE ring buffer, 6 * (MAX_DELAY + 1) columns: slot j holds eps_x, eps_y,
+#                          epsd_x, epsd_y, eps_mon_x, eps_mon_y at S_CEEBUF + 6 j
+S_THETA_STAR_TRUE = S_CEEBUF + 6 * (MAX_DELAY + 1)  # foot parameter of the true position (rad)
+S_ESTAR_TRUE = S_THETA_STAR_TRUE + 1  # last exact contour error of the true position (mm)
+NS = S_ESTAR_TRUE + 1
 
 STATUS_RUNNING = 0
 STATUS_DIVERGED = 1  # the exact contour error passed C_ERR_LIMIT
@@ -128,7 +145,12 @@ A_WIN_ESTAR_SUM = 14
 A_WIN_TRK_SQ = 15  # summed over both axes (mm^2)
 A_WIN_ABSU_SUM = 16
 A_WIN_TV_U = 17
-NA = 18
+A_ESTAR_TRUE_SUM = 18  # sum of the exact contour error of the true (table) position (mm)
+A_ESTAR_TRUE_MAX = 19
+A_TRK_TRUE_SQ = 20  # sum over both axes of the squared true tracking error r - p_table (mm^2)
+A_SAT_COUNT = 21  # axis-samples with the command at the rail |u| = u_max
+A_UPEAK = 22  # largest |u| (V)
+NA = 23
 WINDOW_COLUMNS = (A_WIN_ESTAR_MAX, A_WIN_DELTA_MAX, A_WIN_COUNT, A_WIN_ESTAR_SUM, A_WIN_TRK_SQ, A_WIN_ABSU_SUM,
                   A_WIN_TV_U)
 
@@ -145,4 +167,7 @@ LOG_U1 = 8  # command (V)
 LOG_U2 = 9
 LOG_THETA_REF = 10
 LOG_THETA_HAT = 11
-NL = 12
+LOG_XT = 12  # true table position (mm)
+LOG_YT = 13
+LOG_ESTAR_TRUE = 14  # exact contour error of the true position (mm)
+NL = 15

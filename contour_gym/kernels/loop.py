@@ -1,17 +1,22 @@
 """The closed loop: advance a batch of stages by n samples of tau_s = 0.1 ms.
 
-One sample m of one stage, at t = m tau_s, in this order (twin.py repeats it):
+One sample m of one stage, at t = m tau_s, in this order (twin.py repeats it; the
+step-by-step specification is docs/kernel.md):
 
  1. reference: theta, theta_dot, theta_ddot from the feed; r, r', r'' at theta;
     r_d = r' theta_dot, r_dd = r'' theta_dot^2 + r' theta_ddot;
- 2. measurement: p_meas = encoder(p + noise); the velocity the controller sees is
-    the true one, or a filtered difference of p_meas (P_VEL_W > 0);
+ 2. measurement: p_meas = the motor encoder's count (truncated) of the motor position
+    plus interpolation noise; the velocity the controller sees is the motor's true one,
+    or a filtered difference of p_meas (P_VEL_W > 0);
  3. the controller's CEE and the monitor CEE from p_meas; the exact contour error
-    eps* of p_meas; the filtered derivative of the CEE vector;
+    eps* of p_meas and of the true table position; the filtered derivative of the CEE
+    vector (held when the Newton CEE switches branch); the CEE's transport delay;
  4. per axis ISMC on modified (MF) or plain errors, plus G_c on the CEE for VG-CCC;
     saturation to +-u_max and DAC quantization;
- 5. the command issued P_DELAY samples earlier, plus any external disturbance,
-    drives the exact zero-order-hold step of each axis;
+ 5. the command issued P_DELAY samples earlier passes the drive's current loop; with
+    the motor's force ripple and any external disturbance it drives the exact
+    zero-order-hold step of each motor (friction levels rippling along travel); the
+    table follows the motor through its structural mode;
  6. metrics accumulate when t >= the feed ramp; a stage whose eps* passes
     C_ERR_LIMIT, or whose new state is non-finite, stops and is flagged
     (a non-finite state is never stored).
@@ -20,11 +25,11 @@ import numpy as np
 from numba import njit, prange
 
 from .controllers import ismc_axis
-from .estimators import cee_dispatch, exact_contour_error
+from .estimators import cee_dispatch, exact_contour_error, window_parameter
 from .geometry import contour_eval
 from .jit import njit_leaf
 from .layout import *  # noqa: F403 - the column names are the vocabulary of this module
-from .plant import zoh_axis
+from .plant import drive_lag, encoder_count, mode_step, zoh_axis
 
 _TWO_POW_M53 = 1.0 / 9007199254740992.0
 
@@ -83,7 +88,11 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     decay0 = np.exp(-TAU_S / P[P_TAU])
     decay1 = np.exp(-TAU_S / P[P_TAU + 1])
     delay = int(P[P_DELAY])
+    cee_delay = int(P[P_CEE_DELAY])
     nbuf = MAX_DELAY + 1
+    wd = P[P_DRIVE_W]
+    drive_decay = np.exp(-wd * TAU_S) if wd > 0.0 else 0.0
+    drive_mean = (1.0 - drive_decay) / (wd * TAU_S) if wd > 0.0 else 0.0
     kind = int(C[C_KIND])
     cee_kind = int(C[C_CEE])
     mon_kind = int(C[C_MON_CEE])
@@ -97,6 +106,13 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     q_new = np.empty(2)
     d_new = np.empty(2)
     sig = np.empty(2)
+    epsc = np.empty(2)
+    epsdc = np.empty(2)
+    pm_new = np.empty(2)
+    vm_new = np.empty(2)
+    yt_new = np.empty(2)
+    vt_new = np.empty(2)
+    ud_new = np.empty(2)
     for i in range(n):
         if S[S_STATUS] != STATUS_RUNNING:
             break
@@ -118,8 +134,8 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             zx, zy = normal_pair(rng, b)
             nx = P[P_NOISE] * zx
             ny = P[P_NOISE] * zy
-        px = _quantize(S[S_POS] + nx, P[P_ENC_LSB])
-        py = _quantize(S[S_POS + 1] + ny, P[P_ENC_LSB])
+        px = encoder_count(S[S_POS] + nx, P[P_ENC_LSB])  # the encoder is on the motor
+        py = encoder_count(S[S_POS + 1] + ny, P[P_ENC_LSB])
         if m == 0:
             S[S_PMEAS_PREV] = px
             S[S_PMEAS_PREV + 1] = py
@@ -132,27 +148,52 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             vx = S[S_VEL]
             vy = S[S_VEL + 1]
         # 3. estimates
-        th_hat, filt, ex, ey = cee_dispatch(
-            cee_kind, g, C, px, py, S[S_THETA_HAT], S[S_NEWTON_FILT], theta, theta_dot, rx, ry
+        win = window_parameter(C[C_WINDOW], d1x, d1y, d2x, d2y)
+        th_hat, filt, ex, ey, switched = cee_dispatch(
+            cee_kind, g, C, px, py, S[S_THETA_HAT], S[S_NEWTON_FILT], theta, theta_dot, rx, ry, win
         )
-        th_mon, filt_mon, mx, my = cee_dispatch(
-            mon_kind, g, C, px, py, S[S_THETA_HAT_MON], S[S_NEWTON_FILT_MON], theta, theta_dot, rx, ry
+        th_mon, filt_mon, mx, my, _ = cee_dispatch(
+            mon_kind, g, C, px, py, S[S_THETA_HAT_MON], S[S_NEWTON_FILT_MON], theta, theta_dot, rx, ry, win
         )
         estar, th_star = exact_contour_error(g, leaves, px, py, S[S_THETA_STAR], theta, th_hat)
+        estar_true, th_true = exact_contour_error(
+            g, leaves, S[S_TABLE], S[S_TABLE + 1], S[S_THETA_STAR_TRUE], theta, th_star
+        )
         if m == 0:
             S[S_EPS_PREV] = ex
             S[S_EPS_PREV + 1] = ey
-        epsd[0] = S[S_EPSD] + alpha_eps * ((ex - S[S_EPS_PREV]) / TAU_S - S[S_EPSD])
-        epsd[1] = S[S_EPSD + 1] + alpha_eps * ((ey - S[S_EPS_PREV + 1]) / TAU_S - S[S_EPSD + 1])
+        if switched:  # bumpless: a jump to the other branch is not differentiated
+            epsd[0] = S[S_EPSD]
+            epsd[1] = S[S_EPSD + 1]
+        else:
+            epsd[0] = S[S_EPSD] + alpha_eps * ((ex - S[S_EPS_PREV]) / TAU_S - S[S_EPSD])
+            epsd[1] = S[S_EPSD + 1] + alpha_eps * ((ey - S[S_EPS_PREV + 1]) / TAU_S - S[S_EPSD + 1])
+        # the transport delay of the CEE board (Fig. 6: it computes the CEE and the CCC),
+        # for the controller's estimate and the monitor's alike
+        mcx = mx
+        mcy = my
+        if cee_delay == 0:
+            epsc[0] = ex
+            epsc[1] = ey
+            epsdc[0] = epsd[0]
+            epsdc[1] = epsd[1]
+        else:
+            j = S_CEEBUF + 6 * ((m - cee_delay) % nbuf)
+            epsc[0] = S[j]
+            epsc[1] = S[j + 1]
+            epsdc[0] = S[j + 2]
+            epsdc[1] = S[j + 3]
+            mcx = S[j + 4]
+            mcy = S[j + 5]
         # 4. control, per axis
         perr_x = rx - px
         perr_y = ry - py
         verr_x = rdx - vx
         verr_y = rdy - vy
-        pe[0] = perr_x + gamma * ex
-        pe[1] = perr_y + gamma * ey
-        ve[0] = verr_x + gamma * epsd[0]
-        ve[1] = verr_y + gamma * epsd[1]
+        pe[0] = perr_x + gamma * epsc[0]
+        pe[1] = perr_y + gamma * epsc[1]
+        ve[0] = verr_x + gamma * epsdc[0]
+        ve[1] = verr_y + gamma * epsdc[1]
         finite = True
         for ax in range(2):
             r_d = rdx if ax == 0 else rdy
@@ -163,8 +204,7 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 C[C_KAPPA + ax], C[C_MU + ax], C[C_C + ax], C[C_DBAR],
             )
             if kind == CTRL_VG:
-                eps_ax = ex if ax == 0 else ey
-                u += C[C_GCP] * eps_ax + C[C_GCD] * epsd[ax]
+                u += C[C_GCP] * epsc[ax] + C[C_GCD] * epsdc[ax]
             if u > umax:
                 u = umax
             elif u < -umax:
@@ -179,30 +219,44 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             q_new[ax] = q_next
             d_new[ax] = d_next
             sig[ax] = sigma
+        # 5. plant, with the command issued `delay` samples ago
+        for ax in range(2):
+            if delay == 0:
+                ua = u_new[ax]
+            else:
+                ua = S[S_UBUF + 2 * ((m - delay) % nbuf) + ax]  # an unwritten slot holds the reset value 0
+            if wd > 0.0:
+                ub, ud_new[ax] = drive_lag(S[S_UDRIVE + ax], ua, drive_decay, drive_mean)
+            else:
+                ub = ua
+                ud_new[ax] = ua
+            pm = S[S_POS + ax]
+            uin = ub
+            if P[P_FORCE_RIP + ax] > 0.0:  # (skipping a zero term is bit-identical)
+                uin += P[P_FORCE_RIP + ax] * np.sin(2.0 * np.pi * pm / P[P_FORCE_RIP_PER + ax])
+            if t >= P[P_DIST_TIME + ax]:
+                uin += P[P_DIST_LEVEL + ax]
+            ripple = 1.0
+            if P[P_FRIC_RIP + ax] > 0.0:
+                ripple += P[P_FRIC_RIP + ax] * np.sin(2.0 * np.pi * pm / P[P_FRIC_RIP_PER + ax])
+            pm_new[ax], vm_new[ax] = zoh_axis(pm, S[S_VEL + ax], uin, P[P_K + ax], P[P_TAU + ax],
+                                              P[P_FPOS + ax] * ripple, P[P_FNEG + ax] * ripple, P[P_STICK + ax], TAU_S,
+                                              decay0 if ax == 0 else decay1)
+            if P[P_MODE_F + ax] > 0.0:
+                yt_new[ax], vt_new[ax] = mode_step(S[S_TABLE + ax], S[S_TABLE_VEL + ax], pm, S[S_VEL + ax],
+                                                   pm_new[ax], vm_new[ax], P[P_MODE + 10 * ax:P_MODE + 10 * ax + 10])
+            else:
+                yt_new[ax] = pm_new[ax]
+                vt_new[ax] = vm_new[ax]
+            finite = finite and _is_finite(pm_new[ax]) and _is_finite(vm_new[ax])
+            finite = finite and _is_finite(yt_new[ax]) and _is_finite(vt_new[ax])
         u_new_0 = u_new[0]
         u_new_1 = u_new[1]
-        # 5. plant, with the command issued `delay` samples ago
-        if delay == 0:
-            u_app0 = u_new_0
-            u_app1 = u_new_1
-        else:
-            old = (m - delay) % nbuf  # an unwritten slot before m = delay holds the reset value 0
-            u_app0 = S[S_UBUF + 2 * old]
-            u_app1 = S[S_UBUF + 2 * old + 1]
-        if t >= P[P_DIST_TIME]:
-            u_app0 += P[P_DIST_LEVEL]
-        if t >= P[P_DIST_TIME + 1]:
-            u_app1 += P[P_DIST_LEVEL + 1]
-        p0, v0 = zoh_axis(S[S_POS], S[S_VEL], u_app0, P[P_K], P[P_TAU], P[P_FPOS], P[P_FNEG], TAU_S, decay0)
-        p1, v1 = zoh_axis(
-            S[S_POS + 1], S[S_VEL + 1], u_app1, P[P_K + 1], P[P_TAU + 1], P[P_FPOS + 1], P[P_FNEG + 1],
-            TAU_S, decay1,
-        )
-        finite = finite and _is_finite(p0) and _is_finite(p1) and _is_finite(v0) and _is_finite(v1)
-        finite = finite and _is_finite(estar) and _is_finite(ex) and _is_finite(ey) and _is_finite(th_hat)
+        finite = finite and _is_finite(estar) and _is_finite(estar_true) and _is_finite(ex) and _is_finite(ey)
+        finite = finite and _is_finite(th_hat)
         # 6. metrics, log, stop
         if finite:
-            delta = abs(np.sqrt(ex * ex + ey * ey) - estar)
+            delta = abs(np.sqrt(epsc[0] * epsc[0] + epsc[1] * epsc[1]) - estar)
             trk_x = perr_x * perr_x
             trk_y = perr_y * perr_y
             absu = abs(u_new_0) + abs(u_new_1)
@@ -220,13 +274,23 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 A[A_ESTAR_MAX] = max(A[A_ESTAR_MAX], estar)
                 A[A_DELTA_SUM] += delta
                 A[A_DELTA_MAX] = max(A[A_DELTA_MAX], delta)
-                dmon = abs(np.sqrt(mx * mx + my * my) - estar)
+                dmon = abs(np.sqrt(mcx * mcx + mcy * mcy) - estar)
                 A[A_DMON_SUM] += dmon
                 A[A_DMON_MAX] = max(A[A_DMON_MAX], dmon)
                 A[A_TRK_SQ] += trk_x
                 A[A_TRK_SQ + 1] += trk_y
                 A[A_ABSU_SUM] += absu
                 A[A_TV_U] += tv
+                A[A_ESTAR_TRUE_SUM] += estar_true
+                A[A_ESTAR_TRUE_MAX] = max(A[A_ESTAR_TRUE_MAX], estar_true)
+                tx = rx - S[S_TABLE]
+                ty = ry - S[S_TABLE + 1]
+                A[A_TRK_TRUE_SQ] += tx * tx + ty * ty
+                if abs(u_new_0) >= umax:
+                    A[A_SAT_COUNT] += 1.0
+                if abs(u_new_1) >= umax:
+                    A[A_SAT_COUNT] += 1.0
+                A[A_UPEAK] = max(A[A_UPEAK], abs(u_new_0), abs(u_new_1))
         if log_every > 0 and i % log_every == 0 and i // log_every < n_log:
             row = i // log_every
             L[row, LOG_T] = t
@@ -235,18 +299,30 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             L[row, LOG_XR] = rx
             L[row, LOG_YR] = ry
             L[row, LOG_ESTAR] = estar
-            L[row, LOG_EPS] = np.sqrt(ex * ex + ey * ey)
-            L[row, LOG_EPS_MON] = np.sqrt(mx * mx + my * my)
+            L[row, LOG_EPS] = np.sqrt(epsc[0] * epsc[0] + epsc[1] * epsc[1])
+            L[row, LOG_EPS_MON] = np.sqrt(mcx * mcx + mcy * mcy)
             L[row, LOG_U1] = u_new_0
             L[row, LOG_U2] = u_new_1
             L[row, LOG_THETA_REF] = theta
             L[row, LOG_THETA_HAT] = th_hat
+            L[row, LOG_XT] = S[S_TABLE]
+            L[row, LOG_YT] = S[S_TABLE + 1]
+            L[row, LOG_ESTAR_TRUE] = estar_true
         if not finite:
             S[S_STATUS] = STATUS_NONFINITE
             break
         slot = m % nbuf
         for ax in range(2):
             S[S_UBUF + 2 * slot + ax] = u_new[ax]
+            S[S_CEEBUF + 6 * slot + ax] = ex if ax == 0 else ey
+            S[S_CEEBUF + 6 * slot + 2 + ax] = epsd[ax]
+            S[S_CEEBUF + 6 * slot + 4 + ax] = mx if ax == 0 else my
+            S[S_POS + ax] = pm_new[ax]
+            S[S_VEL + ax] = vm_new[ax]
+            S[S_TABLE + ax] = yt_new[ax]
+            S[S_TABLE_VEL + ax] = vt_new[ax]
+            S[S_UDRIVE + ax] = ud_new[ax]
+            S[S_EPS + ax] = epsc[ax]
             S[S_Q + ax] = q_new[ax]
             S[S_DHAT + ax] = d_new[ax]
             S[S_SIGMA + ax] = sig[ax]
@@ -255,21 +331,17 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         S[S_VFILT + 1] = vfy
         S[S_PMEAS_PREV] = px
         S[S_PMEAS_PREV + 1] = py
-        S[S_POS] = p0
-        S[S_POS + 1] = p1
-        S[S_VEL] = v0
-        S[S_VEL + 1] = v1
         S[S_THETA_HAT] = th_hat
         S[S_NEWTON_FILT] = filt
         S[S_THETA_HAT_MON] = th_mon
         S[S_NEWTON_FILT_MON] = filt_mon
         S[S_THETA_STAR] = th_star
+        S[S_THETA_STAR_TRUE] = th_true
+        S[S_ESTAR_TRUE] = estar_true
         S[S_EPS_PREV] = ex
         S[S_EPS_PREV + 1] = ey
-        S[S_EPS] = ex
-        S[S_EPS + 1] = ey
-        S[S_EPS_MON] = mx
-        S[S_EPS_MON + 1] = my
+        S[S_EPS_MON] = mcx
+        S[S_EPS_MON + 1] = mcy
         S[S_ESTAR] = estar
         S[S_U] = u_new_0
         S[S_U + 1] = u_new_1

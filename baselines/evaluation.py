@@ -2,11 +2,16 @@
 
 Each (contour, seed) is one stage of a ContouringTask (the environments' own task layer),
 so the numbers are those of the env and of the core for the same run (a test checks it).
-Metrics are reported in micrometres and volts, named as in reproduce.json.
+Metrics are reported in micrometres and volts, named as in reproduce.json. Each row also
+carries the case's feasibility on the plant (contour_gym.feasibility): ``peak_feedforward_v``,
+the worst-case drive voltage per axis the true plant needs to follow the reference, and
+``feasible``, whether it stays within 90 % of u_max; ``evaluate`` warns of each infeasible case.
+The default plant is the calibrated bench preset.
 """
 import csv
 import json
 import os
+import sys
 from typing import Dict, List, Sequence
 
 import numpy as np
@@ -18,7 +23,7 @@ from contour_gym.validation import check_choice
 from .policies import NamedPolicy, make_policy
 
 SUITE_PARTS = {"paper": ("paper-cases",), "heldout": ("heldout",), "all": ("paper-cases", "heldout")}
-PLANTS = ("ideal", "lab")
+PLANTS = ("ideal", "lab", "bench")
 
 
 def _um_metrics(m: Dict[str, float]) -> Dict[str, float]:
@@ -40,8 +45,7 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     n = n_cases * len(seeds)
     task = build_task(num_stages=n, suite=suite_part, plant=plant, controller=named.controller,
                       tuned_gains=named.tuned_gains, log_every=10 if record else 0)
-    for i in range(n):
-        task.reset_stage(i, int(seeds[i // n_cases]))
+    reset_infos = [task.reset_stage(i, int(seeds[i // n_cases])) for i in range(n)]
     done = np.zeros(n, dtype=bool)
     gains_log: List[List[np.ndarray]] = [[] for _ in range(n)]
     while not done.all():
@@ -56,7 +60,9 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     for i in range(n):
         rows.append({"policy": named.name, "suite": "heldout" if suite_part == "heldout" else "paper",
                      "plant": plant, "contour": task.scenarios[i].name, "seed": int(seeds[i // n_cases]),
-                     "metrics": _um_metrics(task.run_metrics(i))})
+                     "metrics": _um_metrics(task.run_metrics(i)),
+                     "feasible": reset_infos[i]["feasible"],
+                     "peak_feedforward_v": reset_infos[i]["peak_feedforward_v"]})
         if record:
             traces.append({"log": task.trajectory(i), "gains": np.array(gains_log[i]),
                            "gain_names": task.gain_map.tuned, "contour": task.scenarios[i].contour,
@@ -64,9 +70,25 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     return rows, traces
 
 
-def evaluate(policies: Sequence[str], suite: str = "heldout", plant: str = "lab", seeds: int = 3,
+def infeasible_warnings(rows: List[Dict]) -> List[str]:
+    """One warning line per (suite, plant, contour) whose rows are infeasible (over 90 % of u_max)."""
+    lines, seen = [], set()
+    for r in rows:
+        key = (r["suite"], str(r["plant"]), r["contour"])
+        if r.get("feasible", True) or key in seen:
+            continue
+        seen.add(key)
+        peak = ", ".join(f"{v:.2f}" for v in r["peak_feedforward_v"])
+        lines.append(f"warning: {r['suite']} case {r['contour']!r} is infeasible on the {r['plant']} plant: "
+                     f"its peak feedforward ({peak}) V per axis exceeds 90 % of u_max, leaving the feedback "
+                     "under 10 % of the drive (it may saturate whatever the gains); read its metrics with care")
+    return lines
+
+
+def evaluate(policies: Sequence[str], suite: str = "heldout", plant: str = "bench", seeds: int = 3,
              record: bool = False):
-    """Every policy over every contour of the suite and seeds 0..seeds-1."""
+    """Every policy over every contour of the suite and seeds 0..seeds-1, on a plant preset
+    ("bench" by default, "lab" or "ideal"). Prints a warning line (stderr) per infeasible case."""
     check_choice("suite", suite, SUITE_PARTS)
     check_choice("plant", plant, PLANTS)
     if not isinstance(seeds, int) or seeds < 1:
@@ -79,6 +101,8 @@ def evaluate(policies: Sequence[str], suite: str = "heldout", plant: str = "lab"
             rows += r
             for row, trace in zip(r, t):
                 traces[(pol.name, row["contour"], row["seed"])] = trace
+    for line in infeasible_warnings(rows):
+        print(line, file=sys.stderr)
     return rows, traces
 
 
@@ -103,16 +127,18 @@ def paired_differences(rows: List[Dict], reference: str = "reference") -> List[D
 
 
 def summary_table(rows: List[Dict]) -> List[Dict]:
-    """Per policy and contour: the metrics' mean and std over seeds."""
+    """Per policy and contour: the metrics' mean and std over seeds, and whether the case is feasible."""
     out = []
     keys = ("contour_error_ave_um", "contour_error_max_um", "delta_max_um", "delta_ave_um", "tracking_rms_um",
             "effort_v", "chatter_v")
     for policy in dict.fromkeys(r["policy"] for r in rows):
         for contour in dict.fromkeys(r["contour"] for r in rows):
-            sel = [r["metrics"] for r in rows if r["policy"] == policy and r["contour"] == contour]
+            picked = [r for r in rows if r["policy"] == policy and r["contour"] == contour]
+            sel = [r["metrics"] for r in picked]
             if sel:
                 entry = {"policy": policy, "contour": contour, "seeds": len(sel),
-                         "diverged": sum(m["diverged"] for m in sel)}
+                         "diverged": sum(m["diverged"] for m in sel),
+                         "feasible": all(r.get("feasible", True) for r in picked)}
                 for k in keys:
                     v = np.array([m[k] for m in sel])
                     entry[k] = float(v.mean())
@@ -145,7 +171,7 @@ def write_outputs(out_dir: str, rows: List[Dict], traces: Dict) -> None:
 def print_summary(rows: List[Dict]) -> None:
     table = summary_table(rows)
     cols = ("policy", "contour", "contour_error_ave_um", "contour_error_max_um", "delta_max_um", "delta_ave_um",
-            "tracking_rms_um", "effort_v", "chatter_v", "diverged")
+            "tracking_rms_um", "effort_v", "chatter_v", "diverged", "feasible")
     cells = [[(f"{r[c]:.4g}" + (f" +- {r[c + '_std']:.2g}" if c + "_std" in r and r["seeds"] > 1 else ""))
               if isinstance(r[c], float) else str(r[c]) for c in cols] for r in table]
     widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]

@@ -1,8 +1,11 @@
 """Tuned fixed gains: an Optuna search over constant gamma, a, b, kappa, mu on training scenarios.
 
 The objective is the mean eps*_ave (um) of MF-ISMC with the trial's constant gains over a
-fixed sample of training scenarios (draws of the Randomized-v0 distribution, lab-like
-plants); a diverged run counts as DIVERGED_UM. The first trial is the paper's gains.
+fixed sample of training scenarios: the contours and feeds of Randomized-v0 draws, on the
+calibrated bench preset by default (``plant``: "bench", "lab" or "ideal" for that preset,
+every scenario screened for feasibility on it; "randomized" for Randomized-v0's own plants,
+drawn around the bench preset, as the agents train on); a diverged run counts as
+DIVERGED_UM. The first trial is the paper's gains.
 Any Optuna storage URL works (the default is a local SQLite file), and a study of the same
 name resumes where it stopped, so several machines can share one study.
 
@@ -18,16 +21,22 @@ import numpy as np
 from contour_gym.envs.gains import GAIN_NAMES, PAPER_GAINS, GainMap
 from contour_gym.envs.suites import FixedDraw, RandomizedDraw
 from contour_gym.envs.task import ContouringTask
-from contour_gym.config import ControllerConfig
+from contour_gym.config import ControllerConfig, plant_preset
+from contour_gym.validation import check_choice
 
 DIVERGED_UM = 1000.0
 DEFAULT_SCENARIOS = 16
 SPAN = 4.0
+#: the tuner's plant choices: a preset for every scenario, or Randomized-v0's own plant draws
+TUNE_PLANTS = ("bench", "lab", "ideal", "randomized")
 
 
-def training_scenarios(n: int = DEFAULT_SCENARIOS, seed: int = 2024) -> List:
-    """n fixed draws of the training distribution (Randomized-v0)."""
-    draw = RandomizedDraw()
+def training_scenarios(n: int = DEFAULT_SCENARIOS, seed: int = 2024, plant: str = "bench") -> List:
+    """n fixed draws of the training distribution (Randomized-v0's contours and feeds), each
+    feasible; ``plant`` a preset name puts every scenario on that preset (a contour and feed
+    infeasible on it is redrawn), "randomized" keeps Randomized-v0's own plant draws."""
+    check_choice("plant", plant, TUNE_PLANTS)
+    draw = RandomizedDraw() if plant == "randomized" else RandomizedDraw(plant=plant_preset(plant))
     rng = np.random.default_rng(seed)
     return [draw(rng) for _ in range(n)]
 
@@ -66,12 +75,16 @@ def trials_for_budget(agent_timesteps: int, trial_seconds: float, decision_perio
 
 def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-gym-fixed-gains",
          out_dir: str = "tune_out", n_scenarios: int = DEFAULT_SCENARIOS, seed: int = 0,
-         show_progress: bool = False) -> Dict:
-    """Run (or continue) the study for ``trials`` more trials; write out_dir/tuned_gains.json."""
+         show_progress: bool = False, plant: str = "bench") -> Dict:
+    """Run (or continue) the study for ``trials`` more trials; write out_dir/tuned_gains.json.
+
+    ``plant``: the training scenarios' plant, "bench" (default), "lab", "ideal" or
+    "randomized" (see the module docstring). A resumed study should keep its plant."""
     import optuna
 
     if not isinstance(trials, int) or trials < 1:
         raise ValueError(f"trials = {trials!r} must be an integer >= 1")
+    check_choice("plant", plant, TUNE_PLANTS)
     os.makedirs(out_dir, exist_ok=True)
     storage = storage or f"sqlite:///{os.path.abspath(os.path.join(out_dir, 'tune.db'))}"
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -79,7 +92,7 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
                                 sampler=optuna.samplers.TPESampler(seed=seed + len_trials(storage, study_name)))
     if len(study.trials) == 0:
         study.enqueue_trial({g: 0.0 for g in GAIN_NAMES})  # the paper's gains first
-    objective = FixedGainObjective(training_scenarios(n_scenarios))
+    objective = FixedGainObjective(training_scenarios(n_scenarios, plant=plant))
 
     def run(trial) -> float:
         action = np.array([trial.suggest_float(g, -1.0, 1.0) for g in GAIN_NAMES])
@@ -97,6 +110,7 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
         "study_name": study_name,
         "storage": storage,
         "scenarios": n_scenarios,
+        "plant": plant,
         "simulated_seconds_per_trial": objective.trial_seconds,
         "simulated_seconds_total": objective.trial_seconds * len(study.trials),
     }

@@ -85,7 +85,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     if args.suite != "train":
         raise ValueError(f"suite = {args.suite!r}: the tuner searches on the training scenarios ('train') only")
     result = tune(args.trials, storage=args.storage, study_name=args.study, out_dir=args.out,
-                  n_scenarios=args.scenarios, seed=args.seed, show_progress=not args.no_progress)
+                  n_scenarios=args.scenarios, seed=args.seed, show_progress=not args.no_progress,
+                  plant=args.plant)
     print(json.dumps(result, indent=1))
     return 0
 
@@ -109,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="run the paper's experiments and write tables and plots")
     p.add_argument("--quick", action="store_true", help="fewer points per experiment (under a minute)")
     p.add_argument("--out", default="reproduce_out", help="output folder (default: reproduce_out)")
-    p.add_argument("--presets", nargs="+", default=["ideal", "lab"], choices=["ideal", "lab"])
+    p.add_argument("--presets", nargs="+", default=["ideal", "lab", "bench"], choices=["ideal", "lab", "bench"])
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cmd_reproduce)
 
@@ -130,7 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", nargs="+", default=["reference"],
                    help="reference, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH or pretrained (several allowed)")
     p.add_argument("--suite", default="heldout", help="paper, heldout or all")
-    p.add_argument("--plant", default="lab", help="ideal or lab")
+    p.add_argument("--plant", default="bench",
+                   help="bench (the calibrated bench preset, default), lab or ideal")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--out", default="evaluate_out")
     p.add_argument("--no-plots", action="store_true")
@@ -159,6 +161,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--storage", default=None, help="an Optuna storage URL (default: sqlite file in --out)")
     p.add_argument("--study", default="contour-gym-fixed-gains")
     p.add_argument("--scenarios", type=int, default=16)
+    p.add_argument("--plant", default="bench",
+                   help="the training scenarios' plant: bench (default), lab, ideal, or randomized "
+                        "(Randomized-v0's own plant draws around the bench preset)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="tune_out")
     p.add_argument("--no-progress", action="store_true")

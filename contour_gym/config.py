@@ -130,8 +130,8 @@ def lab_plant(**overrides: Any) -> PlantConfig:
     """Plant mismatch, one sample of delay, filtered encoder velocity and a fifth of a count of
     interpolation noise; mild enough that every case of the paper and held-out suites is feasible."""
     base = dict(
-        k=(NOMINAL_K[0] * 0.9, NOMINAL_K[1] * 1.2),
-        tau=(NOMINAL_TAU[0] * 1.15, NOMINAL_TAU[1] * 0.8),
+        k=(NOMINAL_K[0], NOMINAL_K[1] * 1.2),
+        tau=(NOMINAL_TAU[0] * 1.1, NOMINAL_TAU[1] * 0.8),
         delay_samples=1,
         velocity_filter_bandwidth=3000.0,
         encoder_noise_counts=0.2,
@@ -185,11 +185,11 @@ BENCH_FIXED: Dict[str, Any] = {
 # written by benchmarks/calibrate_bench.py --write; do not edit by hand
 # calibration begins
 BENCH_CALIBRATION: Dict[str, Any] = {
-    'friction_ripple': (0.01263850102064416, 0.01263850102064416),
-    'drive_bandwidth': 2596.645734981661,
+    'friction_ripple': (0.008227447911059902, 0.008227447911059902),
+    'drive_bandwidth': 2739.465405767448,
     'cee_delay_samples': 4,
-    'force_ripple': (0.28044816153084134, 0.28044816153084134),
-    'stiction_excess': (0.13297812066614834, 0.13297812066614834),
+    'force_ripple': (0.17370294252834348, 0.17370294252834348),
+    'stiction_excess': (0.02403930005530485, 0.02403930005530485),
 }
 # calibration ends
 

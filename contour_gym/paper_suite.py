@@ -46,6 +46,16 @@ def _um(x: float) -> float:
     return float(x) * UM
 
 
+def _run_metrics(m: Dict[str, float]) -> Dict:
+    """A run's contour and tracking errors (measured and true position, um) and its smoothness (V)."""
+    return {"contour_error_max_um": _um(m["contour_error_max"]), "contour_error_ave_um": _um(m["contour_error_ave"]),
+            "contour_error_true_max_um": _um(m["contour_error_true_max"]),
+            "contour_error_true_ave_um": _um(m["contour_error_true_ave"]),
+            "tracking_rms_um": _um(m["tracking_rms"]), "tracking_rms_true_um": _um(m["tracking_rms_true"]),
+            "chatter_v": m["chatter"], "saturation_fraction": m["saturation_fraction"], "u_peak_v": m["u_peak"],
+            "diverged": bool(m["diverged"])}
+
+
 def _run(specs: Sequence[StageSpec], log_every: int = 0):
     batch = Batch(specs, parallel=True)
     logs = batch.run(log_every=log_every)
@@ -112,9 +122,7 @@ def fig13(preset: str, sets: Sequence[str] = ("R_pi", "R_2pi"), ks: Optional[Ite
     traces = {}
     for i, ((set_name, k_, short), m) in enumerate(zip(keys, metrics)):
         row = rows.setdefault((set_name, k_), {"preset": preset, "set": set_name, "K": k_})
-        row[short] = {"contour_error_max_um": _um(m["contour_error_max"]),
-                      "contour_error_ave_um": _um(m["contour_error_ave"]),
-                      "tracking_rms_um": _um(m["tracking_rms"]), "diverged": bool(m["diverged"])}
+        row[short] = _run_metrics(m)
         if logs is not None:
             traces[(set_name, k_, short)] = logs[i]
     return list(rows.values()), traces
@@ -145,9 +153,7 @@ def astroid(preset: str, log_every: int = 0, monitor: str = "koren") -> Tuple[Li
         rows.append({
             "preset": preset, "controller": kind, "cee": label,
             "delta_max_um": _um(m["estimation_error_max"]), "delta_ave_um": _um(m["estimation_error_ave"]),
-            "contour_error_max_um": _um(m["contour_error_max"]),
-            "contour_error_ave_um": _um(m["contour_error_ave"]),
-            "tracking_rms_um": _um(m["tracking_rms"]), "diverged": bool(m["diverged"]),
+            **_run_metrics(m),
             "monitor": {"cee": monitor, "delta_max_um": _um(m["monitor_estimation_error_max"]),
                         "delta_ave_um": _um(m["monitor_estimation_error_ave"])},
         })
@@ -171,24 +177,47 @@ def astroid_iterations(preset: str, iterations: Iterable[int] = range(1, 21)) ->
             for (h, n), m in zip(cases, metrics)]
 
 
-def guard_study(preset: str = "lab", windows: Sequence[float] = (0.0, 0.05, 0.1, 0.2, 0.3)) -> List[Dict]:
-    """MF-ISMC on the astroid for several Newton windows, with and without the second start."""
-    curve = contours.make("astroid", a=ASTROID_A)
+GUARD_WINDOWS_MM = (0.05, 0.1, 0.25, 1.0, 4.0)
+
+
+def guard_cases() -> List[Tuple[str, object]]:
+    """The guard study's contours: astroids of four sizes and hypocycloids with 3 to 8 cusps."""
+    cases = [(f"astroid A={a:g}", contours.make("astroid", a=float(a))) for a in (10, 20, 40, 80)]
+    cases += [(f"hypocycloid n={n} r=4", contours.make("hypocycloid", r=4.0, n=n)) for n in range(3, 9)]
+    return cases
+
+
+def guard_study(preset: Union[str, PlantConfig] = "bench", windows: Sequence[float] = GUARD_WINDOWS_MM,
+                omega: float = math.pi) -> List[Dict]:
+    """MF-ISMC for several Newton windows (mm of arc length) against VG-CCC on the guard cases,
+    each at omega (rad/s) or, where that is infeasible for the plant, at the largest feasible rate."""
+    from .feasibility import max_feasible_omega
+
     plant, preset = _plant(preset)
-    cases = [(w, d) for w in windows for d in (False, True)]
-    specs = [StageSpec(curve, FeedConfig(omega=ASTROID_OMEGA), plant,
-                       ControllerConfig(newton=NewtonConfig(window=w, dual_start=d))) for w, d in cases]
-    specs.append(StageSpec(curve, FeedConfig(omega=ASTROID_OMEGA), plant, ControllerConfig(kind="vg-ccc")))
+    specs, keys = [], []
+    for name, curve in guard_cases():
+        om = min(omega, max_feasible_omega(curve, plant, FeedConfig(omega=omega)))
+        feed = FeedConfig(omega=om)
+        for w in windows:
+            specs.append(StageSpec(curve, feed, plant, ControllerConfig(newton=NewtonConfig(window_mm=w))))
+            keys.append((name, om, "mf-ismc", w))
+        specs.append(StageSpec(curve, feed, plant, ControllerConfig(kind="vg-ccc")))
+        keys.append((name, om, "vg-ccc", None))
     metrics, _ = _run(specs)
-    rows = [{"preset": preset, "window_rad": w, "dual_start": d,
+    return [{"preset": preset, "contour": name, "omega": om, "controller": kind, "window_mm": w,
              "contour_error_ave_um": _um(m["contour_error_ave"]), "contour_error_max_um": _um(m["contour_error_max"]),
-             "delta_max_um": _um(m["estimation_error_max"]), "diverged": bool(m["diverged"])}
-            for (w, d), m in zip(cases, metrics)]
-    m = metrics[-1]
-    rows.append({"preset": preset, "window_rad": None, "dual_start": None, "controller": "vg-ccc",
-                 "contour_error_ave_um": _um(m["contour_error_ave"]), "contour_error_max_um": _um(m["contour_error_max"]),
-                 "delta_max_um": _um(m["estimation_error_max"]), "diverged": bool(m["diverged"])})
-    return rows
+             "contour_error_true_ave_um": _um(m["contour_error_true_ave"]), "chatter_v": m["chatter"],
+             "diverged": bool(m["diverged"])}
+            for (name, om, kind, w), m in zip(keys, metrics)]
+
+
+def guard_verdict(rows: List[Dict], window_mm: float) -> Dict[str, object]:
+    """For one window: the cases where MF-ISMC does not beat VG-CCC in eps*_ave, or diverges."""
+    vg = {(r["preset"], r["contour"]): r for r in rows if r["controller"] == "vg-ccc"}
+    mf = [r for r in rows if r["controller"] == "mf-ismc" and r["window_mm"] == window_mm]
+    losses = [f"{r['preset']} {r['contour']}" for r in mf
+              if r["diverged"] or r["contour_error_ave_um"] >= vg[(r["preset"], r["contour"])]["contour_error_ave_um"]]
+    return {"window_mm": window_mm, "cases": len(mf), "mf_not_better": losses}
 
 
 # ------------------------------------------------------------------------------ estimator sweep

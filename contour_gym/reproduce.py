@@ -32,6 +32,12 @@ def write_csv(path: str, rows: List[Dict]) -> None:
         writer.writerows(flat)
 
 
+def _fmt_value(v) -> str:
+    if isinstance(v, (tuple, list)):
+        return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
 def _fmt(x) -> str:
     if isinstance(x, float):
         return f"{x:.4g}"
@@ -48,14 +54,14 @@ def print_table(title: str, rows: List[Dict], columns: Sequence[str], out=sys.st
         print("  ".join(v.ljust(w) for v, w in zip(row, widths)), file=out)
 
 
-def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("ideal", "lab"),
+def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("ideal", "lab", "bench"),
               show_progress: bool = True, out=sys.stdout) -> Dict:
     """Run every experiment; return the dict written to out_dir/reproduce.json."""
     os.makedirs(out_dir, exist_ok=True)
     iterations = [1, 2, 3, 5, 10, 20] if quick else list(range(1, 21))
     sweep_ks = [1, 4, 8] if quick else None
     sweep_lags = (0.1, 1.0, 5.0) if quick else (0.1, 0.5, 1.0, 2.0, 5.0)
-    steps = len(presets) * (4 if quick else 6) + 3
+    steps = len(presets) * (4 if quick else 5) + sum(p in ("ideal", "bench") for p in presets) * (not quick) + 3
     bar = Progress(steps, "reproduce", enabled=show_progress)
     started = time.perf_counter()
     result: Dict = {"quick": quick, "paper": ps.PAPER, "fig11": [], "fig12": [], "fig13": [], "astroid": []}
@@ -78,13 +84,16 @@ def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("idea
         if not quick:
             bar.step(f"{preset}: astroid, N and Hessian")
             result["astroid_iterations"] += ps.astroid_iterations(preset)
-            bar.step(f"{preset}: Newton guard study")
-            result["guard_study"] += ps.guard_study(preset)
+            if preset in ("ideal", "bench"):
+                bar.step(f"{preset}: Newton guard study")
+                result["guard_study"] += ps.guard_study(preset)
     bar.step("estimator sweep")
     result["cee_sweep"] = ps.cee_sweep(lags=sweep_lags, radii_ks=sweep_ks)
     bar.step("held-out comparison of the shipped policies")
     result["heldout_comparison"] = heldout_comparison(seeds=1 if quick else 3)
     result["summary"] = summarize(result, presets)
+    result["feasibility"] = feasibility_report(presets)
+    result["calibration"] = calibration_report()
     bar.step("files and plots")
     _write_files(out_dir, result, traces, presets)
     bar.close()
@@ -116,8 +125,34 @@ def heldout_comparison(seeds: int = 3) -> Dict:
     from baselines.evaluation import evaluate, summary_table
 
     policies = shipped_policies()
-    rows, _ = evaluate(policies, suite="heldout", plant="lab", seeds=seeds)
+    rows, _ = evaluate(policies, suite="heldout", plant="bench", seeds=seeds)
     return {"policies": policies, "seeds": seeds, "table": summary_table(rows)}
+
+
+def feasibility_report(presets: Sequence[str]) -> List[Dict]:
+    """Peak feedforward of every paper and held-out case under each preset (feasibility.py)."""
+    from .envs.suites import heldout_cases, paper_cases
+    from .feasibility import feasibility
+
+    rows = []
+    for preset in presets:
+        for suite, cases in (("paper", paper_cases()), ("heldout", heldout_cases())):
+            for name, curve, feed in cases:
+                f = feasibility(curve, feed, preset)
+                rows.append({"preset": preset, "suite": suite, "case": name, "peak_fraction": f["peak_fraction"],
+                             "peak_feedforward_v": f["peak_feedforward_v"], "feasible": f["feasible"]})
+    return rows
+
+
+def calibration_report() -> Dict:
+    """The bench preset's fitted and fixed effects with their documented ranges."""
+    from .config import BENCH_CALIBRATION, BENCH_EFFECTS, BENCH_FIXED
+
+    def row(name, value):
+        return {"value": value, "range": BENCH_EFFECTS[name][1], "reason": BENCH_EFFECTS[name][0]}
+
+    return {"fitted": {k: row(k, v) for k, v in BENCH_CALIBRATION.items()},
+            "fixed": {k: row(k, v) for k, v in BENCH_FIXED.items() if k not in BENCH_CALIBRATION}}
 
 
 def summarize(result: Dict, presets: Sequence[str]) -> Dict:
@@ -149,10 +184,17 @@ def report(result: Dict, out=sys.stdout) -> None:
     print_table("Astroid, Fig. 15-17 (paper: " + ps.PAPER["astroid"] + ")", result["astroid"],
                 ["preset", "controller", "cee", "delta_max_um", "delta_ave_um", "contour_error_max_um",
                  "contour_error_ave_um", "monitor.delta_max_um", "diverged"], out)
-    if "guard_study" in result:
-        print_table("Newton guard study (MF-ISMC on the astroid)", result["guard_study"],
-                    ["preset", "controller", "window_rad", "dual_start", "contour_error_ave_um",
-                     "contour_error_max_um", "delta_max_um", "diverged"], out)
+    if result.get("guard_study"):
+        print_table("Newton guard study (MF-ISMC for several windows against VG-CCC)", result["guard_study"],
+                    ["preset", "contour", "omega", "controller", "window_mm", "contour_error_ave_um",
+                     "contour_error_max_um", "contour_error_true_ave_um", "chatter_v", "diverged"], out)
+        from .config import NewtonConfig
+        for w in ps.GUARD_WINDOWS_MM:
+            v = ps.guard_verdict(result["guard_study"], w)
+            mark = " (the default)" if w == NewtonConfig().window_mm else ""
+            print(f"  window {w:g} mm{mark}: MF-ISMC beats VG-CCC in eps*_ave in "
+                  f"{v['cases'] - len(v['mf_not_better'])} of {v['cases']} cases"
+                  + (f"; not in: {', '.join(v['mf_not_better'])}" if v["mf_not_better"] else ""), file=out)
     print_table("Estimator sweep (no controller)", result["cee_sweep"],
                 ["contour", "lag_mm", "cee", "delta_max_um", "delta_ave_um"], out)
     comp = result.get("heldout_comparison")
@@ -160,9 +202,22 @@ def report(result: Dict, out=sys.stdout) -> None:
         means = {}
         for row in comp["table"]:
             means.setdefault(row["policy"], []).append(row["contour_error_ave_um"])
-        print(f"\nHeld-out suite, lab preset, {comp['seeds']} seed(s): mean eps*_ave over the contours (um)", file=out)
+        print(f"\nHeld-out suite, bench preset, {comp['seeds']} seed(s): mean eps*_ave over the contours (um)", file=out)
         for policy, values in means.items():
             print(f"  {policy:12s} {sum(values) / len(values):8.3f}", file=out)
+    over = [r for r in result.get("feasibility", []) if not r["feasible"]]
+    print(f"\nFeasibility: {len(result.get('feasibility', [])) - len(over)} of {len(result.get('feasibility', []))} "
+          "paper and held-out cases need at most 90 % of u_max of feedforward", file=out)
+    for r in over:
+        print(f"  OVER THE LIMIT: {r['preset']} {r['suite']} {r['case']}: peak {100 * r['peak_fraction']:.0f} % of u_max",
+              file=out)
+    cal = result.get("calibration")
+    if cal:
+        print("\nBench calibration (benchmarks/calibrate_bench.py): fitted effects, with their documented ranges", file=out)
+        for name, r in cal["fitted"].items():
+            print(f"  {name:22s} {_fmt_value(r['value']):22s} range {r['range']}", file=out)
+        print("  fixed (representative, not fitted): " + ", ".join(
+            f"{k} = {_fmt_value(r['value'])}" for k, r in cal["fixed"].items()), file=out)
     print("\nSummary against the paper", file=out)
     paper13 = ps.PAPER["fig13"]
     for preset, s in result["summary"].items():

@@ -77,6 +77,46 @@ def test_evaluation_of_the_reference_equals_a_direct_core_run():
         assert rows[i]["metrics"]["tracking_rms_um"] == 1e3 * m["tracking_rms"]
 
 
+def test_evaluation_rows_carry_the_feasibility_and_infeasible_cases_are_named(capsys):
+    from baselines.evaluation import evaluate, infeasible_warnings, run_suite
+    from baselines.policies import make_policy
+    from contour_gym.config import bench_plant
+    from contour_gym.envs.suites import heldout_cases, paper_cases
+    from contour_gym.feasibility import feasibility
+
+    # a weak drive: some held-out cases need more than 90 % of its 6 V
+    weak = bench_plant(u_max=6.0)
+    rows, _ = run_suite(make_policy("reference"), "heldout", weak, [0])
+    want = {name: feasibility(c, f, weak) for name, c, f in heldout_cases()}
+    assert {r["contour"] for r in rows if not r["feasible"]} == {n for n, w in want.items() if not w["feasible"]}
+    assert 0 < sum(not r["feasible"] for r in rows) < len(rows)
+    for r in rows:
+        assert r["peak_feedforward_v"] == want[r["contour"]]["peak_feedforward_v"]
+    lines = infeasible_warnings(rows + rows)  # one line per case, however many seeds and policies
+    assert len(lines) == sum(not w["feasible"] for w in want.values())
+    assert all("infeasible" in line for line in lines)
+    # evaluate (the bench preset by default) warns on stderr of exactly the infeasible paper cases
+    rows, _ = evaluate(["reference"], suite="paper", seeds=1)
+    err = capsys.readouterr().err
+    assert {r["plant"] for r in rows} == {"bench"}
+    bad = [name for name, c, f in paper_cases() if not feasibility(c, f, bench_plant())["feasible"]]
+    assert [r["contour"] for r in rows if not r["feasible"]] == bad
+    assert err.count("warning:") == len(bad) and all(f"'{name}'" in err for name in bad)
+
+
+def test_tuner_scenarios_default_to_the_bench_plant_and_are_feasible():
+    from baselines.tune import training_scenarios
+    from contour_gym.config import bench_plant
+
+    scenarios = training_scenarios(12)
+    assert all(s.plant == bench_plant() and s.feasibility["feasible"] for s in scenarios)
+    drawn = training_scenarios(12, plant="randomized")
+    assert len({s.plant for s in drawn}) == 12 and all(s.feasibility["feasible"] for s in drawn)
+    assert [s.name for s in training_scenarios(5)] == [s.name for s in training_scenarios(5)]
+    with pytest.raises(ValueError, match="plant"):
+        training_scenarios(3, plant="factory")
+
+
 @pytest.mark.parametrize("spec, message", [
     ("greedy", "not one of"),
     ("tuned:/no/such/file.json", "does not exist"),

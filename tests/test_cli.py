@@ -50,13 +50,18 @@ def test_reproduce_quick_writes_the_json_contract(tmp_path):
     f13 = data["fig13"][0]
     assert f13["set"] in ("R_pi", "R_2pi")
     for ctrl in ("mf", "vg", "ismc"):
-        assert {"contour_error_max_um", "contour_error_ave_um"} <= set(f13[ctrl])
+        assert {"contour_error_max_um", "contour_error_ave_um", "contour_error_true_max_um",
+                "contour_error_true_ave_um", "tracking_rms_um", "chatter_v", "saturation_fraction",
+                "u_peak_v"} <= set(f13[ctrl])
     ast = data["astroid"][0]
     assert set(ast) >= {"preset", "controller", "cee", "delta_max_um", "delta_ave_um",
                         "contour_error_max_um", "contour_error_ave_um"}
     sw = data["cee_sweep"][0]
     assert set(sw) >= {"contour", "lag_mm", "cee", "delta_max_um", "delta_ave_um"}
-    assert {r["preset"] for r in data["fig13"]} == {"ideal", "lab"}
+    assert {r["preset"] for r in data["fig13"]} == {"ideal", "lab", "bench"}
+    assert all(r["feasible"] for r in data["feasibility"])  # every paper and held-out case, every preset
+    assert set(data["calibration"]["fitted"]) <= {"stiction_excess", "drive_bandwidth", "cee_delay_samples",
+                                                  "force_ripple", "friction_ripple"}
     for name in ("fig11.png", "fig12.png", "fig13.png", "fig17_lab.png", "fig16_ideal.png", "fig13.csv",
                  "cee_sweep.csv"):
         assert os.path.getsize(out / name) > 1000, name
@@ -71,3 +76,17 @@ def test_reproduce_quick_writes_the_json_contract(tmp_path):
         elif isinstance(x, float):
             assert math.isfinite(x)
     walk(data)
+
+
+def test_evaluate_and_tune_gains_default_to_the_bench_plant():
+    from contour_gym.cli import build_parser
+
+    parser = build_parser()
+    assert parser.parse_args(["evaluate"]).plant == "bench"
+    assert parser.parse_args(["tune-gains"]).plant == "bench"
+    assert parser.parse_args(["evaluate", "--plant", "lab"]).plant == "lab"
+
+
+def test_evaluate_rejects_an_unknown_plant(tmp_path, capsys):
+    assert main(["evaluate", "--plant", "factory", "--out", str(tmp_path), "--no-plots"]) == 2
+    assert "plant" in capsys.readouterr().err

@@ -60,7 +60,7 @@ def test_range_is_named_in_the_message():
 
 def test_presets_and_overrides():
     lab = lab_plant()
-    assert lab.k == pytest.approx((28.2 * 0.9, 41.8 * 1.2)) and lab.tau == pytest.approx((0.11 * 1.15, 0.17 * 0.8))
+    assert lab.k == pytest.approx((28.2, 41.8 * 1.2)) and lab.tau == pytest.approx((0.11 * 1.1, 0.17 * 0.8))
     assert lab.delay_samples == 1 and lab.velocity_filter_bandwidth == 3000.0 and lab.encoder_noise_counts == 0.2
     assert plant_preset("lab", encoder_noise_counts=0.0).encoder_noise_counts == 0.0
     assert lab.pack()[K.P_NOISE] == pytest.approx(0.2 / 8000.0)  # a fifth of a count, in mm

@@ -294,3 +294,106 @@ def test_controller_fields_as_a_dict_set_what_the_zero_action_means():
     assert info["gains"]["gamma"] == 10.0 and info["gains"]["a"] == 40.0 and info["gains"]["kappa"] == 4.0
     with pytest.raises(ValueError, match="controller"):
         ContouringEnv(controller={"gama": 10.0})
+
+
+# ---------------------------------------------------------------- feasibility, default plant, Randomized draw
+@pytest.mark.parametrize("env_id", IDS)
+def test_reset_info_carries_the_feasibility(env_id):
+    from contour_gym.feasibility import feasibility
+
+    env = gym.make(env_id)
+    _, info = env.reset(seed=3)
+    peak, ok = info["peak_feedforward_v"], info["feasible"]
+    assert isinstance(peak, list) and len(peak) == 2 and all(isinstance(v, float) and v > 0 for v in peak)
+    assert isinstance(ok, bool)
+    s = env.unwrapped.task.scenarios[0]
+    assert peak == feasibility(s.contour, s.feed, s.plant)["peak_feedforward_v"]
+    venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    _, vinfo = venv.reset(seed=3)
+    assert vinfo["feasible"].dtype == bool and vinfo["feasible"].shape == (2,) and vinfo["_feasible"].all()
+    assert list(vinfo["peak_feedforward_v"][0]) == peak
+
+
+def test_default_plant_is_the_bench_preset():
+    from contour_gym.config import bench_plant
+
+    for env_id in ("contour_gym/Contouring-v0", "contour_gym/Circle-v0", "contour_gym/PaperSuite-v0"):
+        assert gym.make(env_id).reset(seed=0)[1]["plant"] == bench_plant().as_dict(), env_id
+    assert ContouringEnv(plant="lab").reset(seed=0)[1]["plant"] == contour_gym.config.lab_plant().as_dict()
+    assert "bench" in ContouringEnv.__doc__ and "Randomized-v0 draws" in ContouringEnv.__doc__
+    with pytest.raises(ValueError, match="plant"):
+        ContouringEnv(suite="randomized", plant="bench")
+
+
+def test_randomized_never_hands_out_an_infeasible_scenario():
+    from contour_gym.envs.suites import RandomizedDraw
+    from contour_gym.feasibility import feasibility
+
+    draw = RandomizedDraw()
+    tried = []
+    once = draw.draw_once
+    draw.draw_once = lambda rng: tried.append(once(rng)) or tried[-1]
+    for seed in range(150):
+        s = draw(np.random.default_rng(seed))
+        assert s.feasibility["feasible"] and s.feasibility["peak_fraction"] <= 0.9
+        assert s.feasibility == feasibility(s.contour, s.feed, s.plant)
+    assert len(tried) > 150  # some draws were infeasible and were redrawn
+    env = gym.make("contour_gym/Randomized-v0")
+    for seed in range(20):
+        assert env.reset(seed=seed)[1]["feasible"] is True
+
+
+def test_randomized_draw_is_reproducible_and_gives_up_with_a_clear_error():
+    from contour_gym.config import bench_plant
+    from contour_gym.envs.suites import RandomizedDraw
+
+    a = RandomizedDraw()(np.random.default_rng(9))
+    b = RandomizedDraw()(np.random.default_rng(9))
+    assert a == b and a.feasibility == b.feasibility
+    with pytest.raises(RuntimeError, match="no feasible scenario in 5 tries"):
+        RandomizedDraw(plant=bench_plant(u_max=1.0), max_redraws=5)(np.random.default_rng(0))
+    fixed = RandomizedDraw(plant=bench_plant())(np.random.default_rng(1))
+    assert fixed.plant == bench_plant() and fixed.feasibility["feasible"]
+
+
+def test_random_bench_plant_is_centred_on_the_bench_within_the_documented_ranges():
+    from contour_gym.config import BENCH_EFFECTS, bench_plant, lab_plant
+    from contour_gym.envs.suites import random_bench_plant
+
+    bench = bench_plant()
+    plants = [random_bench_plant(np.random.default_rng(s)) for s in range(300)]
+    assert random_bench_plant(np.random.default_rng(4)) == plants[4]  # reproducible from the rng
+    assert len({p.k for p in plants}) == 300
+
+    def within(values, lo, hi):
+        values = np.asarray(values, dtype=float)
+        return bool(np.all(values >= lo - 1e-12) and np.all(values <= hi + 1e-12))
+
+    for name, scale in (("k", 0.2), ("tau", 0.2), ("friction_pos", 0.3), ("friction_neg", 0.3)):
+        centre = np.array(getattr(bench, name))
+        drawn = np.array([getattr(p, name) for p in plants])
+        assert within(drawn / centre, 1 - scale, 1 + scale), name
+        assert np.allclose(drawn.mean(axis=0) / centre, 1.0, atol=0.05), name  # centred
+        assert drawn.std(axis=0).min() > 0.05 * scale, name  # per axis, not one factor
+
+    def check_effects(plants, centre):
+        for name, (_, (lo, hi)) in BENCH_EFFECTS.items():
+            c = np.atleast_1d(np.array(getattr(centre, name), dtype=float))
+            drawn = np.array([np.atleast_1d(getattr(p, name)) for p in plants], dtype=float)
+            if isinstance(getattr(centre, name), int):
+                assert all(isinstance(getattr(p, name), int) for p in plants)
+                want_lo = np.where(c == 0, max(lo, 0), np.maximum(lo, c - 1))
+                want_hi = np.where(c == 0, max(lo, hi // 2), np.minimum(hi, c + 1))
+                assert set(drawn.ravel()) == set(range(int(want_lo.min()), int(want_hi.max()) + 1)), name
+            else:
+                want_lo = np.where(c == 0, max(lo, 0.0), np.maximum(lo, 0.5 * c))
+                want_hi = np.where(c == 0, 0.5 * hi, np.minimum(hi, 1.5 * c))
+                assert within(drawn, want_lo, want_hi), name
+                assert np.all(drawn.max(axis=0) - drawn.min(axis=0) > 0.8 * (want_hi - want_lo)), name
+    check_effects(plants, bench)
+    # the same rules around a centre whose effects are zero (the lab plant): [0, half the range's top]
+    lab = lab_plant()
+    check_effects([random_bench_plant(np.random.default_rng(s), centre=lab) for s in range(200)], lab)
+    # what the draw leaves alone is the bench's
+    for field in ("u_max", "dac_bits", "encoder_counts_per_mm", "delay_samples", "velocity_filter_bandwidth"):
+        assert all(getattr(p, field) == getattr(bench, field) for p in plants), field

@@ -6,14 +6,24 @@ run 2,500 samples in two calls (to cross the call boundary); S, A and the log mu
 agree to rtol 1e-9 (atol 1e-12 for values near zero) and the noise state exactly.
 The kernel is called as a black box only.
 
-Two rounding orders the spec leaves open had to be chosen for 1e-9 agreement on the
-astroid (its cusp at theta = 0 is where every run starts, and there the Newton CEE
-works on a floored Hessian, amplifying last-bit differences by ~1e4 per sample):
-  * the feed ramp: the kernel forms the polynomial in x first, theta = th0 +
-    (w*T)*(x*x*x*x*(2.5 + ...)), theta_dot = w*(x*x*x*(10 + ...)); the literal left-to-right
-    reading of the spec's "w*T*x^4*(...)" differs in the last bit and makes the
-    astroid/ismc cases fail (first at sample 5 of the lab case, S_THETA_HAT);
+The bench cases turn every effect of the bench plant on at once (drive current-loop
+lag, structural mode motor -> table, CEE transport delay, friction and force ripple,
+stiction, encoder interpolation noise, computation delay, filtered or true velocity, a
+disturbance step) on a circle and on the astroid, for MF-ISMC (Newton CEE with its
+arc-length window and dual start) and VG-CCC (Koren CEE).
+
+Rounding orders the spec pins and that matter for 1e-9 agreement on the astroid (its
+cusp at theta = 0 is where most runs start, and there the Newton CEE works on a
+floored Hessian, amplifying last-bit differences by ~1e4 per sample):
+  * the feed ramp: the polynomial in x first, then scaled, theta = th0 +
+    (w*T)*(x*x*x*x*(2.5 + ...)), theta_dot = w*(x*x*x*(10 + ...));
   * the hypocycloid derivatives: r m (cos t - cos m t), not r (m cos t - m cos m t).
+Two the spec leaves to notation, where the twin keeps the literal reading and the kernel
+(black-box probing) rounds differently in the last bit, harmlessly at 1e-9:
+  * the exact-error foot's h = sp2 + e.r'': the twin adds the dot product, the kernel
+    evaluates sp2 + ex*x'' + ey*y'' left to right;
+  * Koren's e_n - 0.5*kappa*e_t^2: the twin squares e_t first, the kernel evaluates
+    0.5*kappa*e_t*e_t left to right.
 The twin's own lemniscate derivatives (closed forms) differ from the kernel's in the last
 bits; that case agrees to ~1e-11.
 """
@@ -23,8 +33,10 @@ import numpy as np
 import pytest
 
 from contour_gym import contours
-from contour_gym.config import ControllerConfig, FeedConfig, NewtonConfig, ideal_plant, lab_plant
+from contour_gym.config import ControllerConfig, FeedConfig, NewtonConfig, bench_plant, ideal_plant, lab_plant
+from contour_gym.discretize import mode_coefficients
 from contour_gym.kernels import layout as K
+from contour_gym.kernels import twin
 from contour_gym.kernels.loop import advance_serial
 from contour_gym.kernels.twin import advance_twin, contour_eval, normal_pair, splitmix64
 from contour_gym.simulate import Batch, StageSpec
@@ -80,10 +92,10 @@ def _first_difference(arrays, n):
     return "no difference when stepping one sample at a time"
 
 
-def _compare(arrays, label):
-    Sk, Ak, rk, Lk = _run(advance_serial, arrays)
-    St, At, rt, Lt = _run(advance_twin, arrays)
-    assert Sk[0, K.S_M] == sum(CHUNKS) and Sk[0, K.S_STATUS] == K.STATUS_RUNNING, "the kernel run stopped early"
+def _compare(arrays, label, chunks=CHUNKS):
+    Sk, Ak, rk, Lk = _run(advance_serial, arrays, chunks)
+    St, At, rt, Lt = _run(advance_twin, arrays, chunks)
+    assert Sk[0, K.S_M] == sum(chunks) and Sk[0, K.S_STATUS] == K.STATUS_RUNNING, "the kernel run stopped early"
     assert Ak[0, K.A_COUNT] > 0, "no sample reached the metrics"
     ok = (np.allclose(St, Sk, rtol=RTOL, atol=ATOL)
           and np.allclose(At, Ak, rtol=RTOL, atol=ATOL)
@@ -93,8 +105,9 @@ def _compare(arrays, label):
               f"log {_max_rel(Lt, Lk):.3g}, rng equal {bool(np.array_equal(rt, rk))}")
     print(report)
     if not ok:
-        pytest.fail(report + "\n" + _first_difference(arrays, sum(CHUNKS)))
+        pytest.fail(report + "\n" + _first_difference(arrays, sum(chunks)))
     assert not np.isnan(Lk).any(), "every log row should be written"
+    return Sk, Ak, Lk
 
 
 CONTOURS = {
@@ -126,6 +139,150 @@ def test_twin_matches_kernel_lemniscate_full_hessian_filter_monitor_disturbance(
     assert arrays[4][0, K.C_HESS] == 1.0 and arrays[4][0, K.C_FILT_W] == 3000.0
     assert arrays[4][0, K.C_MON_CEE] == K.CEE_OSCULATING
     _compare(arrays, "lemniscate/full-hessian/filter/osculating-monitor/disturbance")
+
+
+# every bench effect at a value inside its config.BENCH_EFFECTS range, independent of the calibration
+BENCH_ALL_ON = dict(
+    drive_bandwidth=3142.0, mode_frequency=(300.0, 375.0), mode_damping=(0.05, 0.03), cee_delay_samples=2,
+    friction_ripple=(0.1, 0.15), friction_ripple_period=(5.0, 3.0), force_ripple=(0.1, 0.05),
+    force_ripple_period=(2.0, 1.5), stiction_excess=(0.2, 0.3), encoder_noise_counts=0.2, delay_samples=1,
+    velocity_filter_bandwidth=3000.0, disturbance_level=(0.3, -0.2), disturbance_time=(0.05, 0.12),
+)
+BENCH_CASES = {
+    # the project's bench preset as it is (its calibration included), plus a disturbance step
+    "bench-preset": (lambda: bench_plant(disturbance_level=(0.3, -0.2), disturbance_time=(0.05, 0.12)), FEED),
+    # every effect on; theta0 = 1.2 puts an axis reversal (stick-slip with stiction) and, on the
+    # astroid, the cusp at pi/2 inside the run at full feed
+    "bench-all-on": (lambda: bench_plant(**BENCH_ALL_ON), FeedConfig(omega=math.pi, ramp_time=0.1, theta0=1.2)),
+    # both ring buffers at their longest and the controller on the true motor velocity (no filter)
+    "bench-max-delay": (lambda: bench_plant(**dict(BENCH_ALL_ON, delay_samples=K.MAX_DELAY,
+                                                   cee_delay_samples=K.MAX_DELAY, velocity_filter_bandwidth=0.0)),
+                        FEED),
+}
+
+
+def _assert_every_effect_on(P, plant, with_filter=True):
+    """The packed plant row really carries every bench effect (so the agreement run covers it)."""
+    for col in (K.P_DRIVE_W, K.P_CEE_DELAY, K.P_NOISE, K.P_DELAY, K.P_ENC_LSB):
+        assert P[col] > 0.0, col
+    assert (P[K.P_VEL_W] > 0.0) == with_filter
+    for i in range(2):
+        for col in (K.P_MODE_F, K.P_FRIC_RIP, K.P_FORCE_RIP, K.P_STICK, K.P_DIST_LEVEL, K.P_FPOS, K.P_FNEG):
+            assert P[col + i] != 0.0, (col, i)
+        # the mode's ten coefficients where the spec reads them (P_MODE + 10 i)
+        want = mode_coefficients(plant.mode_frequency[i], plant.mode_damping[i], K.TAU_S)
+        np.testing.assert_array_equal(P[K.P_MODE + 10 * i:K.P_MODE + 10 * i + 10], want)
+
+
+@pytest.mark.parametrize("case", sorted(BENCH_CASES))
+@pytest.mark.parametrize("controller", sorted(CONTROLLERS))
+@pytest.mark.parametrize("contour", sorted(CONTOURS))
+def test_twin_matches_kernel_bench(contour, controller, case):
+    make_plant, feed = BENCH_CASES[case]
+    plant = make_plant()
+    arrays = _arrays(CONTOURS[contour](), plant, CONTROLLERS[controller](), feed=feed)
+    if case != "bench-preset":
+        _assert_every_effect_on(arrays[3][0], plant, with_filter=case != "bench-max-delay")
+    # the stage starts at rest with the table on the motor
+    S0 = arrays[5][0]
+    assert S0[K.S_TABLE] == S0[K.S_POS] and S0[K.S_TABLE + 1] == S0[K.S_POS + 1]
+    Sk, Ak, Lk = _compare(arrays, f"{contour}/{controller}/{case}")
+    if arrays[3][0, K.P_MODE_F] > 0.0:  # the structural mode moved the table off the motor
+        assert Sk[0, K.S_TABLE] != Sk[0, K.S_POS] and Sk[0, K.S_TABLE_VEL] != Sk[0, K.S_VEL]
+    assert Ak[0, K.A_ESTAR_TRUE_SUM] != Ak[0, K.A_ESTAR_SUM]
+    assert not np.array_equal(Lk[0, :, K.LOG_XT], Lk[0, :, K.LOG_X])
+
+
+def test_twin_bench_astroid_exercises_the_newton_guards(monkeypatch):
+    """The bench astroid run (twin alone) takes the Newton CEE's second start (the bumpless
+    hand-over) and hits its arc-length window, so the agreement runs above cover both."""
+    counts = {"calls": 0, "switched": 0, "clamped": 0}
+    newton = twin.newton_cee
+
+    def counting(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state, win):
+        out = newton(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state, win)
+        counts["calls"] += 1
+        counts["switched"] += bool(out[4])
+        counts["clamped"] += bool(0.0 < win < math.inf and abs(out[0] - theta) >= win * (1.0 - 1e-12))
+        return out
+
+    monkeypatch.setattr(twin, "newton_cee", counting)
+    for case in ("bench-all-on", "bench-max-delay"):
+        make_plant, feed = BENCH_CASES[case]
+        arrays = _arrays(CONTOURS["astroid"](), make_plant(), CONTROLLERS["ismc"](), feed=feed)
+        _run(advance_twin, arrays)
+    assert counts["calls"] == 2 * sum(CHUNKS)
+    assert counts["switched"] > 0 and counts["clamped"] > 0, counts
+
+
+def _one_stage(plant, controller=None, contour=None, feed=FEED):
+    arrays = _arrays(contour or contours.make("circle", radius=10.0), plant,
+                     controller or ControllerConfig(kind="mf-ismc", cee="newton"), feed=feed)
+    return [a.copy() for a in arrays]
+
+
+def test_twin_encoder_truncates_the_motor_position_by_hand():
+    """Step 2 through the twin: the encoder counts the motor (not the table) and truncates,
+    floor(x/lsb)*lsb, where rounding would give a different count."""
+    G, GL, F, P, C, S, A, rng = _one_stage(ideal_plant(encoder_counts_per_mm=8000.0))
+    lsb = P[0, K.P_ENC_LSB]
+    assert lsb == 1.0 / 8000.0 and P[0, K.P_NOISE] == 0.0
+    # motor at 10.0001249 mm (80000.9992 counts) and -0.00004 mm (-0.32 counts); the table elsewhere
+    S[0, K.S_POS:K.S_POS + 2] = (10.0001249, -0.00004)
+    S[0, K.S_TABLE:K.S_TABLE + 2] = (10.5, 0.25)
+    L = np.full((1, 1, K.NL), np.nan)
+    advance_twin(1, G, GL, F, P, C, S, A, rng, L, 1)
+    px, py = L[0, 0, K.LOG_X], L[0, 0, K.LOG_Y]
+    assert px == 80000 * lsb and py == -1 * lsb  # round() would give 80001 and 0 counts
+    assert px == pytest.approx(10.0, abs=1e-12) and py == pytest.approx(-0.000125, abs=1e-15)
+    assert (S[0, K.S_PMEAS], S[0, K.S_PMEAS + 1]) == (px, py)
+    # the exact errors: of the measured (motor) position and of the true table position (circle R = 10)
+    assert L[0, 0, K.LOG_ESTAR] == pytest.approx(math.hypot(10.0, 0.000125) - 10.0, rel=1e-6)
+    assert (L[0, 0, K.LOG_XT], L[0, 0, K.LOG_YT]) == (10.5, 0.25)
+    assert L[0, 0, K.LOG_ESTAR_TRUE] == pytest.approx(math.hypot(10.5, 0.25) - 10.0, rel=1e-12)
+    assert S[0, K.S_ESTAR_TRUE] == L[0, 0, K.LOG_ESTAR_TRUE]
+
+    # with interpolation noise the counter truncates the noisy motor position
+    plant = ideal_plant(encoder_counts_per_mm=8000.0, encoder_noise_counts=0.3)
+    G, GL, F, P, C, S, A, rng = _one_stage(plant)
+    S[0, K.S_POS:K.S_POS + 2] = (10.0000625, 0.0000625)  # half a count above 80000 and 0
+    state, z0, z1 = normal_pair(int(rng[0]))
+    noise = P[0, K.P_NOISE]
+    assert noise == 0.3 * lsb
+    advance_twin(1, G, GL, F, P, C, S, A, rng, L, 1)
+    assert int(rng[0]) == state
+    for x, z, col in ((10.0000625, z0, K.LOG_X), (0.0000625, z1, K.LOG_Y)):
+        assert L[0, 0, col] == math.floor((x + noise * z) / lsb) * lsb
+
+
+def test_twin_cee_delay_drive_lag_and_rigid_table_by_hand():
+    """Steps 3, 5 and 9 through the twin, sample by sample: the controller's and the monitor's
+    CEE come from the buffer slot written cee_delay samples earlier (zeros before), the CEE
+    derivative is stored undelayed, the drive lags the command, a rigid table moves with the motor."""
+    d = 3
+    plant = ideal_plant(cee_delay_samples=d, drive_bandwidth=2000.0)
+    controller = ControllerConfig(kind="vg-ccc", cee="koren", monitor_cee="tangent")
+    G, GL, F, P, C, S, A, rng = _one_stage(plant, controller)
+    nolog = np.zeros((1, 0, K.NL))
+    e_d = math.exp(-2000.0 * K.TAU_S)
+    raw, raw_d, mon = [], [], []
+    for m in range(12):
+        ud0 = S[0, K.S_UDRIVE:K.S_UDRIVE + 2].copy()
+        advance_twin(1, G, GL, F, P, C, S, A, rng, nolog, 0)
+        raw.append(S[0, K.S_EPS_PREV:K.S_EPS_PREV + 2].copy())  # eps_raw of sample m
+        raw_d.append(S[0, K.S_EPSD:K.S_EPSD + 2].copy())
+        slot = K.S_CEEBUF + 6 * (m % (K.MAX_DELAY + 1))
+        np.testing.assert_array_equal(S[0, slot:slot + 2], raw[m])
+        np.testing.assert_array_equal(S[0, slot + 2:slot + 4], raw_d[m])
+        mon.append(S[0, slot + 4:slot + 6].copy())
+        want = raw[m - d] if m >= d else np.zeros(2)
+        np.testing.assert_array_equal(S[0, K.S_EPS:K.S_EPS + 2], want)
+        np.testing.assert_array_equal(S[0, K.S_EPS_MON:K.S_EPS_MON + 2], mon[m - d] if m >= d else np.zeros(2))
+        u = S[0, K.S_U:K.S_U + 2]  # delay_samples = 0: the applied command is this sample's u
+        np.testing.assert_array_equal(S[0, K.S_UDRIVE:K.S_UDRIVE + 2], u + (ud0 - u) * e_d)
+        np.testing.assert_array_equal(S[0, K.S_TABLE:K.S_TABLE + 2], S[0, K.S_POS:K.S_POS + 2])
+        np.testing.assert_array_equal(S[0, K.S_TABLE_VEL:K.S_TABLE_VEL + 2], S[0, K.S_VEL:K.S_VEL + 2])
+    assert np.abs(np.array(raw[d:])).max() > 0.0 and np.abs(np.array(mon[d:])).max() > 0.0
 
 
 def test_twin_geometry_matches_contours():

@@ -5,6 +5,10 @@ from .contouring_env import ContouringEnv
 from .task import RewardConfig
 from .vector_env import ContouringVectorEnv
 
+#: the ids and their fixed keyword arguments. Every id's plant defaults to the calibrated bench
+#: preset ("bench", config.bench_plant; pass plant="ideal", "lab" or a PlantConfig to change it),
+#: except Randomized-v0, which draws a feasible contour, feed and plant around the bench preset
+#: per reset (envs.suites.RandomizedDraw) and takes no plant.
 ENV_IDS = {
     "contour_gym/Contouring-v0": {},
     "contour_gym/Circle-v0": {"contour": "circle"},

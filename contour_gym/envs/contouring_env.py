@@ -74,7 +74,25 @@ class ContouringEnv(gym.Env):
     At rest on the contour's start point with the paper's gains; the reference parameter's
     rate ramps from zero over 0.25 s. `reset(seed=...)` seeds every random part (scenario
     draw, position noise) through one `numpy.random.SeedSequence`. The reset info carries
-    the contour, the feed, the plant's physical parameters, the gains and the episode length.
+    the contour, the feed, the plant's physical parameters, the gains and the episode length,
+    and the scenario's feasibility (`contour_gym.feasibility`): `peak_feedforward_v`, the
+    worst-case drive voltage per axis (V) the true plant needs to follow the reference
+    exactly (ramp included), and `feasible`, True when that stays within 90 % of `u_max`
+    on both axes.
+
+    The plant defaults to the calibrated bench preset (`config.bench_plant()`: the lab
+    plant's mismatch, delay, filtered velocity and encoder noise plus the bench effects of
+    `config.BENCH_EFFECTS`, such as the drive's current loop, the table's structural mode,
+    the CEE's board delay and friction and force ripple, at their calibrated values
+    `config.BENCH_CALIBRATION`). Scenarios per id: Contouring-v0 and Circle-v0 run a circle (radius 10
+    mm), Astroid-v0 the astroid (A = 40 mm), each on the given plant; PaperSuite-v0 draws
+    one of the paper's 13 cases (R_pi, R_2pi, the astroid) per reset on the given plant;
+    Randomized-v0 draws per reset a contour (the paper's circles and feedrates, astroids,
+    hypocycloids with 3 or 6 cusps, 20-40 mm, 0.5-1 pi rad/s) and a plant around the
+    bench preset (k, tau x[0.8, 1.2] per axis, friction levels x[0.7, 1.3], each bench
+    effect within its plausible range and [0.5, 1.5] x the bench value; see
+    `envs.suites`), redrawing any scenario that is not feasible, so its reset info always
+    has `feasible` True; it takes no `plant` argument.
 
     ## Episode End
 
@@ -94,7 +112,7 @@ class ContouringEnv(gym.Env):
     | radius, feedrate | 10 mm, 10 pi mm/s | a circle's radius; the contour's top speed (mm/s) |
     | omega | pi | parameter rate (rad/s), instead of feedrate |
     | revolutions | 1 | passes after the ramp |
-    | plant | "lab" | "ideal", "lab" or a `PlantConfig` |
+    | plant | "bench" | "ideal", "lab", "bench" (the calibrated bench preset) or a `PlantConfig`; not with Randomized-v0 |
     | controller | "mf-ismc" | "mf-ismc", "ismc" or "vg-ccc" (or a `ControllerConfig`) |
     | cee | per controller | "newton", "tangent", "koren", "osculating" |
     | decision_period | 0.01 | seconds between actions (whole samples of 0.1 ms) |

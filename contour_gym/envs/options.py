@@ -101,12 +101,14 @@ def build_task(
     preview: int = 2,
     log_every: int = 0,
 ) -> ContouringTask:
+    """The task of the env arguments (ContouringEnv's card). ``plant`` None is the calibrated
+    bench preset (config.bench_plant); the randomized suite draws its own plants around it."""
     check_choice("suite", suite, SUITES)
     revolutions = check_range("revolutions", revolutions, 0.0, 1e3, low_open=True)
     ctrl = make_controller(controller, cee)
     if suite in ("heldout", "paper-cases"):
         # an evaluation suite: stage i always runs case i % n of the suite
-        plant_cfg = plant_preset("lab" if plant is None else plant)
+        plant_cfg = plant_preset("bench" if plant is None else plant)
         cases = heldout_cases() if suite == "heldout" else paper_cases(revolutions)
         draw = [FixedDraw(name, curve, feed, plant_cfg) for name, curve, feed in
                 (cases[i % len(cases)] for i in range(num_stages))]
@@ -115,7 +117,7 @@ def build_task(
             raise ValueError(f"plant = {plant!r}: the randomized suite draws its own plants")
         draw = RandomizedDraw(revolutions)
     else:
-        plant_cfg = plant_preset("lab" if plant is None else plant)
+        plant_cfg = plant_preset("bench" if plant is None else plant)
         if suite == "paper":
             draw = PaperSuiteDraw(plant_cfg, revolutions)
         else:

@@ -1,7 +1,9 @@
 """What an episode runs on: a contour, its feed and a plant, drawn per reset.
 
 Draws are callables ``draw(rng) -> Scenario`` with ``rng`` a numpy Generator, so each
-reset is reproducible from the env's SeedSequence.
+reset is reproducible from the env's SeedSequence. Every scenario carries its
+feasibility (contour_gym.feasibility: the peak feedforward voltage the true plant needs,
+and whether it stays within 90 % of u_max on both axes).
 
 Training and held-out contours (the held-out suite is for evaluation only; no training
 draw produces its contours or feedrates):
@@ -9,41 +11,65 @@ draw produces its contours or feedrates):
   (A = 40 mm, pi rad/s), uniformly.
 - Randomized: circles of R_pi and R_2pi (the paper's feedrates 5 K pi and 10 K pi mm/s
   only), astroids (A in [20, 40] mm) and hypocycloids with 3 or 6 cusps (outer radius in
-  [20, 40] mm), parameter rates in [0.5, 1] pi rad/s for the cusped curves; plants
-  lab-like with k and tau each x[0.7, 1.3] of nominal per axis, each friction level
-  x[0.5, 1.5], position noise 0 to 1 um, delay 0 to 2 samples, 3000 rad/s velocity filter.
+  [20, 40] mm), parameter rates in [0.5, 1] pi rad/s for the cusped curves (family
+  probabilities 0.5, 0.2, 0.15, 0.15). The plant (``random_bench_plant``) is centred on
+  the calibrated bench preset (config.bench_plant): k and tau each x[0.8, 1.2] of the
+  bench's per axis, each friction level x[0.7, 1.3], and each effect of
+  config.BENCH_EFFECTS uniform within its documented range intersected with [0.5, 1.5]
+  times the bench value, per axis for the per-axis effects (cee_delay_samples, an
+  integer: the bench value +-1 clipped to its range; a zero bench value: [0, half the
+  range's top]); the other fields (delay, velocity filter, encoder, u_max) are the
+  bench's. A scenario whose peak feedforward exceeds 90 % of u_max is redrawn whole (at
+  most MAX_REDRAWS times, then RuntimeError), so every draw is feasible.
 - HELDOUT_CASES: a lemniscate, a hypocycloid with 5 cusps, a closed spline through
   points, and circles at feedrates between the paper's (radius 5 K + 2.5 mm).
 """
+import dataclasses
 import math
-from dataclasses import dataclass
-from typing import Any, Callable, List, Tuple
+from dataclasses import dataclass, field
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
 from .. import contours
-from ..config import NOMINAL_K, NOMINAL_TAU, FeedConfig, PlantConfig
+from ..config import BENCH_EFFECTS, FeedConfig, PlantConfig, bench_plant
+from ..feasibility import LIMIT_FRACTION, feasibility
 from ..paper_suite import ASTROID_A, ASTROID_OMEGA, REFERENCE_SETS
+
+#: a Randomized draw tries at most this many scenarios for a feasible one
+MAX_REDRAWS = 100
 
 
 @dataclass(frozen=True)
 class Scenario:
+    """A contour, its feed and the plant; ``feasibility`` is contour_gym.feasibility's dict
+    for them (None until computed: :func:`with_feasibility` fills it)."""
+
     name: str
     contour: Any
     feed: FeedConfig
     plant: PlantConfig
+    feasibility: Optional[Dict[str, Any]] = field(default=None, compare=False)
+
+
+def with_feasibility(scenario: Scenario) -> Scenario:
+    """The scenario with its feasibility filled (itself if it already has it)."""
+    if scenario.feasibility is not None:
+        return scenario
+    return dataclasses.replace(scenario, feasibility=feasibility(scenario.contour, scenario.feed, scenario.plant))
 
 
 Draw = Callable[[np.random.Generator], Scenario]
 
 
 class FixedDraw:
-    """Always the same scenario."""
+    """Always the same scenario (its feasibility computed once, on the first draw)."""
 
     def __init__(self, name: str, contour, feed: FeedConfig, plant: PlantConfig) -> None:
         self.scenario = Scenario(name, contour, feed, plant)
 
     def __call__(self, rng: np.random.Generator) -> Scenario:
+        self.scenario = with_feasibility(self.scenario)
         return self.scenario
 
 
@@ -65,34 +91,94 @@ class PaperSuiteDraw:
     def __init__(self, plant: PlantConfig, revolutions: float = 1.0) -> None:
         self.cases = paper_cases(revolutions)
         self.plant = plant
+        self._scenarios: Dict[int, Scenario] = {}  # each case's scenario, feasibility computed once
 
     def __call__(self, rng: np.random.Generator) -> Scenario:
-        name, contour, feed = self.cases[int(rng.integers(len(self.cases)))]
-        return Scenario(name, contour, feed, self.plant)
+        i = int(rng.integers(len(self.cases)))
+        if i not in self._scenarios:
+            name, contour, feed = self.cases[i]
+            self._scenarios[i] = with_feasibility(Scenario(name, contour, feed, self.plant))
+        return self._scenarios[i]
 
 
-def random_lab_plant(rng: np.random.Generator) -> PlantConfig:
-    """A lab-like plant: k, tau x[0.7, 1.3], friction x[0.5, 1.5], noise 0-1 um, delay 0-2 samples."""
-    k = tuple(float(x) for x in np.array(NOMINAL_K) * rng.uniform(0.7, 1.3, 2))
-    tau = tuple(float(x) for x in np.array(NOMINAL_TAU) * rng.uniform(0.7, 1.3, 2))
-    fpos = tuple(float(x) for x in np.array([0.84, 0.84]) * rng.uniform(0.5, 1.5, 2))
-    fneg = tuple(float(x) for x in np.array([0.91, 0.84]) * rng.uniform(0.5, 1.5, 2))
-    return PlantConfig(k=k, tau=tau, friction_pos=fpos, friction_neg=fneg,
-                       noise_std=float(rng.uniform(0.0, 1e-3)), delay_samples=int(rng.integers(0, 3)),
-                       velocity_filter_bandwidth=3000.0)
+def _pair(x) -> Tuple[float, float]:
+    return (float(x[0]), float(x[1]))
+
+
+def _effect_bounds(value: float, allowed: Tuple[float, float]) -> Tuple[float, float]:
+    """The draw's range of a real effect: its documented range intersected with
+    [0.5, 1.5] x the bench value; a zero bench value: [0, half the range's top], no
+    lower than the range's bottom (a range that starts above 0 keeps its bottom)."""
+    lo, hi = float(allowed[0]), float(allowed[1])
+    if value == 0.0:
+        return max(lo, 0.0), 0.5 * hi
+    a, b = sorted((0.5 * value, 1.5 * value))
+    return max(lo, a), min(hi, b)
+
+
+def _draw_effect(rng: np.random.Generator, value, allowed):
+    """One draw of a BENCH_EFFECTS field: a number, or a pair drawn per axis."""
+    def one(v):
+        if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+            lo, hi = int(allowed[0]), int(allowed[1])
+            if v == 0:
+                top = max(lo, int(hi // 2))
+                return int(rng.integers(max(lo, 0), top + 1))
+            return int(rng.integers(max(lo, v - 1), min(hi, v + 1) + 1))
+        lo, hi = _effect_bounds(float(v), allowed)
+        return float(rng.uniform(lo, hi))
+
+    if isinstance(value, (tuple, list)):
+        return tuple(one(v) for v in value)
+    return one(value)
+
+
+def random_bench_plant(rng: np.random.Generator, centre: Optional[PlantConfig] = None) -> PlantConfig:
+    """A plant drawn around the calibrated bench preset (module docstring), reproducibly from rng.
+
+    Per axis: k and tau x U[0.8, 1.2] of the bench's, friction_pos and friction_neg
+    x U[0.7, 1.3]; then each field of config.BENCH_EFFECTS in its order: uniform over its
+    documented range intersected with [0.5, 1.5] x the bench value (per axis for a pair;
+    an integer: the bench value +-1, clipped to the range; a zero bench value: [0, half
+    the range's top], no lower than the range's bottom). Everything else is the bench's. ``centre`` replaces the bench
+    preset as the centre (a test hook; default config.bench_plant())."""
+    base = bench_plant() if centre is None else centre
+    changes: Dict[str, Any] = {
+        "k": _pair(np.asarray(base.k) * rng.uniform(0.8, 1.2, 2)),
+        "tau": _pair(np.asarray(base.tau) * rng.uniform(0.8, 1.2, 2)),
+        "friction_pos": _pair(np.asarray(base.friction_pos) * rng.uniform(0.7, 1.3, 2)),
+        "friction_neg": _pair(np.asarray(base.friction_neg) * rng.uniform(0.7, 1.3, 2)),
+    }
+    for name, (_, allowed) in BENCH_EFFECTS.items():
+        changes[name] = _draw_effect(rng, getattr(base, name), allowed)
+    return base.replace(**changes)
 
 
 class RandomizedDraw:
-    """A contour family, size and feedrate, and a lab-like plant, per draw (see the module docstring)."""
+    """A contour family, size and feedrate, and a bench-like plant, per draw; an infeasible
+    draw is redrawn (see the module docstring).
+
+    ``plant``: None (default) draws each plant with :func:`random_bench_plant`; a
+    PlantConfig keeps that plant for every draw (the contours and feeds are still drawn
+    and screened against it)."""
 
     FAMILY_P = (0.5, 0.2, 0.15, 0.15)  # circle, astroid, hypocycloid 3, hypocycloid 6
 
-    def __init__(self, revolutions: float = 1.0) -> None:
+    def __init__(self, revolutions: float = 1.0, plant: Optional[PlantConfig] = None,
+                 max_redraws: int = MAX_REDRAWS, limit_fraction: float = LIMIT_FRACTION) -> None:
+        if plant is not None and not isinstance(plant, PlantConfig):
+            raise ValueError(f"plant = {plant!r} must be None (drawn per scenario) or a PlantConfig")
+        if isinstance(max_redraws, bool) or not isinstance(max_redraws, int) or max_redraws < 1:
+            raise ValueError(f"max_redraws = {max_redraws!r} must be an integer >= 1")
         self.revolutions = revolutions
+        self.plant = plant
+        self.max_redraws = max_redraws
+        self.limit_fraction = limit_fraction
         self.circles = [(f"{s} K={k}", radius, omega) for s, members in REFERENCE_SETS.items()
                         for k, omega, radius in members]
 
-    def __call__(self, rng: np.random.Generator) -> Scenario:
+    def draw_once(self, rng: np.random.Generator) -> Scenario:
+        """One draw, feasible or not (its feasibility filled)."""
         family = rng.choice(4, p=self.FAMILY_P)
         if family == 0:
             name, radius, omega = self.circles[int(rng.integers(len(self.circles)))]
@@ -109,7 +195,21 @@ class RandomizedDraw:
                 contour = contours.make("hypocycloid", r=size / n, n=n)
                 name = f"hypocycloid n={n} size={size:.1f}"
         feed = FeedConfig(omega=omega, revolutions=self.revolutions)
-        return Scenario(name, contour, feed, random_lab_plant(rng))
+        plant = random_bench_plant(rng) if self.plant is None else self.plant
+        return Scenario(name, contour, feed, plant, feasibility(contour, feed, plant, self.limit_fraction))
+
+    def __call__(self, rng: np.random.Generator) -> Scenario:
+        worst = None
+        for _ in range(self.max_redraws):
+            scenario = self.draw_once(rng)
+            if scenario.feasibility["feasible"]:
+                return scenario
+            if worst is None or scenario.feasibility["peak_fraction"] > worst.feasibility["peak_fraction"]:
+                worst = scenario
+        raise RuntimeError(
+            f"Randomized draw: no feasible scenario in {self.max_redraws} tries (peak feedforward within "
+            f"{self.limit_fraction:g} of u_max on both axes); the worst was {worst.name!r} at "
+            f"{worst.feasibility['peak_fraction']:.3g} of u_max = {worst.plant.u_max:g} V")
 
 
 def heldout_cases() -> List[Tuple[str, Any, FeedConfig]]:

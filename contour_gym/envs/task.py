@@ -18,7 +18,7 @@ from ..metrics import metrics_from_accumulators
 from ..simulate import Batch, StageSpec
 from ..validation import check_range
 from .gains import GAIN_NAMES, GainMap
-from .suites import Draw, Scenario
+from .suites import Draw, Scenario, with_feasibility
 
 PARKED = -1.0  # a status the kernel skips: a stage reset in this step does not advance
 
@@ -90,7 +90,11 @@ class ContouringTask:
         self._terminated = np.zeros(num_stages, dtype=bool)
         self._truncated = np.zeros(num_stages, dtype=bool)
         self._all_active = np.ones(num_stages, dtype=bool)
-        self.scenarios: List[Scenario] = [d(np.random.default_rng(0)) for d in self.draws]  # placeholders
+        first: Dict[int, Scenario] = {}  # placeholders: one draw per distinct draw object
+        for d in self.draws:
+            if id(d) not in first:
+                first[id(d)] = d(np.random.default_rng(0))
+        self.scenarios: List[Scenario] = [first[id(d)] for d in self.draws]
         self.batch = Batch([self._spec(s, 0) for s in self.scenarios], parallel=self.num_stages > 4)
         self.draw_rngs: List[Optional[np.random.Generator]] = [None] * self.num_stages
         self.noise_rngs: List[Optional[np.random.Generator]] = [None] * self.num_stages
@@ -112,7 +116,7 @@ class ContouringTask:
             draw_seq, noise_seq = np.random.SeedSequence(seed).spawn(2)
             self.draw_rngs[index] = np.random.default_rng(draw_seq)
             self.noise_rngs[index] = np.random.default_rng(noise_seq)
-        scenario = self.draws[index](self.draw_rngs[index])
+        scenario = with_feasibility(self.draws[index](self.draw_rngs[index]))
         noise_seed = int(self.noise_rngs[index].integers(2 ** 63))
         self.scenarios[index] = scenario
         self.batch.set_stage(index, self._spec(scenario, noise_seed))
@@ -123,13 +127,17 @@ class ContouringTask:
         return self.reset_info(index)
 
     def reset_info(self, index: int) -> Dict:
-        s = self.scenarios[index]
+        s = self.scenarios[index] = with_feasibility(self.scenarios[index])
         return {
             "scenario": s.name,
             "contour": s.contour.describe(),
             "feed": {"omega": s.feed.omega, "ramp_time": s.feed.ramp_time, "revolutions": s.feed.revolutions,
                      "duration": s.feed.duration},
             "plant": s.plant.as_dict(),
+            # the worst-case drive voltage the true plant needs to follow this reference (V, per
+            # axis) and whether it stays within 90 % of u_max on both axes (contour_gym.feasibility)
+            "peak_feedforward_v": list(s.feasibility["peak_feedforward_v"]),
+            "feasible": bool(s.feasibility["feasible"]),
             "controller": self.controller.kind,
             "gains": self.gains_in_force(index),
             "decision_period": self.decision_period,

@@ -24,7 +24,8 @@ _VECTOR_INTRO = """
     (its action is ignored, its reward is 0, terminated and truncated are False). Infos are
     dicts of arrays with Gymnasium's "_key" masks; ``info["metrics"]`` holds the run metrics
     of the stages whose episode ended in this step. Spaces are the single env's, batched.
-    Rendering ("rgb_array") returns one frame per stage.
+    Rendering ("rgb_array") returns one frame per stage. The plant defaults to the calibrated
+    bench preset; Randomized-v0 draws each stage's plant around it (see Starting State).
 
     """
 

@@ -1,13 +1,17 @@
 """Plain-Python twin of the jitted closed loop, written from docs/kernel.md alone.
 
-``advance_twin(n, G, F, P, C, S, A, rng, L, log_every)`` has the semantics of the
+``advance_twin(n, G, GL, F, P, C, S, A, rng, L, log_every)`` has the semantics of the
 spec's ``advance_serial``: it advances every stage of the batch by ``n`` samples in
 place (S, A, rng, L). It is a per-sample loop over Python floats and ``math``
 functions, meant as an independent check of the jitted kernel, not for speed.
 
 Nothing here imports the jitted modules (loop, plant, estimators, controllers,
-geometry): the contour evaluation, the noise generator, the plant step and the
-estimators are re-derived from the spec and the packed-row layout. Comments cite the
+geometry): the contour evaluation, the noise generator, the plant step (drive lag,
+ripples, stick-slip motor, structural mode) and the estimators are re-derived from
+the spec and the packed-row layout. Arithmetic follows the spec's order and grouping
+(left to right where it writes a plain sum or product), so that most quantities agree
+with the kernel bit for bit. The ``math`` functions are wrapped to return inf/nan
+where IEEE arithmetic (and the jitted code) does instead of raising. Comments cite the
 spec's sections ("step 4" = "One sample", item 4). Units: mm, s, V, rad.
 """
 import math
@@ -16,6 +20,7 @@ from . import layout as K
 
 TAU_S = K.TAU_S
 NBUF = K.MAX_DELAY + 1
+CEE_SLOT = 6  # columns per slot of the CEE buffer: eps_raw (2), epsd (2), eps_mon (2) (step 9)
 MASK64 = (1 << 64) - 1
 TWO_PI = 2.0 * math.pi
 
@@ -30,7 +35,7 @@ def _clip(x, lo, hi):
 
 
 def _quantize(x, lsb):
-    """q(x, lsb) = floor(x/lsb + 0.5)*lsb for lsb > 0, identity for lsb == 0 (step 2)."""
+    """q(x, lsb) = floor(x/lsb + 0.5)*lsb for lsb > 0, identity for lsb == 0 (the DAC, step 4)."""
     if lsb > 0.0:
         v = x / lsb + 0.5
         if not math.isfinite(v):  # math.floor refuses inf/nan; q of a non-finite is itself
@@ -39,11 +44,62 @@ def _quantize(x, lsb):
     return x
 
 
+def _encoder(x, lsb):
+    """enc(x, lsb) = floor(x/lsb)*lsb for lsb > 0 (an incremental counter truncates), identity
+    for lsb == 0 (step 2)."""
+    if lsb > 0.0:
+        v = x / lsb
+        if not math.isfinite(v):
+            return v * lsb
+        return float(math.floor(v)) * lsb
+    return x
+
+
+def _div(a, b):
+    """a / b with IEEE semantics (inf or nan for b == 0) instead of ZeroDivisionError."""
+    try:
+        return a / b
+    except ZeroDivisionError:
+        if a != a or a == 0.0:
+            return math.nan
+        return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
+def _sin(x):
+    return math.sin(x) if math.isfinite(x) else math.nan
+
+
+def _cos(x):
+    return math.cos(x) if math.isfinite(x) else math.nan
+
+
+def _exp(x):
+    try:
+        return math.exp(x)
+    except OverflowError:
+        return math.inf
+
+
+def _log(x):
+    if x > 0.0:
+        return math.log(x)
+    if x == 0.0:
+        return -math.inf
+    return math.nan
+
+
+def _sqrt(x):
+    return math.sqrt(x) if x >= 0.0 else math.nan
+
+
 # --------------------------------------------------------------------------- geometry
 def _wrap(g, th):
     if g[G_CLOSED] > 0.5:
         period = g[G_PERIOD]
-        th = th - period * math.floor(th / period)
+        q = th / period
+        if not math.isfinite(q):
+            return math.nan
+        th = th - period * math.floor(q)
         if th >= period:
             th -= period
         elif th < 0.0:
@@ -57,14 +113,14 @@ def contour_eval(g, theta):
     if kind == KIND_CIRCLE:
         # (R cos t, R sin t)
         R = g[G_P0]
-        c, s = math.cos(theta), math.sin(theta)
+        c, s = _cos(theta), _sin(theta)
         return R * c, R * s, -R * s, R * c, -R * c, -R * s
     if kind == KIND_HYPOCYCLOID:
         # (r((n-1)cos t + cos((n-1)t)), r((n-1)sin t - sin((n-1)t))), m = n - 1
         r = g[G_P0]
         m = g[G_P0 + 1] - 1.0
-        c, s = math.cos(theta), math.sin(theta)
-        cm, sm = math.cos(m * theta), math.sin(m * theta)
+        c, s = _cos(theta), _sin(theta)
+        cm, sm = _cos(m * theta), _sin(m * theta)
         x = r * (m * c + cm)
         y = r * (m * s - sm)
         # r m factored out. Near a cusp y' = r m (cos t - cos m t) cancels (relative error
@@ -82,7 +138,7 @@ def contour_eval(g, theta):
         # x' = -A s (3 - s^2)/D^2,           y' = A (1 - 3 s^2)/D^2
         # x'' = -A c (3 - 12 s^2 + s^4)/D^3, y'' = -2 A s c (5 - 3 s^2)/D^3
         Aa = g[G_P0]
-        c, s = math.cos(theta), math.sin(theta)
+        c, s = _cos(theta), _sin(theta)
         s2 = s * s
         D = 1.0 + s2
         D2 = D * D
@@ -130,8 +186,8 @@ def normal_pair(s):
     u1 = float((a >> 11) + 1) * 2.0 ** -53
     s, b = splitmix64(s)
     u2 = float(b >> 11) * 2.0 ** -53
-    r = math.sqrt(-2.0 * math.log(u1))
-    return s, r * math.cos(TWO_PI * u2), r * math.sin(TWO_PI * u2)
+    r = _sqrt(-2.0 * _log(u1))
+    return s, r * _cos(TWO_PI * u2), r * _sin(TWO_PI * u2)
 
 
 # --------------------------------------------------------------------------- plant
@@ -140,19 +196,20 @@ def _free(p, v, vss, dt, decay, tau):
     return p + vss * dt + tau * (v - vss) * (1.0 - decay), vss + (v - vss) * decay
 
 
-def _rest(p, u, dt, decay, k, tau, f_pos, f_neg):
-    # rest(p, u, dt, decay): break away past the friction levels, else stay stuck
-    if u > f_pos:
+def _rest(p, u, dt, decay, k, tau, f_pos, f_neg, stick):
+    # rest(p, u, dt, decay): break away past the stiction level (friction level times
+    # 1 + stick) and then slide against the friction level; else stay stuck
+    if u > f_pos * (1.0 + stick):
         return _free(p, 0.0, k * (u - f_pos), dt, decay, tau)
-    if u < -f_neg:
+    if u < -f_neg * (1.0 + stick):
         return _free(p, 0.0, k * (u + f_neg), dt, decay, tau)
     return p, 0.0
 
 
-def zoh(p, v, u, k, tau, f_pos, f_neg, dt, decay):
+def zoh(p, v, u, k, tau, f_pos, f_neg, stick, dt, decay):
     """Zero-order-hold step of one axis with stick-slip friction (spec "Zero-order-hold step")."""
     if v == 0.0:
-        return _rest(p, u, dt, decay, k, tau, f_pos, f_neg)
+        return _rest(p, u, dt, decay, k, tau, f_pos, f_neg, stick)
     if v > 0.0:
         vss = k * (u - f_pos)
         if vss >= 0.0:
@@ -162,11 +219,11 @@ def zoh(p, v, u, k, tau, f_pos, f_neg, dt, decay):
         if vss <= 0.0:
             return _free(p, v, vss, dt, decay, tau)
     # the velocity heads for zero
-    t_stop = tau * math.log((v - vss) / (-vss))
+    t_stop = tau * _log((v - vss) / (-vss))
     if t_stop >= dt:
         return _free(p, v, vss, dt, decay, tau)
     p_stop = p + vss * t_stop + tau * (v - vss) * (1.0 - (-vss) / (v - vss))
-    return _rest(p_stop, u, dt - t_stop, math.exp(-(dt - t_stop) / tau), k, tau, f_pos, f_neg)
+    return _rest(p_stop, u, dt - t_stop, _exp(-(dt - t_stop) / tau), k, tau, f_pos, f_neg, stick)
 
 
 # --------------------------------------------------------------------------- CEEs
@@ -175,11 +232,11 @@ def static_cee(kind, geo, px, py):
     x, y, dx, dy, ddx, ddy = geo
     sp2 = dx * dx + dy * dy
     if sp2 > 1e-24:
-        sq = math.sqrt(sp2)
+        sq = _sqrt(sp2)
         tx, ty = dx / sq, dy / sq
         kap = (dx * ddy - dy * ddx) / (sp2 * sq)
     else:
-        na = math.sqrt(ddx * ddx + ddy * ddy)
+        na = _sqrt(ddx * ddx + ddy * ddy)
         if na == 0.0:
             tx, ty = 1.0, 0.0
         else:
@@ -198,27 +255,40 @@ def static_cee(kind, geo, px, py):
     # osculating circle: centre c = r + n/kappa
     cx, cy = x + nx / kap, y + ny / kap
     ox, oy = px - cx, py - cy
-    d = math.sqrt(ox * ox + oy * oy)
+    d = _sqrt(ox * ox + oy * oy)
     if d == 0.0:
         return x - px, y - py
     ik = 1.0 / abs(kap)
     return cx + ox * ik / d - px, cy + oy * ik / d - py
 
 
-def newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state):
-    """Newton CEE (spec "CEE", Newton): returns (th, filt, eps_x, eps_y)."""
+def newton_window(W, geo_ref):
+    """The Newton window in parameter units for this sample (step 3): the ``win`` with
+    s1*win + s2*win^2/2 = W, s1 = |r'(theta)|, s2 = |r''(theta)|, W in mm of arc length."""
+    if W > 0.0:
+        dx, dy, ddx, ddy = geo_ref[2], geo_ref[3], geo_ref[4], geo_ref[5]
+        s1 = _sqrt(dx * dx + dy * dy)
+        s2 = _sqrt(ddx * ddx + ddy * ddy)
+        den = s1 + _sqrt(s1 * s1 + 2.0 * s2 * W)
+        if den > 0.0:
+            return 2.0 * W / den
+        return math.inf  # den == 0 (a nan den, from a non-finite reference, lands here too)
+    return 0.0  # W == 0: no window (W < 0 is not in the spec; config forbids it)
+
+
+def newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state, win):
+    """Newton CEE (spec "CEE", Newton): returns (th, filt, eps_x, eps_y, switched)."""
     N = int(C[K.C_N])
     full = C[K.C_HESS] > 0.5
     beta = C[K.C_BETA]
     hf = C[K.C_HFLOOR]
     smax = C[K.C_STEP_MAX]
-    W = C[K.C_WINDOW]
     is_open = g[G_CLOSED] < 0.5
     period = g[G_PERIOD]
 
     def clamp(th):
-        if W > 0.0:
-            th = min(max(th, theta - W), theta + W)
+        if win > 0.0:  # win from step 3
+            th = min(max(th, theta - win), theta + win)
         if is_open:
             th = min(max(th, 0.0), period)
         return th
@@ -251,32 +321,35 @@ def newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state):
 
     th_warm = th_state + theta_dot * TAU_S
     th, ex, ey = iterate(th_warm)
+    switched = False
     if C[K.C_DUAL] > 0.5:
         rx, ry = geo_ref[0] - px, geo_ref[1] - py
         e2 = ex * ex + ey * ey
         if rx * rx + ry * ry < e2:
             th2, ex2, ey2 = iterate(theta)
-            if ex2 * ex2 + ey2 * ey2 < e2:
+            if ex2 * ex2 + ey2 * ey2 < e2:  # keep the second start: a switch of branch
                 th, ex, ey = th2, ex2, ey2
+                switched = True
     if C[K.C_FILT_W] > 0.0:
-        alpha = 1.0 - math.exp(-C[K.C_FILT_W] * TAU_S)
+        alpha = 1.0 - _exp(-C[K.C_FILT_W] * TAU_S)
         filt = filt_state + alpha * ((th - th_warm) - filt_state)
         th = clamp(th_warm + filt)
         x, y = contour_eval(g, th)[:2]
         ex, ey = x - px, y - py
     else:
         filt = 0.0
-    return th, filt, ex, ey
+    return th, filt, ex, ey, switched
 
 
-def cee(kind, g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state):
-    """Dispatch on the CEE kind: returns (th, filt, eps_x, eps_y)."""
+def cee(kind, g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state, win):
+    """Dispatch on the CEE kind: returns (th, filt, eps_x, eps_y, switched); only the Newton
+    kind can switch."""
     if kind == K.CEE_NEWTON:
-        return newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state)
+        return newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state, win)
     if kind == K.CEE_NONE:
-        return theta, 0.0, 0.0, 0.0
+        return theta, 0.0, 0.0, 0.0, False
     ex, ey = static_cee(kind, geo_ref, px, py)
-    return theta, 0.0, ex, ey
+    return theta, 0.0, ex, ey, False
 
 
 # --------------------------------------------------------------------------- exact error
@@ -316,13 +389,13 @@ def _foot(g, px, py, th):
         ex, ey, J = nex, ney, J_new
         if moved < 1e-15 * (1.0 + abs(th)):
             break
-    return th, math.sqrt(J)
+    return th, _sqrt(J)
 
 
 def exact(g, leaves, px, py, th_prev, theta, th_hint):
     """(distance, parameter) of the exact contour error."""
     if int(g[G_KIND]) == KIND_CIRCLE:
-        return abs(math.sqrt(px * px + py * py) - g[G_P0]), theta
+        return abs(_sqrt(px * px + py * py) - g[G_P0]), theta
     best_th, best_d = _foot(g, px, py, th_prev)
     for th0 in (theta, th_hint):
         th, d = _foot(g, px, py, th0)
@@ -349,15 +422,22 @@ def exact(g, leaves, px, py, th_prev, theta, th_hint):
 # --------------------------------------------------------------------------- the loop
 def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     # "Constants computed once per call and stage"
-    alpha_v = 1.0 - math.exp(-P[K.P_VEL_W] * TAU_S)
-    alpha_eps = 1.0 - math.exp(-C[K.C_WEPS] * TAU_S)
-    decay = [math.exp(-TAU_S / P[K.P_TAU + i]) for i in range(2)]
+    alpha_v = 1.0 - _exp(-P[K.P_VEL_W] * TAU_S)
+    alpha_eps = 1.0 - _exp(-C[K.C_WEPS] * TAU_S)
+    decay = [_exp(_div(-TAU_S, P[K.P_TAU + i])) for i in range(2)]
     delay = int(P[K.P_DELAY])
+    cee_delay = int(P[K.P_CEE_DELAY])
     kind = C[K.C_KIND]
     gamma = C[K.C_GAMMA] if kind == K.CTRL_ISMC else 0.0
+    wd = P[K.P_DRIVE_W]
+    if wd > 0.0:
+        e_d = _exp(-wd * TAU_S)
+        g_d = (1.0 - e_d) / (wd * TAU_S)
     cee_kind = int(C[K.C_CEE])
     mon_kind = int(C[K.C_MON_CEE])
+    W = C[K.C_WINDOW]
     w, T, th0 = F[K.F_OMEGA], F[K.F_RAMP], F[K.F_THETA0]
+    umax = P[K.P_UMAX]
     rows = len(L) if log_every > 0 else 0
 
     for li in range(n):
@@ -368,16 +448,12 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             break
         t = m * TAU_S
 
-        # 1. feed and reference
+        # 1. feed and reference (polynomials first, then scaled, in the spec's grouping)
         if T > 0.0 and t < T:
-            # quintic smoothstep ramp. The spec writes w*T*x^4*(...) and w*x^3*(...) without
-            # pinning the rounding order; here the powers are x*x*..., the polynomial in x is
-            # formed first and then scaled by (w*T) resp. w (the reading that agrees bit for
-            # bit with the kernel, found by black-box probing; see tests/test_twin.py).
             x = t / T
             theta = th0 + (w * T) * (x * x * x * x * (2.5 + x * (-3.0 + x)))
             theta_dot = w * (x * x * x * (10.0 + x * (-15.0 + 6.0 * x)))
-            theta_ddot = w * 30.0 * (x * x) * ((1.0 - x) * (1.0 - x)) / T
+            theta_ddot = w * (30.0 * x * x * (1.0 - x) * (1.0 - x)) / T
         else:
             theta = th0 + w * (t - 0.5 * T)
             theta_dot = w
@@ -387,45 +463,58 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         r1 = (geo[2], geo[3])
         r2 = (geo[4], geo[5])
         r_d = [r1[i] * theta_dot for i in range(2)]
-        td2 = theta_dot * theta_dot  # theta_dot^2
-        r_dd = [r2[i] * td2 + r1[i] * theta_ddot for i in range(2)]
+        r_dd = [r2[i] * (theta_dot * theta_dot) + r1[i] * theta_ddot for i in range(2)]
 
-        # 2. measurement: noise, encoder quantization, filtered velocity
+        # 2. measurement: the encoder is on the motor; noise, then the counter truncates
+        table = [S[K.S_TABLE], S[K.S_TABLE + 1]]  # the table at the sample start (steps 3, 7, 8)
         noise = [0.0, 0.0]
         if P[K.P_NOISE] > 0.0:
             st, z0, z1 = normal_pair(int(rng[b]))
             rng[b] = st
             noise = [P[K.P_NOISE] * z0, P[K.P_NOISE] * z1]
-        p = [_quantize(S[K.S_POS + i] + noise[i], P[K.P_ENC_LSB]) for i in range(2)]
+        p = [_encoder(S[K.S_POS + i] + noise[i], P[K.P_ENC_LSB]) for i in range(2)]
         if m == 0:
             for i in range(2):
                 S[K.S_PMEAS_PREV + i] = p[i]
         vf = [S[K.S_VFILT + i] + alpha_v * ((p[i] - S[K.S_PMEAS_PREV + i]) / TAU_S - S[K.S_VFILT + i])
               for i in range(2)]
-        v = vf if P[K.P_VEL_W] > 0.0 else [S[K.S_VEL], S[K.S_VEL + 1]]
+        v = vf if P[K.P_VEL_W] > 0.0 else [S[K.S_VEL], S[K.S_VEL + 1]]  # else the true motor velocity
 
-        # 3. estimates: controller CEE, monitor CEE, exact error, CEE derivative
-        th_hat, filt, e0, e1 = cee(cee_kind, g, C, p[0], p[1], theta, theta_dot, geo,
-                                   S[K.S_THETA_HAT], S[K.S_NEWTON_FILT])
-        eps = [e0, e1]
-        th_mon, filt_mon, m0, m1 = cee(mon_kind, g, C, p[0], p[1], theta, theta_dot, geo,
-                                       S[K.S_THETA_HAT_MON], S[K.S_NEWTON_FILT_MON])
+        # 3. estimates: the Newton window, controller CEE, monitor CEE, exact errors of the
+        # measured and of the true (table) position, the CEE derivative, the CEE's transport delay
+        win = newton_window(W, geo)
+        th_hat, filt, e0, e1, switched = cee(cee_kind, g, C, p[0], p[1], theta, theta_dot, geo,
+                                             S[K.S_THETA_HAT], S[K.S_NEWTON_FILT], win)
+        eps_raw = [e0, e1]
+        th_mon, filt_mon, m0, m1, _ = cee(mon_kind, g, C, p[0], p[1], theta, theta_dot, geo,
+                                          S[K.S_THETA_HAT_MON], S[K.S_NEWTON_FILT_MON], win)
         eps_mon = [m0, m1]
         estar, th_star = exact(g, leaves, p[0], p[1], S[K.S_THETA_STAR], theta, th_hat)
+        estar_true, th_true = exact(g, leaves, table[0], table[1], S[K.S_THETA_STAR_TRUE], theta, th_star)
         if m == 0:
             for i in range(2):
-                S[K.S_EPS_PREV + i] = eps[i]
-        epsd = [S[K.S_EPSD + i] + alpha_eps * ((eps[i] - S[K.S_EPS_PREV + i]) / TAU_S - S[K.S_EPSD + i])
-                for i in range(2)]
+                S[K.S_EPS_PREV + i] = eps_raw[i]
+        if switched:  # bumpless hand-over: the jump to the other branch is not differentiated
+            epsd = [S[K.S_EPSD], S[K.S_EPSD + 1]]
+        else:
+            epsd = [S[K.S_EPSD + i] + alpha_eps * ((eps_raw[i] - S[K.S_EPS_PREV + i]) / TAU_S - S[K.S_EPSD + i])
+                    for i in range(2)]
+        # transport delay of the CEE board: controller and monitor estimates alike
+        if cee_delay == 0:
+            eps, epsd_c, eps_mon_c = list(eps_raw), list(epsd), list(eps_mon)
+        else:
+            j = CEE_SLOT * ((m - cee_delay) % NBUF)  # Python's non-negative modulo; unwritten slots hold 0
+            eps = [S[K.S_CEEBUF + j + i] for i in range(2)]
+            epsd_c = [S[K.S_CEEBUF + j + 2 + i] for i in range(2)]
+            eps_mon_c = [S[K.S_CEEBUF + j + 4 + i] for i in range(2)]
 
         # 4. control per axis
         perr, verr, sigma, u, q_new, dh_new = [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2
-        umax = P[K.P_UMAX]
         for i in range(2):
             perr[i] = r[i] - p[i]
             verr[i] = r_d[i] - v[i]
             pe = perr[i] + gamma * eps[i]
-            ve = verr[i] + gamma * epsd[i]
+            ve = verr[i] + gamma * epsd_c[i]
             k = C[K.C_KNOM + i]
             tau = C[K.C_TAUNOM + i]
             a, bb = C[K.C_A + i], C[K.C_B + i]
@@ -440,41 +529,73 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             q_new[i] = q + TAU_S * (-bb * q + mu * s)
             dh_new[i] = _clip(dh - TAU_S * c * sg, -dbar, dbar)
             if kind == K.CTRL_VG:
-                ui += C[K.C_GCP] * eps[i] + C[K.C_GCD] * epsd[i]
+                ui += C[K.C_GCP] * eps[i] + C[K.C_GCD] * epsd_c[i]
             ui = _clip(ui, -umax, umax)
             ui = _quantize(ui, P[K.P_DAC_LSB])
             u[i] = _clip(ui, -umax, umax)
             sigma[i] = sg
 
-        # 5. plant: delayed command, external disturbance, zero-order hold
-        pos_new, vel_new = [0.0] * 2, [0.0] * 2
+        # 5. plant per axis: delayed command, drive lag, force and friction ripple, disturbance,
+        # zero-order hold of the motor, structural mode of the table
+        pos_new, vel_new, tab_new, tvel_new, ud_new = [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2
         for i in range(2):
             if delay == 0:
                 ua = u[i]
             else:
                 ua = S[K.S_UBUF + 2 * ((m - delay) % NBUF) + i]
+            if wd > 0.0:
+                ud = S[K.S_UDRIVE + i]
+                ub = ua + (ud - ua) * g_d  # the lag's mean output over the sample
+                ud_new[i] = ua + (ud - ua) * e_d
+            else:
+                ub = ua
+                ud_new[i] = ua
+            pm = S[K.S_POS + i]
+            vm = S[K.S_VEL + i]
+            ph_f = _div(TWO_PI * pm, P[K.P_FRIC_RIP_PER + i])
+            ph_c = _div(TWO_PI * pm, P[K.P_FORCE_RIP_PER + i])
+            uin = ub + P[K.P_FORCE_RIP + i] * _sin(ph_c)
             if t >= P[K.P_DIST_TIME + i]:
-                ua = ua + P[K.P_DIST_LEVEL + i]
-            pos_new[i], vel_new[i] = zoh(S[K.S_POS + i], S[K.S_VEL + i], ua, P[K.P_K + i], P[K.P_TAU + i],
-                                         P[K.P_FPOS + i], P[K.P_FNEG + i], TAU_S, decay[i])
+                uin = uin + P[K.P_DIST_LEVEL + i]
+            f_pos = P[K.P_FPOS + i] * (1.0 + P[K.P_FRIC_RIP + i] * _sin(ph_f))
+            f_neg = P[K.P_FNEG + i] * (1.0 + P[K.P_FRIC_RIP + i] * _sin(ph_f))
+            stick = P[K.P_STICK + i]
+            pm_new, vm_new = zoh(pm, vm, uin, P[K.P_K + i], P[K.P_TAU + i], f_pos, f_neg, stick, TAU_S,
+                                 decay[i])
+            pos_new[i], vel_new[i] = pm_new, vm_new
+            if P[K.P_MODE_F + i] > 0.0:
+                o = K.P_MODE + 10 * i
+                phi11, phi12, phi21, phi22, ga1, ga2, gb1, gb2, w2, zw2 = P[o:o + 10]
+                f0 = w2 * pm + zw2 * vm
+                f1 = w2 * pm_new + zw2 * vm_new
+                y = S[K.S_TABLE + i]
+                yd = S[K.S_TABLE_VEL + i]
+                tab_new[i] = phi11 * y + phi12 * yd + ga1 * f0 + gb1 * f1
+                tvel_new[i] = phi21 * y + phi22 * yd + ga2 * f0 + gb2 * f1
+            else:  # a rigid table moves with the motor
+                tab_new[i] = pm_new
+                tvel_new[i] = vm_new
 
         # 6. finite check
-        vals = u + q_new + sigma + pos_new + vel_new + [estar] + eps + [th_hat]
+        vals = u + q_new + sigma + pos_new + vel_new + tab_new + tvel_new + [estar, estar_true] + eps + [th_hat]
         finite = all(math.isfinite(x) for x in vals)
 
-        # 7. metrics (after the ramp)
-        eps_abs = math.sqrt(eps[0] * eps[0] + eps[1] * eps[1])
-        mon_abs = math.sqrt(eps_mon[0] * eps_mon[0] + eps_mon[1] * eps_mon[1])
+        # 7. metrics (eps and eps_mon_c after the transport delay)
+        eps_abs = _sqrt(eps[0] * eps[0] + eps[1] * eps[1])
+        mon_abs = _sqrt(eps_mon_c[0] * eps_mon_c[0] + eps_mon_c[1] * eps_mon_c[1])
         delta = abs(eps_abs - estar)
+        absu = abs(u[0]) + abs(u[1])
+        tv = abs(u[0] - S[K.S_U]) + abs(u[1] - S[K.S_U + 1])
+        ptrue = [r[i] - table[i] for i in range(2)]
         if finite:  # the window: every sample
             A[K.A_WIN_COUNT] += 1.0
             A[K.A_WIN_ESTAR_SUM] += estar
             A[K.A_WIN_ESTAR_MAX] = max(A[K.A_WIN_ESTAR_MAX], estar)
             A[K.A_WIN_DELTA_MAX] = max(A[K.A_WIN_DELTA_MAX], delta)
             A[K.A_WIN_TRK_SQ] += perr[0] * perr[0] + perr[1] * perr[1]
-            A[K.A_WIN_ABSU_SUM] += abs(u[0]) + abs(u[1])
-            A[K.A_WIN_TV_U] += abs(u[0] - S[K.S_U]) + abs(u[1] - S[K.S_U + 1])
-        if t >= T and finite:  # the run: after the ramp
+            A[K.A_WIN_ABSU_SUM] += absu
+            A[K.A_WIN_TV_U] += tv
+        if finite and t >= T:  # the run: after the ramp
             A[K.A_COUNT] += 1.0
             A[K.A_ESTAR_SUM] += estar
             A[K.A_ESTAR_MAX] = max(A[K.A_ESTAR_MAX], estar)
@@ -485,8 +606,15 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             A[K.A_DMON_MAX] = max(A[K.A_DMON_MAX], dmon)
             for i in range(2):
                 A[K.A_TRK_SQ + i] += perr[i] * perr[i]
-            A[K.A_ABSU_SUM] += abs(u[0]) + abs(u[1])
-            A[K.A_TV_U] += abs(u[0] - S[K.S_U]) + abs(u[1] - S[K.S_U + 1])
+            A[K.A_ABSU_SUM] += absu
+            A[K.A_TV_U] += tv
+            A[K.A_ESTAR_TRUE_SUM] += estar_true
+            A[K.A_ESTAR_TRUE_MAX] = max(A[K.A_ESTAR_TRUE_MAX], estar_true)
+            A[K.A_TRK_TRUE_SQ] += ptrue[0] * ptrue[0] + ptrue[1] * ptrue[1]
+            for i in range(2):
+                if abs(u[i]) >= umax:
+                    A[K.A_SAT_COUNT] += 1.0
+            A[K.A_UPEAK] = max(A[K.A_UPEAK], abs(u[0]), abs(u[1]))
 
         # 8. log (even when not finite)
         if log_every > 0 and li % log_every == 0 and li // log_every < rows:
@@ -500,13 +628,17 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             row[K.LOG_U1], row[K.LOG_U2] = u
             row[K.LOG_THETA_REF] = theta
             row[K.LOG_THETA_HAT] = th_hat
+            row[K.LOG_XT], row[K.LOG_YT] = table
+            row[K.LOG_ESTAR_TRUE] = estar_true
 
         # 9. stop or commit
         if not finite:
             S[K.S_STATUS] = K.STATUS_NONFINITE
             break
+        slot = m % NBUF
+        cs = K.S_CEEBUF + CEE_SLOT * slot
         for i in range(2):
-            S[K.S_UBUF + 2 * (m % NBUF) + i] = u[i]
+            S[K.S_UBUF + 2 * slot + i] = u[i]
             S[K.S_Q + i] = q_new[i]
             S[K.S_DHAT + i] = dh_new[i]
             S[K.S_SIGMA + i] = sigma[i]
@@ -516,9 +648,15 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             S[K.S_PMEAS + i] = p[i]
             S[K.S_POS + i] = pos_new[i]
             S[K.S_VEL + i] = vel_new[i]
-            S[K.S_EPS_PREV + i] = eps[i]
+            S[K.S_TABLE + i] = tab_new[i]
+            S[K.S_TABLE_VEL + i] = tvel_new[i]
+            S[K.S_UDRIVE + i] = ud_new[i]
+            S[cs + i] = eps_raw[i]
+            S[cs + 2 + i] = epsd[i]
+            S[cs + 4 + i] = eps_mon[i]
+            S[K.S_EPS_PREV + i] = eps_raw[i]
             S[K.S_EPS + i] = eps[i]
-            S[K.S_EPS_MON + i] = eps_mon[i]
+            S[K.S_EPS_MON + i] = eps_mon_c[i]
             S[K.S_U + i] = u[i]
             S[K.S_PERR + i] = perr[i]
             S[K.S_VERR + i] = verr[i]
@@ -527,7 +665,9 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         S[K.S_THETA_HAT_MON] = th_mon
         S[K.S_NEWTON_FILT_MON] = filt_mon
         S[K.S_THETA_STAR] = th_star
+        S[K.S_THETA_STAR_TRUE] = th_true
         S[K.S_ESTAR] = estar
+        S[K.S_ESTAR_TRUE] = estar_true
         S[K.S_THETA_REF] = theta
         S[K.S_M] = m + 1
         if estar > C[K.C_ERR_LIMIT]:

@@ -90,3 +90,46 @@ def test_fig12_monitor_does_not_change_the_run():
     assert np.array_equal(a.S[:, :20], b.S[:, :20])
     assert a.metrics()[0]["contour_error_ave"] == b.metrics()[0]["contour_error_ave"]
     assert rows[0]["mf"]["contour_error_ave_um"] == pytest.approx(1e3 * b.metrics()[0]["contour_error_ave"])
+
+
+def _mf_vs_vg(curve, omega, preset):
+    from contour_gym import contours  # noqa: F401  (curve is built by the caller)
+    from contour_gym.config import ControllerConfig, FeedConfig, plant_preset
+    from contour_gym.simulate import Batch, StageSpec
+    feed = FeedConfig(omega=omega)
+    batch = Batch([StageSpec(curve, feed, plant_preset(preset), ControllerConfig(kind=k))
+                   for k in ("mf-ismc", "vg-ccc")])
+    batch.run()
+    return batch.metrics()
+
+
+def test_default_guard_on_the_seven_cusp_hypocycloid():
+    """The case that broke the old parameter window (MF-ISMC eps*_max 45.6 um against VG-CCC's 19.9 um):
+    with the window in mm and the bumpless hand-over, MF-ISMC's eps*_max is at most VG-CCC's."""
+    from contour_gym import contours
+    mf, vg = _mf_vs_vg(contours.make("hypocycloid", r=4.0, n=7), math.pi, "ideal")
+    assert not mf["diverged"] and mf["contour_error_max"] <= vg["contour_error_max"]
+    assert mf["contour_error_ave"] < vg["contour_error_ave"]
+
+
+@pytest.mark.parametrize("a_mm", [10.0, 80.0])
+def test_default_guard_scales_with_the_astroid_on_the_bench(a_mm):
+    """The same default window works on a 10 mm and an 80 mm astroid (at a feasible feed)."""
+    from contour_gym import contours
+    from contour_gym.config import FeedConfig
+    from contour_gym.feasibility import max_feasible_omega
+    curve = contours.make("astroid", a=a_mm)
+    omega = min(math.pi, max_feasible_omega(curve, "bench", FeedConfig()))
+    mf, vg = _mf_vs_vg(curve, omega, "bench")
+    assert not mf["diverged"] and mf["contour_error_ave"] < vg["contour_error_ave"]
+
+
+def test_guard_verdict_counts_the_cases_mf_loses():
+    rows = [{"preset": "p", "contour": "c", "controller": "vg-ccc", "window_mm": None, "contour_error_ave_um": 2.0,
+             "diverged": False},
+            {"preset": "p", "contour": "c", "controller": "mf-ismc", "window_mm": 0.25, "contour_error_ave_um": 1.0,
+             "diverged": False},
+            {"preset": "p", "contour": "c", "controller": "mf-ismc", "window_mm": 4.0, "contour_error_ave_um": 3.0,
+             "diverged": False}]
+    assert ps.guard_verdict(rows, 0.25)["mf_not_better"] == []
+    assert ps.guard_verdict(rows, 4.0)["mf_not_better"] == ["p c"]

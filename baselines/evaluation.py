@@ -65,7 +65,8 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
                      "peak_feedforward_v": reset_infos[i]["peak_feedforward_v"]})
         if record:
             traces.append({"log": task.trajectory(i), "gains": np.array(gains_log[i]),
-                           "gain_names": task.gain_map.tuned, "contour": task.scenarios[i].contour,
+                           "gain_names": task.gain_map.tuned, "gain_bounds": task.gain_map.bounds(),
+                           "contour": task.scenarios[i].contour,
                            "decision_period": task.decision_period})
     return rows, traces
 

@@ -1,17 +1,122 @@
 """Evaluation figures: the paths side by side, the contour error against time, the gains chosen."""
 import os
 import re
-from typing import Dict
+from typing import Dict, List, Sequence
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
+from contour_gym.envs.gains import GAIN_NAMES, PAPER_GAINS, GainMap
 from contour_gym.kernels import layout as K
-from contour_gym.plots import plot_paths
+from contour_gym.plots import DPI, plot_paths
+
+#: y label (with units) per gain, as in contour_gym.envs.gains
+GAIN_LABELS = {"gamma": "gamma (-)", "a": "a (1/s)", "b": "b (1/s)", "kappa": "kappa (-)", "mu": "mu (mm/s)"}
+#: line style, marker per policy in order of appearance: constant gains that coincide (the
+#: baselines all run the paper's) stay visible by their dashes and staggered markers
+_POLICY_STYLES = (("-", "o"), ("--", "s"), ((0, (1, 1.5)), "^"), ("-.", "D"), ((0, (6, 2, 1, 2, 1, 2)), "v"),
+                  ((0, (3, 1)), "P"))
 
 
 def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_")
+
+
+def _policy_styles(policies: Sequence[str]) -> Dict[str, Dict]:
+    return {p: {"color": f"C{i % 10}", "ls": _POLICY_STYLES[i % len(_POLICY_STYLES)][0],
+                "marker": _POLICY_STYLES[i % len(_POLICY_STYLES)][1]} for i, p in enumerate(policies)}
+
+
+def _plain_log_ticks(ax) -> None:
+    ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def plot_error(path_png: str, picks: Dict, styles: Dict[str, Dict], title: str) -> None:
+    fig, ax = plt.subplots(figsize=(9, 3.8), layout="constrained")
+    for i, (p, t) in enumerate(picks.items()):
+        log = t["log"]
+        ok = np.isfinite(log[:, K.LOG_T])
+        ax.plot(log[ok, K.LOG_T], 1e3 * log[ok, K.LOG_ESTAR], lw=0.8, color=styles[p]["color"],
+                label=f"{p} (ave {1e3 * np.nanmean(log[ok, K.LOG_ESTAR]):.3g} um)", zorder=3 + len(picks) - i)
+    # log axis: the policies' errors differ by orders of magnitude; the floor of the axis is the
+    # 5th percentile of the smallest error, so the sample-to-sample dips to zero do not stretch it
+    ax.set_yscale("log")
+    lows = [np.nanpercentile(1e3 * t["log"][:, K.LOG_ESTAR], 5) for t in picks.values()]
+    lows = [v for v in lows if np.isfinite(v) and v > 0]
+    highs = [np.nanmax(1e3 * t["log"][:, K.LOG_ESTAR]) for t in picks.values()]
+    highs = [v for v in highs if np.isfinite(v) and v > 0]
+    if lows and highs:
+        ax.set_ylim(min(lows) / 2.0, max(highs) * 1.6)
+    _plain_log_ticks(ax)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("contour error eps* (um)")
+    ax.grid(alpha=0.3, which="major")
+    ax.set_title(title)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.savefig(path_png, dpi=DPI)
+    plt.close(fig)
+
+
+def plot_gains(path_png: str, picks: Dict, styles: Dict[str, Dict], title: str) -> None:
+    """The gains in force against time, one log-scaled panel per gain, with the allowed range
+    (the env's action box) shaded and the paper's value as a reference line."""
+    names = [g for g in GAIN_NAMES if any(g in t["gain_names"] for t in picks.values())]
+    fig, axes = plt.subplots(1, len(names), figsize=(3.3 * len(names) + 0.5, 3.9), sharex=True, squeeze=False,
+                             layout="constrained")
+    axes = axes[0]
+    default_map = GainMap(tuple(names))
+    default = default_map.bounds()
+    own_boxes: Dict[str, float] = {}  # policy -> span of its own box, where it is not the default one
+    for ax, name in zip(axes, names):
+        lo, hi = default[name]
+        ax.axhspan(lo, hi, color="0.88", zorder=0)
+        ax.axhline(PAPER_GAINS[name], color="k", lw=3.0, alpha=0.25, zorder=1)
+        y_all = [lo, hi]
+        for p, t in picks.items():
+            if name not in t["gain_names"]:
+                continue
+            j = list(t["gain_names"]).index(name)
+            g = np.asarray(t["gains"])[:, j]
+            # a gain is in force from the start of its decision period to the next one
+            time = np.arange(len(g) + 1) * t["decision_period"]
+            values = np.append(g, g[-1]) if len(g) else g
+            st = styles[p]
+            k = list(picks).index(p)
+            every = max(len(time) // 6, 1)
+            ax.plot(time, values, drawstyle="steps-post", color=st["color"], ls=st["ls"], lw=1.2, zorder=3 + k,
+                    marker=st["marker"], ms=5, markevery=(int(k * every / max(len(picks), 1)) % every, every),
+                    mfc="white", mew=1.2)
+            y_all += [float(np.min(g)), float(np.max(g))] if len(g) else []
+            box = (t.get("gain_bounds") or {}).get(name)
+            if box is not None and not np.allclose(box, (lo, hi), rtol=1e-6):
+                own_boxes[p] = float(np.sqrt(box[1] / box[0]))
+                for edge in box:
+                    ax.axhline(edge, color=st["color"], ls=(0, (2, 2)), lw=1.0, zorder=2)
+                y_all += list(box)
+        ax.set_yscale("log")
+        ax.set_ylim(min(y_all) / 1.35, max(y_all) * 1.35)
+        _plain_log_ticks(ax)
+        ax.set_ylabel(GAIN_LABELS.get(name, name))
+        ax.set_title(name)
+        ax.set_xlabel("t (s)")
+        ax.grid(alpha=0.3, which="major")
+    handles: List = [Line2D([], [], color=styles[p]["color"], ls=styles[p]["ls"], marker=styles[p]["marker"],
+                            mfc="white", mew=1.2, lw=1.2, label=p) for p in picks]
+    span = f"{default_map.span:g}"
+    handles += [Line2D([], [], color="k", lw=3.0, alpha=0.25, label="paper's gain"),
+                Patch(color="0.88", label=f"allowed range (env action box): paper's gain x[1/{span}, {span}]")]
+    for p, sp in own_boxes.items():
+        handles.append(Line2D([], [], color=styles[p]["color"], ls=(0, (2, 2)), lw=1.0,
+                              label=f"{p}'s own range: its base gains x[1/{sp:.3g}, {sp:.3g}]"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 5), fontsize=8, frameon=False)
+    fig.suptitle(title)
+    fig.savefig(path_png, dpi=DPI)
+    plt.close(fig)
 
 
 def plot_evaluation(out_dir: str, traces: Dict) -> None:
@@ -20,33 +125,15 @@ def plot_evaluation(out_dir: str, traces: Dict) -> None:
     first_seed = {}
     for contour, seed in contours_seen:
         first_seed.setdefault(contour, seed)
+    styles = _policy_styles(list(dict.fromkeys(p for (p, _, _) in traces)))
     for contour, seed in first_seed.items():
         picks = {p: t for (p, c, s), t in traces.items() if c == contour and s == seed}
         curve = next(iter(picks.values()))["contour"]
         slug = _slug(contour)
         plot_paths(os.path.join(out_dir, f"paths_{slug}.png"), curve, {p: t["log"] for p, t in picks.items()},
+                   f"Paths: {contour}, seed {seed}")
+        plot_error(os.path.join(out_dir, f"error_{slug}.png"), picks, styles,
+                   f"Contour error against time: {contour}, seed {seed}")
+        plot_gains(os.path.join(out_dir, f"gains_{slug}.png"), picks, styles,
+                   f"Gains in force (one decision every {1e3 * next(iter(picks.values()))['decision_period']:g} ms): "
                    f"{contour}, seed {seed}")
-        fig, ax = plt.subplots(figsize=(8, 3.5))
-        for p, t in picks.items():
-            ax.plot(t["log"][:, K.LOG_T], 1e3 * t["log"][:, K.LOG_ESTAR], lw=0.8, label=p)
-        ax.set_xlabel("t (s)")
-        ax.set_ylabel("contour error eps* (um)")
-        ax.set_title(contour)
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(os.path.join(out_dir, f"error_{slug}.png"), dpi=110)
-        plt.close(fig)
-        fig, axes = plt.subplots(1, 5, figsize=(15, 3), sharex=True)
-        for p, t in picks.items():
-            steps = np.arange(1, len(t["gains"]) + 1) * t["decision_period"]
-            for j, name in enumerate(t["gain_names"]):
-                ax = axes[("gamma", "a", "b", "kappa", "mu").index(name)]
-                ax.plot(steps, t["gains"][:, j], lw=0.9, label=p)
-                ax.set_title(name)
-        for ax in axes:
-            ax.set_xlabel("t (s)")
-        axes[0].legend(fontsize=7)
-        fig.suptitle(f"gains in force: {contour}")
-        fig.tight_layout()
-        fig.savefig(os.path.join(out_dir, f"gains_{slug}.png"), dpi=110)
-        plt.close(fig)

@@ -1,11 +1,16 @@
-"""Calibrate the bench preset to the paper's experiments (Fig. 12 and Fig. 13).
+"""Calibrate the bench preset to the paper's experiments (Fig. 13; Fig. 12 is reported).
 
 Fits at most five of the bench effects (config.BENCH_EFFECTS), each inside its documented
 range, so that the simulated MF-ISMC against VG-CCC reductions of eps*_max and eps*_ave on
-R_pi and R_2pi, and the Fig. 12 static/Newton factors of delta_max and delta_ave, come near
-the paper's (-29 %, -60 %, -27 %, -65 %; x37, x81). The loss is the sum of squared
-residuals, a reduction's in units of 15 points and a factor's in decades (the targets are
-15 points and a factor of 10); a run that saturates or diverges is charged on top.
+R_pi and R_2pi come near the paper's (-29 %, -60 %, -27 %, -65 %). The loss is the sum of
+squared residuals in units of 15 points (the target); a run that diverges is charged on top.
+
+Fig. 12's static/Newton factors (x37, x81) are printed but not fitted: none of these effects
+moves them. The estimation error compares an estimate with eps* of the position it was made
+from, and on the closed-loop circles the Newton estimate is exact to round-off and the static
+(Koren-Lo) one errs by at most about 1e-4 um: the simulated stage tracks far closer than the
+paper's, and a static estimate errs only with the square of the tracking lag. The factors
+are then 1e3-1e5, bounded only by round-off.
 
     python benchmarks/calibrate_bench.py --trials 120            # search, print the best and its residuals
     python benchmarks/calibrate_bench.py --trials 120 --write    # also write config.BENCH_CALIBRATION
@@ -52,21 +57,18 @@ def figures(fields):
     return f12, red, diverged
 
 
-def residuals(f12, red):
-    paper12 = ps.PAPER["fig12"]
+def residuals(red):
     paper13 = ps.PAPER["fig13"]
     res = {}
     for s in ("R_pi", "R_2pi"):
         for key in ("max_reduction_pct", "ave_reduction_pct"):
             res[f"{s} {key}"] = (red[s][key] - paper13[s][key]) / 15.0
-    for key in ("delta_max_factor", "delta_ave_factor"):
-        res[key] = math.log10(max(f12[key], 1e-12) / paper12[key])
     return res
 
 
 def loss(fields):
     f12, red, diverged = figures(fields)
-    res = residuals(f12, red)
+    res = residuals(red)
     return float(sum(r * r for r in res.values()) + 10.0 * diverged), f12, red, res
 
 
@@ -75,7 +77,7 @@ def write_calibration(fields, path):
     text = open(path).read()
     body = "".join(f"    {k!r}: {v!r},\n" for k, v in fields.items() if k in FITTED)
     new = re.sub(r"(# calibration begins\n).*?(# calibration ends)", lambda m: m.group(1) + "BENCH_CALIBRATION: Dict[str, Any] = {\n" + body + "}\n" + m.group(2), text, flags=re.S)
-    if new == text:
+    if not re.search(r"# calibration begins\n.*?# calibration ends", text, flags=re.S):
         raise SystemExit(f"no calibration markers found in {path}")
     tmp = path + ".tmp"
     with open(tmp, "w") as fh:
@@ -123,7 +125,8 @@ def main(argv=None):
         for key in ("max_reduction_pct", "ave_reduction_pct"):
             print(f"  Fig. 13 {s} {key}: {red[s][key]:6.1f} (paper {paper13[s][key]:.0f})")
     for key in ("delta_max_factor", "delta_ave_factor"):
-        print(f"  Fig. 12 {key}: x{f12[key]:.3g} (paper x{ps.PAPER['fig12'][key]:.0f})")
+        print(f"  Fig. 12 {key}: x{f12[key]:.3g} (paper x{ps.PAPER['fig12'][key]:.0f}; not fitted, "
+              f"Newton delta_max at round-off in {f12['newton_at_floor']} of {f12['rows']} runs)")
     if args.write:
         path = os.path.join(os.path.dirname(__file__), "..", "contour_gym", "config.py")
         write_calibration(best, os.path.abspath(path))

@@ -256,33 +256,33 @@ def test_twin_encoder_truncates_the_motor_position_by_hand():
 
 
 def test_twin_cee_delay_drive_lag_and_rigid_table_by_hand():
-    """Steps 3, 5 and 9 through the twin, sample by sample: the controller's and the monitor's
-    CEE come from the buffer slot written cee_delay samples earlier (zeros before), the CEE
-    derivative is stored undelayed, the drive lags the command, a rigid table moves with the motor."""
+    """Steps 3, 5 and 9 through the twin, sample by sample: the controller's CEE comes from the
+    buffer slot written cee_delay samples earlier (zeros before), the CEE derivative is stored
+    undelayed, the monitor is not delayed, the drive lags the command, a rigid table moves with
+    the motor."""
     d = 3
     plant = ideal_plant(cee_delay_samples=d, drive_bandwidth=2000.0)
     controller = ControllerConfig(kind="vg-ccc", cee="koren", monitor_cee="tangent")
     G, GL, F, P, C, S, A, rng = _one_stage(plant, controller)
     nolog = np.zeros((1, 0, K.NL))
     e_d = math.exp(-2000.0 * K.TAU_S)
-    raw, raw_d, mon = [], [], []
+    raw, raw_d = [], []
     for m in range(12):
         ud0 = S[0, K.S_UDRIVE:K.S_UDRIVE + 2].copy()
         advance_twin(1, G, GL, F, P, C, S, A, rng, nolog, 0)
         raw.append(S[0, K.S_EPS_PREV:K.S_EPS_PREV + 2].copy())  # eps_raw of sample m
         raw_d.append(S[0, K.S_EPSD:K.S_EPSD + 2].copy())
-        slot = K.S_CEEBUF + 6 * (m % (K.MAX_DELAY + 1))
+        slot = K.S_CEEBUF + 4 * (m % (K.MAX_DELAY + 1))
         np.testing.assert_array_equal(S[0, slot:slot + 2], raw[m])
         np.testing.assert_array_equal(S[0, slot + 2:slot + 4], raw_d[m])
-        mon.append(S[0, slot + 4:slot + 6].copy())
         want = raw[m - d] if m >= d else np.zeros(2)
         np.testing.assert_array_equal(S[0, K.S_EPS:K.S_EPS + 2], want)
-        np.testing.assert_array_equal(S[0, K.S_EPS_MON:K.S_EPS_MON + 2], mon[m - d] if m >= d else np.zeros(2))
         u = S[0, K.S_U:K.S_U + 2]  # delay_samples = 0: the applied command is this sample's u
         np.testing.assert_array_equal(S[0, K.S_UDRIVE:K.S_UDRIVE + 2], u + (ud0 - u) * e_d)
         np.testing.assert_array_equal(S[0, K.S_TABLE:K.S_TABLE + 2], S[0, K.S_POS:K.S_POS + 2])
         np.testing.assert_array_equal(S[0, K.S_TABLE_VEL:K.S_TABLE_VEL + 2], S[0, K.S_VEL:K.S_VEL + 2])
-    assert np.abs(np.array(raw[d:])).max() > 0.0 and np.abs(np.array(mon[d:])).max() > 0.0
+    assert np.abs(np.array(raw[d:])).max() > 0.0
+    assert np.abs(S[0, K.S_EPS_MON:K.S_EPS_MON + 2]).max() > 0.0  # the monitor ran, undelayed
 
 
 def test_twin_geometry_matches_contours():

@@ -39,7 +39,7 @@ P_VEL_W = 13  # velocity filter bandwidth (rad/s) on encoder differences; 0 = tr
 P_DIST_LEVEL = 14  # external disturbance level at the drive input (V), 2 columns
 P_DIST_TIME = 16  # time the disturbance steps on (s), 2 columns; 0 = constant
 P_DRIVE_W = 18  # current-loop bandwidth of the servo drive (rad/s); 0 = ideal drive
-P_CEE_DELAY = 19  # transport delay of the CEE board's estimates (whole samples, 0..MAX_DELAY)
+P_CEE_DELAY = 19  # transport delay of the CEE board's estimate to the controller (whole samples, 0..MAX_DELAY)
 P_MODE_F = 20  # structural mode frequency (Hz), 2 columns; 0 = rigid table (table = motor)
 P_MODE = 22  # mode coefficients, 10 per axis (axis i at P_MODE + 10 i), see config.mode_coefficients:
 #            phi11, phi12, phi21, phi22, ga1, ga2, gb1, gb2, omega^2, 2 zeta omega
@@ -104,7 +104,7 @@ S_THETA_HAT_MON = S_NEWTON_FILT + 1  # the monitor CEE's Newton estimate (rad)
 S_NEWTON_FILT_MON = S_THETA_HAT_MON + 1
 S_THETA_STAR = S_NEWTON_FILT_MON + 1  # parameter of the exact foot point (rad)
 S_U = S_THETA_STAR + 1  # last command issued (V), 2 columns
-S_EPS = S_U + 2  # last CEE vector (mm), 2 columns
+S_EPS = S_U + 2  # last CEE vector the controller used (mm, after the CEE board's delay), 2 columns
 S_EPS_MON = S_EPS + 2  # last monitor CEE vector (mm), 2 columns
 S_ESTAR = S_EPS_MON + 2  # last exact contour error (mm)
 S_PERR = S_ESTAR + 1  # last axis tracking error r - p_meas (mm), 2 columns
@@ -116,9 +116,9 @@ S_M_END = S_PMEAS + 2  # the stage stops (still running) when S_M reaches this; 
 S_TABLE = S_M_END + 1  # true table position (mm), 2 columns; equals S_POS for a rigid table
 S_TABLE_VEL = S_TABLE + 2  # true table velocity (mm/s), 2 columns
 S_UDRIVE = S_TABLE_VEL + 2  # the drive's output at the sample start (V), 2 columns
-S_CEEBUF = S_UDRIVE + 2  # CEE ring buffer, 6 * (MAX_DELAY + 1) columns: slot j holds eps_x, eps_y,
-#                          epsd_x, epsd_y, eps_mon_x, eps_mon_y at S_CEEBUF + 6 j
-S_THETA_STAR_TRUE = S_CEEBUF + 6 * (MAX_DELAY + 1)  # foot parameter of the true position (rad)
+S_CEEBUF = S_UDRIVE + 2  # CEE ring buffer, 4 * (MAX_DELAY + 1) columns: slot j holds eps_x, eps_y,
+#                          epsd_x, epsd_y at S_CEEBUF + 4 j
+S_THETA_STAR_TRUE = S_CEEBUF + 4 * (MAX_DELAY + 1)  # foot parameter of the true position (rad)
 S_ESTAR_TRUE = S_THETA_STAR_TRUE + 1  # last exact contour error of the true position (mm)
 NS = S_ESTAR_TRUE + 1
 

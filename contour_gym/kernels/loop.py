@@ -168,23 +168,19 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         else:
             epsd[0] = S[S_EPSD] + alpha_eps * ((ex - S[S_EPS_PREV]) / TAU_S - S[S_EPSD])
             epsd[1] = S[S_EPSD + 1] + alpha_eps * ((ey - S[S_EPS_PREV + 1]) / TAU_S - S[S_EPSD + 1])
-        # the transport delay of the CEE board (Fig. 6: it computes the CEE and the CCC),
-        # for the controller's estimate and the monitor's alike
-        mcx = mx
-        mcy = my
+        # the transport delay of the CEE board (Fig. 6) on the way to the controller; the
+        # estimation errors below compare each estimate with eps* of the position it was made from
         if cee_delay == 0:
             epsc[0] = ex
             epsc[1] = ey
             epsdc[0] = epsd[0]
             epsdc[1] = epsd[1]
         else:
-            j = S_CEEBUF + 6 * ((m - cee_delay) % nbuf)
+            j = S_CEEBUF + 4 * ((m - cee_delay) % nbuf)
             epsc[0] = S[j]
             epsc[1] = S[j + 1]
             epsdc[0] = S[j + 2]
             epsdc[1] = S[j + 3]
-            mcx = S[j + 4]
-            mcy = S[j + 5]
         # 4. control, per axis
         perr_x = rx - px
         perr_y = ry - py
@@ -256,7 +252,7 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         finite = finite and _is_finite(th_hat)
         # 6. metrics, log, stop
         if finite:
-            delta = abs(np.sqrt(epsc[0] * epsc[0] + epsc[1] * epsc[1]) - estar)
+            delta = abs(np.sqrt(ex * ex + ey * ey) - estar)
             trk_x = perr_x * perr_x
             trk_y = perr_y * perr_y
             absu = abs(u_new_0) + abs(u_new_1)
@@ -274,7 +270,7 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 A[A_ESTAR_MAX] = max(A[A_ESTAR_MAX], estar)
                 A[A_DELTA_SUM] += delta
                 A[A_DELTA_MAX] = max(A[A_DELTA_MAX], delta)
-                dmon = abs(np.sqrt(mcx * mcx + mcy * mcy) - estar)
+                dmon = abs(np.sqrt(mx * mx + my * my) - estar)
                 A[A_DMON_SUM] += dmon
                 A[A_DMON_MAX] = max(A[A_DMON_MAX], dmon)
                 A[A_TRK_SQ] += trk_x
@@ -299,8 +295,8 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             L[row, LOG_XR] = rx
             L[row, LOG_YR] = ry
             L[row, LOG_ESTAR] = estar
-            L[row, LOG_EPS] = np.sqrt(epsc[0] * epsc[0] + epsc[1] * epsc[1])
-            L[row, LOG_EPS_MON] = np.sqrt(mcx * mcx + mcy * mcy)
+            L[row, LOG_EPS] = np.sqrt(ex * ex + ey * ey)
+            L[row, LOG_EPS_MON] = np.sqrt(mx * mx + my * my)
             L[row, LOG_U1] = u_new_0
             L[row, LOG_U2] = u_new_1
             L[row, LOG_THETA_REF] = theta
@@ -314,9 +310,8 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         slot = m % nbuf
         for ax in range(2):
             S[S_UBUF + 2 * slot + ax] = u_new[ax]
-            S[S_CEEBUF + 6 * slot + ax] = ex if ax == 0 else ey
-            S[S_CEEBUF + 6 * slot + 2 + ax] = epsd[ax]
-            S[S_CEEBUF + 6 * slot + 4 + ax] = mx if ax == 0 else my
+            S[S_CEEBUF + 4 * slot + ax] = ex if ax == 0 else ey
+            S[S_CEEBUF + 4 * slot + 2 + ax] = epsd[ax]
             S[S_POS + ax] = pm_new[ax]
             S[S_VEL + ax] = vm_new[ax]
             S[S_TABLE + ax] = yt_new[ax]
@@ -340,8 +335,8 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         S[S_ESTAR_TRUE] = estar_true
         S[S_EPS_PREV] = ex
         S[S_EPS_PREV + 1] = ey
-        S[S_EPS_MON] = mcx
-        S[S_EPS_MON + 1] = mcy
+        S[S_EPS_MON] = mx
+        S[S_EPS_MON + 1] = my
         S[S_ESTAR] = estar
         S[S_U] = u_new_0
         S[S_U + 1] = u_new_1

@@ -20,7 +20,7 @@ from . import layout as K
 
 TAU_S = K.TAU_S
 NBUF = K.MAX_DELAY + 1
-CEE_SLOT = 6  # columns per slot of the CEE buffer: eps_raw (2), epsd (2), eps_mon (2) (step 9)
+CEE_SLOT = 4  # columns per slot of the CEE buffer: eps_raw (2), epsd (2) (step 9)
 MASK64 = (1 << 64) - 1
 TWO_PI = 2.0 * math.pi
 
@@ -499,14 +499,13 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         else:
             epsd = [S[K.S_EPSD + i] + alpha_eps * ((eps_raw[i] - S[K.S_EPS_PREV + i]) / TAU_S - S[K.S_EPSD + i])
                     for i in range(2)]
-        # transport delay of the CEE board: controller and monitor estimates alike
+        # transport delay of the CEE board to the controller
         if cee_delay == 0:
-            eps, epsd_c, eps_mon_c = list(eps_raw), list(epsd), list(eps_mon)
+            eps, epsd_c = list(eps_raw), list(epsd)
         else:
             j = CEE_SLOT * ((m - cee_delay) % NBUF)  # Python's non-negative modulo; unwritten slots hold 0
             eps = [S[K.S_CEEBUF + j + i] for i in range(2)]
             epsd_c = [S[K.S_CEEBUF + j + 2 + i] for i in range(2)]
-            eps_mon_c = [S[K.S_CEEBUF + j + 4 + i] for i in range(2)]
 
         # 4. control per axis
         perr, verr, sigma, u, q_new, dh_new = [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2
@@ -577,12 +576,12 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 tvel_new[i] = vm_new
 
         # 6. finite check
-        vals = u + q_new + sigma + pos_new + vel_new + tab_new + tvel_new + [estar, estar_true] + eps + [th_hat]
+        vals = u + q_new + sigma + pos_new + vel_new + tab_new + tvel_new + [estar, estar_true] + eps_raw + [th_hat]
         finite = all(math.isfinite(x) for x in vals)
 
-        # 7. metrics (eps and eps_mon_c after the transport delay)
-        eps_abs = _sqrt(eps[0] * eps[0] + eps[1] * eps[1])
-        mon_abs = _sqrt(eps_mon_c[0] * eps_mon_c[0] + eps_mon_c[1] * eps_mon_c[1])
+        # 7. metrics (each estimate against eps* of the position it was made from)
+        eps_abs = _sqrt(eps_raw[0] * eps_raw[0] + eps_raw[1] * eps_raw[1])
+        mon_abs = _sqrt(eps_mon[0] * eps_mon[0] + eps_mon[1] * eps_mon[1])
         delta = abs(eps_abs - estar)
         absu = abs(u[0]) + abs(u[1])
         tv = abs(u[0] - S[K.S_U]) + abs(u[1] - S[K.S_U + 1])
@@ -653,10 +652,9 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             S[K.S_UDRIVE + i] = ud_new[i]
             S[cs + i] = eps_raw[i]
             S[cs + 2 + i] = epsd[i]
-            S[cs + 4 + i] = eps_mon[i]
             S[K.S_EPS_PREV + i] = eps_raw[i]
             S[K.S_EPS + i] = eps[i]
-            S[K.S_EPS_MON + i] = eps_mon_c[i]
+            S[K.S_EPS_MON + i] = eps_mon[i]
             S[K.S_U + i] = u[i]
             S[K.S_PERR + i] = perr[i]
             S[K.S_VERR + i] = verr[i]

@@ -107,9 +107,9 @@ class PlantConfig:
                 row[K.P_MODE + 10 * i:K.P_MODE + 10 * i + 10] = mode_coefficients(
                     self.mode_frequency[i], self.mode_damping[i], K.TAU_S)
         row[K.P_FRIC_RIP:K.P_FRIC_RIP + 2] = self.friction_ripple
-        row[K.P_FRIC_RIP_PER:K.P_FRIC_RIP_PER + 2] = self.friction_ripple_period
+        row[K.P_FRIC_RIP_CPM:K.P_FRIC_RIP_CPM + 2] = 1.0 / np.array(self.friction_ripple_period)
         row[K.P_FORCE_RIP:K.P_FORCE_RIP + 2] = self.force_ripple
-        row[K.P_FORCE_RIP_PER:K.P_FORCE_RIP_PER + 2] = self.force_ripple_period
+        row[K.P_FORCE_RIP_CPM:K.P_FORCE_RIP_CPM + 2] = 1.0 / np.array(self.force_ripple_period)
         row[K.P_STICK:K.P_STICK + 2] = self.stiction_excess
         return row
 

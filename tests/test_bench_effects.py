@@ -88,7 +88,7 @@ def test_structural_mode_matches_its_transfer_function(f_hz):
     y = np.empty(n + 1)
     y[0], yd = 0.0, 0.0
     for i in range(n):
-        y[i + 1], yd = mode_step(y[i], yd, p[i], v[i], p[i + 1], v[i + 1], c)
+        y[i + 1], yd = mode_step(y[i], yd, p[i], v[i], p[i + 1], v[i + 1], c, 0)
     settle = n // 2  # 0.5 s: the mode (time constant 1/(zeta wn) = 16 ms) has settled
     got = _fit_phasor(t[settle:], y[settle:], w)
     s = 1j * w
@@ -151,3 +151,11 @@ def test_smoothness_metrics_against_the_log():
     assert m["contour_error_true_ave"] == pytest.approx(estar_true[after].mean(), rel=1e-9)
     xt = log[ok][:, [K.LOG_XT, K.LOG_YT]]
     assert np.allclose(estar_true[after][::50], spec.contour.distance(xt[after][::50]), atol=1e-9)
+
+
+def test_ripple_wave_is_a_sine():
+    from contour_gym.kernels.plant import ripple_wave
+    p = np.linspace(-37.0, 41.0, 20001)
+    for period in (0.5, 2.0, 5.0):
+        got = np.array([ripple_wave(x, 1.0 / period) for x in p])
+        assert np.abs(got - np.sin(2 * np.pi * p / period)).max() < 1e-9

@@ -281,6 +281,25 @@ def exact_contour_error(g, leaves, px, py, theta_star_prev, theta_ref, theta_hin
     t3, d3 = _local_foot(g, px, py, theta_hint, period)
     if d3 < best_d:
         best_t, best_d = t3, d3
+    return _leaf_search(g, leaves, px, py, best_t, best_d)
+
+
+@njit_leaf
+def exact_contour_error_from(g, leaves, px, py, theta_start):
+    """The contour error |eps*| of p (mm) and its foot parameter, from one start: for a point
+    next to one whose foot is known (the true position beside the measured one). One local
+    refinement, then the same leaf search as exact_contour_error, so the result is as global."""
+    if int(g[G_KIND]) == KIND_CIRCLE:
+        rad = np.sqrt(px * px + py * py)
+        return abs(rad - g[G_P0]), theta_start
+    best_t, best_d = _local_foot(g, px, py, theta_start, g[G_PERIOD])
+    return _leaf_search(g, leaves, px, py, best_t, best_d)
+
+
+@njit_leaf
+def _leaf_search(g, leaves, px, py, best_t, best_d):
+    """Refine every leaf whose bounding circle passes closer to p than best_d; keep the nearest."""
+    period = g[G_PERIOD]
     n_leaves = int(leaves[0])
     home = wrap_parameter(g, best_t)
     _, _, dx, dy, _, _ = contour_eval(g, best_t)

@@ -44,9 +44,9 @@ P_MODE_F = 20  # structural mode frequency (Hz), 2 columns; 0 = rigid table (tab
 P_MODE = 22  # mode coefficients, 10 per axis (axis i at P_MODE + 10 i), see config.mode_coefficients:
 #            phi11, phi12, phi21, phi22, ga1, ga2, gb1, gb2, omega^2, 2 zeta omega
 P_FRIC_RIP = 42  # friction ripple along travel (fraction of the level), 2 columns
-P_FRIC_RIP_PER = 44  # its period (mm of motor travel), 2 columns
+P_FRIC_RIP_CPM = 44  # its cycles per mm of motor travel (1 / period), 2 columns
 P_FORCE_RIP = 46  # motor force ripple amplitude (V at the drive input), 2 columns
-P_FORCE_RIP_PER = 48  # its period (mm of motor travel), 2 columns
+P_FORCE_RIP_CPM = 48  # its cycles per mm of motor travel (1 / period), 2 columns
 P_STICK = 50  # stiction above the sliding friction level (fraction), 2 columns
 NP = 52
 

@@ -25,11 +25,11 @@ import numpy as np
 from numba import njit, prange
 
 from .controllers import ismc_axis
-from .estimators import cee_dispatch, exact_contour_error, window_parameter
+from .estimators import cee_dispatch, exact_contour_error, exact_contour_error_from, window_parameter
 from .geometry import contour_eval
 from .jit import njit_leaf
 from .layout import *  # noqa: F403 - the column names are the vocabulary of this module
-from .plant import drive_lag, encoder_count, mode_step, zoh_axis
+from .plant import drive_lag, encoder_count, mode_step, ripple_wave, zoh_axis
 
 _TWO_POW_M53 = 1.0 / 9007199254740992.0
 
@@ -156,9 +156,9 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             mon_kind, g, C, px, py, S[S_THETA_HAT_MON], S[S_NEWTON_FILT_MON], theta, theta_dot, rx, ry, win
         )
         estar, th_star = exact_contour_error(g, leaves, px, py, S[S_THETA_STAR], theta, th_hat)
-        estar_true, th_true = exact_contour_error(
-            g, leaves, S[S_TABLE], S[S_TABLE + 1], S[S_THETA_STAR_TRUE], theta, th_star
-        )
+        # the true position lies within a count (plus noise and the table's deflection) of the
+        # measured one: one start from the measured foot, then the leaf search keeps it global
+        estar_true, th_true = exact_contour_error_from(g, leaves, S[S_TABLE], S[S_TABLE + 1], th_star)
         if m == 0:
             S[S_EPS_PREV] = ex
             S[S_EPS_PREV + 1] = ey
@@ -229,18 +229,18 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             pm = S[S_POS + ax]
             uin = ub
             if P[P_FORCE_RIP + ax] > 0.0:  # (skipping a zero term is bit-identical)
-                uin += P[P_FORCE_RIP + ax] * np.sin(2.0 * np.pi * pm / P[P_FORCE_RIP_PER + ax])
+                uin += P[P_FORCE_RIP + ax] * ripple_wave(pm, P[P_FORCE_RIP_CPM + ax])
             if t >= P[P_DIST_TIME + ax]:
                 uin += P[P_DIST_LEVEL + ax]
             ripple = 1.0
             if P[P_FRIC_RIP + ax] > 0.0:
-                ripple += P[P_FRIC_RIP + ax] * np.sin(2.0 * np.pi * pm / P[P_FRIC_RIP_PER + ax])
+                ripple += P[P_FRIC_RIP + ax] * ripple_wave(pm, P[P_FRIC_RIP_CPM + ax])
             pm_new[ax], vm_new[ax] = zoh_axis(pm, S[S_VEL + ax], uin, P[P_K + ax], P[P_TAU + ax],
                                               P[P_FPOS + ax] * ripple, P[P_FNEG + ax] * ripple, P[P_STICK + ax], TAU_S,
                                               decay0 if ax == 0 else decay1)
             if P[P_MODE_F + ax] > 0.0:
                 yt_new[ax], vt_new[ax] = mode_step(S[S_TABLE + ax], S[S_TABLE_VEL + ax], pm, S[S_VEL + ax],
-                                                   pm_new[ax], vm_new[ax], P[P_MODE + 10 * ax:P_MODE + 10 * ax + 10])
+                                                   pm_new[ax], vm_new[ax], P, P_MODE + 10 * ax)
             else:
                 yt_new[ax] = pm_new[ax]
                 vt_new[ax] = vm_new[ax]

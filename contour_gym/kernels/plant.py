@@ -14,6 +14,8 @@ way when the input is beyond the opposite level), never oscillating across zero.
 import numpy as np
 from numba import njit
 
+from .jit import njit_leaf
+
 
 @njit(cache=True)
 def _free_response(p, v, v_ss, tau, dt, decay):
@@ -85,14 +87,41 @@ def drive_lag(u_drive, u_cmd, decay, mean_gain):
     return u_cmd + gap * mean_gain, u_cmd + gap * decay
 
 
-@njit(cache=True)
-def mode_step(y, yd, p0, v0, p1, v1, c):
+@njit_leaf
+def mode_step(y, yd, p0, v0, p1, v1, c, o):
     """The table's position and velocity (mm, mm/s) after one sample of the structural mode.
 
     y'' = w^2 (p_m - y) + 2 zeta w (v_m - y'), driven by the motor's (p0, v0) at the sample
-    start and (p1, v1) at its end, the forcing taken linear in between; ``c`` holds the
-    ten coefficients of config.mode_coefficients (phi, ga, gb, w^2, 2 zeta w)."""
-    f0 = c[8] * p0 + c[9] * v0
-    f1 = c[8] * p1 + c[9] * v1
-    return (c[0] * y + c[1] * yd + c[4] * f0 + c[6] * f1,
-            c[2] * y + c[3] * yd + c[5] * f0 + c[7] * f1)
+    start and (p1, v1) at its end, the forcing taken linear in between; ``c[o:o + 10]`` holds
+    the ten coefficients of config.mode_coefficients (phi, ga, gb, w^2, 2 zeta w), passed as
+    an array and an offset so the loop makes no slice per sample."""
+    f0 = c[o + 8] * p0 + c[o + 9] * v0
+    f1 = c[o + 8] * p1 + c[o + 9] * v1
+    return (c[o] * y + c[o + 1] * yd + c[o + 4] * f0 + c[o + 6] * f1,
+            c[o + 2] * y + c[o + 3] * yd + c[o + 5] * f0 + c[o + 7] * f1)
+
+
+# Taylor coefficients of sin up to z^13: on |z| <= pi/2 the remainder is below 1e-9
+_S3 = -1.0 / 6.0
+_S5 = 1.0 / 120.0
+_S7 = -1.0 / 5040.0
+_S9 = 1.0 / 362880.0
+_S11 = -1.0 / 39916800.0
+_S13 = 1.0 / 6227020800.0
+
+
+@njit(cache=True)
+def ripple_wave(p, cycles_per_mm):
+    """sin(2 pi p cycles_per_mm) to 1e-9, with no call into libm (a fifth of its cost in the loop).
+
+    The phase is reduced to a quarter wave, then a degree-13 Taylor polynomial; p in mm. The
+    ripples along travel (friction, motor force) are periodic in the motor position."""
+    x = p * cycles_per_mm
+    x = x - np.floor(x + 0.5)  # [-0.5, 0.5): the same point of the wave
+    if x > 0.25:
+        x = 0.5 - x  # sin(pi - z) = sin z
+    elif x < -0.25:
+        x = -0.5 - x
+    z = 2.0 * np.pi * x
+    z2 = z * z
+    return z * (1.0 + z2 * (_S3 + z2 * (_S5 + z2 * (_S7 + z2 * (_S9 + z2 * (_S11 + z2 * _S13))))))

@@ -170,6 +170,23 @@ def contour_eval(g, theta):
     return x, y, dx, dy, ddx, ddy
 
 
+# --------------------------------------------------------------------------- ripple
+def ripple_wave(p, cpm):
+    """sin(2 pi p cpm) by the spec's quarter-wave reduction and degree-13 polynomial."""
+    x = p * cpm
+    if not math.isfinite(x):
+        return math.nan
+    x = x - math.floor(x + 0.5)
+    if x > 0.25:
+        x = 0.5 - x
+    elif x < -0.25:
+        x = -0.5 - x
+    z = 2.0 * math.pi * x
+    z2 = z * z
+    return z * (1.0 + z2 * (-1.0 / 6.0 + z2 * (1.0 / 120.0 + z2 * (-1.0 / 5040.0 + z2 * (
+        1.0 / 362880.0 + z2 * (-1.0 / 39916800.0 + z2 * (1.0 / 6227020800.0)))))))
+
+
 # --------------------------------------------------------------------------- noise
 def splitmix64(s):
     """One splitmix64 step on the Python-int state ``s``: returns (new state, output)."""
@@ -551,13 +568,13 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 ud_new[i] = ua
             pm = S[K.S_POS + i]
             vm = S[K.S_VEL + i]
-            ph_f = _div(TWO_PI * pm, P[K.P_FRIC_RIP_PER + i])
-            ph_c = _div(TWO_PI * pm, P[K.P_FORCE_RIP_PER + i])
-            uin = ub + P[K.P_FORCE_RIP + i] * _sin(ph_c)
+            w_f = ripple_wave(pm, P[K.P_FRIC_RIP_CPM + i])
+            w_c = ripple_wave(pm, P[K.P_FORCE_RIP_CPM + i])
+            uin = ub + P[K.P_FORCE_RIP + i] * w_c
             if t >= P[K.P_DIST_TIME + i]:
                 uin = uin + P[K.P_DIST_LEVEL + i]
-            f_pos = P[K.P_FPOS + i] * (1.0 + P[K.P_FRIC_RIP + i] * _sin(ph_f))
-            f_neg = P[K.P_FNEG + i] * (1.0 + P[K.P_FRIC_RIP + i] * _sin(ph_f))
+            f_pos = P[K.P_FPOS + i] * (1.0 + P[K.P_FRIC_RIP + i] * w_f)
+            f_neg = P[K.P_FNEG + i] * (1.0 + P[K.P_FRIC_RIP + i] * w_f)
             stick = P[K.P_STICK + i]
             pm_new, vm_new = zoh(pm, vm, uin, P[K.P_K + i], P[K.P_TAU + i], f_pos, f_neg, stick, TAU_S,
                                  decay[i])

@@ -152,7 +152,7 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timestep
         json.dump(summary, fh, indent=1)
 
     env = make_vec_env(env_id, n_envs, seed, env_kwargs)
-    eval_kwargs = {"plant": "lab"}
+    eval_kwargs = {"plant": "bench"}
     if env_kwargs and "controller" in env_kwargs:  # the same gains behind the zero action
         eval_kwargs["controller"] = env_kwargs["controller"]
     eval_env = make_vec_env("contour_gym/Contouring-v0", 9, 10_000 + seed, eval_kwargs, suite="heldout")

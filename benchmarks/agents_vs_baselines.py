@@ -3,7 +3,7 @@
     python benchmarks/agents_vs_baselines.py --runs RUNS_DIR --tuned TUNED.json --out DIR [--seeds 3]
 
 RUNS_DIR holds `contour-gym train` folders named ALGO_sSEED (e.g. ppo_s0, sac_s2). Every policy
-runs the held-out suite in the lab preset for evaluation seeds 0..seeds-1. An agent's figure
+runs the held-out suite in the bench preset for evaluation seeds 0..seeds-1. An agent's figure
 is its mean over contours and evaluation seeds; the table gives, per algorithm, the mean and
 the spread (standard deviation) over its training seeds; fixed policies give the spread over
 evaluation seeds. Writes DIR/comparison.json and DIR/comparison.md (a table for the README).
@@ -46,7 +46,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     runs = sorted(d for d in glob.glob(os.path.join(args.runs, "*_s*")) if os.path.isfile(os.path.join(d, "config.json")))
     policies = [f"agent:{d}" for d in runs] + [f"tuned:{args.tuned}", "reference", "vg-ccc", "ismc"]
-    rows, _ = evaluate(policies, suite="heldout", plant="lab", seeds=args.seeds)
+    rows, _ = evaluate(policies, suite="heldout", plant="bench", seeds=args.seeds)
     means = per_policy_means(rows)
     groups = defaultdict(list)  # algorithm or fixed policy -> list of per-run (or per-eval-seed) figures
     for policy, by_seed in means.items():

@@ -223,7 +223,9 @@ def guard_verdict(rows: List[Dict], window_mm: float) -> Dict[str, object]:
 # ------------------------------------------------------------------------------ estimator sweep
 SWEEP_CEES = {
     "newton": ControllerConfig(newton=NewtonConfig(window_mm=0.0)),
-    "newton-window": ControllerConfig(),  # the controller's default guard
+    # the controller's default guard: by design it holds the estimate within the window of the
+    # reference point, so it errs once the lag exceeds the window
+    f"newton, {NewtonConfig().window_mm:g} mm window": ControllerConfig(),
     "tangent": ControllerConfig(cee="tangent"),
     "koren": ControllerConfig(cee="koren"),
     "osculating": ControllerConfig(cee="osculating"),

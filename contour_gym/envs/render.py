@@ -16,7 +16,7 @@ class Renderer:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        from ..plots import magnification
+        from ..plots import magnification, scale_bar_um
 
         scenario = self.task.scenarios[index]
         contour = scenario.contour
@@ -34,11 +34,12 @@ class Renderer:
             factor = magnification(contour, max(float(np.percentile(dist, 95)), 1e-9))
             drawn = foot + factor * (xy - foot)
             ax_path.plot(drawn[:, 0], drawn[:, 1], color="tab:red", lw=0.8)
-            bar_um = float(10.0 ** np.floor(np.log10(max(0.15 * span / factor * 1e3, 1e-9))))
+            bar_um = scale_bar_um(span, factor)
             x0, y0 = curve[:, 0].min(), curve[:, 1].min() - 0.05 * span
             ax_path.plot([x0, x0 + factor * bar_um * 1e-3], [y0, y0], color="tab:blue", lw=3)
             ax_path.text(x0, y0 + 0.02 * span, f"{bar_um:g} um (error x{factor:g})", fontsize=7, color="tab:blue")
-            ax_err.plot(log[:, K.LOG_T], 1e3 * log[:, K.LOG_ESTAR], lw=0.8, label="eps* (exact)")
+            ax_err.plot(log[:, K.LOG_T], 1e3 * log[:, K.LOG_ESTAR], lw=0.8, label="eps* (measured)")
+            ax_err.plot(log[:, K.LOG_T], 1e3 * log[:, K.LOG_ESTAR_TRUE], lw=0.6, label="eps* (true table)")
             ax_err.plot(log[:, K.LOG_T], 1e3 * log[:, K.LOG_EPS], lw=0.6, alpha=0.7, label="CEE")
             ax_err.legend(fontsize=7, loc="upper right")
         ax_path.set_aspect("equal")

@@ -18,6 +18,7 @@ import numpy as np
 
 from contour_gym.envs.options import build_task
 from contour_gym.envs.suites import heldout_cases, paper_cases
+from contour_gym.metrics import report_metrics
 from contour_gym.validation import check_choice
 
 from .policies import NamedPolicy, make_policy
@@ -26,17 +27,6 @@ SUITE_PARTS = {"paper": ("paper-cases",), "heldout": ("heldout",), "all": ("pape
 PLANTS = ("ideal", "lab", "bench")
 
 
-def _um_metrics(m: Dict[str, float]) -> Dict[str, float]:
-    return {
-        "contour_error_max_um": 1e3 * m["contour_error_max"],
-        "contour_error_ave_um": 1e3 * m["contour_error_ave"],
-        "delta_max_um": 1e3 * m["estimation_error_max"],
-        "delta_ave_um": 1e3 * m["estimation_error_ave"],
-        "tracking_rms_um": 1e3 * m["tracking_rms"],
-        "effort_v": m["effort"],
-        "chatter_v": m["chatter"],
-        "diverged": bool(m["diverged"]),
-    }
 
 
 def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[int], record: bool = False):
@@ -60,7 +50,7 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     for i in range(n):
         rows.append({"policy": named.name, "suite": "heldout" if suite_part == "heldout" else "paper",
                      "plant": plant, "contour": task.scenarios[i].name, "seed": int(seeds[i // n_cases]),
-                     "metrics": _um_metrics(task.run_metrics(i)),
+                     "metrics": report_metrics(task.run_metrics(i)),
                      "feasible": reset_infos[i]["feasible"],
                      "peak_feedforward_v": reset_infos[i]["peak_feedforward_v"]})
         if record:
@@ -130,8 +120,9 @@ def paired_differences(rows: List[Dict], reference: str = "reference") -> List[D
 def summary_table(rows: List[Dict]) -> List[Dict]:
     """Per policy and contour: the metrics' mean and std over seeds, and whether the case is feasible."""
     out = []
-    keys = ("contour_error_ave_um", "contour_error_max_um", "delta_max_um", "delta_ave_um", "tracking_rms_um",
-            "effort_v", "chatter_v")
+    keys = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um", "contour_error_true_max_um",
+            "delta_max_um", "delta_ave_um", "tracking_rms_um", "tracking_rms_true_um", "effort_v", "chatter_v",
+            "saturation_fraction", "u_peak_v")
     for policy in dict.fromkeys(r["policy"] for r in rows):
         for contour in dict.fromkeys(r["contour"] for r in rows):
             picked = [r for r in rows if r["policy"] == policy and r["contour"] == contour]
@@ -171,8 +162,8 @@ def write_outputs(out_dir: str, rows: List[Dict], traces: Dict) -> None:
 
 def print_summary(rows: List[Dict]) -> None:
     table = summary_table(rows)
-    cols = ("policy", "contour", "contour_error_ave_um", "contour_error_max_um", "delta_max_um", "delta_ave_um",
-            "tracking_rms_um", "effort_v", "chatter_v", "diverged", "feasible")
+    cols = ("policy", "contour", "contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um",
+            "tracking_rms_um", "chatter_v", "saturation_fraction", "u_peak_v", "diverged", "feasible")
     cells = [[(f"{r[c]:.4g}" + (f" +- {r[c + '_std']:.2g}" if c + "_std" in r and r["seeds"] > 1 else ""))
               if isinstance(r[c], float) else str(r[c]) for c in cols] for r in table]
     widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]

@@ -50,6 +50,21 @@ def metrics_from_accumulators(acc: np.ndarray, state: np.ndarray) -> Dict[str, f
     }
 
 
+def report_metrics(m: Dict[str, float]) -> Dict[str, float]:
+    """A run's metrics for reports (reproduce.json, evaluate.json): errors in um (suffix _um),
+    commands in V (_v), at the measured and the true position, with the smoothness of u."""
+    um = 1e3
+    return {
+        "contour_error_max_um": um * m["contour_error_max"], "contour_error_ave_um": um * m["contour_error_ave"],
+        "contour_error_true_max_um": um * m["contour_error_true_max"],
+        "contour_error_true_ave_um": um * m["contour_error_true_ave"],
+        "delta_max_um": um * m["estimation_error_max"], "delta_ave_um": um * m["estimation_error_ave"],
+        "tracking_rms_um": um * m["tracking_rms"], "tracking_rms_true_um": um * m["tracking_rms_true"],
+        "effort_v": m["effort"], "chatter_v": m["chatter"], "saturation_fraction": m["saturation_fraction"],
+        "u_peak_v": m["u_peak"], "diverged": bool(m["diverged"]),
+    }
+
+
 def trajectory_metrics(contour, t: np.ndarray, xy: np.ndarray, exclude_before: float = 0.0) -> Dict[str, float]:
     """eps*_max and eps*_ave (mm) of a recorded trajectory (t in s, xy (n, 2) in mm) by exact distance."""
     keep = t >= exclude_before

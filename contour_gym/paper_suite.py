@@ -16,6 +16,7 @@ from . import contours
 from .config import ControllerConfig, FeedConfig, NewtonConfig, PlantConfig, plant_preset
 from .kernels import layout as K
 from .kernels.cee_track import cee_over_trajectory
+from .metrics import report_metrics
 from .simulate import Batch, StageSpec
 
 UM = 1e3  # micrometres per millimetre
@@ -45,15 +46,6 @@ def _plant(preset: Union[str, PlantConfig]) -> Tuple[PlantConfig, str]:
 def _um(x: float) -> float:
     return float(x) * UM
 
-
-def _run_metrics(m: Dict[str, float]) -> Dict:
-    """A run's contour and tracking errors (measured and true position, um) and its smoothness (V)."""
-    return {"contour_error_max_um": _um(m["contour_error_max"]), "contour_error_ave_um": _um(m["contour_error_ave"]),
-            "contour_error_true_max_um": _um(m["contour_error_true_max"]),
-            "contour_error_true_ave_um": _um(m["contour_error_true_ave"]),
-            "tracking_rms_um": _um(m["tracking_rms"]), "tracking_rms_true_um": _um(m["tracking_rms_true"]),
-            "chatter_v": m["chatter"], "saturation_fraction": m["saturation_fraction"], "u_peak_v": m["u_peak"],
-            "diverged": bool(m["diverged"])}
 
 
 def _run(specs: Sequence[StageSpec], log_every: int = 0):
@@ -122,7 +114,7 @@ def fig13(preset: str, sets: Sequence[str] = ("R_pi", "R_2pi"), ks: Optional[Ite
     traces = {}
     for i, ((set_name, k_, short), m) in enumerate(zip(keys, metrics)):
         row = rows.setdefault((set_name, k_), {"preset": preset, "set": set_name, "K": k_})
-        row[short] = _run_metrics(m)
+        row[short] = report_metrics(m)
         if logs is not None:
             traces[(set_name, k_, short)] = logs[i]
     return list(rows.values()), traces
@@ -153,7 +145,7 @@ def astroid(preset: str, log_every: int = 0, monitor: str = "koren") -> Tuple[Li
         rows.append({
             "preset": preset, "controller": kind, "cee": label,
             "delta_max_um": _um(m["estimation_error_max"]), "delta_ave_um": _um(m["estimation_error_ave"]),
-            **_run_metrics(m),
+            **report_metrics(m),
             "monitor": {"cee": monitor, "delta_max_um": _um(m["monitor_estimation_error_max"]),
                         "delta_ave_um": _um(m["monitor_estimation_error_ave"])},
         })

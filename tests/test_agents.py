@@ -75,6 +75,10 @@ def test_evaluation_of_the_reference_equals_a_direct_core_run():
         assert rows[i]["metrics"]["contour_error_ave_um"] == 1e3 * m["contour_error_ave"]
         assert rows[i]["metrics"]["contour_error_max_um"] == 1e3 * m["contour_error_max"]
         assert rows[i]["metrics"]["tracking_rms_um"] == 1e3 * m["tracking_rms"]
+        assert rows[i]["metrics"]["contour_error_true_ave_um"] == 1e3 * m["contour_error_true_ave"]
+        assert rows[i]["metrics"]["chatter_v"] == m["chatter"]
+        assert rows[i]["metrics"]["saturation_fraction"] == m["saturation_fraction"]
+        assert rows[i]["metrics"]["u_peak_v"] == m["u_peak"]
 
 
 def test_evaluation_rows_carry_the_feasibility_and_infeasible_cases_are_named(capsys):

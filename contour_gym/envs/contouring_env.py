@@ -131,7 +131,10 @@ class ContouringEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version. Revised in place before any release of results on it: the default
+      plant is the calibrated bench preset (it was lab), `info["metrics"]` gains the true-position
+      and smoothness metrics, reset info the peak feedforward. The objective issue moves the ids
+      to v1 with its reward change.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}

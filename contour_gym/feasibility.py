@@ -105,13 +105,20 @@ def feed_schedule(feed: FeedConfig, t) -> Tuple[np.ndarray, np.ndarray, np.ndarr
     return theta, rate, acc
 
 
-def sample_times(feed: FeedConfig, oversample: int = 1) -> np.ndarray:
+def sample_times(feed: FeedConfig, oversample: int = 1, stride: int = 1) -> np.ndarray:
     """The times (s) of the run on a grid of TAU_S / oversample (0.1 ms / oversample), from 0
-    through the last kernel sample's end, n_samples * TAU_S."""
+    through the last kernel sample's end, n_samples * TAU_S; with stride > 1 every stride-th
+    of them (and the end): a coarser screen (stride 10 is 1 kHz, within 0.1 % of the peak on
+    the suites' cases, see tests/test_feasibility.py)."""
     feed = _check_feed(feed)
     oversample = _check_oversample(oversample)
+    if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or not 1 <= stride <= 1000:
+        raise ValueError(f"stride = {stride!r} must be an integer in [1, 1000] (grid points per sample taken)")
     n = feed.n_samples * oversample
-    return np.arange(n + 1) * (TAU_S / oversample)
+    index = np.arange(0, n + 1, int(stride))
+    if index[-1] != n:
+        index = np.append(index, n)
+    return index * (TAU_S / oversample)
 
 
 def feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, str], t=None,
@@ -161,14 +168,14 @@ def feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, st
 
 
 def peak_feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, str],
-                     oversample: int = 1) -> np.ndarray:
+                     oversample: int = 1, stride: int = 1) -> np.ndarray:
     """Per axis, the peak over the whole run (ramp included) of |u_ff| (V), shape (2,).
 
     u_ff is the worst-case voltage of :func:`feedforward`, sampled at the 10 kHz sample
     rate times ``oversample`` (in blocks, so a long run needs little memory)."""
     contour = _check_contour(contour)
     plant = _check_plant(plant)
-    t = sample_times(feed, oversample)
+    t = sample_times(feed, oversample, stride)
     peak = np.zeros(2)
     for i in range(0, len(t), _BLOCK):
         j = max(i - 1, 0)  # one sample of overlap: a start or reversal at a block's first sample counts
@@ -178,14 +185,14 @@ def peak_feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfi
 
 
 def feasibility(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, str],
-                limit_fraction: float = LIMIT_FRACTION, oversample: int = 1) -> Dict[str, Any]:
+                limit_fraction: float = LIMIT_FRACTION, oversample: int = 1, stride: int = 1) -> Dict[str, Any]:
     """{"peak_feedforward_v": [x, y] (V), "peak_fraction": max over the axes of peak / u_max,
     "feasible": both peaks <= limit_fraction * u_max}; JSON-friendly (floats and a bool).
 
     ``limit_fraction`` in (0, 1]: the share of u_max the feedforward may take."""
     limit_fraction = _check_limit(limit_fraction)
     plant = _check_plant(plant)
-    peak = peak_feedforward(contour, feed, plant, oversample)
+    peak = peak_feedforward(contour, feed, plant, oversample, stride)
     return {
         "peak_feedforward_v": [float(p) for p in peak],
         "peak_fraction": float(peak.max() / plant.u_max),

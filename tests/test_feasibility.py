@@ -114,6 +114,15 @@ def test_finer_sampling_changes_the_peak_little():
         assert np.allclose(coarse, fine, rtol=2e-4)
 
 
+def test_the_1_khz_screen_is_within_a_tenth_of_a_percent_on_every_suite_case():
+    """Randomized-v0 screens its draws on a 1 kHz grid (stride 10): never above the 10 kHz peak
+    (a subset of its samples), and within 0.1 % of it on every case of the suites."""
+    for _, contour, feed in _cases():
+        fine = peak_feedforward(contour, feed, bench_plant())
+        coarse = peak_feedforward(contour, feed, bench_plant(), stride=10)
+        assert np.all(coarse <= fine) and np.allclose(coarse, fine, rtol=1e-3)
+
+
 def test_feedforward_signs_and_shapes():
     contour = contours.make("circle", radius=10.0)
     t, u = feedforward(contour, FeedConfig(), ideal_plant())

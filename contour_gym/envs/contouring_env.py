@@ -77,8 +77,8 @@ class ContouringEnv(gym.Env):
     the contour, the feed, the plant's physical parameters, the gains and the episode length,
     and the scenario's feasibility (`contour_gym.feasibility`): `peak_feedforward_v`, the
     worst-case drive voltage per axis (V) the true plant needs to follow the reference
-    exactly (ramp included), and `feasible`, True when that stays within 90 % of `u_max`
-    on both axes.
+    exactly (ramp included; Randomized-v0 screens on a 1 kHz grid, within 0.1 % of the
+    10 kHz peak), and `feasible`, True when that stays within 90 % of `u_max` on both axes.
 
     The plant defaults to the calibrated bench preset (`config.bench_plant()`: the lab
     plant's mismatch, delay, filtered velocity and encoder noise plus the bench effects of

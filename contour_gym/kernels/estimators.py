@@ -255,7 +255,7 @@ def _local_foot(g, px, py, theta, period):
         moved = abs(t_new - theta)
         theta = t_new
         ex, ey, dx, dy, ddx, ddy, j = ex2, ey2, dx2, dy2, ddx2, ddy2, j2
-        if moved < 1e-15 * (1.0 + abs(theta)):
+        if moved < 1e-12 * (1.0 + abs(theta)):
             break
     return theta, np.sqrt(j)
 

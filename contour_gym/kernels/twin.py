@@ -404,7 +404,7 @@ def _foot(g, px, py, th):
         th = th_new
         x, y, dx, dy, ddx, ddy = geo
         ex, ey, J = nex, ney, J_new
-        if moved < 1e-15 * (1.0 + abs(th)):
+        if moved < 1e-12 * (1.0 + abs(th)):
             break
     return th, _sqrt(J)
 

@@ -337,7 +337,8 @@ def test_randomized_never_hands_out_an_infeasible_scenario():
     for seed in range(150):
         s = draw(np.random.default_rng(seed))
         assert s.feasibility["feasible"] and s.feasibility["peak_fraction"] <= 0.9
-        assert s.feasibility == feasibility(s.contour, s.feed, s.plant)
+        assert s.feasibility == feasibility(s.contour, s.feed, s.plant, 0.9 * 0.999, stride=10)  # the 1 kHz screen
+        assert feasibility(s.contour, s.feed, s.plant)["feasible"]  # and at 10 kHz, the kernel's rate
     assert len(tried) > 150  # some draws were infeasible and were redrawn
     env = gym.make("contour_gym/Randomized-v0")
     for seed in range(20):

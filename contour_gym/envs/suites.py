@@ -36,6 +36,9 @@ from ..config import BENCH_EFFECTS, FeedConfig, PlantConfig, bench_plant
 from ..feasibility import LIMIT_FRACTION, feasibility
 from ..paper_suite import ASTROID_A, ASTROID_OMEGA, REFERENCE_SETS
 
+#: the 1 kHz screen's limit, as a share of the 10 kHz limit (the screen's peak errs by < 0.1 %)
+SCREEN_MARGIN = 0.999
+
 #: a Randomized draw tries at most this many scenarios for a feasible one
 MAX_REDRAWS = 100
 
@@ -196,8 +199,10 @@ class RandomizedDraw:
                 name = f"hypocycloid n={n} size={size:.1f}"
         feed = FeedConfig(omega=omega, revolutions=self.revolutions)
         plant = random_bench_plant(rng) if self.plant is None else self.plant
-        # screened on a 1 kHz grid (stride 10): a tenth of the cost per reset, within 0.1 % of the peak
-        return Scenario(name, contour, feed, plant, feasibility(contour, feed, plant, self.limit_fraction, stride=10))
+        # screened on a 1 kHz grid (stride 10): a tenth of the cost per reset; the grid's peak is
+        # within 0.1 % below the 10 kHz one, so the screen's limit is that much tighter
+        return Scenario(name, contour, feed, plant,
+                        feasibility(contour, feed, plant, self.limit_fraction * SCREEN_MARGIN, stride=10))
 
     def __call__(self, rng: np.random.Generator) -> Scenario:
         worst = None

@@ -166,3 +166,28 @@ def test_window_bounds_arc_length_not_parameter(name, small, large):
         assert np.allclose(_window_arcs(smooth, 0.25, thetas), 0.25, rtol=0.02)
     from contour_gym.kernels.estimators import window_parameter
     assert window_parameter(0.0, 1.0, 0.0, 0.0, 0.0) == 0.0  # 0 = no window
+
+
+@pytest.mark.parametrize("name, params", [("astroid", {"a": 40.0}), ("hypocycloid", {"r": 4.0, "n": 7}),
+                                          ("lemniscate", {"a": 30.0}), ("spline", {"points": [[0, 0], [25, -5], [40, 15], [20, 30], [-5, 25], [-15, 10]]})])
+def test_pair_search_gives_both_points_their_global_distance(name, params):
+    """The measured and the true position share one pass over the leaves; each result equals the
+    branch-and-bound distance (contours.distance), also next to cusps and crossings, and the
+    measured one equals the single-point search bit for bit."""
+    from contour_gym.kernels.estimators import exact_contour_error_pair
+    curve = contours.make(name, **params)
+    g, leaves = curve.packed(), leaf_table(curve)
+    rng = np.random.default_rng(1)
+    theta = rng.uniform(0.0, 2 * math.pi, 400)
+    p = curve.point(theta) + rng.normal(0.0, 0.05, (400, 2))  # up to a few tenths of a mm off
+    q = p + rng.normal(0.0, 0.002, (400, 2))  # the true position: a few um from the measured one
+    got_p, got_q = [], []
+    for i in range(400):
+        dp, tp, dq, tq = exact_contour_error_pair(g, leaves, p[i, 0], p[i, 1], q[i, 0], q[i, 1],
+                                                  theta[i], theta[i] + 0.01, theta[i] - 0.01)
+        single, _ = exact_contour_error(g, leaves, p[i, 0], p[i, 1], theta[i], theta[i] + 0.01, theta[i] - 0.01)
+        assert dp == single
+        got_p.append(dp)
+        got_q.append(dq)
+    np.testing.assert_allclose(got_p, curve.distance(p), atol=1e-9)
+    np.testing.assert_allclose(got_q, curve.distance(q), atol=1e-9)

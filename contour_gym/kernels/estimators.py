@@ -285,15 +285,75 @@ def exact_contour_error(g, leaves, px, py, theta_star_prev, theta_ref, theta_hin
 
 
 @njit_leaf
-def exact_contour_error_from(g, leaves, px, py, theta_start):
-    """The contour error |eps*| of p (mm) and its foot parameter, from one start: for a point
-    next to one whose foot is known (the true position beside the measured one). One local
-    refinement, then the same leaf search as exact_contour_error, so the result is as global."""
+def _home(g, theta):
+    """The wrapped parameter of a foot, or -1 for a foot stuck on a cusp (whose leaf must be searched too)."""
+    _, _, dx, dy, _, _ = contour_eval(g, theta)
+    if dx * dx + dy * dy < _TINY_SPEED_SQ:
+        return -1.0
+    return wrap_parameter(g, theta)
+
+
+@njit_leaf
+def exact_contour_error_pair(g, leaves, px, py, tx, ty, theta_star_prev, theta_ref, theta_hint):
+    """exact_contour_error of the measured position p and of the true position t beside it, in one
+    pass over the leaves; returns (d_p, theta_p, d_t, theta_t) in mm and rad.
+
+    p gets exactly exact_contour_error's search. t starts from p's best foot after its three
+    starts; a leaf is refined for t only where its bounding circle reaches within t's best
+    distance so far and, when p's search refined the same leaf (to its local minimum d4 at t4),
+    only if d4 - |t - p| (a lower bound for t in that leaf, the distance being 1-Lipschitz) is
+    below it, from t4 rather than the leaf's middle. Both results are as global as
+    exact_contour_error's; t's costs a fraction of a second search."""
     if int(g[G_KIND]) == KIND_CIRCLE:
-        rad = np.sqrt(px * px + py * py)
-        return abs(rad - g[G_P0]), theta_start
-    best_t, best_d = _local_foot(g, px, py, theta_start, g[G_PERIOD])
-    return _leaf_search(g, leaves, px, py, best_t, best_d)
+        rp = abs(np.sqrt(px * px + py * py) - g[G_P0])
+        rt = abs(np.sqrt(tx * tx + ty * ty) - g[G_P0])
+        return rp, theta_ref, rt, theta_ref  # the foot parameter is not needed for a circle
+    period = g[G_PERIOD]
+    best_t, best_d = _local_foot(g, px, py, theta_star_prev, period)
+    t2, d2 = _local_foot(g, px, py, theta_ref, period)
+    if d2 < best_d:
+        best_t, best_d = t2, d2
+    t3, d3 = _local_foot(g, px, py, theta_hint, period)
+    if d3 < best_d:
+        best_t, best_d = t3, d3
+    tr_t, tr_d = _local_foot(g, tx, ty, best_t, period)
+    gap = np.sqrt((tx - px) * (tx - px) + (ty - py) * (ty - py))
+    home = _home(g, best_t)
+    home_tr = _home(g, tr_t)
+    for i in range(int(leaves[0])):
+        j = 1 + 5 * i
+        ta = leaves[j]
+        tb = leaves[j + 1]
+        refined = False
+        t4 = 0.0
+        d4 = 0.0
+        if not ta <= home <= tb:
+            dx = px - leaves[j + 2]
+            dy = py - leaves[j + 3]
+            reach = best_d + leaves[j + 4]
+            if dx * dx + dy * dy < reach * reach:
+                t4, d4 = _local_foot(g, px, py, 0.5 * (ta + tb), period)
+                refined = True
+                if d4 < best_d:
+                    best_t, best_d = t4, d4
+                    home = wrap_parameter(g, best_t)
+        if ta <= home_tr <= tb:
+            continue
+        dx = tx - leaves[j + 2]
+        dy = ty - leaves[j + 3]
+        reach = tr_d + leaves[j + 4]
+        if dx * dx + dy * dy >= reach * reach:
+            continue
+        if refined:
+            if d4 - gap >= tr_d:
+                continue  # no point of this leaf comes nearer t than tr_d
+            t5, d5 = _local_foot(g, tx, ty, t4, period)
+        else:
+            t5, d5 = _local_foot(g, tx, ty, 0.5 * (ta + tb), period)
+        if d5 < tr_d:
+            tr_t, tr_d = t5, d5
+            home_tr = wrap_parameter(g, tr_t)
+    return best_d, best_t, tr_d, tr_t
 
 
 @njit_leaf

@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit, prange
 
 from .controllers import ismc_axis
-from .estimators import cee_dispatch, exact_contour_error, exact_contour_error_from, window_parameter
+from .estimators import cee_dispatch, exact_contour_error_pair, window_parameter
 from .geometry import contour_eval
 from .jit import njit_leaf
 from .layout import *  # noqa: F403 - the column names are the vocabulary of this module
@@ -155,10 +155,11 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         th_mon, filt_mon, mx, my, _ = cee_dispatch(
             mon_kind, g, C, px, py, S[S_THETA_HAT_MON], S[S_NEWTON_FILT_MON], theta, theta_dot, rx, ry, win
         )
-        estar, th_star = exact_contour_error(g, leaves, px, py, S[S_THETA_STAR], theta, th_hat)
         # the true position lies within a count (plus noise and the table's deflection) of the
-        # measured one: one start from the measured foot, then the leaf search keeps it global
-        estar_true, th_true = exact_contour_error_from(g, leaves, S[S_TABLE], S[S_TABLE + 1], th_star)
+        # measured one: one search serves both
+        estar, th_star, estar_true, th_true = exact_contour_error_pair(
+            g, leaves, px, py, S[S_TABLE], S[S_TABLE + 1], S[S_THETA_STAR], theta, th_hat
+        )
         if m == 0:
             S[S_EPS_PREV] = ex
             S[S_EPS_PREV + 1] = ey

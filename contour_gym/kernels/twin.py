@@ -436,6 +436,51 @@ def exact(g, leaves, px, py, th_prev, theta, th_hint):
     return best_d, best_th
 
 
+def _home(g, th):
+    geo = contour_eval(g, th)
+    if geo[2] * geo[2] + geo[3] * geo[3] < 1e-24:
+        return -1.0
+    return _wrap(g, th)
+
+
+def exact_pair(g, leaves, p, q, th_prev, theta, th_hint):
+    """(d_p, th_p, d_q, th_q): spec "exact_pair", the true position q riding along p's search."""
+    px, py = p
+    qx, qy = q
+    if int(g[G_KIND]) == KIND_CIRCLE:
+        return (abs(_sqrt(px * px + py * py) - g[G_P0]), theta, abs(_sqrt(qx * qx + qy * qy) - g[G_P0]), theta)
+    best_th, best_d = _foot(g, px, py, th_prev)
+    for th0 in (theta, th_hint):
+        th, d = _foot(g, px, py, th0)
+        if d < best_d:
+            best_th, best_d = th, d
+    q_th, q_d = _foot(g, qx, qy, best_th)
+    gap = _sqrt((qx - px) * (qx - px) + (qy - py) * (qy - py))
+    home = _home(g, best_th)
+    home_q = _home(g, q_th)
+    for i in range(int(leaves[0])):
+        ta, tb, cx, cy, rad = leaves[1 + 5 * i:6 + 5 * i]
+        refined = None
+        if not ta <= home <= tb and not (px - cx) ** 2 + (py - cy) ** 2 >= (best_d + rad) ** 2:
+            t4, d4 = _foot(g, px, py, 0.5 * (ta + tb))
+            refined = (t4, d4)
+            if d4 < best_d:
+                best_th, best_d = t4, d4
+                home = _wrap(g, best_th)
+        if ta <= home_q <= tb or (qx - cx) ** 2 + (qy - cy) ** 2 >= (q_d + rad) ** 2:
+            continue
+        if refined is not None:
+            if refined[1] - gap >= q_d:
+                continue
+            th, d = _foot(g, qx, qy, refined[0])
+        else:
+            th, d = _foot(g, qx, qy, 0.5 * (ta + tb))
+        if d < q_d:
+            q_th, q_d = th, d
+            home_q = _wrap(g, q_th)
+    return best_d, best_th, q_d, q_th
+
+
 # --------------------------------------------------------------------------- the loop
 def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     # "Constants computed once per call and stage"
@@ -506,8 +551,7 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         th_mon, filt_mon, m0, m1, _ = cee(mon_kind, g, C, p[0], p[1], theta, theta_dot, geo,
                                           S[K.S_THETA_HAT_MON], S[K.S_NEWTON_FILT_MON], win)
         eps_mon = [m0, m1]
-        estar, th_star = exact(g, leaves, p[0], p[1], S[K.S_THETA_STAR], theta, th_hat)
-        estar_true, th_true = exact(g, leaves, table[0], table[1], S[K.S_THETA_STAR_TRUE], theta, th_star)
+        estar, th_star, estar_true, th_true = exact_pair(g, leaves, p, table, S[K.S_THETA_STAR], theta, th_hat)
         if m == 0:
             for i in range(2):
                 S[K.S_EPS_PREV + i] = eps_raw[i]

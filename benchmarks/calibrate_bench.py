@@ -19,13 +19,11 @@ Needs optuna (the `rl` extra). The other bench effects keep the values in
 config.BENCH_FIXED: they are representative of such a stage, not fitted.
 """
 import argparse
-import math
 import os
 import re
 import sys
 import time
 
-import numpy as np
 
 from contour_gym import paper_suite as ps
 from contour_gym.config import BENCH_EFFECTS, BENCH_FIXED, lab_plant

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from contour_gym import contours
-from contour_gym.config import ControllerConfig, FeedConfig, PlantConfig, bench_plant, ideal_plant
+from contour_gym.config import ControllerConfig, FeedConfig, bench_plant, ideal_plant
 from contour_gym.discretize import expm, mode_coefficients
 from contour_gym.kernels.layout import TAU_S
 from contour_gym.kernels.plant import drive_lag, encoder_count, mode_step, zoh_axis

@@ -93,7 +93,6 @@ def test_fig12_monitor_does_not_change_the_run():
 
 
 def _mf_vs_vg(curve, omega, preset):
-    from contour_gym import contours  # noqa: F401  (curve is built by the caller)
     from contour_gym.config import ControllerConfig, FeedConfig, plant_preset
     from contour_gym.simulate import Batch, StageSpec
     feed = FeedConfig(omega=omega)

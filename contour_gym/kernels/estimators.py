@@ -18,7 +18,6 @@ tangent line eps = -e_n n; Koren-Lo variable gain eps = -(e_n - kappa e_t^2 / 2)
 osculating circle: the vector to the nearest point of the osculating circle.
 """
 import numpy as np
-from numba import njit
 
 from .jit import njit_leaf
 

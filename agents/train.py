@@ -1,21 +1,31 @@
 """Train stable-baselines3 agents on the native vector env: `contour-gym train`.
 
 A run folder holds:
-    config.json           the whole configuration, hyperparameters and package versions
+    config.json           the whole configuration, hyperparameters, package versions, the command
+                          line as typed, the date, the host and the git commit (written once)
+    status.json           the steps done, where a resume started, the best evaluation reward
     checkpoints/          model (and replay buffer, VecNormalize statistics) every checkpoint_freq steps
     best_model.zip        the best model on the held-out evaluation (EvalCallback)
     model.zip             the final model;  vecnormalize.pkl: its observation statistics
     tb/                   TensorBoard logs
-An interrupted run resumes from its newest checkpoint (`--resume DIR`), so at most one
-checkpoint interval of work is lost.
+An interrupted run resumes from its newest readable checkpoint (`--resume DIR`), so at most one
+checkpoint interval of work is lost; its configuration is never rewritten, its step target is
+kept unless a new one is given, and its evaluation history and best reward carry on. A folder
+that already holds a run is refused unless ``resume`` or ``force`` says what to do with it,
+and every argument (the env and its kwargs included) is checked before anything is written.
+The .zip and .pkl files are pickles that can run code when loaded: load only your own.
 """
+import datetime
 import glob
 import json
 import os
 import platform
 import re
+import shutil
+import socket
+import subprocess
 import tomllib
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -59,7 +69,10 @@ def make_vec_env(env_id: str, n_envs: int, seed: int, env_kwargs: Optional[Dict]
     kwargs = dict(env_kwargs or {})
     if suite is not None:
         kwargs["suite"] = suite
-    venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
+    try:
+        venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
+    except TypeError as exc:  # an unknown keyword: say which, as for any other bad value
+        raise ValueError(f"env_kwargs = {env_kwargs!r} for {env_id}: {exc}") from None
     sb3 = SB3VecEnv(venv)
     sb3.seed(seed)
     return sb3
@@ -82,13 +95,83 @@ def _build_model(algo: str, env, hp: Dict[str, Any], seed: int, tb_dir: str):
     return _model_class(algo)("MlpPolicy", env, seed=seed, tensorboard_log=tb_dir, verbose=0, **hp)
 
 
-def _latest_checkpoint(run_dir: str) -> Tuple[Optional[str], int]:
-    best, steps = None, -1
+RUN_FILES = ("config.json", "status.json", "model.zip", "vecnormalize.pkl", "best_model.zip",
+             "best_vecnormalize.pkl")
+RUN_DIRS = ("checkpoints", "eval", "tb")
+
+
+def _checkpoints(run_dir: str) -> List[Tuple[int, str]]:
+    """(steps, path) of the run's checkpoints, newest first."""
+    found = []
     for path in glob.glob(os.path.join(run_dir, "checkpoints", "rl_model_*_steps.zip")):
-        n = int(re.search(r"rl_model_(\d+)_steps", path).group(1))
-        if n > steps:
-            best, steps = path, n
-    return best, steps
+        found.append((int(re.search(r"rl_model_(\d+)_steps", path).group(1)), path))
+    return sorted(found, reverse=True)
+
+
+def _latest_checkpoint(run_dir: str) -> Tuple[Optional[str], int]:
+    found = _checkpoints(run_dir)
+    return (found[0][1], found[0][0]) if found else (None, -1)
+
+
+def run_artefacts(run_dir: str) -> List[str]:
+    """The files and folders of a training run that already stand in run_dir."""
+    names = RUN_FILES + RUN_DIRS
+    return [n for n in names if os.path.exists(os.path.join(run_dir, n))]
+
+
+def _git_commit() -> Optional[str]:
+    here = os.path.dirname(os.path.abspath(__file__))
+    try:
+        out = subprocess.run(["git", "-C", here, "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() if out.returncode == 0 else None
+
+
+def _check_env_id(env_id: str) -> None:
+    import gymnasium as gym
+
+    import contour_gym  # noqa: F401  (registers the ids)
+
+    known = sorted(k for k in gym.registry if k.startswith("contour_gym/"))
+    if env_id not in gym.registry:
+        raise ValueError(f"env = {env_id!r} is not a registered environment; the project's are {', '.join(known)}")
+
+
+def _load_checkpoint(algo: str, run_dir: str, env, tb_dir: str):
+    """The newest checkpoint that loads whole (model and its VecNormalize statistics), with the env
+    wrapped in those statistics; an incomplete newest one (an interrupted write) falls back to the
+    one before. Returns (model, env, steps)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    problems = []
+    for steps, path in _checkpoints(run_dir):
+        vecnorm_path = path.replace("rl_model_", "rl_model_vecnormalize_").replace(".zip", ".pkl")
+        try:
+            wrapped = VecNormalize.load(vecnorm_path, env)
+            model = _model_class(algo).load(path, env=wrapped, tensorboard_log=tb_dir)
+        except Exception as exc:  # a truncated zip or pickle: try the one before
+            problems.append(f"{os.path.basename(path)}: {type(exc).__name__}")
+            continue
+        buffer = path.replace("rl_model_", "rl_model_replay_buffer_").replace(".zip", ".pkl")
+        if os.path.isfile(buffer) and hasattr(model, "load_replay_buffer"):
+            model.load_replay_buffer(buffer)
+        return model, wrapped, steps
+    raise ValueError(f"resume = {run_dir!r}: no checkpoint could be loaded ({'; '.join(problems) or 'none saved yet'}); "
+                     "nothing to resume")
+
+
+def _restore_eval_history(callback, run_dir: str, status: Dict[str, Any]) -> None:
+    """Give a new EvalCallback the run's earlier evaluations and best reward, so a resume neither
+    forgets them (evaluations.npz is rewritten whole) nor saves a worse model as the best."""
+    path = os.path.join(run_dir, "eval", "evaluations.npz")
+    if os.path.isfile(path):
+        data = np.load(path)
+        callback.evaluations_timesteps = [int(x) for x in data["timesteps"]]
+        callback.evaluations_results = [list(r) for r in data["results"]]
+        callback.evaluations_length = [list(r) for r in data["ep_lengths"]]
+    if status.get("best_mean_reward") is not None:
+        callback.best_mean_reward = float(status["best_mean_reward"])
 
 
 def _save_best_statistics(out: str):
@@ -121,73 +204,116 @@ def _stop_after(minutes: float):
     return StopAfter()
 
 
-def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timesteps: int = 100_000, seed: int = 0,
-          n_envs: int = 8, out: str = "runs/ppo", config: Optional[str] = None, resume: Optional[str] = None,
-          checkpoint_freq: int = 20_000, eval_freq: int = 20_000, progress_bar: bool = True,
-          env_kwargs: Optional[Dict] = None, max_minutes: Optional[float] = None) -> Dict[str, Any]:
-    """Train (or resume) one agent; returns the run's summary (also in out/config.json)."""
+def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timesteps: Optional[int] = None,
+          seed: int = 0, n_envs: int = 8, out: str = "runs/ppo", config: Optional[str] = None,
+          resume: Optional[str] = None, checkpoint_freq: int = 20_000, eval_freq: int = 20_000,
+          progress_bar: bool = True, env_kwargs: Optional[Dict] = None, max_minutes: Optional[float] = None,
+          force: bool = False, command_line: Optional[str] = None) -> Dict[str, Any]:
+    """Train (or resume) one agent; returns the run's configuration and status (config.json,
+    status.json). ``timesteps`` defaults to 100,000 for a new run and to the saved target on a
+    resume; ``force`` replaces a run that stands in ``out``."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
+    status: Dict[str, Any] = {}
     if resume:
-        with open(os.path.join(resume, "config.json")) as fh:
+        cfg_path = os.path.join(resume, "config.json")
+        if not os.path.isfile(cfg_path):
+            raise ValueError(f"resume = {resume!r} holds no config.json: not a `contour-gym train` run folder")
+        with open(cfg_path) as fh:
             saved = json.load(fh)
+        if not _checkpoints(resume):
+            raise ValueError(f"resume = {resume!r}: the run has no checkpoint yet, so there is nothing to resume; "
+                             "start it anew with --force")
         algo, env_id, seed, n_envs = saved["algo"], saved["env_id"], saved["seed"], saved["n_envs"]
         hp, env_kwargs, out = saved["hyperparams"], saved.get("env_kwargs"), resume
-        timesteps = max(timesteps, saved["timesteps"])
+        timesteps = saved["timesteps"] if timesteps is None else timesteps
         checkpoint_freq, eval_freq = saved["checkpoint_freq"], saved["eval_freq"]
+        status_path = os.path.join(resume, "status.json")
+        if os.path.isfile(status_path):
+            with open(status_path) as fh:
+                status = json.load(fh)
+        if status.get("num_timesteps", 0) >= timesteps:  # the run has reached its target: nothing to do
+            return dict(saved, timesteps=timesteps, **{k: v for k, v in status.items() if k != "timesteps"})
     else:
+        timesteps = 100_000 if timesteps is None else timesteps
         hp = load_hyperparams(algo, config)
+        standing = run_artefacts(out)
+        if standing and not force:
+            raise ValueError(f"out = {out!r} already holds a run ({', '.join(standing)}): continue it with "
+                             f"--resume {out}, or replace it with --force")
     for name, value in (("timesteps", timesteps), ("n_envs", n_envs), ("checkpoint_freq", checkpoint_freq),
                         ("eval_freq", eval_freq)):
-        if not isinstance(value, int) or value < 1:
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ValueError(f"{name} = {value!r} must be an integer >= 1")
-    os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
-    summary = {"algo": algo, "env_id": env_id, "timesteps": timesteps, "seed": seed, "n_envs": n_envs,
-               "hyperparams": hp, "env_kwargs": env_kwargs, "checkpoint_freq": checkpoint_freq,
-               "eval_freq": eval_freq, "max_minutes": max_minutes, "versions": versions(),
-               "command": (f"contour-gym train --algo {algo} --env {env_id} --timesteps {timesteps} --seed {seed} "
-                           f"--n-envs {n_envs} --out {out}")}
-    with open(os.path.join(out, "config.json"), "w") as fh:
-        json.dump(summary, fh, indent=1)
-
+    if max_minutes is not None and not (isinstance(max_minutes, (int, float)) and 0 < max_minutes < 1e6):
+        raise ValueError(f"max_minutes = {max_minutes!r} must be a number in (0, 1e6)")
+    _check_env_id(env_id)
+    # build the envs before writing anything: a bad env kwarg fails here, with the folder untouched
     env = make_vec_env(env_id, n_envs, seed, env_kwargs)
     eval_kwargs = {"plant": "bench"}
     if env_kwargs and "controller" in env_kwargs:  # the same gains behind the zero action
         eval_kwargs["controller"] = env_kwargs["controller"]
     eval_env = make_vec_env("contour_gym/Contouring-v0", 9, 10_000 + seed, eval_kwargs, suite="heldout")
-    checkpoint, done_steps = _latest_checkpoint(out) if resume else (None, 0)
-    if checkpoint:
-        vecnorm_path = checkpoint.replace("rl_model_", "rl_model_vecnormalize_").replace(".zip", ".pkl")
-        env = VecNormalize.load(vecnorm_path, env)
-        model = _model_class(algo).load(checkpoint, env=env, tensorboard_log=os.path.join(out, "tb"))
-        buffer = checkpoint.replace("rl_model_", "rl_model_replay_buffer_").replace(".zip", ".pkl")
-        if os.path.isfile(buffer) and hasattr(model, "load_replay_buffer"):
-            model.load_replay_buffer(buffer)
+
+    summary = {"algo": algo, "env_id": env_id, "timesteps": timesteps, "seed": seed, "n_envs": n_envs,
+               "hyperparams": hp, "env_kwargs": env_kwargs, "checkpoint_freq": checkpoint_freq,
+               "eval_freq": eval_freq, "max_minutes": max_minutes}
+    if resume:
+        summary = dict(saved, timesteps=timesteps)
+    else:
+        if force:
+            for name in run_artefacts(out):
+                path = os.path.join(out, name)
+                shutil.rmtree(path) if os.path.isdir(path) else os.remove(path)
+        summary.update({
+            "versions": versions(),
+            "command": command_line or (f"contour-gym train --algo {algo} --env {env_id} --timesteps {timesteps} "
+                                        f"--seed {seed} --n-envs {n_envs} --out {out}"),
+            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "host": socket.gethostname(), "git_commit": _git_commit()})
+        os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
+        tmp = os.path.join(out, "config.json.tmp")
+        with open(tmp, "w") as fh:
+            json.dump(summary, fh, indent=1)
+        os.replace(tmp, os.path.join(out, "config.json"))
+
+    tb_dir = os.path.join(out, "tb")
+    done_steps = 0
+    if resume:
+        model, env, done_steps = _load_checkpoint(algo, out, env, tb_dir)
     else:
         env = VecNormalize(env, norm_obs=True, norm_reward=True, gamma=hp.get("gamma", 0.99))
-        model = _build_model(algo, env, hp, seed, os.path.join(out, "tb"))
+        model = _build_model(algo, env, hp, seed, tb_dir)
     eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
     extra = [_stop_after(max_minutes)] if max_minutes else []
+    evaluation = EvalCallback(eval_env, n_eval_episodes=9, eval_freq=max(eval_freq // n_envs, 1),
+                              best_model_save_path=out, log_path=os.path.join(out, "eval"), deterministic=True,
+                              callback_on_new_best=_save_best_statistics(out))
+    if resume:
+        _restore_eval_history(evaluation, out, status)
     callbacks = CallbackList(extra + [
         CheckpointCallback(save_freq=max(checkpoint_freq // n_envs, 1), save_path=os.path.join(out, "checkpoints"),
                            save_replay_buffer=algo != "ppo", save_vecnormalize=True),
-        EvalCallback(eval_env, n_eval_episodes=9, eval_freq=max(eval_freq // n_envs, 1),
-                     best_model_save_path=out, log_path=os.path.join(out, "eval"), deterministic=True,
-                     callback_on_new_best=_save_best_statistics(out)),
+        evaluation,
     ])
     remaining = max(timesteps - model.num_timesteps, 0)
     model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=progress_bar,
-                reset_num_timesteps=not checkpoint, tb_log_name=algo)
+                reset_num_timesteps=not resume, tb_log_name=algo)
     model.save(os.path.join(out, "model"))
     env.save(os.path.join(out, "vecnormalize.pkl"))
-    summary["num_timesteps"] = int(model.num_timesteps)
-    summary["resumed_from_steps"] = int(done_steps) if checkpoint else 0
-    with open(os.path.join(out, "config.json"), "w") as fh:
-        json.dump(summary, fh, indent=1)
+    best = evaluation.best_mean_reward
+    status = {"num_timesteps": int(model.num_timesteps), "timesteps_target": int(timesteps),
+              "resumed_from_steps": int(done_steps),
+              "best_mean_reward": None if not np.isfinite(best) else float(best),
+              "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+    tmp = os.path.join(out, "status.json.tmp")
+    with open(tmp, "w") as fh:
+        json.dump(status, fh, indent=1)
+    os.replace(tmp, os.path.join(out, "status.json"))
     env.close()
     eval_env.close()
-    return summary
+    return dict(summary, **status)
 
 
 def load_agent(run_dir: str, which: str = "best"):
@@ -205,15 +331,21 @@ def load_agent(run_dir: str, which: str = "best"):
     if not os.path.isfile(model_path):
         raise ValueError(f"agent folder {run_dir!r} holds no model.zip")
     model = _model_class(config["algo"]).load(model_path, device="cpu")
-    normalizer = None
     stats = os.path.join(run_dir, "best_vecnormalize.pkl" if model_path.endswith("best_model.zip")
                          else "vecnormalize.pkl")
-    if os.path.isfile(stats):
-        import pickle
+    # every run trains behind VecNormalize: without its statistics the policy would see raw observations
+    if not os.path.isfile(stats):
+        raise ValueError(f"agent folder {run_dir!r} has {os.path.basename(model_path)} but not "
+                         f"{os.path.basename(stats)}, the observation statistics it was trained with")
+    import pickle
 
+    try:
         with open(stats, "rb") as fh:
-            normalizer = pickle.load(fh)
-        normalizer.training = False
-        normalizer.norm_reward = False
-        assert isinstance(normalizer, VecNormalize)
+            normalizer = pickle.load(fh)  # a pickle can run code: load only your own runs
+    except Exception as exc:
+        raise ValueError(f"agent folder {run_dir!r}: {os.path.basename(stats)} cannot be read ({exc})") from None
+    if not isinstance(normalizer, VecNormalize):
+        raise ValueError(f"agent folder {run_dir!r}: {os.path.basename(stats)} holds no VecNormalize statistics")
+    normalizer.training = False
+    normalizer.norm_reward = False
     return model, normalizer, config

@@ -1,6 +1,7 @@
 """The `contour-gym` command: reproduce the paper, score a recorded trajectory, benchmark."""
 import argparse
 import json
+import shlex
 import sys
 from typing import List, Optional
 
@@ -98,7 +99,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
     summary = train(args.algo, env_id=args.env, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
                     env_kwargs=env_kwargs,
                     out=args.out, config=args.config, resume=args.resume, checkpoint_freq=args.checkpoint_freq,
-                    eval_freq=args.eval_freq, progress_bar=not args.no_progress, max_minutes=args.max_minutes)
+                    eval_freq=args.eval_freq, progress_bar=not args.no_progress, max_minutes=args.max_minutes,
+                    force=args.force, command_line=args.command_line)
     print(json.dumps({k: summary[k] for k in ("algo", "env_id", "num_timesteps", "command")}, indent=1))
     return 0
 
@@ -141,12 +143,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="train a stable-baselines3 agent on the native vector env")
     p.add_argument("--algo", default="ppo", help="ppo, sac or td3")
     p.add_argument("--env", default="contour_gym/Randomized-v0")
-    p.add_argument("--timesteps", type=int, default=100_000)
+    p.add_argument("--timesteps", type=int, default=None,
+                   help="environment steps in all (default 100,000; on --resume, the run's own target)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--n-envs", type=int, default=8)
     p.add_argument("--out", default="runs/agent")
     p.add_argument("--config", default=None, help="a hyperparameter TOML file (default agents/hyperparams/ALGO.toml)")
     p.add_argument("--resume", default=None, help="a run folder to continue from its newest checkpoint")
+    p.add_argument("--force", action="store_true", help="replace a run that already stands in --out")
     p.add_argument("--checkpoint-freq", type=int, default=20_000)
     p.add_argument("--eval-freq", type=int, default=20_000)
     p.add_argument("--max-minutes", type=float, default=None, help="stop training after this wall time")
@@ -177,7 +181,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    args.command_line = "contour-gym " + shlex.join(argv)  # as typed, for the run's record
     try:
         return args.func(args)
     except ValueError as exc:

@@ -170,3 +170,105 @@ def test_shipped_policies_load_and_act():
     a2, _ = agent.policy.predict(obs, deterministic=True)
     assert a1.shape == (3, 5) and np.array_equal(a1, a2) and np.all(np.abs(a1) <= 1.0)
     assert "command" in json.load(open(os.path.join(agent_dir, "config.json")))
+
+
+def _tiny(out, **extra):
+    kwargs = dict(timesteps=200, n_envs=2, out=out, checkpoint_freq=100, eval_freq=100, progress_bar=False,
+                  env_kwargs={"revolutions": 0.2})
+    kwargs.update(extra)
+    return kwargs
+
+
+def _snapshot(folder):
+    """Every file under folder with its size and modification time."""
+    out = {}
+    for root, _, files in os.walk(folder):
+        for name in files:
+            path = os.path.join(root, name)
+            st = os.stat(path)
+            out[os.path.relpath(path, folder)] = (st.st_size, st.st_mtime_ns)
+    return out
+
+
+def test_train_refuses_a_standing_run_and_bad_arguments_before_writing(tmp_path):
+    from agents.train import train
+
+    out = str(tmp_path / "run")
+    first = train("ppo", **_tiny(out))
+    before = _snapshot(out)
+    with pytest.raises(ValueError, match="already holds a run"):
+        train("sac", **_tiny(out))  # without --resume or --force: refused
+    assert _snapshot(out) == before  # and nothing touched
+    fresh = str(tmp_path / "fresh")
+    with pytest.raises(ValueError):
+        train("ppo", **_tiny(fresh, env_kwargs={"foo": 1}))  # a bad env kwarg
+    with pytest.raises(ValueError, match="not a registered environment"):
+        train("ppo", **_tiny(fresh, env_id="contour_gym/Nope-v0"))
+    with pytest.raises(ValueError, match="max_minutes"):
+        train("ppo", **_tiny(fresh, max_minutes=-1))
+    assert not os.path.exists(fresh)  # no folder left behind
+    # --force replaces the run whole: no checkpoint of the old one survives
+    replaced = train("ppo", **_tiny(out, seed=7, force=True))
+    assert replaced["seed"] == 7 and json.load(open(os.path.join(out, "config.json")))["seed"] == 7
+    assert first["num_timesteps"] == replaced["num_timesteps"]
+
+
+def test_resume_keeps_the_configuration_target_and_history(tmp_path):
+    from agents.train import train
+
+    out = str(tmp_path / "run")
+    first = train("ppo", **_tiny(out, command_line="contour-gym train --algo ppo --out run --timesteps 200"))
+    config = open(os.path.join(out, "config.json")).read()
+    saved = json.loads(config)
+    assert saved["command"] == "contour-gym train --algo ppo --out run --timesteps 200"
+    assert saved["date"] and saved["host"] and "git_commit" in saved
+    history = np.load(os.path.join(out, "eval", "evaluations.npz"))["timesteps"]
+    assert len(history) >= 1
+    # a resume with no new target keeps the saved one (200 steps: already done, so it stops at once)
+    again = train("ppo", resume=out, progress_bar=False)
+    assert again["timesteps"] == 200 and again["num_timesteps"] == first["num_timesteps"]
+    # a new target runs on; the configuration file is never rewritten; the evaluations carry on
+    more = train("ppo", resume=out, timesteps=first["num_timesteps"] + 200, progress_bar=False)
+    assert more["num_timesteps"] >= first["num_timesteps"] + 200
+    assert open(os.path.join(out, "config.json")).read() == config
+    status = json.load(open(os.path.join(out, "status.json")))
+    assert status["timesteps_target"] == first["num_timesteps"] + 200 and status["resumed_from_steps"] > 0
+    resumed_history = np.load(os.path.join(out, "eval", "evaluations.npz"))["timesteps"]
+    assert list(resumed_history[:len(history)]) == list(history) and len(resumed_history) > len(history)
+    assert status["best_mean_reward"] >= first["best_mean_reward"]
+
+
+def test_resume_falls_back_past_a_broken_checkpoint_and_refuses_without_one(tmp_path):
+    from agents.train import _checkpoints, train
+
+    out = str(tmp_path / "run")
+    first = train("ppo", **_tiny(out))
+    (_, newest), (before_steps, _) = _checkpoints(out)[:2]
+    with open(newest, "wb") as fh:
+        fh.write(b"PK\x03\x04 interrupted")  # a write cut short
+    resumed = train("ppo", resume=out, timesteps=first["num_timesteps"] + 100, progress_bar=False)
+    assert resumed["resumed_from_steps"] == before_steps  # the one before the broken checkpoint
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(ValueError, match="holds no config.json"):
+        train("ppo", resume=str(empty), progress_bar=False)
+    bare = str(tmp_path / "bare")
+    os.makedirs(bare)
+    with open(os.path.join(bare, "config.json"), "w") as fh:
+        json.dump(json.load(open(os.path.join(out, "config.json"))), fh)
+    with pytest.raises(ValueError, match="no checkpoint yet"):
+        train("ppo", resume=bare, progress_bar=False)
+
+
+def test_an_agent_without_its_normaliser_is_refused(tmp_path):
+    import shutil
+
+    from agents.train import load_agent
+    from baselines.policies import SHIPPED_DIR
+
+    agent = tmp_path / "agent"
+    shutil.copytree(os.path.join(SHIPPED_DIR, "agent"), agent)
+    load_agent(str(agent))  # whole: loads
+    os.remove(agent / "best_vecnormalize.pkl")
+    with pytest.raises(ValueError, match="best_vecnormalize.pkl"):
+        load_agent(str(agent))

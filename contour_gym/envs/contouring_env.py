@@ -10,8 +10,9 @@ from ..kernels.observe import OBS_BOUND
 from .options import build_task
 from .render import Renderer
 
-INFO_METRIC_KEYS = ("contour_error_max", "contour_error_ave", "estimation_error_max", "estimation_error_ave",
-                    "tracking_rms", "effort", "chatter")
+INFO_METRIC_KEYS = ("contour_error_max", "contour_error_ave", "contour_error_true_max", "contour_error_true_ave",
+                    "estimation_error_max", "estimation_error_ave", "tracking_rms", "tracking_rms_true", "effort",
+                    "chatter", "saturation_fraction", "u_peak")
 
 
 class ContouringEnv(gym.Env):
@@ -100,8 +101,10 @@ class ContouringEnv(gym.Env):
     for the default circle). Termination when the stage diverges (contour error above the
     controller's `error_limit`, 1 mm, or a non-finite state), with `info["diverged"] = True`.
     The last step's `info["metrics"]` holds the run's metrics (mm, V; the ramp excluded):
-    `contour_error_max`, `contour_error_ave`, `estimation_error_max`,
-    `estimation_error_ave`, `tracking_rms`, `effort`, `chatter`, as in `contour_gym.metrics`.
+    `contour_error_max`, `contour_error_ave` (measured position), `contour_error_true_max`,
+    `contour_error_true_ave` (true table position), `estimation_error_max`,
+    `estimation_error_ave`, `tracking_rms`, `tracking_rms_true`, `effort`, `chatter`,
+    `saturation_fraction`, `u_peak`, as in `contour_gym.metrics`.
 
     ## Arguments
 

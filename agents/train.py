@@ -188,6 +188,47 @@ def _save_best_statistics(out: str):
     return SaveStatistics()
 
 
+def _evaluation_callback(eval_env, n_envs: int, eval_freq: int, out: str):
+    """SB3's EvalCallback that also records what a control engineer reads: eps*_ave and eps*_max in
+    um (measured and true position), the tracking RMS, chatter and saturation of each evaluation,
+    from the env's end-of-episode metrics, in TensorBoard (eval/...) and in the printed line."""
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    class ContourEvalCallback(EvalCallback):
+        def _log_success_callback(self, locals_, globals_) -> None:
+            super()._log_success_callback(locals_, globals_)
+            metrics = locals_["info"].get("metrics") if locals_["done"] else None
+            if metrics is not None:
+                self._episode_metrics.append(metrics)
+
+        def _on_step(self) -> bool:
+            evaluating = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+            self._episode_metrics = []
+            go_on = super()._on_step()
+            if evaluating and self._episode_metrics:
+                ms = self._episode_metrics
+                means = {name: float(np.mean([m[key] for m in ms])) * scale for name, key, scale in (
+                    ("contour_error_ave_um", "contour_error_ave", 1e3), ("contour_error_max_um", "contour_error_max", 1e3),
+                    ("contour_error_true_ave_um", "contour_error_true_ave", 1e3),
+                    ("tracking_rms_um", "tracking_rms", 1e3), ("chatter_v", "chatter", 1.0),
+                    ("saturation_fraction", "saturation_fraction", 1.0))}
+                for name, value in means.items():
+                    self.logger.record(f"eval/{name}", value)
+                self.last_metrics = means
+                print(f"Eval num_timesteps={self.num_timesteps}: eps*_ave {means['contour_error_ave_um']:.3g} um "
+                      f"(true {means['contour_error_true_ave_um']:.3g} um), eps*_max {means['contour_error_max_um']:.3g} um, "
+                      f"tracking RMS {means['tracking_rms_um']:.3g} um, chatter {means['chatter_v']:.3g} V, "
+                      f"saturation {100 * means['saturation_fraction']:.2g} %")
+            return go_on
+
+    callback = ContourEvalCallback(eval_env, n_eval_episodes=9, eval_freq=max(eval_freq // n_envs, 1),
+                                   best_model_save_path=out, log_path=os.path.join(out, "eval"), deterministic=True,
+                                   callback_on_new_best=_save_best_statistics(out))
+    callback._episode_metrics = []
+    callback.last_metrics = None
+    return callback
+
+
 def _stop_after(minutes: float):
     """A callback that ends training once the wall-clock budget is spent (checked every step)."""
     import time
@@ -212,8 +253,8 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timestep
     """Train (or resume) one agent; returns the run's configuration and status (config.json,
     status.json). ``timesteps`` defaults to 100,000 for a new run and to the saved target on a
     resume; ``force`` replaces a run that stands in ``out``."""
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     status: Dict[str, Any] = {}
     if resume:
@@ -278,6 +319,9 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timestep
             json.dump(summary, fh, indent=1)
         os.replace(tmp, os.path.join(out, "config.json"))
 
+    # episode returns and lengths for TensorBoard (rollout/ep_rew_mean) and the evaluation
+    env = VecMonitor(env)
+    eval_env = VecMonitor(eval_env)
     tb_dir = os.path.join(out, "tb")
     done_steps = 0
     if resume:
@@ -287,9 +331,7 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timestep
         model = _build_model(algo, env, hp, seed, tb_dir)
     eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
     extra = [_stop_after(max_minutes)] if max_minutes else []
-    evaluation = EvalCallback(eval_env, n_eval_episodes=9, eval_freq=max(eval_freq // n_envs, 1),
-                              best_model_save_path=out, log_path=os.path.join(out, "eval"), deterministic=True,
-                              callback_on_new_best=_save_best_statistics(out))
+    evaluation = _evaluation_callback(eval_env, n_envs, eval_freq, out)
     if resume:
         _restore_eval_history(evaluation, out, status)
     callbacks = CallbackList(extra + [
@@ -304,7 +346,7 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timestep
     env.save(os.path.join(out, "vecnormalize.pkl"))
     best = evaluation.best_mean_reward
     status = {"num_timesteps": int(model.num_timesteps), "timesteps_target": int(timesteps),
-              "resumed_from_steps": int(done_steps),
+              "resumed_from_steps": int(done_steps), "last_evaluation": evaluation.last_metrics,
               "best_mean_reward": None if not np.isfinite(best) else float(best),
               "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
     tmp = os.path.join(out, "status.json.tmp")

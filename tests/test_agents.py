@@ -272,3 +272,23 @@ def test_an_agent_without_its_normaliser_is_refused(tmp_path):
     os.remove(agent / "best_vecnormalize.pkl")
     with pytest.raises(ValueError, match="best_vecnormalize.pkl"):
         load_agent(str(agent))
+
+
+def test_training_logs_episode_returns_and_contour_metrics_to_tensorboard(tmp_path):
+    import glob
+
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from agents.train import train
+
+    out = str(tmp_path / "run")
+    summary = train("ppo", **_tiny(out, timesteps=600))
+    last = summary["last_evaluation"]
+    assert last["contour_error_ave_um"] > 0 and 0 <= last["saturation_fraction"] <= 1 and last["chatter_v"] > 0
+    tags = set()
+    for path in glob.glob(os.path.join(out, "tb", "**", "events.*"), recursive=True):
+        acc = EventAccumulator(path)
+        acc.Reload()
+        tags |= set(acc.Tags()["scalars"])
+    assert {"rollout/ep_rew_mean", "eval/contour_error_ave_um", "eval/chatter_v",
+            "eval/saturation_fraction", "eval/contour_error_true_ave_um"} <= tags

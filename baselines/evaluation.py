@@ -19,6 +19,7 @@ import numpy as np
 from contour_gym.envs.options import build_task
 from contour_gym.envs.suites import heldout_cases, paper_cases
 from contour_gym.metrics import report_metrics
+from contour_gym.progress import Progress
 from contour_gym.validation import check_choice
 
 from .policies import NamedPolicy, make_policy
@@ -77,24 +78,43 @@ def infeasible_warnings(rows: List[Dict]) -> List[str]:
 
 
 def evaluate(policies: Sequence[str], suite: str = "heldout", plant: str = "bench", seeds: int = 3,
-             record: bool = False):
+             record: bool = False, show_progress: bool = False):
     """Every policy over every contour of the suite and seeds 0..seeds-1, on a plant preset
-    ("bench" by default, "lab" or "ideal"). Prints a warning line (stderr) per infeasible case."""
+    ("bench" by default, "lab" or "ideal"). Prints a warning line (stderr) per infeasible case,
+    and with show_progress a progress bar (stderr)."""
     check_choice("suite", suite, SUITE_PARTS)
     check_choice("plant", plant, PLANTS)
     if not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"seeds = {seeds!r} must be an integer >= 1")
     named = [make_policy(p) for p in policies]
     rows, traces = [], {}
+    bar = Progress(len(named) * len(SUITE_PARTS[suite]), "evaluate", enabled=show_progress)
     for pol in named:
         for part in SUITE_PARTS[suite]:
+            bar.step(f"{pol.name} on {part}")
             r, t = run_suite(pol, part, plant, list(range(seeds)), record)
             rows += r
             for row, trace in zip(r, t):
                 traces[(pol.name, row["contour"], row["seed"])] = trace
+    bar.close()
     for line in infeasible_warnings(rows):
         print(line, file=sys.stderr)
     return rows, traces
+
+
+AGGREGATE_KEYS = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um", "tracking_rms_um",
+                  "chatter_v", "saturation_fraction", "u_peak_v")
+
+
+def policy_aggregates(rows: List[Dict]) -> List[Dict]:
+    """Per policy: the mean of each metric over its contours and seeds, and the divergences."""
+    out = []
+    for policy in dict.fromkeys(r["policy"] for r in rows):
+        sel = [r["metrics"] for r in rows if r["policy"] == policy]
+        entry = {"policy": policy, "runs": len(sel), "diverged": int(sum(m["diverged"] for m in sel))}
+        entry.update({k: float(np.mean([m[k] for m in sel])) for k in AGGREGATE_KEYS})
+        out.append(entry)
+    return out
 
 
 def paired_differences(rows: List[Dict], reference: str = "reference") -> List[Dict]:
@@ -173,3 +193,9 @@ def print_summary(rows: List[Dict]) -> None:
     for d in paired_differences(rows):
         print(f"{d['policy']} - reference on {d['contour']}: eps*_ave {d['contour_error_ave_um_diff_mean']:+.3g} "
               f"+- {d['contour_error_ave_um_diff_std']:.2g} um over {d['seeds']} seeds")
+    print("\nPer policy, mean over contours and seeds (um, V):")
+    for a in policy_aggregates(rows):
+        print(f"  {a['policy']:14s} eps*_ave {a['contour_error_ave_um']:8.3f} (true {a['contour_error_true_ave_um']:8.3f})  "
+              f"eps*_max {a['contour_error_max_um']:8.2f}  tracking RMS {a['tracking_rms_um']:8.2f}  "
+              f"chatter {a['chatter_v']:6.3f} V  saturation {100 * a['saturation_fraction']:5.2f} %  "
+              f"diverged {a['diverged']}/{a['runs']}")

@@ -73,7 +73,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from baselines.evaluation import evaluate, print_summary, write_outputs
 
     rows, traces = evaluate(args.policy, suite=args.suite, plant=args.plant, seeds=args.seeds,
-                            record=not args.no_plots)
+                            record=not args.no_plots, show_progress=not args.no_progress)
     print_summary(rows)
     write_outputs(args.out, rows, traces)
     print(f"wrote {args.out}/evaluate.json, evaluate.csv" + ("" if args.no_plots else " and PNG plots"))
@@ -138,6 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--out", default="evaluate_out")
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser("train", help="train a stable-baselines3 agent on the native vector env")

@@ -292,3 +292,15 @@ def test_training_logs_episode_returns_and_contour_metrics_to_tensorboard(tmp_pa
         tags |= set(acc.Tags()["scalars"])
     assert {"rollout/ep_rew_mean", "eval/contour_error_ave_um", "eval/chatter_v",
             "eval/saturation_fraction", "eval/contour_error_true_ave_um"} <= tags
+
+
+def test_policy_aggregates_are_means_over_contours_and_seeds():
+    from baselines.evaluation import AGGREGATE_KEYS, policy_aggregates
+
+    def row(policy, value, diverged=False):
+        return {"policy": policy, "metrics": dict({k: value for k in AGGREGATE_KEYS}, diverged=diverged)}
+
+    rows = [row("a", 1.0), row("a", 3.0, True), row("b", 5.0)]
+    agg = {a["policy"]: a for a in policy_aggregates(rows)}
+    assert agg["a"]["contour_error_ave_um"] == 2.0 and agg["a"]["runs"] == 2 and agg["a"]["diverged"] == 1
+    assert agg["b"]["chatter_v"] == 5.0 and agg["b"]["diverged"] == 0

@@ -39,19 +39,29 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     reset_infos = [task.reset_stage(i, int(seeds[i // n_cases])) for i in range(n)]
     done = np.zeros(n, dtype=bool)
     gains_log: List[List[np.ndarray]] = [[] for _ in range(n)]
+    # gain_rate: mean |change of ln gain| per decision and tuned gain, from the gains of the zero action
+    log_gains = np.log(task.gain_map.gains(np.zeros_like(task.last_action)))
+    rate_sum = np.zeros(n)
+    decisions = np.zeros(n)
     while not done.all():
         actions, _ = named.policy.predict(task.obs, deterministic=True)
-        _, terminated, truncated = task.step(np.asarray(actions, dtype=np.float64).reshape(n, -1), active=~done)
+        active = ~done
+        _, terminated, truncated = task.step(np.asarray(actions, dtype=np.float64).reshape(n, -1), active=active)
+        gains = task.gain_map.gains(task.last_action)
+        new_log = np.log(gains)
+        rate_sum[active] += np.abs(new_log - log_gains)[active].mean(axis=1)
+        decisions[active] += 1
+        log_gains = np.where(active[:, None], new_log, log_gains)
         if record:
-            gains = task.gain_map.gains(task.last_action)
-            for i in np.flatnonzero(~done):
+            for i in np.flatnonzero(active):
                 gains_log[i].append(gains[i])
         done |= terminated | truncated
     rows, traces = [], []
     for i in range(n):
         rows.append({"policy": named.name, "suite": "heldout" if suite_part == "heldout" else "paper",
                      "plant": plant, "contour": task.scenarios[i].name, "seed": int(seeds[i // n_cases]),
-                     "metrics": report_metrics(task.run_metrics(i)),
+                     "metrics": dict(report_metrics(task.run_metrics(i)),
+                                     gain_rate=float(rate_sum[i] / max(decisions[i], 1.0))),
                      "feasible": reset_infos[i]["feasible"],
                      "peak_feedforward_v": reset_infos[i]["peak_feedforward_v"]})
         if record:
@@ -103,7 +113,7 @@ def evaluate(policies: Sequence[str], suite: str = "heldout", plant: str = "benc
 
 
 AGGREGATE_KEYS = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um", "tracking_rms_um",
-                  "chatter_v", "saturation_fraction", "u_peak_v")
+                  "chatter_v", "saturation_fraction", "u_peak_v", "gain_rate")
 
 
 def policy_aggregates(rows: List[Dict]) -> List[Dict]:
@@ -142,7 +152,7 @@ def summary_table(rows: List[Dict]) -> List[Dict]:
     out = []
     keys = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um", "contour_error_true_max_um",
             "delta_max_um", "delta_ave_um", "tracking_rms_um", "tracking_rms_true_um", "effort_v", "chatter_v",
-            "saturation_fraction", "u_peak_v")
+            "saturation_fraction", "u_peak_v", "gain_rate")
     for policy in dict.fromkeys(r["policy"] for r in rows):
         for contour in dict.fromkeys(r["contour"] for r in rows):
             picked = [r for r in rows if r["policy"] == policy and r["contour"] == contour]
@@ -198,4 +208,5 @@ def print_summary(rows: List[Dict]) -> None:
         print(f"  {a['policy']:14s} eps*_ave {a['contour_error_ave_um']:8.3f} (true {a['contour_error_true_ave_um']:8.3f})  "
               f"eps*_max {a['contour_error_max_um']:8.2f}  tracking RMS {a['tracking_rms_um']:8.2f}  "
               f"chatter {a['chatter_v']:6.3f} V  saturation {100 * a['saturation_fraction']:5.2f} %  "
+              f"gain rate {a['gain_rate']:.3f}  "
               f"diverged {a['diverged']}/{a['runs']}")

@@ -304,3 +304,37 @@ def test_policy_aggregates_are_means_over_contours_and_seeds():
     agg = {a["policy"]: a for a in policy_aggregates(rows)}
     assert agg["a"]["contour_error_ave_um"] == 2.0 and agg["a"]["runs"] == 2 and agg["a"]["diverged"] == 1
     assert agg["b"]["chatter_v"] == 5.0 and agg["b"]["diverged"] == 0
+
+
+def test_gain_rate_against_hand_computed_switching():
+    """gain_rate is the mean |change of ln gain| per decision and tuned gain: 0 for constant gains,
+    and for actions flipping between +1 and -1 every decision, ln(span) for the first decision (from
+    the zero action) and 2 ln(span) for every one after it."""
+    import math
+
+    from baselines.evaluation import run_suite
+    from baselines.policies import NamedPolicy, make_policy
+    from contour_gym.envs.gains import GAIN_NAMES
+
+    class Flipping:
+        def __init__(self):
+            self.sign = 1.0
+
+        def predict(self, obs, deterministic=True):
+            self.sign = -self.sign
+            return np.full((obs.shape[0], len(GAIN_NAMES)), -self.sign), None
+
+    still, _ = run_suite(make_policy("reference"), "heldout", "bench", [0])
+    assert all(r["metrics"]["gain_rate"] == 0.0 for r in still)
+    flip, _ = run_suite(NamedPolicy("flip", "mf-ismc", tuple(GAIN_NAMES), Flipping()), "heldout", "bench", [0])
+    from contour_gym.envs.suites import heldout_cases
+
+    steps = {name: -(-feed.n_samples // 100) for name, _, feed in heldout_cases()}  # 10 ms decisions
+    checked = 0
+    for r in flip:
+        if r["metrics"]["diverged"]:
+            continue
+        k = steps[r["contour"]]  # ln 4 for the first decision, 2 ln 4 for each after: mean ln 4 (2K - 1) / K
+        assert r["metrics"]["gain_rate"] == pytest.approx(math.log(4.0) * (2 * k - 1) / k, rel=1e-12)
+        checked += 1
+    assert checked > 0

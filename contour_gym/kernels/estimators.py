@@ -260,6 +260,19 @@ def _local_foot(g, px, py, theta, period):
 
 
 @njit_leaf
+def _three_starts(g, px, py, theta_a, theta_b, theta_c, period):
+    """The nearest of three local refinements (ties keep the earlier): (theta, distance)."""
+    best_t, best_d = _local_foot(g, px, py, theta_a, period)
+    t2, d2 = _local_foot(g, px, py, theta_b, period)
+    if d2 < best_d:
+        best_t, best_d = t2, d2
+    t3, d3 = _local_foot(g, px, py, theta_c, period)
+    if d3 < best_d:
+        best_t, best_d = t3, d3
+    return best_t, best_d
+
+
+@njit_leaf
 def exact_contour_error(g, leaves, px, py, theta_star_prev, theta_ref, theta_hint):
     """The contour error |eps*| of p (mm) and the parameter of its foot point.
 
@@ -273,13 +286,7 @@ def exact_contour_error(g, leaves, px, py, theta_star_prev, theta_ref, theta_hin
         rad = np.sqrt(px * px + py * py)
         return abs(rad - g[G_P0]), theta_ref  # the foot parameter is not needed for a circle
     period = g[G_PERIOD]
-    best_t, best_d = _local_foot(g, px, py, theta_star_prev, period)
-    t2, d2 = _local_foot(g, px, py, theta_ref, period)
-    if d2 < best_d:
-        best_t, best_d = t2, d2
-    t3, d3 = _local_foot(g, px, py, theta_hint, period)
-    if d3 < best_d:
-        best_t, best_d = t3, d3
+    best_t, best_d = _three_starts(g, px, py, theta_star_prev, theta_ref, theta_hint, period)
     return _leaf_search(g, leaves, px, py, best_t, best_d)
 
 
@@ -308,13 +315,7 @@ def exact_contour_error_pair(g, leaves, px, py, tx, ty, theta_star_prev, theta_r
         rt = abs(np.sqrt(tx * tx + ty * ty) - g[G_P0])
         return rp, theta_ref, rt, theta_ref  # the foot parameter is not needed for a circle
     period = g[G_PERIOD]
-    best_t, best_d = _local_foot(g, px, py, theta_star_prev, period)
-    t2, d2 = _local_foot(g, px, py, theta_ref, period)
-    if d2 < best_d:
-        best_t, best_d = t2, d2
-    t3, d3 = _local_foot(g, px, py, theta_hint, period)
-    if d3 < best_d:
-        best_t, best_d = t3, d3
+    best_t, best_d = _three_starts(g, px, py, theta_star_prev, theta_ref, theta_hint, period)
     tr_t, tr_d = _local_foot(g, tx, ty, best_t, period)
     gap = np.sqrt((tx - px) * (tx - px) + (ty - py) * (ty - py))
     home = _home(g, best_t)

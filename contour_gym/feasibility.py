@@ -140,7 +140,7 @@ def feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, st
     theta, rate, acc = feed_schedule(feed, t)
     e = contour._eval(theta).reshape(-1, 6).T  # one kernel pass: rows r, r' (mm/rad), r'' (mm/rad^2)
     u = np.empty((2, len(t)))
-    stick = getattr(plant, "stiction_excess", (0.0, 0.0))
+    stick = plant.stiction_excess
     for ax in range(2):  # per axis on contiguous 1-D arrays (much faster than broadcasting (n, 2) views)
         d1 = np.ascontiguousarray(e[2 + ax])
         d2 = np.ascontiguousarray(e[4 + ax])

@@ -142,7 +142,7 @@ class Batch:
             for col in (K.S_POS, K.S_TABLE):  # motor and table at rest on the start point
                 self.S[b, col] = x0
                 self.S[b, col + 1] = y0
-            for col in (K.S_THETA_HAT, K.S_THETA_HAT_MON, K.S_THETA_STAR, K.S_THETA_STAR_TRUE, K.S_THETA_REF):
+            for col in (K.S_THETA_HAT, K.S_THETA_HAT_MON, K.S_THETA_STAR, K.S_THETA_REF):
                 self.S[b, col] = theta0
             self.S[b, K.S_M_END] = spec.feed.n_samples
             self.A[b] = 0.0

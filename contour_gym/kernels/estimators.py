@@ -361,10 +361,7 @@ def _leaf_search(g, leaves, px, py, best_t, best_d):
     """Refine every leaf whose bounding circle passes closer to p than best_d; keep the nearest."""
     period = g[G_PERIOD]
     n_leaves = int(leaves[0])
-    home = wrap_parameter(g, best_t)
-    _, _, dx, dy, _, _ = contour_eval(g, best_t)
-    if dx * dx + dy * dy < _TINY_SPEED_SQ:
-        home = -1.0  # stuck on a cusp (r' = 0 makes it stationary): search its own leaf too
+    home = _home(g, best_t)
     for i in range(n_leaves):
         j = 1 + 5 * i
         ta = leaves[j]

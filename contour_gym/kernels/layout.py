@@ -118,8 +118,7 @@ S_TABLE_VEL = S_TABLE + 2  # true table velocity (mm/s), 2 columns
 S_UDRIVE = S_TABLE_VEL + 2  # the drive's output at the sample start (V), 2 columns
 S_CEEBUF = S_UDRIVE + 2  # CEE ring buffer, 4 * (MAX_DELAY + 1) columns: slot j holds eps_x, eps_y,
 #                          epsd_x, epsd_y at S_CEEBUF + 4 j
-S_THETA_STAR_TRUE = S_CEEBUF + 4 * (MAX_DELAY + 1)  # foot parameter of the true position (rad)
-S_ESTAR_TRUE = S_THETA_STAR_TRUE + 1  # last exact contour error of the true position (mm)
+S_ESTAR_TRUE = S_CEEBUF + 4 * (MAX_DELAY + 1)  # last exact contour error of the true position (mm)
 NS = S_ESTAR_TRUE + 1
 
 STATUS_RUNNING = 0

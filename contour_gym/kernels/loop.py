@@ -157,7 +157,7 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         )
         # the true position lies within a count (plus noise and the table's deflection) of the
         # measured one: one search serves both
-        estar, th_star, estar_true, th_true = exact_contour_error_pair(
+        estar, th_star, estar_true, _ = exact_contour_error_pair(
             g, leaves, px, py, S[S_TABLE], S[S_TABLE + 1], S[S_THETA_STAR], theta, th_hat
         )
         if m == 0:
@@ -332,7 +332,6 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         S[S_THETA_HAT_MON] = th_mon
         S[S_NEWTON_FILT_MON] = filt_mon
         S[S_THETA_STAR] = th_star
-        S[S_THETA_STAR_TRUE] = th_true
         S[S_ESTAR_TRUE] = estar_true
         S[S_EPS_PREV] = ex
         S[S_EPS_PREV + 1] = ey

@@ -551,7 +551,7 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         th_mon, filt_mon, m0, m1, _ = cee(mon_kind, g, C, p[0], p[1], theta, theta_dot, geo,
                                           S[K.S_THETA_HAT_MON], S[K.S_NEWTON_FILT_MON], win)
         eps_mon = [m0, m1]
-        estar, th_star, estar_true, th_true = exact_pair(g, leaves, p, table, S[K.S_THETA_STAR], theta, th_hat)
+        estar, th_star, estar_true, _ = exact_pair(g, leaves, p, table, S[K.S_THETA_STAR], theta, th_hat)
         if m == 0:
             for i in range(2):
                 S[K.S_EPS_PREV + i] = eps_raw[i]
@@ -724,7 +724,6 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         S[K.S_THETA_HAT_MON] = th_mon
         S[K.S_NEWTON_FILT_MON] = filt_mon
         S[K.S_THETA_STAR] = th_star
-        S[K.S_THETA_STAR_TRUE] = th_true
         S[K.S_ESTAR] = estar
         S[K.S_ESTAR_TRUE] = estar_true
         S[K.S_THETA_REF] = theta

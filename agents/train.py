@@ -245,7 +245,7 @@ def _stop_after(minutes: float):
     return StopAfter()
 
 
-def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timesteps: Optional[int] = None,
+def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timesteps: Optional[int] = None,
           seed: int = 0, n_envs: int = 8, out: str = "runs/ppo", config: Optional[str] = None,
           resume: Optional[str] = None, checkpoint_freq: int = 20_000, eval_freq: int = 20_000,
           progress_bar: bool = True, env_kwargs: Optional[Dict] = None, max_minutes: Optional[float] = None,
@@ -295,7 +295,7 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v0", timestep
     eval_kwargs = {"plant": "bench"}
     if env_kwargs and "controller" in env_kwargs:  # the same gains behind the zero action
         eval_kwargs["controller"] = env_kwargs["controller"]
-    eval_env = make_vec_env("contour_gym/Contouring-v0", 9, 10_000 + seed, eval_kwargs, suite="heldout")
+    eval_env = make_vec_env("contour_gym/Contouring-v1", 9, 10_000 + seed, eval_kwargs, suite="heldout")
 
     summary = {"algo": algo, "env_id": env_id, "timesteps": timesteps, "seed": seed, "n_envs": n_envs,
                "hyperparams": hp, "env_kwargs": env_kwargs, "checkpoint_freq": checkpoint_freq,

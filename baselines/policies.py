@@ -16,7 +16,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from contour_gym.envs.gains import GAIN_NAMES, PAPER_GAINS, GainMap
+from contour_gym.envs.gains import GAIN_NAMES
 from contour_gym.policies import ConstantPolicy
 
 SHIPPED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "contour_gym", "shipped")
@@ -44,14 +44,6 @@ def load_tuned_gains(path: str) -> dict:
     if missing:
         raise ValueError(f"tuned gains file {path!r} lacks {missing}")
     return {g: float(gains[g]) for g in GAIN_NAMES}
-
-
-def gains_policy(gains: dict, span: float = 4.0) -> ConstantPolicy:
-    """The constant action that gives these gains in an MF-ISMC env (clipped to the action box)."""
-    action = GainMap(GAIN_NAMES, span, paper=PAPER_GAINS).action(np.array([gains[g] for g in GAIN_NAMES]))
-    if np.any(np.abs(action) > 1.0 + 1e-9):
-        raise ValueError(f"gains {gains} lie outside the action range x[1/{span:g}, {span:g}] of the paper's")
-    return ConstantPolicy(np.clip(action, -1.0, 1.0))
 
 
 class AgentPolicy:
@@ -84,7 +76,8 @@ def make_policy(spec: str) -> NamedPolicy:
         if spec == "tuned" and not os.path.isfile(path):
             raise ValueError("policy = 'tuned': no tuned gains are shipped with this version yet; "
                              "run `contour-gym tune-gains` and use tuned:PATH")
-        return NamedPolicy(spec, "mf-ismc", mf, gains_policy(load_tuned_gains(path)))
+        # fixed from the first sample: the zero action of an env centred on the tuned gains
+        return NamedPolicy(spec, load_tuned_gains(path), mf, ConstantPolicy(np.zeros(5)))
     if spec == "pretrained" or spec.startswith("agent:"):
         path = spec[len("agent:"):] if spec.startswith("agent:") else os.path.join(SHIPPED_DIR, "agent")
         if not os.path.exists(path):

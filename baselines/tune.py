@@ -1,11 +1,16 @@
 """Tuned fixed gains: an Optuna search over constant gamma, a, b, kappa, mu on training scenarios.
 
-The objective is the mean eps*_ave (um) of MF-ISMC with the trial's constant gains over a
-fixed sample of training scenarios: the contours and feeds of Randomized-v0 draws, on the
-calibrated bench preset by default (``plant``: "bench", "lab" or "ideal" for that preset,
-every scenario screened for feasibility on it; "randomized" for Randomized-v0's own plants,
-drawn around the bench preset, as the agents train on); a diverged run counts as
-DIVERGED_UM. The first trial is the paper's gains.
+The objective is the agents' own: the environments' reward (envs.reward: contour error,
+tracking, chatter, saturation, lag; a crash charged every step it had left), as the mean
+cost per decision of MF-ISMC run with the trial's gains fixed from the first sample (the
+zero action of an env centred on them, so no gain moves and no rate cost arises),
+averaged over a fixed sample of training scenarios: the contours and feeds of
+Randomized-v1 draws, on the calibrated bench preset by default (``plant``: "bench", "lab"
+or "ideal" for that preset, every scenario screened for feasibility on it; "randomized"
+for Randomized-v1's own plants, drawn around the bench preset, as the agents train on).
+The search box is the agents' action box, x[1/span, span] around the paper's gains
+(span = DEFAULT_SPAN, the envs' default). The first trial is the paper's gains. The
+result also gives the mean eps*_ave (um) and the smoothness figures of the best gains.
 Any Optuna storage URL works (the default is a local SQLite file), and a study of the same
 name resumes where it stopped, so several machines can share one study.
 
@@ -18,23 +23,23 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from contour_gym.envs.gains import GAIN_NAMES, PAPER_GAINS, GainMap
+from contour_gym.envs.gains import DEFAULT_SPAN, GAIN_NAMES, PAPER_GAINS, GainMap
+from contour_gym.envs.reward import RewardConfig
 from contour_gym.envs.suites import FixedDraw, RandomizedDraw
 from contour_gym.envs.task import ContouringTask
 from contour_gym.config import ControllerConfig, plant_preset
 from contour_gym.validation import check_choice
 
-DIVERGED_UM = 1000.0
 DEFAULT_SCENARIOS = 16
-SPAN = 4.0
-#: the tuner's plant choices: a preset for every scenario, or Randomized-v0's own plant draws
+SPAN = DEFAULT_SPAN
+#: the tuner's plant choices: a preset for every scenario, or Randomized-v1's own plant draws
 TUNE_PLANTS = ("bench", "lab", "ideal", "randomized")
 
 
 def training_scenarios(n: int = DEFAULT_SCENARIOS, seed: int = 2024, plant: str = "bench") -> List:
-    """n fixed draws of the training distribution (Randomized-v0's contours and feeds), each
+    """n fixed draws of the training distribution (Randomized-v1's contours and feeds), each
     feasible; ``plant`` a preset name puts every scenario on that preset (a contour and feed
-    infeasible on it is redrawn), "randomized" keeps Randomized-v0's own plant draws."""
+    infeasible on it is redrawn), "randomized" keeps Randomized-v1's own plant draws."""
     check_choice("plant", plant, TUNE_PLANTS)
     draw = RandomizedDraw() if plant == "randomized" else RandomizedDraw(plant=plant_preset(plant))
     rng = np.random.default_rng(seed)
@@ -42,30 +47,42 @@ def training_scenarios(n: int = DEFAULT_SCENARIOS, seed: int = 2024, plant: str 
 
 
 class FixedGainObjective:
-    """Mean eps*_ave (um) of constant gains over the scenarios, all in one batch."""
+    """Mean cost per decision (the env reward's, positive) of fixed gains over the scenarios,
+    all in one batch; ``last`` keeps the per-scenario figures of the latest call."""
 
-    def __init__(self, scenarios: List, seed: int = 0) -> None:
+    def __init__(self, scenarios: List, seed: int = 0, reward: RewardConfig = RewardConfig()) -> None:
         self.scenarios = scenarios
         self.seed = seed
         draws = [FixedDraw(s.name, s.contour, s.feed, s.plant) for s in scenarios]
-        self.task = ContouringTask(len(draws), draws, ControllerConfig(), GAIN_NAMES)
+        self.task = ContouringTask(len(draws), draws, ControllerConfig(), GAIN_NAMES, reward=reward)
         self.trial_seconds = float(sum(s.feed.duration for s in scenarios))
+        self.last: List[Dict] = []
 
-    def __call__(self, action: np.ndarray) -> float:
+    def __call__(self, gains: np.ndarray) -> float:
         task = self.task
         n = task.num_stages
+        # the gains of the zero action: fixed from the first sample, as a drive configured with them
+        task.gain_map.base[:] = np.asarray(gains, dtype=np.float64)
         for i in range(n):
             task.reset_stage(i, self.seed + i)
-        actions = np.tile(np.asarray(action, dtype=np.float64), (n, 1))
+        actions = np.zeros((n, task.gain_map.size))
         done = np.zeros(n, dtype=bool)
+        cost = np.zeros(n)
+        steps = np.zeros(n)
         while not done.all():
-            _, term, trunc = task.step(actions, active=~done)
+            active = ~done
+            reward, term, trunc = task.step(actions, active=active)
+            cost[active] -= reward[active]
+            steps[active] += 1
             done |= term | trunc
-        values = []
+        self.last = []
         for i in range(n):
             m = task.run_metrics(i)
-            values.append(DIVERGED_UM if m["diverged"] else 1e3 * m["contour_error_ave"])
-        return float(np.mean(values))
+            self.last.append({"cost_per_step": float(cost[i] / task.episode_steps(i)),
+                              "contour_error_ave_um": 1e3 * m["contour_error_ave"],
+                              "chatter_v": m["chatter"], "saturation_fraction": m["saturation_fraction"],
+                              "tracking_rms_um": 1e3 * m["tracking_rms"], "diverged": bool(m["diverged"])})
+        return float(np.mean([r["cost_per_step"] for r in self.last]))
 
 
 def trials_for_budget(agent_timesteps: int, trial_seconds: float, decision_period: float = 0.01) -> int:
@@ -93,19 +110,28 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
     if len(study.trials) == 0:
         study.enqueue_trial({g: 0.0 for g in GAIN_NAMES})  # the paper's gains first
     objective = FixedGainObjective(training_scenarios(n_scenarios, plant=plant))
+    box = GainMap(GAIN_NAMES, SPAN, paper=PAPER_GAINS)
 
     def run(trial) -> float:
         action = np.array([trial.suggest_float(g, -1.0, 1.0) for g in GAIN_NAMES])
-        return objective(action)
+        return objective(box.gains(action))
 
     study.optimize(run, n_trials=trials, show_progress_bar=show_progress)
     best_action = np.array([study.best_params[g] for g in GAIN_NAMES])
-    gains = GainMap(GAIN_NAMES, SPAN, paper=PAPER_GAINS).gains(best_action)
+    gains = box.gains(best_action)
+    objective(gains)  # the best gains' per-scenario figures
+    best = objective.last
+    objective(box.gains(np.zeros(len(GAIN_NAMES))))
+    paper = objective.last
     result = {
         "gains": {g: float(v) for g, v in zip(GAIN_NAMES, gains)},
         "action": {g: float(a) for g, a in zip(GAIN_NAMES, best_action)},
-        "objective_contour_error_ave_um": float(study.best_value),
-        "first_trial_um": float(study.trials[0].value),
+        "span": SPAN,
+        "objective": "mean cost per decision of the env reward (envs.reward.RewardConfig defaults)",
+        "objective_cost_per_step": float(study.best_value),
+        "first_trial_cost_per_step": float(study.trials[0].value),
+        "best": _summary(best),
+        "paper": _summary(paper),
         "trials": len(study.trials),
         "study_name": study_name,
         "storage": storage,
@@ -117,6 +143,11 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
     with open(os.path.join(out_dir, "tuned_gains.json"), "w") as fh:
         json.dump(result, fh, indent=1)
     return result
+
+
+def _summary(rows: List[Dict]) -> Dict:
+    """Mean over scenarios of each figure of FixedGainObjective.last."""
+    return {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
 
 
 def len_trials(storage: str, study_name: str) -> int:

@@ -4,7 +4,7 @@ In one run, with the repeats of every case interleaved (so a machine that is bus
 work slows all cases alike), the jitted loop's samples/s for one stage (advance_serial) on the
 ideal, lab and bench presets, on a circle (closed-form contour error) and an astroid (the
 global distance search), MF-ISMC with the paper's gains; and env-steps/s of the native vector
-env of Randomized-v0 (8 stages, random actions, autoresets included) with its bench-centred
+env of Randomized-v1 (8 stages, random actions, autoresets included) with its bench-centred
 plant draws. Prints medians and each preset's ratio to ideal.
 """
 import argparse
@@ -45,7 +45,7 @@ def randomized_env_rate(steps: int = 300) -> float:
 
     import contour_gym  # noqa: F401  (registers the ids)
 
-    venv = gym.make_vec("contour_gym/Randomized-v0", num_envs=8, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("contour_gym/Randomized-v1", num_envs=8, vectorization_mode="vector_entry_point")
     venv.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1.0, 1.0, (steps,) + venv.action_space.shape).astype(np.float32)
@@ -84,7 +84,7 @@ def main(argv=None) -> int:
                   f"   (best {best / 1e6:5.2f} M, {best / best_base:5.2f} x ideal)")
     randomized_env_rate(50)  # warm
     env = [randomized_env_rate() for _ in range(args.repeats)]
-    print(f"Randomized-v0 native vector env, 8 stages, autoresets: {statistics.median(env):,.0f} env-steps/s "
+    print(f"Randomized-v1 native vector env, 8 stages, autoresets: {statistics.median(env):,.0f} env-steps/s "
           f"(median of {args.repeats})")
     return 0
 

@@ -1,7 +1,7 @@
 """contour-gym: the Ghaffari-Ulsoy two-axis contouring stage as a Gymnasium environment.
 
-``import contour_gym`` registers the environment ids (contour_gym/Contouring-v0, Circle-v0,
-Astroid-v0, PaperSuite-v0, Randomized-v0).
+``import contour_gym`` registers the environment ids (contour_gym/Contouring-v1, Circle-v1,
+Astroid-v1, PaperSuite-v1, Randomized-v1).
 """
 __version__ = "0.1.0"
 

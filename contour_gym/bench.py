@@ -400,7 +400,7 @@ def format_table(r: Dict[str, Any]) -> str:
          target("batched_speedup_2cores"), met("batched_speedup_2cores")),
         ("cold_start_s", f"{r['cold_start_s']:.2f} s", "-", "-"),
         ("warm_start_s", f"{r['warm_start_s']:.2f} s", target("warm_start_s"), met("warm_start_s")),
-        ("env_steps_per_s (Circle-v0, 10 ms steps)", f"{r['env_steps_per_s']:,.0f} steps/s",
+        ("env_steps_per_s (Circle-v1, 10 ms steps)", f"{r['env_steps_per_s']:,.0f} steps/s",
          target("env_steps_per_s"), met("env_steps_per_s")),
         ("vector_env_steps_per_s (64 stages)", f"{r['vector_env_steps_per_s']:,.0f} steps/s", "-", "-"),
         ("sync_vector_env_steps_per_s (64 envs)", f"{r['sync_vector_env_steps_per_s']:,.0f} steps/s", "-", "-"),

@@ -1,7 +1,7 @@
 """Environment speed, measured in one run: single env, native vector env against SyncVectorEnv, memory.
 
 Figures (JSON keys):
-    env_steps_per_s           gym.make("contour_gym/Circle-v0") with the default 10 ms decision
+    env_steps_per_s           gym.make("contour_gym/Circle-v1") with the default 10 ms decision
                               period (100 samples a step), zero actions; median of repeats
     vector_env_steps_per_s    the native ContouringVectorEnv with 64 stages, env-steps/s summed
     sync_vector_env_steps_per_s  Gymnasium's SyncVectorEnv over 64 single envs, same actions
@@ -35,7 +35,7 @@ def single_env_rate(steps: int, repeats: int) -> float:
 
     import contour_gym  # noqa: F401
 
-    env = gym.make("contour_gym/Circle-v0")
+    env = gym.make("contour_gym/Circle-v1")
     env.reset(seed=0)
     action = np.zeros(env.action_space.shape, np.float32)
 
@@ -54,8 +54,8 @@ def vector_rates(steps: int, repeats: int) -> Dict[str, float]:
 
     import contour_gym  # noqa: F401
 
-    native = gym.make_vec("contour_gym/Circle-v0", num_envs=STAGES, vectorization_mode="vector_entry_point")
-    sync = gym.vector.SyncVectorEnv([lambda: gym.make("contour_gym/Circle-v0") for _ in range(STAGES)])
+    native = gym.make_vec("contour_gym/Circle-v1", num_envs=STAGES, vectorization_mode="vector_entry_point")
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make("contour_gym/Circle-v1") for _ in range(STAGES)])
     actions = np.zeros((STAGES,) + native.single_action_space.shape, np.float32)
     out = {}
     for name, venv in (("vector_env_steps_per_s", native), ("sync_vector_env_steps_per_s", sync)):
@@ -85,7 +85,7 @@ small = ContouringVectorEnv(num_envs=1, suite="randomized")  # compile / load ev
 small.reset(seed=0)
 small.step(np.zeros((1,) + small.single_action_space.shape, np.float32))
 imported = peak_kb()
-venv = gym.make_vec("contour_gym/Randomized-v0", num_envs=1024, vectorization_mode="vector_entry_point")
+venv = gym.make_vec("contour_gym/Randomized-v1", num_envs=1024, vectorization_mode="vector_entry_point")
 venv.reset(seed=0)
 a = np.zeros((1024,) + venv.single_action_space.shape, np.float32)
 for _ in range(20):

@@ -143,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train", help="train a stable-baselines3 agent on the native vector env")
     p.add_argument("--algo", default="ppo", help="ppo, sac or td3")
-    p.add_argument("--env", default="contour_gym/Randomized-v0")
+    p.add_argument("--env", default="contour_gym/Randomized-v1")
     p.add_argument("--timesteps", type=int, default=None,
                    help="environment steps in all (default 100,000; on --resume, the run's own target)")
     p.add_argument("--seed", type=int, default=0)
@@ -168,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenarios", type=int, default=16)
     p.add_argument("--plant", default="bench",
                    help="the training scenarios' plant: bench (default), lab, ideal, or randomized "
-                        "(Randomized-v0's own plant draws around the bench preset)")
+                        "(Randomized-v1's own plant draws around the bench preset)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="tune_out")
     p.add_argument("--no-progress", action="store_true")

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from contour_gym.config import ControllerConfig
+from contour_gym.envs import ContouringEnv, RewardConfig
 from contour_gym.simulate import Batch, StageSpec
 
 pytest.importorskip("stable_baselines3")
@@ -45,11 +46,12 @@ def test_tuner_is_no_worse_than_its_first_trial_and_resumes(tmp_path):
 
     out = str(tmp_path / "tune")
     first = tune(3, out_dir=out, n_scenarios=3)
-    assert first["objective_contour_error_ave_um"] <= first["first_trial_um"]
+    assert first["objective_cost_per_step"] <= first["first_trial_cost_per_step"]
+    assert first["paper"]["cost_per_step"] == pytest.approx(first["first_trial_cost_per_step"], rel=1e-12)
     assert first["trials"] == 3
     second = tune(2, out_dir=out, n_scenarios=3)  # the same default storage: the study continues
     assert second["trials"] == 5
-    assert second["objective_contour_error_ave_um"] <= first["objective_contour_error_ave_um"]
+    assert second["objective_cost_per_step"] <= first["objective_cost_per_step"]
     saved = json.load(open(os.path.join(out, "tuned_gains.json")))
     assert set(saved["gains"]) == {"gamma", "a", "b", "kappa", "mu"}
 
@@ -149,7 +151,11 @@ def test_tuned_gains_file_is_usable_as_a_policy(tmp_path):
     path.write_text(json.dumps({"gains": {"gamma": 40.0, "a": 10.0, "b": 20.0, "kappa": 8.0, "mu": 0.25}}))
     pol = make_policy(f"tuned:{path}")
     action, _ = pol.policy.predict(np.zeros(26, np.float32))
-    assert np.allclose(action, [0.5, -0.5, 0.0, 0.5, 0.5])
+    assert np.array_equal(action, np.zeros(5))  # fixed gains: the zero action of an env centred on them
+    env = ContouringEnv(controller=pol.controller, tuned_gains=pol.tuned_gains)
+    env.reset(seed=0)
+    info = env.step(action.astype(np.float32))[4]
+    assert info["gains"] == pytest.approx({"gamma": 40.0, "a": 10.0, "b": 20.0, "kappa": 8.0, "mu": 0.25}, rel=1e-15)
 
 
 def test_shipped_policies_load_and_act():
@@ -308,10 +314,8 @@ def test_policy_aggregates_are_means_over_contours_and_seeds():
 
 def test_gain_rate_against_hand_computed_switching():
     """gain_rate is the mean |change of ln gain| per decision and tuned gain: 0 for constant gains,
-    and for actions flipping between +1 and -1 every decision, ln(span) for the first decision (from
-    the zero action) and 2 ln(span) for every one after it."""
-    import math
-
+    and for actions flipping between +1 and -1 every decision exactly the rate limit (0.1 in ln
+    gain): each decision the gains head for the other end and get 0.1 of the way."""
     from baselines.evaluation import run_suite
     from baselines.policies import NamedPolicy, make_policy
     from contour_gym.envs.gains import GAIN_NAMES
@@ -334,7 +338,7 @@ def test_gain_rate_against_hand_computed_switching():
     for r in flip:
         if r["metrics"]["diverged"]:
             continue
-        k = steps[r["contour"]]  # ln 4 for the first decision, 2 ln 4 for each after: mean ln 4 (2K - 1) / K
-        assert r["metrics"]["gain_rate"] == pytest.approx(math.log(4.0) * (2 * k - 1) / k, rel=1e-12)
+        assert steps[r["contour"]] > 1
+        assert r["metrics"]["gain_rate"] == pytest.approx(RewardConfig().gain_rate_limit, rel=1e-12)
         checked += 1
     assert checked > 0

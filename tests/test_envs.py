@@ -38,15 +38,15 @@ def test_gymnasium_and_sb3_checkers_pass(env_id):
 
 
 def test_registration_forms():
-    env = gym.make("contour_gym:contour_gym/Circle-v0")
+    env = gym.make("contour_gym:contour_gym/Circle-v1")
     assert isinstance(env.unwrapped, ContouringEnv)
-    venv = gym.make_vec("contour_gym/Circle-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("contour_gym/Circle-v1", num_envs=3, vectorization_mode="vector_entry_point")
     assert isinstance(venv, ContouringVectorEnv) and venv.num_envs == 3
-    env = gym.make("contour_gym/Circle-v0", radius=10.0, feedrate=31.4, plant="lab")
+    env = gym.make("contour_gym/Circle-v1", radius=10.0, feedrate=31.4, plant="lab")
     assert env.reset(seed=0)[1]["contour"] == {"name": "circle", "params": {"radius": 10.0}}
 
 
-@pytest.mark.parametrize("env_id", ["contour_gym/Circle-v0", "contour_gym/Randomized-v0"])
+@pytest.mark.parametrize("env_id", ["contour_gym/Circle-v1", "contour_gym/Randomized-v1"])
 def test_same_seed_same_episode_and_other_seed_differs(env_id):
     env = gym.make(env_id)
     rng = np.random.default_rng(0)
@@ -64,12 +64,12 @@ def test_same_seed_same_episode_and_other_seed_differs(env_id):
 
 
 def test_observations_never_share_memory():
-    env = gym.make("contour_gym/Circle-v0")
+    env = gym.make("contour_gym/Circle-v1")
     o0, _ = env.reset(seed=0)
     o1 = env.step(env.action_space.sample())[0]
     o2 = env.step(env.action_space.sample())[0]
     assert not np.shares_memory(o0, o1) and not np.shares_memory(o1, o2)
-    venv = gym.make_vec("contour_gym/Circle-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("contour_gym/Circle-v1", num_envs=2, vectorization_mode="vector_entry_point")
     v0, _ = venv.reset(seed=0)
     v1 = venv.step(venv.action_space.sample())[0]
     assert not np.shares_memory(v0, v1)
@@ -110,7 +110,7 @@ def test_random_and_corner_actions_run_whole_episodes_finite(env_id):
 
 
 def test_non_finite_action_raises():
-    env = gym.make("contour_gym/Circle-v0").unwrapped
+    env = gym.make("contour_gym/Circle-v1").unwrapped
     env.reset(seed=0)
     with pytest.raises(ValueError, match="finite"):
         env.step(np.array([0, np.nan, 0, 0, 0], dtype=np.float32))
@@ -135,20 +135,27 @@ def test_bad_arguments_raise_a_clear_value_error(kwargs, field):
         ContouringEnv(**kwargs)
 
 
-def test_zero_action_is_the_paper_gains_and_gains_stay_in_bounds():
+def test_zero_action_is_the_paper_gains_and_full_actions_walk_to_the_box_ends_at_the_rate_limit():
     env = ContouringEnv()
     env.reset(seed=0)
     info = env.step(np.zeros(5, np.float32))[4]
-    assert info["gains"] == pytest.approx({"gamma": 20.0, "a": 20.0, "b": 20.0, "kappa": 4.0, "mu": 0.125},
-                                          rel=1e-15)
-    info = env.step(np.ones(5, np.float32))[4]
-    assert info["gains"] == pytest.approx({"gamma": 80.0, "a": 80.0, "b": 80.0, "kappa": 16.0, "mu": 0.5})
-    info = env.step(-np.ones(5, np.float32))[4]
-    assert info["gains"] == pytest.approx({"gamma": 5.0, "a": 5.0, "b": 5.0, "kappa": 1.0, "mu": 0.03125})
+    paper = {"gamma": 20.0, "a": 20.0, "b": 20.0, "kappa": 4.0, "mu": 0.125}
+    assert info["gains"] == pytest.approx(paper, rel=1e-15)
+    limit = env.unwrapped.task.reward_config.gain_rate_limit
+    span = env.unwrapped.task.gain_map.span
+    for sign in (1.0, -1.0):
+        prev = np.log([info["gains"][g] for g in paper])
+        for _ in range(int(np.ceil(2 * np.log(span) / limit)) + 1):
+            info = env.step(sign * np.ones(5, np.float32))[4]
+            now = np.log([info["gains"][g] for g in paper])
+            assert np.all(np.abs(now - prev) <= limit * (1 + 1e-12))
+            assert info["gain_change"] == pytest.approx(np.abs(now - prev).sum(), rel=1e-9, abs=1e-15)
+            prev = now
+        assert info["gains"] == pytest.approx({g: v * span ** sign for g, v in paper.items()}, rel=1e-12)
 
 
-@pytest.mark.parametrize("env_id, plant", [("contour_gym/Circle-v0", "lab"), ("contour_gym/Astroid-v0", "ideal"),
-                                           ("contour_gym/Astroid-v0", "lab")])
+@pytest.mark.parametrize("env_id, plant", [("contour_gym/Circle-v1", "lab"), ("contour_gym/Astroid-v1", "ideal"),
+                                           ("contour_gym/Astroid-v1", "lab")])
 def test_reference_policy_gives_exactly_the_core_metrics(env_id, plant):
     env = gym.make(env_id, plant=plant)
     policy = contour_gym.ReferencePolicy.for_env(env)
@@ -176,12 +183,14 @@ def test_divergence_terminates_cleanly_with_a_flag():
         if term or trunc:
             break
     assert term and info["diverged"] and info["metrics"]["diverged"] == 1.0
-    assert r == -100.0
+    task = env.unwrapped.task
+    steps_left = task.episode_steps(0) - int(task.steps[0]) + 1  # this step included
+    assert r == task.reward_config.crash_charge(steps_left) == -task.reward_config.step_cost_max * (steps_left + 1)
     with pytest.raises(RuntimeError):
         env.step(np.zeros(5, np.float32))
 
 
-@pytest.mark.parametrize("env_id", ["contour_gym/Circle-v0", "contour_gym/Randomized-v0", "contour_gym/PaperSuite-v0"])
+@pytest.mark.parametrize("env_id", ["contour_gym/Circle-v1", "contour_gym/Randomized-v1", "contour_gym/PaperSuite-v1"])
 def test_vector_env_equals_single_envs_across_autoreset(env_id):
     n, steps, seed = 3, 500, 11
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", revolutions=0.3)
@@ -210,7 +219,7 @@ def test_vector_env_equals_single_envs_across_autoreset(env_id):
 
 
 def test_pickle_round_trip_and_async_vector_env():
-    env = gym.make("contour_gym/Astroid-v0")
+    env = gym.make("contour_gym/Astroid-v1")
     env.reset(seed=0)
     for _ in range(5):
         env.step(np.zeros(5, np.float32))
@@ -218,7 +227,7 @@ def test_pickle_round_trip_and_async_vector_env():
     a = env.unwrapped.step(np.full(5, 0.3, np.float32))
     b = clone.step(np.full(5, 0.3, np.float32))
     assert np.array_equal(a[0], b[0]) and a[1] == b[1]
-    venv = gym.vector.AsyncVectorEnv([lambda: gym.make("contour_gym/Circle-v0") for _ in range(2)])
+    venv = gym.vector.AsyncVectorEnv([lambda: gym.make("contour_gym/Circle-v1") for _ in range(2)])
     try:
         obs, _ = venv.reset(seed=0)
         obs, r, term, trunc, _ = venv.step(np.zeros((2, 5), np.float32))
@@ -228,7 +237,7 @@ def test_pickle_round_trip_and_async_vector_env():
 
 
 def test_rgb_array_render_and_record_video(tmp_path):
-    env = gym.make("contour_gym/Circle-v0", render_mode="rgb_array")
+    env = gym.make("contour_gym/Circle-v1", render_mode="rgb_array")
     env.reset(seed=0)
     for _ in range(30):
         env.step(np.zeros(5, np.float32))
@@ -236,7 +245,7 @@ def test_rgb_array_render_and_record_video(tmp_path):
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
     assert frame.std() > 5  # something is drawn
     pytest.importorskip("moviepy")
-    rec = gym.wrappers.RecordVideo(gym.make("contour_gym/Circle-v0", render_mode="rgb_array", revolutions=0.2),
+    rec = gym.wrappers.RecordVideo(gym.make("contour_gym/Circle-v1", render_mode="rgb_array", revolutions=0.2),
                                    str(tmp_path), episode_trigger=lambda e: True, disable_logger=True)
     rec.reset(seed=0)
     done = False
@@ -307,7 +316,7 @@ def test_reset_info_carries_the_feasibility(env_id):
     assert isinstance(peak, list) and len(peak) == 2 and all(isinstance(v, float) and v > 0 for v in peak)
     assert isinstance(ok, bool)
     s = env.unwrapped.task.scenarios[0]
-    stride = 10 if "Randomized" in env_id else 1  # Randomized-v0 screens its draws at 1 kHz
+    stride = 10 if "Randomized" in env_id else 1  # Randomized-v1 screens its draws at 1 kHz
     assert peak == feasibility(s.contour, s.feed, s.plant, stride=stride)["peak_feedforward_v"]
     venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
     _, vinfo = venv.reset(seed=3)
@@ -318,10 +327,10 @@ def test_reset_info_carries_the_feasibility(env_id):
 def test_default_plant_is_the_bench_preset():
     from contour_gym.config import bench_plant
 
-    for env_id in ("contour_gym/Contouring-v0", "contour_gym/Circle-v0", "contour_gym/PaperSuite-v0"):
+    for env_id in ("contour_gym/Contouring-v1", "contour_gym/Circle-v1", "contour_gym/PaperSuite-v1"):
         assert gym.make(env_id).reset(seed=0)[1]["plant"] == bench_plant().as_dict(), env_id
     assert ContouringEnv(plant="lab").reset(seed=0)[1]["plant"] == contour_gym.config.lab_plant().as_dict()
-    assert "bench" in ContouringEnv.__doc__ and "Randomized-v0 draws" in ContouringEnv.__doc__
+    assert "bench" in ContouringEnv.__doc__ and "Randomized-v1 draws" in ContouringEnv.__doc__
     with pytest.raises(ValueError, match="plant"):
         ContouringEnv(suite="randomized", plant="bench")
 
@@ -340,7 +349,7 @@ def test_randomized_never_hands_out_an_infeasible_scenario():
         assert s.feasibility == feasibility(s.contour, s.feed, s.plant, 0.9 * 0.999, stride=10)  # the 1 kHz screen
         assert feasibility(s.contour, s.feed, s.plant)["feasible"]  # and at 10 kHz, the kernel's rate
     assert len(tried) > 150  # some draws were infeasible and were redrawn
-    env = gym.make("contour_gym/Randomized-v0")
+    env = gym.make("contour_gym/Randomized-v1")
     for seed in range(20):
         assert env.reset(seed=seed)[1]["feasible"] is True
 

@@ -115,7 +115,7 @@ def test_finer_sampling_changes_the_peak_little():
 
 
 def test_the_1_khz_screen_is_within_a_tenth_of_a_percent_on_every_suite_case():
-    """Randomized-v0 screens its draws on a 1 kHz grid (stride 10): never above the 10 kHz peak
+    """Randomized-v1 screens its draws on a 1 kHz grid (stride 10): never above the 10 kHz peak
     (a subset of its samples), and within 0.1 % of it on every case of the suites."""
     for _, contour, feed in _cases():
         fine = peak_feedforward(contour, feed, bench_plant())

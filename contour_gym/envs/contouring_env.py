@@ -30,16 +30,22 @@ class ContouringEnv(gym.Env):
     ## Action Space
 
     `Box(-1, 1, (n,), float32)`, one entry per tuned gain (`tuned_gains`, default all five
-    for MF-ISMC), log-scaled around the paper's value: gain = paper * span ** action, with
-    span = `gain_span` (default 4). The zero action is exactly the paper's gains.
+    for MF-ISMC), log-scaled around the zero action's gains (the paper's by default, or
+    those of `controller=` given as a dict): gain = centre * span ** action, with span =
+    `gain_span` (default 8). The zero action is exactly the centre's gains. The gains
+    follow the action at the reward's rate limit (see Rewards). Why 8: on the bench, the
+    fixed-gain tuner's optimum under this reward lies outside v0's x[1/4, 4] box (gamma
+    and a) and inside x[1/8, 8]; kappa and mu sit near the lower end, where the objective
+    is flat to 0.2 % (`contour_gym/shipped/tuned_gains.json`), so an agent centred on the
+    paper's gains can reach it.
 
-    | entry | gain | paper value | range (span 4) |
+    | entry | gain | paper value | range (span 8) |
     |-------|------|-------------|----------------|
-    | gamma | cross-coupling gain | 20 | [5, 80] |
-    | a | error pole (1/s) | 20 | [5, 80] |
-    | b | integral pole (1/s) | 20 | [5, 80] |
-    | kappa | switching gain | 4 | [1, 16] |
-    | mu | boundary layer (mm/s) | 0.125 | [0.03125, 0.5] |
+    | gamma | cross-coupling gain | 20 | [2.5, 160] |
+    | a | error pole (1/s) | 20 | [2.5, 160] |
+    | b | integral pole (1/s) | 20 | [2.5, 160] |
+    | kappa | switching gain | 4 | [0.5, 32] |
+    | mu | boundary layer (mm/s) | 0.125 | [0.015625, 1] |
 
     Out-of-range actions are clipped; a non-finite action raises ValueError.
 
@@ -63,12 +69,28 @@ class ContouringEnv(gym.Env):
 
     ## Rewards
 
-    Per step, over the samples of the window just run (the start ramp included):
-    `-(mean eps*) / 10 um - 0.1 (RMS axis error) / 0.1 mm - 0.01 (total variation of u per
-    sample) / 1 V`; scales and weights in `RewardConfig` (`reward=`, or
-    `tracking_weight`, `chatter_weight`, `divergence_penalty`). eps* is the exact contour
-    error of the measured position, never the CEE's, so fooling the estimator earns nothing.
-    A diverging stage gets `-divergence_penalty` (default 100) once.
+    Per step, minus the cost of the window just run (the start ramp included), every term
+    in units of 10 um of mean contour error (`envs.reward`, where each default's reasoning
+    is written out):
+
+    | term | default price |
+    |------|---------------|
+    | mean eps* | 1 per 10 um |
+    | RMS axis tracking error | 0.1 per 0.1 mm |
+    | chatter, mean abs(du) per axis-sample | 0.2 per V |
+    | share of axis-samples at the rail abs(u) = u_max | 2 per unit share |
+    | lag: RMS abs(r - p) beyond 0.1 mm | 1 per 20 um |
+    | gain change, sum of abs(change of ln gain) | 0.5 per 0.1 |
+
+    clipped at `step_cost_max` (20) per step. Each gain moves at most `gain_rate_limit`
+    (0.1, about 10 %) in ln(gain) per decision toward the action: the action is where the
+    gains head, the observation's last-action entries are where they are. A stage that
+    diverges is charged `step_cost_max` for every step its episode had left, this one
+    included, plus one, so crashing never returns more than finishing. Weights, scales and
+    limits: `reward=` (a `RewardConfig` or a dict of its fields), or `tracking_weight`,
+    `chatter_weight`. eps* is the exact contour error of the measured position, never the
+    CEE's, so fooling the estimator earns nothing. Each step's info carries the window's
+    figures (`window_*`, `gain_change`); `RewardConfig.terms(info)` splits the cost.
 
     ## Starting State
 
@@ -78,17 +100,17 @@ class ContouringEnv(gym.Env):
     the contour, the feed, the plant's physical parameters, the gains and the episode length,
     and the scenario's feasibility (`contour_gym.feasibility`): `peak_feedforward_v`, the
     worst-case drive voltage per axis (V) the true plant needs to follow the reference
-    exactly (ramp included; Randomized-v0 screens on a 1 kHz grid, within 0.1 % of the
+    exactly (ramp included; Randomized-v1 screens on a 1 kHz grid, within 0.1 % of the
     10 kHz peak), and `feasible`, True when that stays within 90 % of `u_max` on both axes.
 
     The plant defaults to the calibrated bench preset (`config.bench_plant()`: the lab
     plant's mismatch, delay, filtered velocity and encoder noise plus the bench effects of
     `config.BENCH_EFFECTS`, such as the drive's current loop, the table's structural mode,
     the CEE's board delay and friction and force ripple, at their calibrated values
-    `config.BENCH_CALIBRATION`). Scenarios per id: Contouring-v0 and Circle-v0 run a circle (radius 10
-    mm), Astroid-v0 the astroid (A = 40 mm), each on the given plant; PaperSuite-v0 draws
+    `config.BENCH_CALIBRATION`). Scenarios per id: Contouring-v1 and Circle-v1 run a circle (radius 10
+    mm), Astroid-v1 the astroid (A = 40 mm), each on the given plant; PaperSuite-v1 draws
     one of the paper's 13 cases (R_pi, R_2pi, the astroid) per reset on the given plant;
-    Randomized-v0 draws per reset a contour (the paper's circles and feedrates, astroids,
+    Randomized-v1 draws per reset a contour (the paper's circles and feedrates, astroids,
     hypocycloids with 3 or 6 cusps, 20-40 mm, 0.5-1 pi rad/s) and a plant around the
     bench preset (k, tau x[0.8, 1.2] per axis, friction levels x[0.7, 1.3], each bench
     effect within its plausible range and [0.5, 1.5] x the bench value; see
@@ -115,13 +137,13 @@ class ContouringEnv(gym.Env):
     | radius, feedrate | 10 mm, 10 pi mm/s | a circle's radius; the contour's top speed (mm/s) |
     | omega | pi | parameter rate (rad/s), instead of feedrate |
     | revolutions | 1 | passes after the ramp |
-    | plant | "bench" | "ideal", "lab", "bench" (the calibrated bench preset) or a `PlantConfig`; not with Randomized-v0 |
+    | plant | "bench" | "ideal", "lab", "bench" (the calibrated bench preset) or a `PlantConfig`; not with Randomized-v1 |
     | controller | "mf-ismc" | "mf-ismc", "ismc" or "vg-ccc" (or a `ControllerConfig`) |
     | cee | per controller | "newton", "tangent", "koren", "osculating" |
     | decision_period | 0.01 | seconds between actions (whole samples of 0.1 ms) |
     | tuned_gains | all for mf-ismc | subset of gamma, a, b, kappa, mu (gamma only with mf-ismc) |
-    | gain_span | 4 | factor between the paper's gain and an end of the action range |
-    | reward, tracking_weight, chatter_weight, divergence_penalty | see Rewards | |
+    | gain_span | 8 | factor between the centre's gain and an end of the action range |
+    | reward, tracking_weight, chatter_weight | see Rewards | |
     | preview | 2 | reference preview points in the observation |
     | render_mode | None | "rgb_array" or "human" |
 
@@ -134,10 +156,14 @@ class ContouringEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial version. Revised in place before any release of results on it: the default
-      plant is the calibrated bench preset (it was lab), `info["metrics"]` gains the true-position
-      and smoothness metrics, reset info the peak feedforward. The objective issue moves the ids
-      to v1 with its reward change.
+    * v1: the reward prices chatter, saturation and lag beyond a tolerance; the gains are
+      rate-limited in log-gain space and their change costs; a crash is charged every step it
+      had left (v0 charged 100 once, so crashing could pay). The action box widens from
+      x[1/4, 4] to x[1/8, 8]. The dynamics are those of the calibrated bench (v0's were
+      revised in place to it). `divergence_penalty` is gone (see `step_cost_max`).
+    * v0: initial version, revised in place before any results were released on it: the
+      default plant became the calibrated bench preset (it was lab), `info["metrics"]` gained
+      the true-position and smoothness metrics, reset info the peak feedforward.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}

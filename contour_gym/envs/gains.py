@@ -1,7 +1,8 @@
 """The action: one entry in [-1, 1] per tuned gain, log-scaled around the paper's value.
 
-gain = paper_value * span ** action, so action 0 is exactly the paper's gain and the
-ends of the box are paper_value / span and paper_value * span (span = 4 by default).
+gain = centre * span ** action, so action 0 is exactly the centre's gain (the paper's,
+unless the env's controller names others) and the ends of the box are centre / span and
+centre * span (span = DEFAULT_SPAN, 8).
 Gains apply to both axes alike. Units: gamma (-), a and b (1/s), kappa (-), mu (mm/s).
 """
 import math
@@ -22,12 +23,14 @@ GAIN_COLUMNS: Dict[str, Tuple[int, ...]] = {
     "mu": (K.C_MU, K.C_MU + 1),
 }
 GAIN_NAMES = tuple(PAPER_GAINS)
+#: the action box's factor each way from the centre gains (see ContouringEnv's card)
+DEFAULT_SPAN = 8.0
 
 
 class GainMap:
     """Maps actions to gains for the tuned subset of GAIN_NAMES, and writes them into C rows."""
 
-    def __init__(self, tuned: Sequence[str], span: float = 4.0, paper: Dict[str, float] = None) -> None:
+    def __init__(self, tuned: Sequence[str], span: float = DEFAULT_SPAN, paper: Dict[str, float] = None) -> None:
         tuned = tuple(tuned)
         if len(tuned) == 0:
             raise ValueError("tuned_gains = () must name at least one of " + ", ".join(GAIN_NAMES))

@@ -5,7 +5,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Union
 from .. import contours
 from ..config import CEES, CONTROLLERS, ControllerConfig, FeedConfig, PlantConfig, plant_preset
 from ..validation import check_choice, check_range
-from .gains import GAIN_NAMES
+from .gains import DEFAULT_SPAN, GAIN_NAMES
 from .suites import FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases
 from .task import ContouringTask, RewardConfig
 
@@ -66,13 +66,16 @@ def make_reward(reward: Union[None, RewardConfig, Mapping], weights: Dict[str, A
         base = reward.__dict__.copy()
     elif reward is None:
         base = {}
-    else:
+    elif isinstance(reward, Mapping):
         base = dict(reward)
+    else:
+        raise ValueError(f"reward = {reward!r} must be None, a RewardConfig or a dict of its fields "
+                         f"({', '.join(RewardConfig.field_names())})")
     base.update({k: v for k, v in weights.items() if v is not None})
-    try:
-        return RewardConfig(**base)
-    except TypeError as exc:
-        raise ValueError(f"reward = {base!r}: {exc}") from None
+    unknown = sorted(set(base) - set(RewardConfig.field_names()))
+    if unknown:
+        raise ValueError(f"reward field {unknown[0]!r} is not one of {', '.join(RewardConfig.field_names())}")
+    return RewardConfig(**base)
 
 
 def default_tuned(controller: ControllerConfig) -> Sequence[str]:
@@ -93,11 +96,10 @@ def build_task(
     cee: Optional[str] = None,
     decision_period: float = 0.01,
     tuned_gains: Optional[Sequence[str]] = None,
-    gain_span: float = 4.0,
+    gain_span: float = DEFAULT_SPAN,
     reward: Union[None, RewardConfig, Mapping] = None,
     tracking_weight: Optional[float] = None,
     chatter_weight: Optional[float] = None,
-    divergence_penalty: Optional[float] = None,
     preview: int = 2,
     log_every: int = 0,
 ) -> ContouringTask:
@@ -129,7 +131,6 @@ def build_task(
     return ContouringTask(
         num_stages, draw, ctrl, tuple(tuned_gains) if tuned_gains is not None else default_tuned(ctrl),
         decision_period=decision_period,
-        reward=make_reward(reward, {"tracking_weight": tracking_weight, "chatter_weight": chatter_weight,
-                                    "divergence_penalty": divergence_penalty}),
+        reward=make_reward(reward, {"tracking_weight": tracking_weight, "chatter_weight": chatter_weight}),
         n_preview=preview, gain_span=gain_span, log_every=log_every,
     )

@@ -5,7 +5,6 @@ Task on top of it, shared by the single env (one stage) and the vector env (many
 both step through exactly the same code.
 """
 import math
-from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
@@ -17,31 +16,11 @@ from ..kernels.observe import N_BASE, observe
 from ..metrics import metrics_from_accumulators
 from ..simulate import Batch, StageSpec
 from ..validation import check_range
-from .gains import GAIN_NAMES, GainMap
+from .gains import DEFAULT_SPAN, GAIN_NAMES, GainMap
+from .reward import RewardConfig
 from .suites import Draw, Scenario, with_feasibility
 
 PARKED = -1.0  # a status the kernel skips: a stage reset in this step does not advance
-
-
-@dataclass(frozen=True)
-class RewardConfig:
-    """reward = -(mean eps* over the window) / contour_scale
-                - tracking_weight * (RMS axis error over the window) / tracking_scale
-                - chatter_weight * (total variation of u per sample) / chatter_scale,
-    and -divergence_penalty (once, terminating) when the stage diverges. mm, V."""
-
-    contour_scale: float = 0.01  # mm (10 um)
-    tracking_weight: float = 0.1
-    tracking_scale: float = 0.1  # mm
-    chatter_weight: float = 0.01
-    chatter_scale: float = 1.0  # V per sample
-    divergence_penalty: float = 100.0
-
-    def __post_init__(self) -> None:
-        for name in ("contour_scale", "tracking_scale", "chatter_scale"):
-            check_range(name, getattr(self, name), 0.0, 1e6, low_open=True)
-        for name in ("tracking_weight", "chatter_weight", "divergence_penalty"):
-            check_range(name, getattr(self, name), 0.0, 1e6)
 
 
 def observation_names(tuned: Sequence[str], n_preview: int) -> List[str]:
@@ -59,7 +38,7 @@ class ContouringTask:
 
     def __init__(self, num_stages: int, draw: Union[Draw, Sequence[Draw]], controller: ControllerConfig, tuned_gains: Sequence[str],
                  decision_period: float = 0.01, reward: RewardConfig = RewardConfig(), n_preview: int = 2,
-                 gain_span: float = 4.0, log_every: int = 0) -> None:
+                 gain_span: float = DEFAULT_SPAN, log_every: int = 0) -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
         self.samples_per_step = int(round(decision_period / K.TAU_S))
         if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
@@ -83,9 +62,11 @@ class ContouringTask:
         self.obs_names = observation_names(self.gain_map.tuned, self.n_preview)
         self.obs_dim = len(self.obs_names)
         self._tuned_gain_index = np.array([GAIN_NAMES.index(g) for g in self.gain_map.tuned], dtype=np.int64)
-        r = reward
-        self._reward_cfg = np.array([r.contour_scale, r.tracking_weight, r.tracking_scale, r.chatter_weight,
-                                     r.chatter_scale, r.divergence_penalty])
+        self._reward_cfg = reward.row()
+        self._episode_steps = np.ones(num_stages, dtype=np.int64)
+        # the gain-rate limit in action units: ln(gain) moves by log_span per unit of action
+        self._max_move = reward.gain_rate_limit / self.gain_map.log_span
+        self._gain_change = np.zeros(num_stages)
         self._reward = np.zeros(num_stages)
         self._terminated = np.zeros(num_stages, dtype=bool)
         self._truncated = np.zeros(num_stages, dtype=bool)
@@ -122,6 +103,7 @@ class ContouringTask:
         self.batch.set_stage(index, self._spec(scenario, noise_seed))
         self.last_action[index] = 0.0
         self.steps[index] = 0
+        self._episode_steps[index] = self.episode_steps(index)
         self.logs[index] = []
         self._observe()
         return self.reset_info(index)
@@ -165,7 +147,7 @@ class ContouringTask:
         batch = self.batch
         gm = self.gain_map
         if not before_step(a, self._all_active if active is None else active, self.last_action, batch.C, batch.A,
-                           gm.columns, gm.column_source, gm.base, gm.log_span):
+                           gm.columns, gm.column_source, gm.base, gm.log_span, self._max_move, self._gain_change):
             raise ValueError(f"action = {np.asarray(actions)!r} must be finite; the allowed range is [-1, 1]")
         if active is not None and not active.all():
             status = batch.S[:, K.S_STATUS].copy()
@@ -178,7 +160,8 @@ class ContouringTask:
                 self.logs[i].append(log[i][np.isfinite(log[i, :, K.LOG_T])])
         self.steps += 1 if active is None else active
         reward, terminated, truncated = self._reward, self._terminated, self._truncated
-        after_step(batch.S, batch.A, self._reward_cfg, reward, terminated, truncated)
+        after_step(batch.S, batch.A, self._reward_cfg, self._gain_change, self.steps, self._episode_steps, reward,
+                   terminated, truncated)
         self._observe()
         return reward, terminated, truncated
 
@@ -188,17 +171,25 @@ class ContouringTask:
                 self._tuned_gain_index, self.obs)
 
     # ------------------------------------------------------------------ reporting
-    def window_info(self, index: int) -> Dict[str, float]:
-        A = self.batch.A[index]
-        count = max(A[K.A_WIN_COUNT], 1.0)
+    def window_arrays(self) -> Dict[str, np.ndarray]:
+        """Every stage's figures of the last window (mm, V; the reward's inputs), as arrays."""
+        A = self.batch.A
+        count = np.maximum(A[:, K.A_WIN_COUNT], 1.0)
         return {
-            "window_contour_error_ave": float(A[K.A_WIN_ESTAR_SUM] / count),
-            "window_contour_error_max": float(A[K.A_WIN_ESTAR_MAX]),
-            "window_estimation_error_max": float(A[K.A_WIN_DELTA_MAX]),
-            "window_tracking_rms": float(math.sqrt(A[K.A_WIN_TRK_SQ] / (2.0 * count))),
-            "window_effort": float(A[K.A_WIN_ABSU_SUM] / (2.0 * count)),
-            "window_chatter": float(A[K.A_WIN_TV_U] / count),
+            "window_contour_error_ave": A[:, K.A_WIN_ESTAR_SUM] / count,
+            "window_contour_error_max": A[:, K.A_WIN_ESTAR_MAX].copy(),
+            "window_estimation_error_max": A[:, K.A_WIN_DELTA_MAX].copy(),
+            "window_tracking_rms": np.sqrt(A[:, K.A_WIN_TRK_SQ] / (2.0 * count)),
+            "window_effort": A[:, K.A_WIN_ABSU_SUM] / (2.0 * count),
+            "window_chatter": A[:, K.A_WIN_TV_U] / (2.0 * count),  # mean |du| per axis-sample (V)
+            "window_saturation_fraction": A[:, K.A_WIN_SAT] / (2.0 * count),
+            "window_lag_rms": np.sqrt(A[:, K.A_WIN_TRK_SQ] / count),  # RMS of |r - p| (mm)
+            "gain_change": self._gain_change.copy(),  # sum of |change of ln gain| this decision
         }
+
+    def window_info(self, index: int) -> Dict[str, float]:
+        """Stage ``index``'s figures of the last window (window_arrays), as floats."""
+        return {k: float(v[index]) for k, v in self.window_arrays().items()}
 
     def run_metrics(self, index: int) -> Dict[str, float]:
         """The whole run's metrics (mm, V), as the core computes them (metrics.py)."""

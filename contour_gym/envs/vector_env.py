@@ -25,7 +25,7 @@ _VECTOR_INTRO = """
     dicts of arrays with Gymnasium's "_key" masks; ``info["metrics"]`` holds the run metrics
     of the stages whose episode ended in this step. Spaces are the single env's, batched.
     Rendering ("rgb_array") returns one frame per stage. The plant defaults to the calibrated
-    bench preset; Randomized-v0 draws each stage's plant around it (see Starting State).
+    bench preset; Randomized-v1 draws each stage's plant around it (see Starting State).
 
     """
 
@@ -95,17 +95,7 @@ class ContouringVectorEnv(VectorEnv):
 
     def _step_infos(self, active: np.ndarray, terminated: np.ndarray, done: np.ndarray) -> Dict:
         task = self.task
-        A = task.batch.A
-        count = np.maximum(A[:, K.A_WIN_COUNT], 1.0)
-        info: Dict[str, Any] = {
-            "window_contour_error_ave": A[:, K.A_WIN_ESTAR_SUM] / count,
-            "window_contour_error_max": A[:, K.A_WIN_ESTAR_MAX].copy(),
-            "window_estimation_error_max": A[:, K.A_WIN_DELTA_MAX].copy(),
-            "window_tracking_rms": np.sqrt(A[:, K.A_WIN_TRK_SQ] / (2.0 * count)),
-            "window_effort": A[:, K.A_WIN_ABSU_SUM] / (2.0 * count),
-            "window_chatter": A[:, K.A_WIN_TV_U] / count,
-            "diverged": terminated.copy(),
-        }
+        info: Dict[str, Any] = dict(task.window_arrays(), diverged=terminated.copy())
         for key in list(info):
             info["_" + key] = active.copy()
         C = task.batch.C

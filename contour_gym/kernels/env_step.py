@@ -1,29 +1,42 @@
 """The environments' per-step bookkeeping, jitted: one call before the loop, one after.
 
 Python-level numpy on arrays of one or a few rows costs microseconds per operation;
-the env's step budget is about 100 us, so the action-to-gains map and the reward live
-here. The formulas are those of envs/gains.py and envs/task.py (RewardConfig).
+the env's step budget is about 100 us, so the action-to-gains map, the gain-rate limit
+and the reward live here. The formulas are those of envs/gains.py and envs/reward.py
+(RewardConfig, and reward_terms, its plain-Python twin).
 """
 import numpy as np
 from numba import njit
 
-from .layout import (A_WIN_COUNT, A_WIN_ESTAR_SUM, A_WIN_TRK_SQ, A_WIN_TV_U, S_M, S_M_END, S_STATUS,
+from .layout import (A_WIN_COUNT, A_WIN_ESTAR_SUM, A_WIN_SAT, A_WIN_TRK_SQ, A_WIN_TV_U, S_M, S_M_END, S_STATUS,
                      STATUS_RUNNING, WINDOW_COLUMNS)
 
+# the reward row (envs/reward.RewardConfig.row)
 R_CONTOUR_SCALE = 0
 R_TRACK_WEIGHT = 1
 R_TRACK_SCALE = 2
 R_CHATTER_WEIGHT = 3
 R_CHATTER_SCALE = 4
-R_PENALTY = 5
+R_SAT_WEIGHT = 5
+R_LAG_TOLERANCE = 6
+R_LAG_WEIGHT = 7
+R_LAG_SCALE = 8
+R_RATE_WEIGHT = 9
+R_RATE_SCALE = 10
+R_STEP_COST_MAX = 11
+NR = 12
 
 _WINDOW = np.array(WINDOW_COLUMNS, dtype=np.int64)
 
 
 @njit(cache=True)
-def before_step(actions, active, last_action, C, A, gain_cols, gain_src, gain_base, log_span):
-    """Clip the actions into last_action (inactive rows keep theirs), write the gains into C,
-    zero the window accumulators. Returns False if an action is not finite (nothing changed)."""
+def before_step(actions, active, last_action, C, A, gain_cols, gain_src, gain_base, log_span, max_move,
+                gain_change):
+    """Clip the actions, move each active row's gains toward them by at most ``max_move``
+    (action units per decision: the gain-rate limit over log(span)), write the gains into C,
+    zero the window accumulators. gain_change[b] gets the sum over tuned gains of
+    |change of log gain| this decision (0 for an inactive row). Returns False if an action is
+    not finite (nothing changed)."""
     B, n = actions.shape
     for b in range(B):
         for j in range(n):
@@ -31,10 +44,16 @@ def before_step(actions, active, last_action, C, A, gain_cols, gain_src, gain_ba
             if not (x - x == 0.0):
                 return False
     for b in range(B):
+        moved = 0.0
         if active[b]:
             for j in range(n):
                 x = actions[b, j]
-                last_action[b, j] = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+                x = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+                step = x - last_action[b, j]
+                step = -max_move if step < -max_move else (max_move if step > max_move else step)
+                last_action[b, j] += step
+                moved += abs(step)
+        gain_change[b] = moved * log_span
         for c in range(gain_cols.shape[0]):
             j = gain_src[c]
             C[b, gain_cols[c]] = gain_base[j] * np.exp(log_span * last_action[b, j])
@@ -44,17 +63,33 @@ def before_step(actions, active, last_action, C, A, gain_cols, gain_src, gain_ba
 
 
 @njit(cache=True)
-def after_step(S, A, reward_cfg, reward, terminated, truncated):
-    """Reward, terminated and truncated of every stage from its window accumulators."""
+def step_cost(A, gain_change, cfg):
+    """One row's cost of a finished window (positive), clipped to the worst per-step cost."""
+    count = max(A[A_WIN_COUNT], 1.0)
+    cost = (A[A_WIN_ESTAR_SUM] / count) / cfg[R_CONTOUR_SCALE]
+    cost += cfg[R_TRACK_WEIGHT] * np.sqrt(A[A_WIN_TRK_SQ] / (2.0 * count)) / cfg[R_TRACK_SCALE]
+    cost += cfg[R_CHATTER_WEIGHT] * (A[A_WIN_TV_U] / (2.0 * count)) / cfg[R_CHATTER_SCALE]
+    cost += cfg[R_SAT_WEIGHT] * A[A_WIN_SAT] / (2.0 * count)
+    lag = np.sqrt(A[A_WIN_TRK_SQ] / count)
+    cost += cfg[R_LAG_WEIGHT] * max(lag - cfg[R_LAG_TOLERANCE], 0.0) / cfg[R_LAG_SCALE]
+    cost += cfg[R_RATE_WEIGHT] * gain_change / cfg[R_RATE_SCALE]
+    return min(cost, cfg[R_STEP_COST_MAX])
+
+
+@njit(cache=True)
+def after_step(S, A, cfg, gain_change, steps_taken, episode_steps, reward, terminated, truncated):
+    """Reward, terminated and truncated of every stage from its window accumulators.
+
+    A stage that stopped (diverged or non-finite) in its step n of N (steps_taken,
+    episode_steps) is charged the worst per-step cost for its N - n + 1 steps left, this
+    one included, plus one: every step of a finishing continuation costs at most that, so
+    none returns less."""
     for b in range(S.shape[0]):
         term = S[b, S_STATUS] != STATUS_RUNNING
         terminated[b] = term
         truncated[b] = (not term) and S[b, S_M] >= S[b, S_M_END]
         if term:
-            reward[b] = -reward_cfg[R_PENALTY]
-            continue
-        count = max(A[b, A_WIN_COUNT], 1.0)
-        r = -(A[b, A_WIN_ESTAR_SUM] / count) / reward_cfg[R_CONTOUR_SCALE]
-        r -= reward_cfg[R_TRACK_WEIGHT] * np.sqrt(A[b, A_WIN_TRK_SQ] / (2.0 * count)) / reward_cfg[R_TRACK_SCALE]
-        r -= reward_cfg[R_CHATTER_WEIGHT] * (A[b, A_WIN_TV_U] / count) / reward_cfg[R_CHATTER_SCALE]
-        reward[b] = max(r, -reward_cfg[R_PENALTY])
+            left = max(episode_steps[b] - steps_taken[b] + 1, 1)
+            reward[b] = -cfg[R_STEP_COST_MAX] * (left + 1.0)
+        else:
+            reward[b] = -step_cost(A[b], gain_change[b], cfg)

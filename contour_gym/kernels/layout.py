@@ -149,9 +149,10 @@ A_ESTAR_TRUE_MAX = 19
 A_TRK_TRUE_SQ = 20  # sum over both axes of the squared true tracking error r - p_table (mm^2)
 A_SAT_COUNT = 21  # axis-samples with the command at the rail |u| = u_max
 A_UPEAK = 22  # largest |u| (V)
-NA = 23
+A_WIN_SAT = 23  # the window's axis-samples with the command at the rail |u| = u_max
+NA = 24
 WINDOW_COLUMNS = (A_WIN_ESTAR_MAX, A_WIN_DELTA_MAX, A_WIN_COUNT, A_WIN_ESTAR_SUM, A_WIN_TRK_SQ, A_WIN_ABSU_SUM,
-                  A_WIN_TV_U)
+                  A_WIN_TV_U, A_WIN_SAT)
 
 # ---- log L
 LOG_T = 0

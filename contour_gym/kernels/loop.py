@@ -265,6 +265,8 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             A[A_WIN_TRK_SQ] += trk_x + trk_y
             A[A_WIN_ABSU_SUM] += absu
             A[A_WIN_TV_U] += tv
+            sat = (1.0 if abs(u_new_0) >= umax else 0.0) + (1.0 if abs(u_new_1) >= umax else 0.0)
+            A[A_WIN_SAT] += sat
             if t >= F[F_RAMP]:
                 A[A_COUNT] += 1.0
                 A[A_ESTAR_SUM] += estar
@@ -283,10 +285,7 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 tx = rx - S[S_TABLE]
                 ty = ry - S[S_TABLE + 1]
                 A[A_TRK_TRUE_SQ] += tx * tx + ty * ty
-                if abs(u_new_0) >= umax:
-                    A[A_SAT_COUNT] += 1.0
-                if abs(u_new_1) >= umax:
-                    A[A_SAT_COUNT] += 1.0
+                A[A_SAT_COUNT] += sat
                 A[A_UPEAK] = max(A[A_UPEAK], abs(u_new_0), abs(u_new_1))
         if log_every > 0 and i % log_every == 0 and i // log_every < n_log:
             row = i // log_every

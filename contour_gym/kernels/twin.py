@@ -655,6 +655,7 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             A[K.A_WIN_TRK_SQ] += perr[0] * perr[0] + perr[1] * perr[1]
             A[K.A_WIN_ABSU_SUM] += absu
             A[K.A_WIN_TV_U] += tv
+            A[K.A_WIN_SAT] += sum(1.0 for i in range(2) if abs(u[i]) >= umax)
         if finite and t >= T:  # the run: after the ramp
             A[K.A_COUNT] += 1.0
             A[K.A_ESTAR_SUM] += estar

@@ -5,7 +5,7 @@ A run folder holds:
                           line as typed, the date, the host and the git commit (written once)
     status.json           the steps done, where a resume started, the best evaluation reward
     checkpoints/          model (and replay buffer, VecNormalize statistics) every checkpoint_freq steps
-    best_model.zip        the best model on the held-out evaluation (EvalCallback)
+    best_model.zip        the best model on the validation suite (EvalCallback; the test suite stays unseen)
     model.zip             the final model;  vecnormalize.pkl: its observation statistics
     tb/                   TensorBoard logs
 An interrupted run resumes from its newest readable checkpoint (`--resume DIR`), so at most one
@@ -24,10 +24,13 @@ import re
 import shutil
 import socket
 import subprocess
+import time
 import tomllib
 from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
+
+from contour_gym.envs.suites import validation_cases
 
 HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 ALGOS = ("ppo", "sac", "td3")
@@ -98,6 +101,8 @@ def _build_model(algo: str, env, hp: Dict[str, Any], seed: int, tb_dir: str):
 RUN_FILES = ("config.json", "status.json", "model.zip", "vecnormalize.pkl", "best_model.zip",
              "best_vecnormalize.pkl")
 RUN_DIRS = ("checkpoints", "eval", "tb")
+#: one evaluation episode per case of the validation suite
+N_EVAL = len(validation_cases())
 
 
 def _checkpoints(run_dir: str) -> List[Tuple[int, str]]:
@@ -221,7 +226,7 @@ def _evaluation_callback(eval_env, n_envs: int, eval_freq: int, out: str):
                       f"saturation {100 * means['saturation_fraction']:.2g} %")
             return go_on
 
-    callback = ContourEvalCallback(eval_env, n_eval_episodes=9, eval_freq=max(eval_freq // n_envs, 1),
+    callback = ContourEvalCallback(eval_env, n_eval_episodes=N_EVAL, eval_freq=max(eval_freq // n_envs, 1),
                                    best_model_save_path=out, log_path=os.path.join(out, "eval"), deterministic=True,
                                    callback_on_new_best=_save_best_statistics(out))
     callback._episode_metrics = []
@@ -295,7 +300,8 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timestep
     eval_kwargs = {"plant": "bench"}
     if env_kwargs and "controller" in env_kwargs:  # the same gains behind the zero action
         eval_kwargs["controller"] = env_kwargs["controller"]
-    eval_env = make_vec_env("contour_gym/Contouring-v1", 9, 10_000 + seed, eval_kwargs, suite="heldout")
+    # the validation suite chooses the best model; the test suite (heldout) stays unseen until evaluate
+    eval_env = make_vec_env("contour_gym/Contouring-v1", N_EVAL, 10_000 + seed, eval_kwargs, suite="validation")
 
     summary = {"algo": algo, "env_id": env_id, "timesteps": timesteps, "seed": seed, "n_envs": n_envs,
                "hyperparams": hp, "env_kwargs": env_kwargs, "checkpoint_freq": checkpoint_freq,
@@ -340,6 +346,7 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timestep
         evaluation,
     ])
     remaining = max(timesteps - model.num_timesteps, 0)
+    started = time.perf_counter()
     model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=progress_bar,
                 reset_num_timesteps=not resume, tb_log_name=algo)
     model.save(os.path.join(out, "model"))
@@ -348,6 +355,8 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timestep
     status = {"num_timesteps": int(model.num_timesteps), "timesteps_target": int(timesteps),
               "resumed_from_steps": int(done_steps), "last_evaluation": evaluation.last_metrics,
               "best_mean_reward": None if not np.isfinite(best) else float(best),
+              # wall time of learn() over this run and the runs it resumed (the training budget)
+              "train_minutes": float((status or {}).get("train_minutes", 0.0)) + (time.perf_counter() - started) / 60.0,
               "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
     tmp = os.path.join(out, "status.json.tmp")
     with open(tmp, "w") as fh:

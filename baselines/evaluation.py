@@ -17,14 +17,19 @@ from typing import Dict, List, Sequence
 import numpy as np
 
 from contour_gym.envs.options import build_task
-from contour_gym.envs.suites import heldout_cases, paper_cases
+from contour_gym.envs.options import EVALUATION_CASES
+from contour_gym.envs.suites import paper_cases
 from contour_gym.metrics import report_metrics
 from contour_gym.progress import Progress
 from contour_gym.validation import check_choice
 
 from .policies import NamedPolicy, make_policy
 
-SUITE_PARTS = {"paper": ("paper-cases",), "heldout": ("heldout",), "all": ("paper-cases", "heldout")}
+#: evaluate's suites and the task suites each runs; "heldout" is another name for "test" (the
+#: held-out suite, reported), "validation" is the suite that chooses models
+SUITE_PARTS = {"paper": ("paper-cases",), "test": ("test",), "heldout": ("test",), "validation": ("validation",),
+               "all": ("paper-cases", "test")}
+SUITE_LABELS = {"paper-cases": "paper", "test": "test", "heldout": "test", "validation": "validation"}
 PLANTS = ("ideal", "lab", "bench")
 
 
@@ -32,7 +37,7 @@ PLANTS = ("ideal", "lab", "bench")
 
 def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[int], record: bool = False):
     """Rows {policy, suite, plant, contour, seed, metrics} and, with record, per-stage traces."""
-    n_cases = len(heldout_cases() if suite_part == "heldout" else paper_cases())
+    n_cases = len(EVALUATION_CASES[suite_part]() if suite_part in EVALUATION_CASES else paper_cases())
     n = n_cases * len(seeds)
     task = build_task(num_stages=n, suite=suite_part, plant=plant, controller=named.controller,
                       tuned_gains=named.tuned_gains, log_every=10 if record else 0)
@@ -58,7 +63,7 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
         done |= terminated | truncated
     rows, traces = [], []
     for i in range(n):
-        rows.append({"policy": named.name, "suite": "heldout" if suite_part == "heldout" else "paper",
+        rows.append({"policy": named.name, "suite": SUITE_LABELS[suite_part],
                      "plant": plant, "contour": task.scenarios[i].name, "seed": int(seeds[i // n_cases]),
                      "metrics": dict(report_metrics(task.run_metrics(i)),
                                      gain_rate=float(rate_sum[i] / max(decisions[i], 1.0))),
@@ -87,7 +92,7 @@ def infeasible_warnings(rows: List[Dict]) -> List[str]:
     return lines
 
 
-def evaluate(policies: Sequence[str], suite: str = "heldout", plant: str = "bench", seeds: int = 3,
+def evaluate(policies: Sequence[str], suite: str = "test", plant: str = "bench", seeds: int = 3,
              record: bool = False, show_progress: bool = False):
     """Every policy over every contour of the suite and seeds 0..seeds-1, on a plant preset
     ("bench" by default, "lab" or "ideal"). Prints a warning line (stderr) per infeasible case,

@@ -132,7 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="run policies over a suite of contours and seeds")
     p.add_argument("--policy", nargs="+", default=["reference"],
                    help="reference, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH or pretrained (several allowed)")
-    p.add_argument("--suite", default="heldout", help="paper, heldout or all")
+    p.add_argument("--suite", default="test", help="test (held out; heldout is another name for it), validation "
+                   "(the suite that chooses models), paper, or all (paper and test)")
     p.add_argument("--plant", default="bench",
                    help="bench (the calibrated bench preset, default), lab or ideal")
     p.add_argument("--seeds", type=int, default=3)

@@ -3,14 +3,15 @@ limit for any action sequence, and the exploits it must not pay for."""
 import math
 
 import gymnasium as gym
+
+import contour_gym  # noqa: F401 - registers the ids
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import contour_gym  # noqa: F401 - registers the ids
 from contour_gym.config import ControllerConfig
-from contour_gym.envs import ContouringEnv, RewardConfig
+from contour_gym.envs import ContouringEnv
 from contour_gym.envs.gains import PAPER_GAINS
 from contour_gym.envs.options import build_task
 from contour_gym.kernels import layout as K

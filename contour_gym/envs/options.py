@@ -6,10 +6,12 @@ from .. import contours
 from ..config import CEES, CONTROLLERS, ControllerConfig, FeedConfig, PlantConfig, plant_preset
 from ..validation import check_choice, check_range
 from .gains import DEFAULT_SPAN, GAIN_NAMES
-from .suites import FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases
+from .suites import FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases, validation_cases
 from .task import ContouringTask, RewardConfig
 
-SUITES = ("fixed", "paper", "randomized", "heldout", "paper-cases")
+SUITES = ("fixed", "paper", "randomized", "validation", "test", "heldout", "paper-cases")
+#: the evaluation suites' cases ("heldout" is another name for "test")
+EVALUATION_CASES = {"validation": validation_cases, "test": heldout_cases, "heldout": heldout_cases}
 DEFAULT_SIZES = {"circle": {"radius": 10.0}, "astroid": {"a": 40.0}, "lemniscate": {"a": 30.0},
                  "hypocycloid": {"r": 8.0, "n": 5}}
 
@@ -108,10 +110,10 @@ def build_task(
     check_choice("suite", suite, SUITES)
     revolutions = check_range("revolutions", revolutions, 0.0, 1e3, low_open=True)
     ctrl = make_controller(controller, cee)
-    if suite in ("heldout", "paper-cases"):
+    if suite in EVALUATION_CASES or suite == "paper-cases":
         # an evaluation suite: stage i always runs case i % n of the suite
         plant_cfg = plant_preset("bench" if plant is None else plant)
-        cases = heldout_cases() if suite == "heldout" else paper_cases(revolutions)
+        cases = EVALUATION_CASES[suite]() if suite in EVALUATION_CASES else paper_cases(revolutions)
         draw = [FixedDraw(name, curve, feed, plant_cfg) for name, curve, feed in
                 (cases[i % len(cases)] for i in range(num_stages))]
     elif suite == "randomized":

@@ -21,8 +21,13 @@ draw produces its contours or feedrates):
   range's top]); the other fields (delay, velocity filter, encoder, u_max) are the
   bench's. A scenario whose peak feedforward exceeds 90 % of u_max is redrawn whole (at
   most MAX_REDRAWS times, then RuntimeError), so every draw is feasible.
-- HELDOUT_CASES: a lemniscate, a hypocycloid with 5 cusps, a closed spline through
-  points, and circles at feedrates between the paper's (radius 5 K + 2.5 mm).
+- validation_cases (model choice: the training's evaluation callback, the best-model pick):
+  a lemniscate a = 20 mm, a hypocycloid with 4 cusps, another closed spline, circles of
+  radius 5 K + 1.25 mm at pi and at 1.5 pi rad/s. No training draw and no test case
+  has these contours or feedrates.
+- heldout_cases, the test suite (reported, never used to choose anything): a lemniscate
+  a = 30 mm, a hypocycloid with 5 cusps, a closed spline through points, and circles at
+  feedrates between the paper's (radius 5 K + 2.5 mm).
 """
 import dataclasses
 import math
@@ -216,6 +221,25 @@ class RandomizedDraw:
             f"Randomized draw: no feasible scenario in {self.max_redraws} tries (peak feedforward within "
             f"{self.limit_fraction:g} of u_max on both axes); the worst was {worst.name!r} at "
             f"{worst.feasibility['peak_fraction']:.3g} of u_max = {worst.plant.u_max:g} V")
+
+
+def validation_cases() -> List[Tuple[str, Any, FeedConfig]]:
+    """(name, contour, feed) of the validation suite: disjoint from the training draws and
+    from the test suite (heldout_cases)."""
+    cases = [
+        ("lemniscate a=20", contours.make("lemniscate", a=20.0), FeedConfig(omega=0.75 * math.pi)),
+        ("hypocycloid n=4 r=6", contours.make("hypocycloid", r=6.0, n=4), FeedConfig(omega=0.75 * math.pi)),
+        ("spline", contours.make("spline", points=[[0, 0], [30, 5], [35, 25], [10, 35], [-10, 20]]),
+         FeedConfig(omega=math.pi)),
+    ]
+    for k in (2, 4, 6):
+        radius = 5.0 * k + 1.25
+        cases.append((f"circle r={radius:g} pi", contours.make("circle", radius=radius), FeedConfig(omega=math.pi)))
+    for k in (1, 3):
+        radius = 5.0 * k + 1.25
+        cases.append((f"circle r={radius:g} 1.5pi", contours.make("circle", radius=radius),
+                      FeedConfig(omega=1.5 * math.pi)))
+    return cases
 
 
 def heldout_cases() -> List[Tuple[str, Any, FeedConfig]]:

@@ -4,7 +4,6 @@ The physics lives in the kernel (simulate.Batch); this module is the dm_control-
 Task on top of it, shared by the single env (one stage) and the vector env (many), so
 both step through exactly the same code.
 """
-import math
 from typing import Dict, List, Optional, Sequence, Union
 
 import numpy as np
@@ -12,7 +11,7 @@ import numpy as np
 from ..config import ControllerConfig
 from ..kernels import layout as K
 from ..kernels.env_step import after_step, before_step
-from ..kernels.observe import N_BASE, observe
+from ..kernels.observe import observe
 from ..metrics import metrics_from_accumulators
 from ..simulate import Batch, StageSpec
 from ..validation import check_range

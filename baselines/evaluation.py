@@ -48,10 +48,12 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     log_gains = np.log(task.gain_map.gains(np.zeros_like(task.last_action)))
     rate_sum = np.zeros(n)
     decisions = np.zeros(n)
+    cost = np.zeros(n)  # the env reward's cost (minus the return), summed over decisions
     while not done.all():
         actions, _ = named.policy.predict(task.obs, deterministic=True)
         active = ~done
-        _, terminated, truncated = task.step(np.asarray(actions, dtype=np.float64).reshape(n, -1), active=active)
+        reward, terminated, truncated = task.step(np.asarray(actions, dtype=np.float64).reshape(n, -1), active=active)
+        cost[active] -= reward[active]
         gains = task.gain_map.gains(task.last_action)
         new_log = np.log(gains)
         rate_sum[active] += np.abs(new_log - log_gains)[active].mean(axis=1)
@@ -66,7 +68,8 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
         rows.append({"policy": named.name, "suite": SUITE_LABELS[suite_part],
                      "plant": plant, "contour": task.scenarios[i].name, "seed": int(seeds[i // n_cases]),
                      "metrics": dict(report_metrics(task.run_metrics(i)),
-                                     gain_rate=float(rate_sum[i] / max(decisions[i], 1.0))),
+                                     gain_rate=float(rate_sum[i] / max(decisions[i], 1.0)),
+                                     cost_per_step=float(cost[i] / task.episode_steps(i))),
                      "feasible": reset_infos[i]["feasible"],
                      "peak_feedforward_v": reset_infos[i]["peak_feedforward_v"]})
         if record:
@@ -117,8 +120,9 @@ def evaluate(policies: Sequence[str], suite: str = "test", plant: str = "bench",
     return rows, traces
 
 
-AGGREGATE_KEYS = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um", "tracking_rms_um",
-                  "chatter_v", "saturation_fraction", "u_peak_v", "gain_rate")
+AGGREGATE_KEYS = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um",
+                  "contour_error_true_max_um", "tracking_rms_um", "tracking_rms_true_um", "chatter_v",
+                  "saturation_fraction", "u_peak_v", "gain_rate", "cost_per_step")
 
 
 def policy_aggregates(rows: List[Dict]) -> List[Dict]:
@@ -157,7 +161,7 @@ def summary_table(rows: List[Dict]) -> List[Dict]:
     out = []
     keys = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um", "contour_error_true_max_um",
             "delta_max_um", "delta_ave_um", "tracking_rms_um", "tracking_rms_true_um", "effort_v", "chatter_v",
-            "saturation_fraction", "u_peak_v", "gain_rate")
+            "saturation_fraction", "u_peak_v", "gain_rate", "cost_per_step")
     for policy in dict.fromkeys(r["policy"] for r in rows):
         for contour in dict.fromkeys(r["contour"] for r in rows):
             picked = [r for r in rows if r["policy"] == policy and r["contour"] == contour]

@@ -1,12 +1,28 @@
-"""The issue-4 comparison: trained agents against tuned fixed gains, the paper's gains, VG-CCC and ISMC.
+"""Trained agents against tuned fixed gains, the paper's gains, VG-CCC and ISMC, with rliable.
 
-    python benchmarks/agents_vs_baselines.py --runs RUNS_DIR --tuned TUNED.json --out DIR [--seeds 3]
+    python benchmarks/agents_vs_baselines.py --runs RUNS_DIR --tuned TUNED.json --out DIR
+        [--suite test] [--seeds 3] [--reps 2000] [--results benchmarks/results] [--force]
 
-RUNS_DIR holds `contour-gym train` folders named ALGO_sSEED (e.g. ppo_s0, sac_s2). Every policy
-runs the held-out suite in the bench preset for evaluation seeds 0..seeds-1. An agent's figure
-is its mean over contours and evaluation seeds; the table gives, per algorithm, the mean and
-the spread (standard deviation) over its training seeds; fixed policies give the spread over
-evaluation seeds. Writes DIR/comparison.json and DIR/comparison.md (a table for the README).
+RUNS_DIR holds `contour-gym train` folders named CONFIG_sSEED (e.g. res_sac_s0, cen_ppo_s4):
+the runs of one configuration share CONFIG. Every policy runs the suite (test: held out,
+for the report; validation: for choosing a configuration) on the bench preset for
+evaluation seeds 0..seeds-1.
+
+Per configuration: eps*_ave normalised per case by the tuned gains' mean on that case,
+aggregated over runs (one per training seed; a fixed policy counts its evaluation seeds as
+runs) with rliable: the interquartile mean (IQM) and its 95 % stratified-bootstrap interval,
+and the probability of improvement over the tuned gains, P(eps*_ave < tuned's), with its
+interval. Beside them the means of the acceptability metrics (eps*_max, the true
+position's errors, tracking RMS, chatter, saturation, gain-change rate, the reward's cost
+per step), whether chatter and saturation are no worse than the tuned gains' (a claim of
+"better" needs both), the tracking RMS against the paper's gains', and the budget
+(training minutes on one core, summed over runs; the tuner's trials for configurations
+that start from the tuned gains).
+
+Writes DIR/comparison.json, DIR/comparison.md and DIR/performance_profile.png; with
+--results, each run's summary (config, status, evaluation history; not the model) under
+RESULTS/runs/NAME/ and the table under RESULTS/comparison_SUITE.{json,md}, so the table can
+be rebuilt without the models.
 """
 import argparse
 import glob
@@ -20,21 +36,127 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from baselines.evaluation import evaluate  # noqa: E402
+from baselines.evaluation import AGGREGATE_KEYS, SUITE_PARTS, evaluate, policy_aggregates  # noqa: E402
+from baselines.statistics import error_profiles, interval_estimates, score_matrix  # noqa: E402
 
-KEYS = ("contour_error_ave_um", "contour_error_max_um", "tracking_rms_um")
+FIXED = ("reference", "vg-ccc", "ismc")
+RUN_NAME = re.compile(r"^(?P<config>[a-z0-9_]+?)_s(?P<seed>\d+)$")
 
 
-def per_policy_means(rows):
-    """policy -> seed -> mean over contours of each key."""
-    acc = defaultdict(lambda: defaultdict(list))
-    for r in rows:
-        acc[r["policy"]][r["seed"]].append(r["metrics"])
+def find_runs(runs_dir: str):
+    """{config: [run folder, ...]} of the finished runs (a status.json) named CONFIG_sSEED."""
+    groups = defaultdict(list)
+    for d in sorted(glob.glob(os.path.join(runs_dir, "*"))):
+        m = RUN_NAME.match(os.path.basename(d))
+        if m and os.path.isfile(os.path.join(d, "status.json")) and os.path.isfile(os.path.join(d, "best_model.zip")):
+            groups[m.group("config")].append(d)
+    return dict(groups)
+
+
+def run_summary(run_dir: str):
+    """config, status and the evaluation history of a run (what rebuilds the table)."""
     out = {}
-    for policy, by_seed in acc.items():
-        out[policy] = {seed: {k: float(np.mean([m[k] for m in ms])) for k in KEYS} |
-                       {"diverged": int(sum(m["diverged"] for m in ms))} for seed, ms in by_seed.items()}
+    for name in ("config", "status"):
+        with open(os.path.join(run_dir, f"{name}.json")) as fh:
+            out[name] = json.load(fh)
+    path = os.path.join(run_dir, "eval", "evaluations.npz")
+    if os.path.isfile(path):
+        data = np.load(path)
+        out["evaluations"] = {"timesteps": data["timesteps"].tolist(),
+                              "mean_reward": data["results"].mean(axis=1).tolist()}
     return out
+
+
+def build_table(rows, groups, tuned_info, reps, suite):
+    """The comparison entries and the score matrices behind them."""
+    policy_of = {g: [f"agent:{d}" for d in runs] for g, runs in groups.items()}
+    policy_of.update({"tuned": ["tuned:" + tuned_info["path"]]}, **{f: [f] for f in FIXED})
+    cases = sorted({r["contour"] for r in rows})
+    tuned_policy = policy_of["tuned"][0]
+    scores = {g: score_matrix(rows, pols, "contour_error_ave_um", tuned_policy, cases)[0] for g, pols in policy_of.items()}
+    estimates = interval_estimates(scores, "tuned", reps=reps)
+    means = {a["policy"]: a for a in policy_aggregates(rows)}
+    table = []
+    for g, pols in policy_of.items():
+        entry = {"policy": g, "suite": suite, **estimates[g]}
+        for k in AGGREGATE_KEYS:
+            entry[k] = float(np.mean([means[p][k] for p in pols]))
+        entry["diverged"] = int(sum(means[p]["diverged"] for p in pols))
+        if g in groups:
+            summaries = [run_summary(d) for d in groups[g]]
+            entry["train_minutes"] = float(sum(s["status"].get("train_minutes", float("nan")) for s in summaries))
+            entry["timesteps_mean"] = float(np.mean([s["status"]["num_timesteps"] for s in summaries]))
+            centred_on_tuned = "controller" in (summaries[0]["config"].get("env_kwargs") or {})
+            entry["tuner_trials"] = tuned_info["trials"] if centred_on_tuned else 0
+            entry["algo"] = summaries[0]["config"]["algo"]
+        else:
+            entry["train_minutes"] = 0.0
+            entry["tuner_trials"] = tuned_info["trials"] if g == "tuned" else 0
+        table.append(entry)
+    tuned = next(t for t in table if t["policy"] == "tuned")
+    ref = next(t for t in table if t["policy"] == "reference")
+    for t in table:
+        t["smoothness_no_worse_than_tuned"] = bool(t["chatter_v"] <= tuned["chatter_v"] and
+                                                  t["saturation_fraction"] <= tuned["saturation_fraction"])
+        t["better_than_tuned"] = bool(t["policy"] != "tuned" and t["iqm_high"] < 1.0 and
+                                      t["smoothness_no_worse_than_tuned"])
+        t["tracking_vs_reference_pct"] = 100.0 * (t["tracking_rms_um"] / ref["tracking_rms_um"] - 1.0)
+    return sorted(table, key=lambda t: t["iqm"]), scores
+
+
+def markdown(table, suite, seeds):
+    lines = [f"Suite: {suite}, bench preset, evaluation seeds 0..{seeds - 1}. IQM of eps*_ave / tuned gains' per "
+             "case, 95 % stratified-bootstrap interval; P(better) = probability that a run's eps*_ave on a case is "
+             "below the tuned gains'.", "",
+             "| policy | runs | IQM eps*_ave / tuned [95 % CI] | P(better than tuned) | eps*_ave (um) | eps*_max (um) "
+             "| true eps*_ave / max (um) | tracking RMS (um) | vs paper's tracking | chatter (V) | saturation "
+             "| gain rate | cost/step | smooth as tuned | budget |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for t in table:
+        p = (f"{t['p_improvement']:.2f} [{t['p_improvement_low']:.2f}, {t['p_improvement_high']:.2f}]"
+             if "p_improvement" in t else "-")
+        budget = []
+        if t["tuner_trials"]:
+            budget.append(f"{t['tuner_trials']} tuner trials")
+        if t["train_minutes"]:
+            budget.append(f"{t['train_minutes']:.0f} min training")
+        lines.append(
+            f"| {t['policy']} | {t['runs']} | {t['iqm']:.3f} [{t['iqm_low']:.3f}, {t['iqm_high']:.3f}] | {p} "
+            f"| {t['contour_error_ave_um']:.3f} | {t['contour_error_max_um']:.2f} "
+            f"| {t['contour_error_true_ave_um']:.3f} / {t['contour_error_true_max_um']:.2f} "
+            f"| {t['tracking_rms_um']:.2f} | {t['tracking_vs_reference_pct']:+.0f} % | {t['chatter_v']:.3f} "
+            f"| {100 * t['saturation_fraction']:.2f} % | {t['gain_rate']:.4f} | {t['cost_per_step']:.4f} "
+            f"| {'yes' if t['smoothness_no_worse_than_tuned'] else 'no'} | {', '.join(budget) or '-'} |")
+    return "\n".join(lines)
+
+
+def plot_profiles(scores, path, suite):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+
+    taus = np.geomspace(0.1, 30.0, 120)
+    profiles = error_profiles(scores, taus, reps=500)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for name, (prof, (low, high)) in sorted(profiles.items(), key=lambda kv: -float(np.mean(kv[1][0]))):
+        line, = ax.plot(taus, prof, drawstyle="steps-post", label=f"{name} ({scores[name].shape[0]} runs)")
+        ax.fill_between(taus, low, high, color=line.get_color(), alpha=0.15, step="post")
+    ax.axvline(1.0, color="0.5", lw=0.8, ls="--")
+    ax.set_xscale("log")
+    ax.xaxis.set_major_locator(FixedLocator([0.1, 0.2, 0.5, 1, 2, 5, 10, 20]))
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("tau: eps*_ave / tuned gains' eps*_ave on the same case")
+    ax.set_ylabel("share of (run, case) below tau")
+    ax.set_title(f"Performance profile: {suite} suite, bench, 95 % bootstrap bands", fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def main(argv=None) -> int:
@@ -42,47 +164,50 @@ def main(argv=None) -> int:
     p.add_argument("--runs", required=True)
     p.add_argument("--tuned", required=True)
     p.add_argument("--out", required=True)
+    p.add_argument("--suite", default="test", choices=["test", "validation"])
     p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--reps", type=int, default=2000)
+    p.add_argument("--results", default=None, help="also keep the run summaries and the table here")
+    p.add_argument("--force", action="store_true", help="write into an --out folder that already holds a comparison")
     args = p.parse_args(argv)
-    runs = sorted(d for d in glob.glob(os.path.join(args.runs, "*_s*")) if os.path.isfile(os.path.join(d, "config.json")))
-    policies = [f"agent:{d}" for d in runs] + [f"tuned:{args.tuned}", "reference", "vg-ccc", "ismc"]
-    rows, _ = evaluate(policies, suite="heldout", plant="bench", seeds=args.seeds)
-    means = per_policy_means(rows)
-    groups = defaultdict(list)  # algorithm or fixed policy -> list of per-run (or per-eval-seed) figures
-    for policy, by_seed in means.items():
-        m = re.search(r"/([a-z0-9_]+?)_s(\d+)$", policy)
-        if m:  # an agent: one figure per training run, the mean over evaluation seeds
-            groups[m.group(1)].append({k: float(np.mean([v[k] for v in by_seed.values()])) for k in KEYS} |
-                                      {"diverged": sum(v["diverged"] for v in by_seed.values()), "run": policy})
-        else:
-            name = "tuned" if policy.startswith("tuned:") else policy
-            groups[name] += [dict(v, run=policy) for v in by_seed.values()]
-    table = []
-    for name, items in groups.items():
-        entry = {"policy": name, "n": len(items), "diverged": int(sum(i["diverged"] for i in items))}
-        for k in KEYS:
-            v = np.array([i[k] for i in items])
-            entry[k] = float(v.mean())
-            entry[k + "_std"] = float(v.std(ddof=1)) if len(v) > 1 else 0.0
-        table.append(entry)
-    ref = next(t for t in table if t["policy"] == "reference")
-    tuned = next(t for t in table if t["policy"] == "tuned")
-    for t in table:
-        t["ave_vs_tuned_pct"] = 100.0 * (t["contour_error_ave_um"] / tuned["contour_error_ave_um"] - 1.0)
-        t["tracking_vs_reference_pct"] = 100.0 * (t["tracking_rms_um"] / ref["tracking_rms_um"] - 1.0)
+    if args.seeds < 1 or args.reps < 100:
+        p.error(f"--seeds {args.seeds} must be >= 1 and --reps {args.reps} >= 100")
+    if os.path.isfile(os.path.join(args.out, "comparison.json")) and not args.force:
+        p.error(f"--out {args.out!r} already holds a comparison; give another folder or --force")
+    if not os.path.isfile(args.tuned):
+        p.error(f"--tuned {args.tuned!r} is not a file")
+    groups = find_runs(args.runs)
+    if not groups:
+        p.error(f"--runs {args.runs!r} holds no finished run folders named CONFIG_sSEED")
+    assert args.suite in SUITE_PARTS
+    with open(args.tuned) as fh:
+        tuned_info = dict(json.load(fh), path=args.tuned)
+    policies = [f"agent:{d}" for runs in groups.values() for d in runs] + [f"tuned:{args.tuned}", *FIXED]
+    rows, _ = evaluate(policies, suite=args.suite, plant="bench", seeds=args.seeds, show_progress=True)
+    table, scores = build_table(rows, groups, tuned_info, args.reps, args.suite)
+    text = markdown(table, args.suite, args.seeds)
     os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "comparison.json"), "w") as fh:
-        json.dump({"table": table, "rows": rows, "runs": runs}, fh, indent=1)
-    lines = ["| policy | runs or seeds | eps*_ave (um) | eps*_max (um) | tracking RMS (um) | eps*_ave vs tuned | "
-             "tracking vs reference | diverged |", "|---|---|---|---|---|---|---|---|"]
-    for t in sorted(table, key=lambda t: t["contour_error_ave_um"]):
-        lines.append(f"| {t['policy']} | {t['n']} | {t['contour_error_ave_um']:.2f} +- {t['contour_error_ave_um_std']:.2f} "
-                     f"| {t['contour_error_max_um']:.1f} +- {t['contour_error_max_um_std']:.1f} "
-                     f"| {t['tracking_rms_um']:.1f} +- {t['tracking_rms_um_std']:.1f} | {t['ave_vs_tuned_pct']:+.1f} % "
-                     f"| {t['tracking_vs_reference_pct']:+.1f} % | {t['diverged']} |")
-    text = "\n".join(lines)
-    with open(os.path.join(args.out, "comparison.md"), "w") as fh:
-        fh.write(text + "\n")
+    plot_profiles(scores, os.path.join(args.out, "performance_profile.png"), args.suite)
+    result = {"suite": args.suite, "seeds": args.seeds, "reps": args.reps, "table": table,
+              "scores": {k: v.tolist() for k, v in scores.items()}, "rows": rows,
+              "runs": {g: [os.path.basename(d) for d in runs] for g, runs in groups.items()},
+              "tuned": {k: tuned_info[k] for k in ("gains", "trials") if k in tuned_info}}
+    for name, content in (("comparison.json", json.dumps(result, indent=1)), ("comparison.md", text + "\n")):
+        tmp = os.path.join(args.out, name + ".tmp")
+        with open(tmp, "w") as fh:
+            fh.write(content)
+        os.replace(tmp, os.path.join(args.out, name))
+    if args.results:
+        for runs in groups.values():
+            for d in runs:
+                dest = os.path.join(args.results, "runs", os.path.basename(d))
+                os.makedirs(dest, exist_ok=True)
+                with open(os.path.join(dest, "summary.json"), "w") as fh:
+                    json.dump(run_summary(d), fh, indent=1)
+        with open(os.path.join(args.results, f"comparison_{args.suite}.json"), "w") as fh:
+            json.dump({k: v for k, v in result.items() if k != "rows"}, fh, indent=1)
+        with open(os.path.join(args.results, f"comparison_{args.suite}.md"), "w") as fh:
+            fh.write(text + "\n")
     print(text)
     return 0
 

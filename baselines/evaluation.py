@@ -215,7 +215,8 @@ def print_summary(rows: List[Dict]) -> None:
     print("\nPer policy, mean over contours and seeds (um, V):")
     for a in policy_aggregates(rows):
         print(f"  {a['policy']:14s} eps*_ave {a['contour_error_ave_um']:8.3f} (true {a['contour_error_true_ave_um']:8.3f})  "
-              f"eps*_max {a['contour_error_max_um']:8.2f}  tracking RMS {a['tracking_rms_um']:8.2f}  "
+              f"eps*_max {a['contour_error_max_um']:8.2f} (true {a['contour_error_true_max_um']:8.2f})  "
+              f"tracking RMS {a['tracking_rms_um']:8.2f}  "
               f"chatter {a['chatter_v']:6.3f} V  saturation {100 * a['saturation_fraction']:5.2f} %  "
-              f"gain rate {a['gain_rate']:.3f}  "
+              f"gain rate {a['gain_rate']:.3f}  cost/step {a['cost_per_step']:.4f}  "
               f"diverged {a['diverged']}/{a['runs']}")

@@ -46,3 +46,58 @@ def test_error_profile_is_the_share_of_scores_below_tau():
     assert np.allclose(prof[0], [2 / 8, 3 / 8, 7 / 8])  # 0.125, 0.25 < 0.3; 0.375 < 0.5; all but 1.0 < 1.0
     low, high = prof[1]
     assert np.all(low <= prof[0] + 1e-12) and np.all(prof[0] <= high + 1e-12)
+
+
+def _metrics(e, chatter=0.2, sat=0.0):
+    keys = ("contour_error_max_um", "contour_error_true_ave_um", "contour_error_true_max_um", "tracking_rms_um",
+            "tracking_rms_true_um", "u_peak_v", "gain_rate", "cost_per_step")
+    return dict({k: 1.0 for k in keys}, contour_error_ave_um=e, chatter_v=chatter, saturation_fraction=sat,
+                diverged=0.0)
+
+
+def test_comparison_table_claims_better_only_with_the_interval_below_one_and_smoothness_kept(tmp_path):
+    import json
+    import os
+    import sys
+
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
+    import agents_vs_baselines as cmp
+
+    runs = {}
+    for config in ("calm", "loud"):
+        runs[config] = []
+        for seed in range(5):
+            d = tmp_path / f"{config}_s{seed}"
+            d.mkdir()
+            (d / "config.json").write_text(json.dumps({"algo": "sac", "env_kwargs": {"controller": {}}}))
+            (d / "status.json").write_text(json.dumps({"train_minutes": 2.0, "num_timesteps": 10}))
+            (d / "best_model.zip").write_text("")
+            runs[config].append(str(d))
+    assert cmp.find_runs(str(tmp_path)) == runs
+    rows = []
+    cases = ("c1", "c2", "c3")
+    for seed in range(3):
+        for i, c in enumerate(cases):
+            base = 1.0 + i
+            rows.append({"policy": "tuned:T", "contour": c, "seed": seed, "metrics": _metrics(base * (1 + 0.01 * seed))})
+            for f in cmp.FIXED:
+                rows.append({"policy": f, "contour": c, "seed": seed, "metrics": _metrics(3 * base)})
+            for k, d in enumerate(runs["calm"]):
+                rows.append({"policy": f"agent:{d}", "contour": c, "seed": seed,
+                             "metrics": _metrics(base * (0.7 + 0.02 * k), chatter=0.1)})
+            for k, d in enumerate(runs["loud"]):
+                rows.append({"policy": f"agent:{d}", "contour": c, "seed": seed,
+                             "metrics": _metrics(base * (0.6 + 0.02 * k), chatter=0.5)})
+    table, scores = cmp.build_table(rows, runs, {"path": "T", "trials": 7}, reps=300, suite="test")
+    by = {t["policy"]: t for t in table}
+    assert scores["calm"].shape == (5, 3) and scores["tuned"].shape == (3, 3)
+    assert by["calm"]["iqm"] == pytest.approx(np.mean([0.7 + 0.02 * k for k in range(5)]) / 1.01, rel=1e-9)
+    assert by["calm"]["iqm_high"] < 1.0 and by["calm"]["better_than_tuned"]
+    # less error, but more chatter than the tuned gains: not a claim of better
+    assert by["loud"]["iqm_high"] < 1.0 and not by["loud"]["smoothness_no_worse_than_tuned"]
+    assert not by["loud"]["better_than_tuned"]
+    assert by["calm"]["p_improvement"] == pytest.approx(1.0)
+    assert by["calm"]["train_minutes"] == 10.0 and by["calm"]["tuner_trials"] == 7
+    assert not by["reference"]["better_than_tuned"]
+    text = cmp.markdown(table, "test", 3)
+    assert "| calm | 5 |" in text and "7 tuner trials, 10 min training" in text

@@ -408,3 +408,11 @@ def test_random_bench_plant_is_centred_on_the_bench_within_the_documented_ranges
     # what the draw leaves alone is the bench's
     for field in ("u_max", "dac_bits", "encoder_counts_per_mm", "delay_samples", "velocity_filter_bandwidth"):
         assert all(getattr(p, field) == getattr(bench, field) for p in plants), field
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_the_v0_ids_are_gone_with_a_pointer_to_v1(env_id):
+    old = env_id.replace("-v1", "-v0")
+    assert env_id.endswith("-v1") and old not in gym.registry
+    with pytest.raises(gym.error.DeprecatedEnv, match="-v1"):
+        gym.make(old)

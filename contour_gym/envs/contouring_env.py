@@ -35,9 +35,9 @@ class ContouringEnv(gym.Env):
     `gain_span` (default 8). The zero action is exactly the centre's gains. The gains
     follow the action at the reward's rate limit (see Rewards). Why 8: on the bench, the
     fixed-gain tuner's optimum under this reward lies outside v0's x[1/4, 4] box (gamma
-    and a) and inside x[1/8, 8]; kappa and mu sit near the lower end, where the objective
-    is flat to 0.2 % (`contour_gym/shipped/tuned_gains.json`), so an agent centred on the
-    paper's gains can reach it.
+    and a) and inside x[1/8, 8], but for kappa, which sits at the lower end (0.52), where
+    the objective is flat: kappa 16 times lower gains 0.5 % (`benchmarks/tuned_box_edges.py`),
+    so an agent centred on the paper's gains can reach it.
 
     | entry | gain | paper value | range (span 8) |
     |-------|------|-------------|----------------|

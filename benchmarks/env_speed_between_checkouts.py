@@ -1,0 +1,77 @@
+"""Randomized vector-env speed of this checkout against another revision, interleaved in one run.
+
+    python benchmarks/env_speed_between_checkouts.py --base REV [--repeats 5] [--num-envs 8] [--steps 2000]
+        [--actions random|zero]
+
+Checks REV out into a temporary git worktree, then alternates timed child processes of the
+two checkouts (each imports its own package through PYTHONPATH, warms up, then steps the
+Randomized vector env with uniform random actions, or the zero action, autoresets included,
+and prints env-steps per second). Random actions are what training does, but the two
+versions may end episodes at different rates (a v0 gain jump can crash a stage, and a reset
+costs more than a step); the zero action runs the same episodes on both. Prints each checkout's median and the ratio of the medians. Wall time: other
+work on the machine slows both checkouts alike, since the repeats interleave.
+"""
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+
+CHILD = r"""
+import json, time, numpy as np, gymnasium as gym, contour_gym
+env_id = next(i for i in ("contour_gym/Randomized-v1", "contour_gym/Randomized-v0") if i in gym.registry)
+venv = gym.make_vec(env_id, num_envs={n}, vectorization_mode="vector_entry_point")
+rng = np.random.default_rng(0)
+venv.reset(seed=0)
+shape = (venv.num_envs, venv.single_action_space.shape[0])
+act = (lambda: rng.uniform(-1, 1, shape).astype(np.float32)) if "{actions}" == "random" else (lambda: np.zeros(shape, np.float32))
+for _ in range(300):
+    venv.step(act())
+t = time.perf_counter()
+for _ in range({steps}):
+    venv.step(act())
+print(json.dumps({{"env_id": env_id, "steps_per_s": {steps} * venv.num_envs / (time.perf_counter() - t)}}))
+"""
+
+
+def measure(root: str, n: int, steps: int, actions: str) -> float:
+    env = dict(os.environ, PYTHONPATH=root)
+    out = subprocess.run([sys.executable, "-c", CHILD.format(n=n, steps=steps, actions=actions)], env=env, cwd=root, check=True,
+                         capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])["steps_per_s"]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--base", required=True, help="a git revision to compare with")
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--num-envs", type=int, default=8)
+    p.add_argument("--steps", type=int, default=2000)
+    p.add_argument("--actions", choices=["random", "zero"], default="random")
+    args = p.parse_args(argv)
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with tempfile.TemporaryDirectory() as tmp:
+        base = os.path.join(tmp, "base")
+        subprocess.run(["git", "-C", here, "worktree", "add", "--detach", base, args.base], check=True,
+                       capture_output=True)
+        try:
+            times = {"base": [], "this": []}
+            for r in range(args.repeats):
+                for name, root in (("base", base), ("this", here)):
+                    times[name].append(measure(root, args.num_envs, args.steps, args.actions))
+                    print(f"repeat {r + 1}: {name} {times[name][-1]:,.0f} env-steps/s", file=sys.stderr)
+        finally:
+            subprocess.run(["git", "-C", here, "worktree", "remove", "--force", base], check=True)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    print(f"{args.num_envs} stages, {args.actions} actions, {args.repeats} interleaved repeats, load average at the end "
+          f"{os.getloadavg()[0]:.2f}")
+    print(f"  {args.base}: median {med['base']:,.0f} env-steps/s")
+    print(f"  this checkout: median {med['this']:,.0f} env-steps/s")
+    print(f"  ratio this / base: {med['this'] / med['base']:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -101,6 +101,8 @@ def _build_model(algo: str, env, hp: Dict[str, Any], seed: int, tb_dir: str):
 RUN_FILES = ("config.json", "status.json", "model.zip", "vecnormalize.pkl", "best_model.zip",
              "best_vecnormalize.pkl")
 RUN_DIRS = ("checkpoints", "eval", "tb")
+#: env kwargs that choose the scenario; the evaluation env replaces them by the validation suite
+SCENARIO_KWARGS = ("suite", "contour", "contour_kwargs", "radius", "feedrate", "omega", "revolutions", "plant")
 #: one evaluation episode per case of the validation suite
 N_EVAL = len(validation_cases())
 
@@ -297,9 +299,10 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timestep
     _check_env_id(env_id)
     # build the envs before writing anything: a bad env kwarg fails here, with the folder untouched
     env = make_vec_env(env_id, n_envs, seed, env_kwargs)
-    eval_kwargs = {"plant": "bench"}
-    if env_kwargs and "controller" in env_kwargs:  # the same gains behind the zero action
-        eval_kwargs["controller"] = env_kwargs["controller"]
+    # the evaluation runs the training's controller, gains, reward and decision period (everything
+    # but the scenario), so its best model is the best by the objective trained on
+    eval_kwargs = {k: v for k, v in (env_kwargs or {}).items() if k not in SCENARIO_KWARGS}
+    eval_kwargs["plant"] = "bench"
     # the validation suite chooses the best model; the test suite (heldout) stays unseen until evaluate
     eval_env = make_vec_env("contour_gym/Contouring-v1", N_EVAL, 10_000 + seed, eval_kwargs, suite="validation")
 

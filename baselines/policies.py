@@ -87,6 +87,7 @@ def make_policy(spec: str) -> NamedPolicy:
             raise ValueError(f"agent folder {path!r} does not exist")
         agent = AgentPolicy(path)
         # the controller the agent was trained on: its gains are what the zero action means
-        controller = (agent.config.get("env_kwargs") or {}).get("controller", "mf-ismc")
-        return NamedPolicy(spec, controller, mf, agent)
+        env_kwargs = agent.config.get("env_kwargs") or {}
+        controller = env_kwargs.get("controller", "mf-ismc")
+        return NamedPolicy(spec, controller, tuple(env_kwargs.get("tuned_gains", mf)), agent)
     raise ValueError(f"policy = {spec!r} is not one of {', '.join(POLICY_NAMES)}")

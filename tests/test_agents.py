@@ -342,3 +342,26 @@ def test_gain_rate_against_hand_computed_switching():
         assert r["metrics"]["gain_rate"] == pytest.approx(RewardConfig().gain_rate_limit, rel=1e-12)
         checked += 1
     assert checked > 0
+
+
+def test_the_evaluation_env_runs_the_trained_objective_and_action_space(tmp_path):
+    """env kwargs beyond the scenario (tuned gains, reward, controller) reach the evaluation env:
+    with two tuned gains and a re-priced reward it evaluates a 2-entry action under that reward."""
+    from agents.train import train
+
+    kwargs = {"revolutions": 0.2, "tuned_gains": ["gamma", "a"], "reward": {"gain_rate_weight": 0.0}}
+    out = str(tmp_path / "run")
+    result = train("ppo", **_tiny(out, env_kwargs=kwargs))
+    assert result["num_timesteps"] >= 200
+    evaluations = np.load(os.path.join(out, "eval", "evaluations.npz"))
+    assert len(evaluations["timesteps"]) >= 1
+    from baselines.policies import make_policy
+
+    agent = make_policy(f"agent:{out}")
+    assert agent.tuned_gains == ("gamma", "a")
+    action, _ = agent.policy.predict(np.zeros((1, 23), np.float32))
+    assert action.shape == (1, 2)
+    from baselines.evaluation import run_suite
+
+    rows, _ = run_suite(agent, "validation", "bench", [0])  # evaluate runs it with its own action space
+    assert len(rows) == 8 and all(np.isfinite(r["metrics"]["contour_error_ave_um"]) for r in rows)

@@ -44,8 +44,7 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     reset_infos = [task.reset_stage(i, int(seeds[i // n_cases])) for i in range(n)]
     done = np.zeros(n, dtype=bool)
     gains_log: List[List[np.ndarray]] = [[] for _ in range(n)]
-    # gain_rate: mean |change of ln gain| per decision and tuned gain, from the gains of the zero action
-    log_gains = np.log(task.gain_map.gains(np.zeros_like(task.last_action)))
+    # gain_rate: mean |change of ln gain| per decision and tuned gain (the task's own gain_change)
     rate_sum = np.zeros(n)
     decisions = np.zeros(n)
     cost = np.zeros(n)  # the env reward's cost (minus the return), summed over decisions
@@ -54,12 +53,10 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
         active = ~done
         reward, terminated, truncated = task.step(np.asarray(actions, dtype=np.float64).reshape(n, -1), active=active)
         cost[active] -= reward[active]
-        gains = task.gain_map.gains(task.last_action)
-        new_log = np.log(gains)
-        rate_sum[active] += np.abs(new_log - log_gains)[active].mean(axis=1)
+        rate_sum[active] += task.gain_change[active] / task.gain_map.size
         decisions[active] += 1
-        log_gains = np.where(active[:, None], new_log, log_gains)
         if record:
+            gains = task.gain_map.gains(task.last_action)
             for i in np.flatnonzero(active):
                 gains_log[i].append(gains[i])
         done |= terminated | truncated

@@ -54,6 +54,15 @@ from ..kernels import env_step as E
 from ..validation import check_range
 
 
+#: the fields the kernel reads, and their column of its reward row (the rate limit acts in before_step)
+ROW_COLUMNS = {"contour_scale": E.R_CONTOUR_SCALE, "tracking_weight": E.R_TRACK_WEIGHT,
+               "tracking_scale": E.R_TRACK_SCALE, "chatter_weight": E.R_CHATTER_WEIGHT,
+               "chatter_scale": E.R_CHATTER_SCALE, "saturation_weight": E.R_SAT_WEIGHT,
+               "lag_tolerance": E.R_LAG_TOLERANCE, "lag_weight": E.R_LAG_WEIGHT, "lag_scale": E.R_LAG_SCALE,
+               "gain_rate_weight": E.R_RATE_WEIGHT, "gain_rate_scale": E.R_RATE_SCALE,
+               "step_cost_max": E.R_STEP_COST_MAX}
+
+
 @dataclass(frozen=True)
 class RewardConfig:
     """The reward's weights, scales and limits (module docstring). mm, V."""
@@ -87,18 +96,8 @@ class RewardConfig:
     def row(self) -> np.ndarray:
         """The kernel's reward row (kernels/env_step R_*)."""
         r = np.zeros(E.NR)
-        r[E.R_CONTOUR_SCALE] = self.contour_scale
-        r[E.R_TRACK_WEIGHT] = self.tracking_weight
-        r[E.R_TRACK_SCALE] = self.tracking_scale
-        r[E.R_CHATTER_WEIGHT] = self.chatter_weight
-        r[E.R_CHATTER_SCALE] = self.chatter_scale
-        r[E.R_SAT_WEIGHT] = self.saturation_weight
-        r[E.R_LAG_TOLERANCE] = self.lag_tolerance
-        r[E.R_LAG_WEIGHT] = self.lag_weight
-        r[E.R_LAG_SCALE] = self.lag_scale
-        r[E.R_RATE_WEIGHT] = self.gain_rate_weight
-        r[E.R_RATE_SCALE] = self.gain_rate_scale
-        r[E.R_STEP_COST_MAX] = self.step_cost_max
+        for name, column in ROW_COLUMNS.items():
+            r[column] = getattr(self, name)
         return r
 
     def terms(self, window: Dict[str, float]) -> Dict[str, float]:

@@ -232,14 +232,14 @@ def validation_cases() -> List[Tuple[str, Any, FeedConfig]]:
         ("spline", contours.make("spline", points=[[0, 0], [30, 5], [35, 25], [10, 35], [-10, 20]]),
          FeedConfig(omega=math.pi)),
     ]
-    for k in (2, 4, 6):
-        radius = 5.0 * k + 1.25
-        cases.append((f"circle r={radius:g} pi", contours.make("circle", radius=radius), FeedConfig(omega=math.pi)))
-    for k in (1, 3):
-        radius = 5.0 * k + 1.25
-        cases.append((f"circle r={radius:g} 1.5pi", contours.make("circle", radius=radius),
-                      FeedConfig(omega=1.5 * math.pi)))
-    return cases
+    return cases + _circles((2, 4, 6), 1.25, 1.0) + _circles((1, 3), 1.25, 1.5)
+
+
+def _circles(ks, offset: float, rate: float) -> List[Tuple[str, Any, FeedConfig]]:
+    """Circles of radius 5 K + offset mm at ``rate`` pi rad/s, one per K in ks."""
+    label = "pi" if rate == 1.0 else f"{rate:g}pi"
+    return [(f"circle r={5.0 * k + offset:g} {label}", contours.make("circle", radius=5.0 * k + offset),
+             FeedConfig(omega=rate * math.pi)) for k in ks]
 
 
 def heldout_cases() -> List[Tuple[str, Any, FeedConfig]]:
@@ -250,11 +250,4 @@ def heldout_cases() -> List[Tuple[str, Any, FeedConfig]]:
         ("spline", contours.make("spline", points=[[0, 0], [25, -5], [40, 15], [20, 30], [-5, 25], [-15, 10]]),
          FeedConfig(omega=math.pi)),
     ]
-    for k in (1, 3, 5, 7):
-        radius = 5.0 * k + 2.5
-        cases.append((f"circle r={radius:g} pi", contours.make("circle", radius=radius), FeedConfig(omega=math.pi)))
-    for k in (1, 3):
-        radius = 5.0 * k + 2.5
-        cases.append((f"circle r={radius:g} 2pi", contours.make("circle", radius=radius),
-                      FeedConfig(omega=2 * math.pi)))
-    return cases
+    return cases + _circles((1, 3, 5, 7), 2.5, 1.0) + _circles((1, 3), 2.5, 2.0)

@@ -170,6 +170,13 @@ class ContouringTask:
                 self._tuned_gain_index, self.obs)
 
     # ------------------------------------------------------------------ reporting
+    @property
+    def gain_change(self) -> np.ndarray:
+        """Each stage's sum of |change of ln gain| in the last decision (read only)."""
+        view = self._gain_change.view()
+        view.flags.writeable = False
+        return view
+
     def window_arrays(self) -> Dict[str, np.ndarray]:
         """Every stage's figures of the last window (mm, V; the reward's inputs), as arrays."""
         A = self.batch.A

@@ -30,6 +30,7 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
+from contour_gym.envs.options import SCENARIO_KWARGS
 from contour_gym.envs.suites import validation_cases
 
 HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
@@ -101,8 +102,6 @@ def _build_model(algo: str, env, hp: Dict[str, Any], seed: int, tb_dir: str):
 RUN_FILES = ("config.json", "status.json", "model.zip", "vecnormalize.pkl", "best_model.zip",
              "best_vecnormalize.pkl")
 RUN_DIRS = ("checkpoints", "eval", "tb")
-#: env kwargs that choose the scenario; the evaluation env replaces them by the validation suite
-SCENARIO_KWARGS = ("suite", "contour", "contour_kwargs", "radius", "feedrate", "omega", "revolutions", "plant")
 #: one evaluation episode per case of the validation suite
 N_EVAL = len(validation_cases())
 

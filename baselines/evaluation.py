@@ -40,7 +40,7 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     n_cases = len(EVALUATION_CASES[suite_part]() if suite_part in EVALUATION_CASES else paper_cases())
     n = n_cases * len(seeds)
     task = build_task(num_stages=n, suite=suite_part, plant=plant, controller=named.controller,
-                      tuned_gains=named.tuned_gains, log_every=10 if record else 0)
+                      tuned_gains=named.tuned_gains, log_every=10 if record else 0, **named.task_kwargs)
     reset_infos = [task.reset_stage(i, int(seeds[i // n_cases])) for i in range(n)]
     done = np.zeros(n, dtype=bool)
     gains_log: List[List[np.ndarray]] = [[] for _ in range(n)]

@@ -11,12 +11,13 @@ A policy spec is a string:
 """
 import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Optional
 
 import numpy as np
 
 from contour_gym.envs.gains import GAIN_NAMES
+from contour_gym.envs.options import SCENARIO_KWARGS
 from contour_gym.policies import ConstantPolicy
 
 SHIPPED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "contour_gym", "shipped")
@@ -31,6 +32,8 @@ class NamedPolicy:
     controller: Any  # a name, or a dict of ControllerConfig fields
     tuned_gains: tuple
     policy: Any
+    #: the rest of the task it was made for (action mode, span, reward, decision period, ...)
+    task_kwargs: dict = field(default_factory=dict)
 
 
 def load_tuned_gains(path: str) -> dict:
@@ -89,5 +92,8 @@ def make_policy(spec: str) -> NamedPolicy:
         # the controller the agent was trained on: its gains are what the zero action means
         env_kwargs = agent.config.get("env_kwargs") or {}
         controller = env_kwargs.get("controller", "mf-ismc")
-        return NamedPolicy(spec, controller, tuple(env_kwargs.get("tuned_gains", mf)), agent)
+        # and everything else of its task but the scenario, so its actions mean what they meant
+        task_kwargs = {k: v for k, v in env_kwargs.items()
+                       if k not in SCENARIO_KWARGS and k not in ("controller", "tuned_gains")}
+        return NamedPolicy(spec, controller, tuple(env_kwargs.get("tuned_gains", mf)), agent, task_kwargs)
     raise ValueError(f"policy = {spec!r} is not one of {', '.join(POLICY_NAMES)}")

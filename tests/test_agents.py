@@ -349,7 +349,8 @@ def test_the_evaluation_env_runs_the_trained_objective_and_action_space(tmp_path
     with two tuned gains and a re-priced reward it evaluates a 2-entry action under that reward."""
     from agents.train import train
 
-    kwargs = {"revolutions": 0.2, "tuned_gains": ["gamma", "a"], "reward": {"gain_rate_weight": 0.0}}
+    kwargs = {"revolutions": 0.2, "tuned_gains": ["gamma", "a"], "reward": {"gain_rate_weight": 0.0},
+              "action_mode": "increment", "hold_band": 0.9}
     out = str(tmp_path / "run")
     result = train("ppo", **_tiny(out, env_kwargs=kwargs))
     assert result["num_timesteps"] >= 200
@@ -359,9 +360,27 @@ def test_the_evaluation_env_runs_the_trained_objective_and_action_space(tmp_path
 
     agent = make_policy(f"agent:{out}")
     assert agent.tuned_gains == ("gamma", "a")
+    # everything but the scenario reaches evaluation, so the actions mean what they meant in training
+    assert agent.task_kwargs == {"reward": {"gain_rate_weight": 0.0}, "action_mode": "increment", "hold_band": 0.9}
     action, _ = agent.policy.predict(np.zeros((1, 23), np.float32))
     assert action.shape == (1, 2)
     from baselines.evaluation import run_suite
 
     rows, _ = run_suite(agent, "validation", "bench", [0])  # evaluate runs it with its own action space
     assert len(rows) == 8 and all(np.isfinite(r["metrics"]["contour_error_ave_um"]) for r in rows)
+
+
+def test_evaluation_runs_a_policy_in_its_own_action_mode():
+    """A constant action of 0.5 holds the gains in increment mode with a hold band of 0.9, and
+    moves them (at the rate limit, toward the target) in target mode."""
+    from baselines.evaluation import run_suite
+    from baselines.policies import NamedPolicy
+    from contour_gym.envs.gains import GAIN_NAMES
+    from contour_gym.policies import ConstantPolicy
+
+    half = ConstantPolicy(np.full(5, 0.5))
+    held, _ = run_suite(NamedPolicy("held", "mf-ismc", tuple(GAIN_NAMES), half,
+                                    {"action_mode": "increment", "hold_band": 0.9}), "validation", "bench", [0])
+    moved, _ = run_suite(NamedPolicy("moved", "mf-ismc", tuple(GAIN_NAMES), half), "validation", "bench", [0])
+    assert all(r["metrics"]["gain_rate"] == 0.0 for r in held)
+    assert all(r["metrics"]["gain_rate"] > 0.0 for r in moved)

@@ -25,12 +25,13 @@ def run_episode(env, actions, seed):
     return out
 
 
-@pytest.mark.parametrize("env_id", IDS)
-def test_gymnasium_and_sb3_checkers_pass(env_id):
+@pytest.mark.parametrize("env_id,kwargs", [(i, {}) for i in IDS] +
+                         [("contour_gym/Randomized-v1", {"action_mode": "increment"})])
+def test_gymnasium_and_sb3_checkers_pass(env_id, kwargs):
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    env = gym.make(env_id)  # with the passive env checker enabled
+    env = gym.make(env_id, **kwargs)  # with the passive env checker enabled
     env.reset(seed=0)
     env.step(env.action_space.sample())
     check_env(env.unwrapped, skip_render_check=True)

@@ -100,6 +100,50 @@ def test_gain_rate_limit_holds_for_any_action_sequence(actions, limit):
             break
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=3, max_size=3), min_size=1, max_size=40),
+       st.floats(0.01, 3.0), st.floats(0.0, 0.95))
+def test_increment_actions_hold_inside_the_band_and_move_at_most_the_limit(actions, limit, band):
+    task = build_task(tuned_gains=("gamma", "a", "kappa"), reward={"gain_rate_limit": limit}, revolutions=0.2,
+                      action_mode="increment", hold_band=band)
+    task.reset_stage(0, 0)
+    span = task.gain_map.log_span
+    prev = np.log(task.gain_map.gains(task.last_action[0]))
+    for a in actions:
+        task.step(np.array([a]))
+        now = np.log(task.gain_map.gains(task.last_action[0]))
+        change = now - prev
+        assert task.window_info(0)["gain_change"] == pytest.approx(np.abs(change).sum(), rel=1e-9, abs=1e-12)
+        # the move asked for: none inside the band, growing linearly to the limit at +-1
+        x = np.clip(a, -1, 1)
+        asked = np.sign(x) * limit * np.maximum(np.abs(x) - band, 0.0) / (1.0 - band)
+        # ... granted unless the box's end (ln centre +- ln span) stops it
+        expected = np.clip(prev + asked, np.log(task.gain_map.base) - span, np.log(task.gain_map.base) + span) - prev
+        assert np.allclose(change, expected, rtol=0, atol=1e-9)
+        assert np.all(np.abs(change) <= limit * (1 + 1e-12))
+        assert np.all(change[np.abs(x) <= band] == 0.0)
+        prev = now
+        if task.batch.S[0, K.S_STATUS] != K.STATUS_RUNNING or task.steps[0] >= task.episode_steps(0):
+            break
+
+
+def test_the_zero_action_holds_the_gains_in_either_mode():
+    for mode in ("target", "increment"):
+        env = ContouringEnv(action_mode=mode)
+        env.reset(seed=0)
+        for _ in range(5):
+            _, _, _, _, info = env.step(np.zeros(5, np.float32))
+            assert info["gain_change"] == 0.0
+            assert info["gains"] == {"gamma": 20.0, "a": 20.0, "b": 20.0, "kappa": 4.0, "mu": 0.125}
+
+
+def test_action_mode_and_hold_band_errors_name_the_argument():
+    with pytest.raises(ValueError, match="action_mode = 'delta'"):
+        ContouringEnv(action_mode="delta")
+    with pytest.raises(ValueError, match=r"hold_band = 1.0 is outside the allowed range \[0, 0.95\]"):
+        ContouringEnv(action_mode="increment", hold_band=1.0)
+
+
 def test_a_crash_is_charged_more_than_any_finishing_continuation():
     env = ContouringEnv(controller=ControllerConfig(error_limit=2e-3), plant="lab", contour="astroid")
     env.reset(seed=0)

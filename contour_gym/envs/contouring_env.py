@@ -49,6 +49,16 @@ class ContouringEnv(gym.Env):
 
     Out-of-range actions are clipped; a non-finite action raises ValueError.
 
+    `action_mode` says what an action means. "target" (the default): where the gains head,
+    as above. "increment": a move of the gains from where they are, so the zero action holds
+    them. An entry within `hold_band` (default 0.5) of zero holds its gain exactly; beyond
+    it the move grows linearly to the full rate limit (`gain_rate_limit` in ln(gain), see
+    Rewards) at +-1, and the gains stay in the box above. Why: in target mode a policy holds
+    its gains only if its output repeats exactly from one decision to the next, and a network
+    whose inputs carry encoder noise dithers them (the shipped v1 agents: 0.013-0.024 ln per
+    gain per decision, most of their cost); a band makes holding a region of the action space,
+    not a point, as a drive's bumpless gain scheduling holds until asked to move.
+
     ## Observation Space
 
     `Box(-10, 10, (17 + 2 preview + n,), float32)` (26 with the defaults), every entry
@@ -65,7 +75,7 @@ class ContouringEnv(gym.Env):
     | 10 .. | feedrate and curvature at each preview point, one decision period apart | as above |
     | next 5 | gains in force: log(g / paper) / log(span) for gamma, a, b, kappa, mu (0 if not tuned) | - |
     | next 2 | drive commands | 10 V |
-    | last n | the last action (clipped) | - |
+    | last n | where the tuned gains are, in action units (the clipped last action once the rate limit has reached it) | - |
 
     ## Rewards
 
@@ -143,6 +153,8 @@ class ContouringEnv(gym.Env):
     | decision_period | 0.01 | seconds between actions (whole samples of 0.1 ms) |
     | tuned_gains | all for mf-ismc | subset of gamma, a, b, kappa, mu (gamma only with mf-ismc) |
     | gain_span | 8 | factor between the centre's gain and an end of the action range |
+    | action_mode | "target" | "target" (the gains head for the action) or "increment" (the action moves them) |
+    | hold_band | 0.5 | increment mode: entries within this of 0 hold their gain, in [0, 0.95] |
     | reward, tracking_weight, chatter_weight | see Rewards | |
     | preview | 2 | reference preview points in the observation |
     | render_mode | None | "rgb_array" or "human" |
@@ -156,6 +168,8 @@ class ContouringEnv(gym.Env):
 
     ## Version History
 
+    * v1 (revised in place, behaviour unchanged by default): `action_mode` and `hold_band`
+      added; the default "target" is v1's original action.
     * v1: the reward prices chatter, saturation and lag beyond a tolerance; the gains are
       rate-limited in log-gain space and their change costs; a crash is charged every step it
       had left (v0 charged 100 once, so crashing could pay). The action box widens from

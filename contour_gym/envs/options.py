@@ -5,7 +5,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Union
 from .. import contours
 from ..config import CEES, CONTROLLERS, ControllerConfig, FeedConfig, PlantConfig, plant_preset
 from ..validation import check_choice, check_range
-from .gains import DEFAULT_SPAN, GAIN_NAMES
+from .gains import DEFAULT_HOLD_BAND, DEFAULT_SPAN, GAIN_NAMES
 from .suites import FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases, validation_cases
 from .task import ContouringTask, RewardConfig
 
@@ -80,6 +80,11 @@ def make_reward(reward: Union[None, RewardConfig, Mapping], weights: Dict[str, A
     return RewardConfig(**base)
 
 
+#: env kwargs that choose the scenario; the rest (controller, gains, action, reward, decision
+#: period) define the task, which evaluation keeps when it swaps the scenario for a suite
+SCENARIO_KWARGS = ("suite", "contour", "contour_kwargs", "radius", "feedrate", "omega", "revolutions", "plant")
+
+
 def default_tuned(controller: ControllerConfig) -> Sequence[str]:
     return GAIN_NAMES if controller.kind == "mf-ismc" else tuple(g for g in GAIN_NAMES if g != "gamma")
 
@@ -99,6 +104,8 @@ def build_task(
     decision_period: float = 0.01,
     tuned_gains: Optional[Sequence[str]] = None,
     gain_span: float = DEFAULT_SPAN,
+    action_mode: str = "target",
+    hold_band: float = DEFAULT_HOLD_BAND,
     reward: Union[None, RewardConfig, Mapping] = None,
     tracking_weight: Optional[float] = None,
     chatter_weight: Optional[float] = None,
@@ -134,5 +141,6 @@ def build_task(
         num_stages, draw, ctrl, tuple(tuned_gains) if tuned_gains is not None else default_tuned(ctrl),
         decision_period=decision_period,
         reward=make_reward(reward, {"tracking_weight": tracking_weight, "chatter_weight": chatter_weight}),
-        n_preview=preview, gain_span=gain_span, log_every=log_every,
+        n_preview=preview, gain_span=gain_span, action_mode=action_mode, hold_band=hold_band,
+        log_every=log_every,
     )

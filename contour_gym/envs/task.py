@@ -14,8 +14,8 @@ from ..kernels.env_step import after_step, before_step
 from ..kernels.observe import observe
 from ..metrics import metrics_from_accumulators
 from ..simulate import Batch, StageSpec
-from ..validation import check_range
-from .gains import DEFAULT_SPAN, GAIN_NAMES, GainMap
+from ..validation import check_choice, check_range
+from .gains import ACTION_MODES, DEFAULT_HOLD_BAND, DEFAULT_SPAN, GAIN_NAMES, GainMap
 from .reward import RewardConfig
 from .suites import Draw, Scenario, with_feasibility
 
@@ -37,7 +37,8 @@ class ContouringTask:
 
     def __init__(self, num_stages: int, draw: Union[Draw, Sequence[Draw]], controller: ControllerConfig, tuned_gains: Sequence[str],
                  decision_period: float = 0.01, reward: RewardConfig = RewardConfig(), n_preview: int = 2,
-                 gain_span: float = DEFAULT_SPAN, log_every: int = 0) -> None:
+                 gain_span: float = DEFAULT_SPAN, action_mode: str = "target", hold_band: float = DEFAULT_HOLD_BAND,
+                 log_every: int = 0) -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
         self.samples_per_step = int(round(decision_period / K.TAU_S))
         if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
@@ -65,6 +66,8 @@ class ContouringTask:
         self._episode_steps = np.ones(num_stages, dtype=np.int64)
         # the gain-rate limit in action units: ln(gain) moves by log_span per unit of action
         self._max_move = reward.gain_rate_limit / self.gain_map.log_span
+        self.action_mode = check_choice("action_mode", action_mode, ACTION_MODES)
+        self.hold_band = check_range("hold_band", hold_band, 0.0, 0.95)
         self._gain_change = np.zeros(num_stages)
         self._reward = np.zeros(num_stages)
         self._terminated = np.zeros(num_stages, dtype=bool)
@@ -146,7 +149,8 @@ class ContouringTask:
         batch = self.batch
         gm = self.gain_map
         if not before_step(a, self._all_active if active is None else active, self.last_action, batch.C, batch.A,
-                           gm.columns, gm.column_source, gm.base, gm.log_span, self._max_move, self._gain_change):
+                           gm.columns, gm.column_source, gm.base, gm.log_span, self._max_move,
+                           self.action_mode == "increment", self.hold_band, self._gain_change):
             raise ValueError(f"action = {np.asarray(actions)!r} must be finite; the allowed range is [-1, 1]")
         if active is not None and not active.all():
             status = batch.S[:, K.S_STATUS].copy()

@@ -31,12 +31,16 @@ _WINDOW = np.array(WINDOW_COLUMNS, dtype=np.int64)
 
 @njit(cache=True)
 def before_step(actions, active, last_action, C, A, gain_cols, gain_src, gain_base, log_span, max_move,
-                gain_change):
-    """Clip the actions, move each active row's gains toward them by at most ``max_move``
-    (action units per decision: the gain-rate limit over log(span)), write the gains into C,
-    zero the window accumulators. gain_change[b] gets the sum over tuned gains of
-    |change of log gain| this decision (0 for an inactive row). Returns False if an action is
-    not finite (nothing changed)."""
+                increment, hold_band, gain_change):
+    """Clip the actions, move each active row's gains by at most ``max_move`` (action units
+    per decision: the gain-rate limit over log(span)), write the gains into C, zero the
+    window accumulators. ``last_action`` holds where the gains are, in action units.
+
+    Target mode (``increment`` False): the gains head for the action. Increment mode: the
+    action asks for a move; an entry within ``hold_band`` of 0 holds its gain exactly, and
+    beyond it the move grows linearly to ``max_move`` at +-1, the gains staying in the box.
+    gain_change[b] gets the sum over tuned gains of |change of log gain| this decision (0 for
+    an inactive row). Returns False if an action is not finite (nothing changed)."""
     B, n = actions.shape
     for b in range(B):
         for j in range(n):
@@ -49,8 +53,16 @@ def before_step(actions, active, last_action, C, A, gain_cols, gain_src, gain_ba
             for j in range(n):
                 x = actions[b, j]
                 x = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
-                step = x - last_action[b, j]
-                step = -max_move if step < -max_move else (max_move if step > max_move else step)
+                if increment:
+                    excess = abs(x) - hold_band
+                    step = 0.0 if excess <= 0.0 else max_move * excess / (1.0 - hold_band)
+                    step = step if x > 0.0 else -step
+                    target = last_action[b, j] + step
+                    target = -1.0 if target < -1.0 else (1.0 if target > 1.0 else target)
+                    step = target - last_action[b, j]
+                else:
+                    step = x - last_action[b, j]
+                    step = -max_move if step < -max_move else (max_move if step > max_move else step)
                 last_action[b, j] += step
                 moved += abs(step)
         gain_change[b] = moved * log_span

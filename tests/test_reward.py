@@ -76,13 +76,15 @@ def test_window_figures_equal_a_full_rate_log():
 
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=3, max_size=3), min_size=1, max_size=40),
-       st.floats(0.01, 3.0))
-def test_gain_rate_limit_holds_for_any_action_sequence(actions, limit):
-    task = build_task(tuned_gains=("gamma", "a", "kappa"), reward={"gain_rate_limit": limit}, revolutions=0.2)
+       st.floats(0.01, 3.0), st.sampled_from([0.0, 0.0, 0.02, 0.3]))
+def test_gain_rate_limit_holds_for_any_action_sequence(actions, limit, deadband):
+    task = build_task(tuned_gains=("gamma", "a", "kappa"), reward={"gain_rate_limit": limit}, revolutions=0.2,
+                      target_deadband=deadband)
     task.reset_stage(0, 0)
     bounds = task.gain_map.bounds()
     prev = np.log(task.gain_map.gains(task.last_action[0]))
     for a in actions:
+        where = task.last_action[0].copy()
         task.step(np.array([a]))
         now = np.log(task.gain_map.gains(task.last_action[0]))
         change = np.abs(now - prev)
@@ -91,10 +93,13 @@ def test_gain_rate_limit_holds_for_any_action_sequence(actions, limit):
         gains = task.gains_in_force(0)
         for name, (lo, hi) in bounds.items():
             assert lo * (1 - 1e-12) <= gains[name] <= hi * (1 + 1e-12)
-        # the gains head for the clipped action: at the limit, or there
+        # the gains hold where the clipped action is within the deadband of where they were,
+        # and elsewhere head for it: at the limit, or there
+        held = np.abs(np.clip(a, -1, 1) - where) <= deadband
+        assert np.all(change[held] == 0.0)
         target = np.log(task.gain_map.gains(np.clip(a, -1, 1)))
         reached = np.isclose(now, target, rtol=0, atol=1e-9)
-        assert np.all(reached | np.isclose(change, limit, rtol=1e-9))
+        assert np.all((reached | np.isclose(change, limit, rtol=1e-9))[~held])
         prev = now
         if task.batch.S[0, K.S_STATUS] != K.STATUS_RUNNING or task.steps[0] >= task.episode_steps(0):
             break
@@ -142,6 +147,8 @@ def test_action_mode_and_hold_band_errors_name_the_argument():
         ContouringEnv(action_mode="delta")
     with pytest.raises(ValueError, match=r"hold_band = 1.0 is outside the allowed range \[0, 0.95\]"):
         ContouringEnv(action_mode="increment", hold_band=1.0)
+    with pytest.raises(ValueError, match=r"target_deadband = -0.1 is outside the allowed range \[0, 1\]"):
+        ContouringEnv(target_deadband=-0.1)
 
 
 def test_a_crash_is_charged_more_than_any_finishing_continuation():

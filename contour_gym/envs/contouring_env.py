@@ -57,7 +57,9 @@ class ContouringEnv(gym.Env):
     its gains only if its output repeats exactly from one decision to the next, and a network
     whose inputs carry encoder noise dithers them (the shipped v1 agents: 0.013-0.024 ln per
     gain per decision, most of their cost); a band makes holding a region of the action space,
-    not a point, as a drive's bumpless gain scheduling holds until asked to move.
+    not a point, as a drive's bumpless gain scheduling holds until asked to move. In target
+    mode, `target_deadband` (action units, default 0) does the same: a target within it of
+    where the gains are leaves them where they are.
 
     ## Observation Space
 
@@ -155,6 +157,7 @@ class ContouringEnv(gym.Env):
     | gain_span | 8 | factor between the centre's gain and an end of the action range |
     | action_mode | "target" | "target" (the gains head for the action) or "increment" (the action moves them) |
     | hold_band | 0.5 | increment mode: entries within this of 0 hold their gain, in [0, 0.95] |
+    | target_deadband | 0 | target mode: a target within this (action units) of the gains holds them, in [0, 1] |
     | reward, tracking_weight, chatter_weight | see Rewards | |
     | preview | 2 | reference preview points in the observation |
     | render_mode | None | "rgb_array" or "human" |
@@ -168,8 +171,8 @@ class ContouringEnv(gym.Env):
 
     ## Version History
 
-    * v1 (revised in place, behaviour unchanged by default): `action_mode` and `hold_band`
-      added; the default "target" is v1's original action.
+    * v1 (revised in place, behaviour unchanged by default): `action_mode`, `hold_band` and
+      `target_deadband` added; the defaults give v1's original action.
     * v1: the reward prices chatter, saturation and lag beyond a tolerance; the gains are
       rate-limited in log-gain space and their change costs; a crash is charged every step it
       had left (v0 charged 100 once, so crashing could pay). The action box widens from

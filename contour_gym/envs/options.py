@@ -106,6 +106,7 @@ def build_task(
     gain_span: float = DEFAULT_SPAN,
     action_mode: str = "target",
     hold_band: float = DEFAULT_HOLD_BAND,
+    target_deadband: float = 0.0,
     reward: Union[None, RewardConfig, Mapping] = None,
     tracking_weight: Optional[float] = None,
     chatter_weight: Optional[float] = None,
@@ -142,5 +143,5 @@ def build_task(
         decision_period=decision_period,
         reward=make_reward(reward, {"tracking_weight": tracking_weight, "chatter_weight": chatter_weight}),
         n_preview=preview, gain_span=gain_span, action_mode=action_mode, hold_band=hold_band,
-        log_every=log_every,
+        target_deadband=target_deadband, log_every=log_every,
     )

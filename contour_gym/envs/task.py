@@ -38,7 +38,7 @@ class ContouringTask:
     def __init__(self, num_stages: int, draw: Union[Draw, Sequence[Draw]], controller: ControllerConfig, tuned_gains: Sequence[str],
                  decision_period: float = 0.01, reward: RewardConfig = RewardConfig(), n_preview: int = 2,
                  gain_span: float = DEFAULT_SPAN, action_mode: str = "target", hold_band: float = DEFAULT_HOLD_BAND,
-                 log_every: int = 0) -> None:
+                 target_deadband: float = 0.0, log_every: int = 0) -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
         self.samples_per_step = int(round(decision_period / K.TAU_S))
         if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
@@ -68,6 +68,7 @@ class ContouringTask:
         self._max_move = reward.gain_rate_limit / self.gain_map.log_span
         self.action_mode = check_choice("action_mode", action_mode, ACTION_MODES)
         self.hold_band = check_range("hold_band", hold_band, 0.0, 0.95)
+        self.target_deadband = check_range("target_deadband", target_deadband, 0.0, 1.0)
         self._gain_change = np.zeros(num_stages)
         self._reward = np.zeros(num_stages)
         self._terminated = np.zeros(num_stages, dtype=bool)
@@ -150,7 +151,8 @@ class ContouringTask:
         gm = self.gain_map
         if not before_step(a, self._all_active if active is None else active, self.last_action, batch.C, batch.A,
                            gm.columns, gm.column_source, gm.base, gm.log_span, self._max_move,
-                           self.action_mode == "increment", self.hold_band, self._gain_change):
+                           self.action_mode == "increment", self.hold_band, self.target_deadband,
+                           self._gain_change):
             raise ValueError(f"action = {np.asarray(actions)!r} must be finite; the allowed range is [-1, 1]")
         if active is not None and not active.all():
             status = batch.S[:, K.S_STATUS].copy()

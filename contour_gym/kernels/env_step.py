@@ -31,12 +31,13 @@ _WINDOW = np.array(WINDOW_COLUMNS, dtype=np.int64)
 
 @njit(cache=True)
 def before_step(actions, active, last_action, C, A, gain_cols, gain_src, gain_base, log_span, max_move,
-                increment, hold_band, gain_change):
+                increment, hold_band, target_deadband, gain_change):
     """Clip the actions, move each active row's gains by at most ``max_move`` (action units
     per decision: the gain-rate limit over log(span)), write the gains into C, zero the
     window accumulators. ``last_action`` holds where the gains are, in action units.
 
-    Target mode (``increment`` False): the gains head for the action. Increment mode: the
+    Target mode (``increment`` False): the gains head for the action, unless it lies within
+    ``target_deadband`` (action units) of where they are: then they hold. Increment mode: the
     action asks for a move; an entry within ``hold_band`` of 0 holds its gain exactly, and
     beyond it the move grows linearly to ``max_move`` at +-1, the gains staying in the box.
     gain_change[b] gets the sum over tuned gains of |change of log gain| this decision (0 for
@@ -62,6 +63,8 @@ def before_step(actions, active, last_action, C, A, gain_cols, gain_src, gain_ba
                     step = target - last_action[b, j]
                 else:
                     step = x - last_action[b, j]
+                    if abs(step) <= target_deadband:
+                        step = 0.0
                     step = -max_move if step < -max_move else (max_move if step > max_move else step)
                 last_action[b, j] += step
                 moved += abs(step)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from contour_gym.contours.gcode import Arc, Line, Pass, gcode_moves, gcode_passes, read_program
+from contour_gym.contours.gcode import Arc, Line, Pass, cutting_moves, move_passes, read_program
 
 approx = pytest.approx
 PI = math.pi
@@ -21,7 +21,7 @@ def ends(moves) -> list[tuple]:
 # Straight moves: absolute, incremental, mm, inch, feed
 # ---------------------------------------------------------------------------------------
 def test_absolute_mm_square():
-    moves = gcode_moves("G21 G90 G17\nG0 X0 Y0\nG1 X10 Y0 F600\nX10 Y10\nX0\nY0\n")
+    moves = cutting_moves("G21 G90 G17\nG0 X0 Y0\nG1 X10 Y0 F600\nX10 Y10\nX0\nY0\n")
     # A 10 mm square from the origin, counter-clockwise; F600 mm/min = 10 mm/s.
     assert moves == [
         Line((0.0, 0.0), (10.0, 0.0), 10.0, 3),
@@ -33,17 +33,17 @@ def test_absolute_mm_square():
 
 def test_incremental_square_from_offset_start():
     # Rapid to (5, 5) absolute, then G91 steps +10 X, +10 Y, -10 X, -10 Y.
-    moves = gcode_moves("G0 X5 Y5\nG91 G1 X10 F600\nY10\nX-10\nY-10\n")
+    moves = cutting_moves("G0 X5 Y5\nG91 G1 X10 F600\nY10\nX-10\nY-10\n")
     assert ends(moves) == [((5.0, 5.0), (15.0, 5.0)), ((15.0, 5.0), (15.0, 15.0)),
                            ((15.0, 15.0), (5.0, 15.0)), ((5.0, 15.0), (5.0, 5.0))]
     # Back to G90: X0 is absolute again, from (5, 5) to (0, 5).
-    back = gcode_moves("G0 X5 Y5\nG91 G1 X10 F600\nG90 X0\n")
+    back = cutting_moves("G0 X5 Y5\nG91 G1 X10 F600\nG90 X0\n")
     assert back[-1].start == (15.0, 5.0) and back[-1].end == (0.0, 5.0)
 
 
 def test_inch_absolute_and_incremental():
     # G20: X1 Y1 = (25.4, 25.4) mm; X2 = 50.8 mm. F10 in/min = 25.4 * 10 / 60 = 4.2333 mm/s.
-    moves = gcode_moves("G20 G90\nG0 X1 Y1\nG1 X2 F10\nG91 X0.5 Y-0.25\n")
+    moves = cutting_moves("G20 G90\nG0 X1 Y1\nG1 X2 F10\nG91 X0.5 Y-0.25\n")
     assert moves[0].start == approx((25.4, 25.4)) and moves[0].end == approx((50.8, 25.4))
     assert moves[0].feed == approx(25.4 * 10 / 60)
     # +0.5 in = +12.7 mm, -0.25 in = -6.35 mm from (50.8, 25.4) -> (63.5, 19.05).
@@ -51,25 +51,25 @@ def test_inch_absolute_and_incremental():
 
 
 def test_feed_conversion_and_modal_feed():
-    moves = gcode_moves("G1 X1 F600\nX2\nX3 F120\nG0 X0\nG1 X1\n")
+    moves = cutting_moves("G1 X1 F600\nX2\nX3 F120\nG0 X0\nG1 X1\n")
     # F600 mm/min = 10 mm/s; modal on the next line; F120 = 2 mm/s, kept across a G0.
     assert [m.feed for m in moves] == approx([10.0, 10.0, 2.0, 2.0])
 
 
 def test_feed_keeps_its_speed_when_units_change():
     # Decision: F is stored as mm/s when read; G20 later does not rescale it.
-    moves = gcode_moves("G21 G1 X1 F600\nG20 X1\n")
+    moves = cutting_moves("G21 G1 X1 F600\nG20 X1\n")
     assert moves[1].feed == approx(10.0) and moves[1].end == approx((25.4, 0.0))
 
 
 def test_units_on_a_line_apply_to_its_f():
     # G20 and F10 on one line: F10 is in in/min -> 4.2333 mm/s.
-    assert gcode_moves("G20 G1 X1 F10\n")[0].feed == approx(25.4 * 10 / 60)
+    assert cutting_moves("G20 G1 X1 F10\n")[0].feed == approx(25.4 * 10 / 60)
 
 
 def test_program_starts_at_origin():
     # No G0 first: the first G1 starts at (0, 0).
-    assert gcode_moves("G1 X3 Y4 F60\n") == [Line((0.0, 0.0), (3.0, 4.0), 1.0, 1)]
+    assert cutting_moves("G1 X3 Y4 F60\n") == [Line((0.0, 0.0), (3.0, 4.0), 1.0, 1)]
 
 
 # ---------------------------------------------------------------------------------------
@@ -78,7 +78,7 @@ def test_program_starts_at_origin():
 def test_arc_ij_ccw_quarter():
     # From (10, 0), G3 to (0, 10) with I-10 J0: centre (0, 0), radius 10,
     # counter-clockwise from 0 rad to pi/2: sweep +pi/2.
-    (arc,) = gcode_moves("G0 X10 Y0\nG3 X0 Y10 I-10 J0 F600\n")
+    (arc,) = cutting_moves("G0 X10 Y0\nG3 X0 Y10 I-10 J0 F600\n")
     assert isinstance(arc, Arc) and arc.ccw
     assert arc.centre == approx((0.0, 0.0)) and arc.radius == approx(10.0)
     assert arc.sweep == approx(PI / 2) and arc.end == (0.0, 10.0) and arc.line == 2
@@ -86,46 +86,46 @@ def test_arc_ij_ccw_quarter():
 
 def test_arc_ij_cw_quarter_and_long_way():
     # From (0, 10), G2 to (10, 0), J-10: centre (0, 0); clockwise pi/2 -> 0: sweep -pi/2.
-    (arc,) = gcode_moves("G0 X0 Y10\nG2 X10 Y0 J-10 F600\n")  # a missing I is 0
+    (arc,) = cutting_moves("G0 X0 Y10\nG2 X10 Y0 J-10 F600\n")  # a missing I is 0
     assert not arc.ccw and arc.centre == approx((0.0, 0.0)) and arc.sweep == approx(-PI / 2)
     # From (10, 0), G2 to (0, 10) around (0, 0): clockwise 0 -> -pi/2 -> -pi -> pi/2,
     # three quarters: sweep -3*pi/2.
-    (arc,) = gcode_moves("G0 X10\nG2 X0 Y10 I-10 F600\n")
+    (arc,) = cutting_moves("G0 X10\nG2 X0 Y10 I-10 F600\n")
     assert arc.centre == approx((0.0, 0.0)) and arc.sweep == approx(-3 * PI / 2)
 
 
 def test_arc_ij_incremental_centre_relative_to_start():
     # G91: end = (10, 0) + (-10, +10) = (0, 10); centre = start + (I, J) = (0, 0).
-    (arc,) = gcode_moves("G0 X10 Y0\nG91 G3 X-10 Y10 I-10 J0 F600\n")
+    (arc,) = cutting_moves("G0 X10 Y0\nG91 G3 X-10 Y10 I-10 J0 F600\n")
     assert arc.end == approx((0.0, 10.0)) and arc.centre == approx((0.0, 0.0))
     # G90 too: I J stay relative to the start (G91.1 convention), not absolute.
-    (arc,) = gcode_moves("G0 X20 Y5\nG90 G3 X10 Y15 I-10 J0 F600\n")
+    (arc,) = cutting_moves("G0 X20 Y5\nG90 G3 X10 Y15 I-10 J0 F600\n")
     assert arc.centre == approx((10.0, 5.0)) and arc.sweep == approx(PI / 2)
 
 
 def test_full_circles_by_ij():
     # From (5, 0), I-5: centre (0, 0), radius 5, start == end. G2: sweep -2*pi; G3: +2*pi.
-    (cw,) = gcode_moves("G0 X5 Y0\nG2 I-5 J0 F600\n")
+    (cw,) = cutting_moves("G0 X5 Y0\nG2 I-5 J0 F600\n")
     assert cw.start == cw.end == (5.0, 0.0)
     assert cw.centre == approx((0.0, 0.0)) and cw.radius == approx(5.0)
     assert cw.sweep == approx(-2 * PI)
-    (ccw,) = gcode_moves("G0 X5 Y0\nG3 X5 Y0 I-5 F600\n")
+    (ccw,) = cutting_moves("G0 X5 Y0\nG3 X5 Y0 I-5 F600\n")
     assert ccw.sweep == approx(2 * PI)
     # Incremental with a zero step is also a full circle.
-    (inc,) = gcode_moves("G0 X5 Y0\nG91 G3 X0 Y0 I-5 F600\n")
+    (inc,) = cutting_moves("G0 X5 Y0\nG91 G3 X0 Y0 I-5 F600\n")
     assert inc.sweep == approx(2 * PI) and inc.start == inc.end
 
 
 def test_full_circle_survives_float_drift():
     # 0.1 + 0.2 != 0.3 in binary; the end X0.3 must still close the circle.
-    (_, _, arc) = gcode_moves("G91 G1 X0.1 F600\nX0.2\nG90 G2 X0.3 Y0 I1\n")
+    (_, _, arc) = cutting_moves("G91 G1 X0.1 F600\nX0.2\nG90 G2 X0.3 Y0 I1\n")
     assert arc.start == arc.end and arc.sweep == approx(-2 * PI)
 
 
 def test_arc_ij_end_off_circle_within_tolerance():
     # From (10, 0), centre (0, 0): the end (0, 10.0005) is 5e-4 mm off radius 10,
     # inside 1e-3 + 1e-6 * 10 mm: accepted, end kept as programmed.
-    (arc,) = gcode_moves("G0 X10\nG3 X0 Y10.0005 I-10 F600\n")
+    (arc,) = cutting_moves("G0 X10\nG3 X0 Y10.0005 I-10 F600\n")
     assert arc.end == (0.0, 10.0005) and arc.radius == approx(10.0)
 
 
@@ -135,42 +135,42 @@ def test_arcs_by_r_both_signs():
     # (10, 10).
     prog = "G0 X10 Y0\n{} X0 Y10 R{} F600\n"
     # G3 R+10: shorter ccw arc, centre (0, 0), 0 -> pi/2: sweep +pi/2.
-    (a,) = gcode_moves(prog.format("G3", "10"))
+    (a,) = cutting_moves(prog.format("G3", "10"))
     assert a.centre == approx((0.0, 0.0)) and a.sweep == approx(PI / 2)
     # G3 R-10: longer ccw arc, centre (10, 10); start is at -pi/2, end at pi from it:
     # ccw -pi/2 -> pi is 3*pi/2.
-    (a,) = gcode_moves(prog.format("G3", "-10"))
+    (a,) = cutting_moves(prog.format("G3", "-10"))
     assert a.centre == approx((10.0, 10.0)) and a.sweep == approx(3 * PI / 2)
     # G2 R+10: shorter cw arc, centre (10, 10): cw -pi/2 -> -pi: sweep -pi/2.
-    (a,) = gcode_moves(prog.format("G2", "10"))
+    (a,) = cutting_moves(prog.format("G2", "10"))
     assert a.centre == approx((10.0, 10.0)) and a.sweep == approx(-PI / 2)
     # G2 R-10: longer cw arc, centre (0, 0): cw 0 -> pi/2 the long way: sweep -3*pi/2.
-    (a,) = gcode_moves(prog.format("G2", "-10"))
+    (a,) = cutting_moves(prog.format("G2", "-10"))
     assert a.centre == approx((0.0, 0.0)) and a.sweep == approx(-3 * PI / 2)
     assert a.radius == approx(10.0)
 
 
 def test_half_circle_by_r_and_rounding_tolerance():
     # (0, 0) -> (10, 0), R5: the centre is the midpoint (5, 0), cw over the top: sweep -pi.
-    (a,) = gcode_moves("G2 X10 Y0 R5 F600\n")
+    (a,) = cutting_moves("G2 X10 Y0 R5 F600\n")
     assert a.centre == approx((5.0, 0.0)) and a.sweep == approx(-PI)
     # Chord 10.001: R5 is 5e-4 mm short of the half-chord 5.0005, within 1e-3 + 5e-6:
     # taken as a half circle about the midpoint (5.0005, 0).
-    (a,) = gcode_moves("G2 X10.001 Y0 R5 F600\n")
+    (a,) = cutting_moves("G2 X10.001 Y0 R5 F600\n")
     assert a.centre == approx((5.0005, 0.0)) and abs(a.sweep) == approx(PI)
 
 
 def test_modal_arc_and_inch_arc():
     # G20: from (1, 0) in = (25.4, 0) mm, G3 to (0, 1) in with I-1: centre (0, 0), r 25.4 mm.
     # The next line repeats G3 (modal) from (0, 25.4) to (-25.4, 0) with J-1: centre (0, 0).
-    a, b = gcode_moves("G20\nG0 X1 Y0\nG3 X0 Y1 I-1 F10\nX-1 Y0 J-1\n")
+    a, b = cutting_moves("G20\nG0 X1 Y0\nG3 X0 Y1 I-1 F10\nX-1 Y0 J-1\n")
     assert a.radius == approx(25.4) and a.centre == approx((0.0, 0.0))
     assert b.ccw and b.centre == approx((0.0, 0.0)) and b.sweep == approx(PI / 2)
     assert b.feed == approx(25.4 * 10 / 60)
 
 
 def test_helical_z_is_ignored():
-    (arc,) = gcode_moves("G0 X5\nG2 I-5 Z-1 F600\n")
+    (arc,) = cutting_moves("G0 X5\nG2 I-5 Z-1 F600\n")
     assert arc.start == arc.end == (5.0, 0.0) and arc.sweep == approx(-2 * PI)
 
 
@@ -195,7 +195,7 @@ def test_comments_line_numbers_blank_lines_and_percent():
         "N100 G49 M30",                     # 14
         "%",                                # 15
     ])
-    moves = gcode_moves(prog)
+    moves = cutting_moves(prog)
     assert [m.line for m in moves] == [9, 10, 11, 12]  # source lines, not N numbers
     assert ends(moves) == [((0.0, 0.0), (5.0, 0.0)), ((5.0, 0.0), (5.0, 5.0)),
                            ((5.0, 5.0), (0.0, 5.0)), ((0.0, 5.0), (0.0, 0.0))]
@@ -205,27 +205,27 @@ def test_comments_line_numbers_blank_lines_and_percent():
 
 def test_motion_word_alone_sets_the_mode():
     # "G1" alone moves nothing and needs no F; the next bare coordinate is a G1.
-    moves = gcode_moves("G1\nF60\nX1\n")
+    moves = cutting_moves("G1\nF60\nX1\n")
     assert moves == [Line((0.0, 0.0), (1.0, 0.0), 1.0, 3)]
 
 
 def test_words_without_spaces_and_signs():
-    moves = gcode_moves("G1X+1.5Y-.5F600\n")
+    moves = cutting_moves("G1X+1.5Y-.5F600\n")
     assert moves[0].end == (1.5, -0.5)
 
 
 def test_lines_after_program_end_are_not_read():
     # Decision: M30 ends the program (as on a controller); what follows is not interpreted.
-    assert len(gcode_moves("G1 X1 F600 M30\nG18\nG1 X9\n")) == 1
+    assert len(cutting_moves("G1 X1 F600 M30\nG18\nG1 X9\n")) == 1
 
 
 def test_crlf_line_endings():
-    moves = gcode_moves("G0 X0\r\nG1 X1 F600\r\n\r\nX2\r\n")
+    moves = cutting_moves("G0 X0\r\nG1 X1 F600\r\n\r\nX2\r\n")
     assert [m.line for m in moves] == [2, 4]
 
 
 def test_repeated_point_gives_no_line():
-    assert gcode_moves("G1 X1 F600\nX1\nY0\n") == [Line((0.0, 0.0), (1.0, 0.0), 10.0, 1)]
+    assert cutting_moves("G1 X1 F600\nX1\nY0\n") == [Line((0.0, 0.0), (1.0, 0.0), 10.0, 1)]
 
 
 # ---------------------------------------------------------------------------------------
@@ -253,25 +253,25 @@ def test_passes_split_by_rapids_in_xy_only():
     # Lines 3 and 11 plunge (Z only): no move. Lines 6-7 rapid in Z only: same pass.
     # Line 10 rapids in XY: a new pass. Lines 13-14 rapid with nothing cut between: no
     # empty pass.
-    passes = gcode_passes(PASSES)
+    passes = move_passes(PASSES)
     assert passes == [
         Pass((Line((0.0, 0.0), (10.0, 0.0), 10.0, 4), Line((10.0, 0.0), (10.0, 10.0), 10.0, 5),
               Line((10.0, 10.0), (0.0, 10.0), 10.0, 8)), 4, 8),
         Pass((Line((20.0, 0.0), (30.0, 0.0), 10.0, 12),), 12, 12),
     ]
-    assert [m.line for m in gcode_moves(PASSES)] == [4, 5, 8, 12]
+    assert [m.line for m in cutting_moves(PASSES)] == [4, 5, 8, 12]
 
 
 def test_pass_moves_are_contiguous_with_arcs():
     prog = "G0 X10 Y0\nG3 X0 Y10 R10 F600\nG1 X-10\nG0 X50\nG2 I-5\n"
-    p1, p2 = gcode_passes(prog)
+    p1, p2 = move_passes(prog)
     assert [type(m) for m in p1.moves] == [Arc, Line] and (p1.first_line, p1.last_line) == (2, 3)
     assert p1.moves[0].end == p1.moves[1].start == (0.0, 10.0)
     assert p2.moves[0].start == (50.0, 10.0) and p2.moves[0].centre == approx((45.0, 10.0))
 
 
 def test_program_with_no_cutting_gives_no_passes():
-    assert gcode_passes("%\nG0 X5 Y5\nG1 Z-1 F100\nG0 Z5\n%\n") == []
+    assert move_passes("%\nG0 X5 Y5\nG1 Z-1 F100\nG0 Z5\n%\n") == []
 
 
 # ---------------------------------------------------------------------------------------
@@ -333,27 +333,27 @@ ERRORS = [
 @pytest.mark.parametrize("line2, message", ERRORS, ids=[e[0] for e in ERRORS])
 def test_unsupported_forms_name_line_and_word(line2: str, message: str):
     with pytest.raises(ValueError, match=message):
-        gcode_moves(f"G0 X10 Y0 F600\n{line2}\n")
+        cutting_moves(f"G0 X10 Y0 F600\n{line2}\n")
 
 
 def test_cutting_without_feed():
     with pytest.raises(ValueError, match=r"line 3: G1 with no feed rate"):
-        gcode_moves("G0 X1\nG1\nG1 X2\n")  # "G1" alone (line 2) moves nothing: no error
+        cutting_moves("G0 X1\nG1\nG1 X2\n")  # "G1" alone (line 2) moves nothing: no error
     with pytest.raises(ValueError, match=r"line 1: G2 with no feed rate"):
-        gcode_moves("G2 X10 R5\n")
+        cutting_moves("G2 X10 R5\n")
     with pytest.raises(ValueError, match=r"line 1: G1 with no feed rate"):
-        gcode_moves("G1 Z-1\n")  # a plunge is a cutting move too
+        cutting_moves("G1 Z-1\n")  # a plunge is a cutting move too
 
 
 def test_coordinates_before_any_motion_mode():
     with pytest.raises(ValueError, match=r"line 1: X5 with no motion mode"):
-        gcode_moves("X5 Y5\n")
+        cutting_moves("X5 Y5\n")
 
 
 def test_error_line_counts_blank_and_comment_lines():
     prog = "%\n(header)\n\nG21\n; note\nG0 X0\nG18 (not here)\n"
     with pytest.raises(ValueError, match=r"^line 7: G18 \(XZ plane\) is not supported; only G17"):
-        gcode_moves(prog)
+        cutting_moves(prog)
 
 
 # ---------------------------------------------------------------------------------------
@@ -364,20 +364,20 @@ def test_path_and_text_give_identical_results(tmp_path: Path):
     f.write_text(PASSES, encoding="utf-8")
     for source in (f, str(f), PASSES, PASSES.encode("utf-8")):
         assert read_program(source) == PASSES
-        assert gcode_passes(source) == gcode_passes(PASSES)
-        assert gcode_moves(source) == gcode_moves(PASSES)
+        assert move_passes(source) == move_passes(PASSES)
+        assert cutting_moves(source) == cutting_moves(PASSES)
 
 
 def test_one_line_text_that_names_no_file_is_text():
-    assert gcode_moves("G1 X1 F600") == [Line((0.0, 0.0), (1.0, 0.0), 10.0, 1)]
+    assert cutting_moves("G1 X1 F600") == [Line((0.0, 0.0), (1.0, 0.0), 10.0, 1)]
 
 
 def test_bom_and_non_utf8(tmp_path: Path):
     f = tmp_path / "bom.nc"
     f.write_bytes(b"\xef\xbb\xbfG1 X1 F600\n")
-    assert gcode_moves(f) == [Line((0.0, 0.0), (1.0, 0.0), 10.0, 1)]
+    assert cutting_moves(f) == [Line((0.0, 0.0), (1.0, 0.0), 10.0, 1)]
     with pytest.raises(ValueError, match="not valid UTF-8"):
-        gcode_moves(b"G1 X1 F600 (\xff)\n")
+        cutting_moves(b"G1 X1 F600 (\xff)\n")
     bad = tmp_path / "latin1.nc"
     bad.write_bytes(b"(caf\xe9)\nG1 X1 F600\n")
     with pytest.raises(ValueError, match="not valid UTF-8"):

@@ -13,6 +13,13 @@ Families (``make(name, **params)`` or the module-level functions of the same nam
     spline(points, closed=True) cubic spline through (m, 2) points, chord-length
                                 knots scaled to 0..2*pi; closed = periodic (C2 at the
                                 seam), open = natural (r'' = 0 at both ends)
+    polyline(points, blend_tolerance=0.01)
+                                straight lines through (m, 2) points, corners blended
+    toolpath(pieces, blend_tolerance=0.01)
+                                lines and arcs (pieces.py), corners blended (blend.py)
+
+G-code: ``from_gcode(source, pass_index=0, blend_tolerance=0.01)`` gives one cutting pass
+of a program (a path or its text) as a toolpath, ``gcode_passes(source)`` all of them.
 
 A closed spline may not repeat its first point at the end; an exact duplicate closing
 point is accepted and dropped.
@@ -28,12 +35,14 @@ import numpy as np
 from ..kernels.geometry import G_KIND, G_P0, G_PERIOD, KIND_CIRCLE, KIND_HYPOCYCLOID, KIND_LEMNISCATE, KIND_SPLINE, TWO_PI
 from .base import Contour
 from .curves import Astroid, Circle, Hypocycloid, Lemniscate
+from .pieces import Toolpath, polyline
+from .programs import from_gcode, gcode_passes
 from .spline import Spline
 
 __all__ = [
-    "Contour", "Circle", "Astroid", "Lemniscate", "Hypocycloid", "Spline",
-    "make", "from_packed", "circle", "astroid", "lemniscate", "hypocycloid", "spline",
-    "KNOWN_CONTOURS",
+    "Contour", "Circle", "Astroid", "Lemniscate", "Hypocycloid", "Spline", "Toolpath",
+    "make", "from_packed", "circle", "astroid", "lemniscate", "hypocycloid", "spline", "polyline", "toolpath",
+    "from_gcode", "gcode_passes", "KNOWN_CONTOURS",
 ]
 
 
@@ -43,6 +52,8 @@ KNOWN_CONTOURS = {
     "lemniscate": Lemniscate,
     "hypocycloid": Hypocycloid,
     "spline": Spline,
+    "polyline": polyline,
+    "toolpath": Toolpath,
 }
 _PARAMS = {
     "circle": ("radius",),
@@ -50,8 +61,10 @@ _PARAMS = {
     "lemniscate": ("a",),
     "hypocycloid": ("r", "n"),
     "spline": ("points", "closed"),
+    "polyline": ("points", "blend_tolerance"),
+    "toolpath": ("pieces", "blend_tolerance"),
 }
-_REQUIRED = {"circle": 1, "astroid": 1, "lemniscate": 1, "hypocycloid": 2, "spline": 1}
+_REQUIRED = {"circle": 1, "astroid": 1, "lemniscate": 1, "hypocycloid": 2, "spline": 1, "polyline": 1, "toolpath": 1}
 
 
 def make(name: str, **params) -> Contour:
@@ -89,6 +102,12 @@ def hypocycloid(r: float, n: int) -> Hypocycloid:
 def spline(points, closed: bool = True) -> Spline:
     """Cubic spline through the (m, 2) ``points`` (mm); see :class:`Spline`."""
     return Spline(points, closed)
+
+
+def toolpath(pieces, blend_tolerance: float = 0.01) -> Toolpath:
+    """Lines and arcs (piece dicts, mm; see contours.pieces), corners blended within
+    ``blend_tolerance`` mm (0: sharp)."""
+    return Toolpath(pieces, blend_tolerance)
 
 
 def from_packed(row) -> Contour:

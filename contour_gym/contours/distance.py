@@ -27,12 +27,15 @@ def _seg_dist2(px, py, ax, ay, bx, by):
 def _newton(g, px, py, a, b, U, tbest):
     """Minimise J = |r - p|^2 / 2 on [a, b] where J is known convex: safeguarded Newton on
     J' = (r - p).r' inside the sign bracket (bisection when a step leaves it). Every
-    evaluated curve point may lower the incumbent (U, tbest)."""
+    evaluated curve point may lower the incumbent (U, tbest).
+
+    [a, b] lies within one analytic piece, but b may be a break where r' jumps (a toolpath's
+    sharp corner) and the curve evaluates the next piece: J'(b) is taken from just inside."""
     x, y, dx, dy, ddx, ddy = contour_eval(g, a)
     fa = (x - px) * dx + (y - py) * dy
     if fa >= 0.0:
         return U, tbest  # minimum at a, already an incumbent candidate
-    x, y, dx, dy, ddx, ddy = contour_eval(g, b)
+    x, y, dx, dy, ddx, ddy = contour_eval(g, max(a, b - 1e-15 * max(1.0, abs(b))))
     fb = (x - px) * dx + (y - py) * dy
     if fb <= 0.0:
         return U, tbest

@@ -7,8 +7,8 @@ to the module that consumes these moves): this module only tokenises and interpr
 Public API::
 
     read_program(source) -> str          program text from a path or from the text itself
-    gcode_moves(source)  -> list         every cutting move (Line / Arc), in program order
-    gcode_passes(source) -> list[Pass]   the cutting moves split into contiguous passes
+    cutting_moves(source)  -> list         every cutting move (Line / Arc), in program order
+    move_passes(source) -> list[Pass]   the cutting moves split into contiguous passes
 
 ``source`` is a path (``str`` or ``os.PathLike``) to an existing file, or the program text
 itself: a ``str`` that contains a newline, or that names no existing file, is text. ``bytes``
@@ -81,7 +81,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Union
 
-__all__ = ["Line", "Arc", "Pass", "Move", "read_program", "gcode_moves", "gcode_passes"]
+__all__ = ["Line", "Arc", "Pass", "Move", "read_program", "cutting_moves", "move_passes"]
 
 MM_PER_INCH = 25.4
 S_PER_MIN = 60.0
@@ -497,7 +497,7 @@ def _events(source: Union[str, bytes, os.PathLike]) -> list:
     return state.events
 
 
-def gcode_moves(source: Union[str, bytes, os.PathLike]) -> list:
+def cutting_moves(source: Union[str, bytes, os.PathLike]) -> list:
     """Every cutting move (``Line`` / ``Arc``) of the program, in order; mm, mm/s."""
     return [e for e in _events(source) if not isinstance(e, _Rapid)]
 
@@ -508,7 +508,7 @@ def _close(current: list, passes: list[Pass]) -> None:
         current.clear()
 
 
-def gcode_passes(source: Union[str, bytes, os.PathLike]) -> list[Pass]:
+def move_passes(source: Union[str, bytes, os.PathLike]) -> list[Pass]:
     """Cutting moves split into passes: a G0 that changes X/Y, or any break of contiguity,
     starts a new pass."""
     passes: list[Pass] = []

@@ -1,8 +1,9 @@
 """The jitted kernels: geometry, plant, estimators, controllers and the closed loop.
 
 numba's on-disk cache (cache=True) keys a function on its own file only, so an edit
-to, say, estimators.py would leave loop.py's cached machine code stale. On import we
-hash every kernel source and drop the cache files when the hash changed.
+to, say, estimators.py would leave loop.py's cached machine code stale, and an edit to
+geometry.py the cached distance search of contours/distance.py. On import we hash every
+kernel source and drop the package's cache files (kernels and contours) when it changed.
 """
 import hashlib
 import os
@@ -19,7 +20,7 @@ def _drop_stale_numba_cache() -> None:
     try:
         if stamp.exists() and stamp.read_text() == digest.hexdigest():
             return
-        stale = list((here / "__pycache__").glob("*.nb[ic]"))
+        stale = [f for d in (here, here.parent / "contours") for f in (d / "__pycache__").glob("*.nb[ic]")]
         if os.environ.get("NUMBA_CACHE_DIR"):
             stale += [f for f in Path(os.environ["NUMBA_CACHE_DIR"]).rglob("*.nb[ic]") if "contour_gym" in str(f)]
         for f in stale:

@@ -15,6 +15,12 @@ different contours is a plain 2-D array (one row per stage):
         spline        g[3] number of segments S, g[4:5+S] knots (rad, g[4] = 0,
                       g[4+S] = period), then 8 coefficients per segment:
                       x = c0 + c1 u + c2 u^2 + c3 u^3, y = c4 + ... with u = t - knot_j
+        toolpath      g[3] number of pieces P, g[4:5+P] breaks (rad, g[4] = 0, g[4+P] =
+                      period), then PIECE_STRIDE numbers per piece: its type, then
+                      line      x0, y0, vx, vy: (x0 + vx u, y0 + vy u)
+                      arc       cx, cy, R, phi0, w: c + R (cos(phi0 + w u), sin(phi0 + w u))
+                      quintic   a0..a5, b0..b5: x = sum a_k u^k, y = sum b_k u^k
+                      with u = t - break_j; an open toolpath extrapolates its end pieces
 
 Nothing here imports gymnasium or allocates; every function is cache=True.
 """
@@ -27,6 +33,12 @@ KIND_CIRCLE = 0
 KIND_HYPOCYCLOID = 1
 KIND_LEMNISCATE = 2
 KIND_SPLINE = 3
+KIND_TOOLPATH = 4
+
+PIECE_LINE = 0
+PIECE_ARC = 1
+PIECE_QUINTIC = 2
+PIECE_STRIDE = 13  # the type and 12 coefficients
 
 G_KIND = 0
 G_CLOSED = 1
@@ -78,6 +90,46 @@ def _spline_eval(g, theta):
 
 
 @njit_leaf
+def _toolpath_eval(g, theta):
+    npiece = int(g[G_P0])
+    breaks0 = G_P0 + 1
+    coef0 = breaks0 + npiece + 1
+    t = wrap_parameter(g, theta)
+    lo = 0
+    hi = npiece - 1
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if g[breaks0 + mid] <= t:
+            lo = mid
+        else:
+            hi = mid - 1
+    u = t - g[breaks0 + lo]
+    c = coef0 + PIECE_STRIDE * lo
+    kind = int(g[c])
+    if kind == PIECE_LINE:
+        vx = g[c + 3]
+        vy = g[c + 4]
+        return g[c + 1] + vx * u, g[c + 2] + vy * u, vx, vy, 0.0, 0.0
+    elif kind == PIECE_ARC:
+        R = g[c + 3]
+        w = g[c + 5]
+        phi = g[c + 4] + w * u
+        co = np.cos(phi)
+        si = np.sin(phi)
+        return (g[c + 1] + R * co, g[c + 2] + R * si, -R * w * si, R * w * co,
+                -R * w * w * co, -R * w * w * si)
+    a = c + 1
+    b = c + 7
+    x = g[a] + u * (g[a + 1] + u * (g[a + 2] + u * (g[a + 3] + u * (g[a + 4] + u * g[a + 5]))))
+    y = g[b] + u * (g[b + 1] + u * (g[b + 2] + u * (g[b + 3] + u * (g[b + 4] + u * g[b + 5]))))
+    dx = g[a + 1] + u * (2.0 * g[a + 2] + u * (3.0 * g[a + 3] + u * (4.0 * g[a + 4] + u * 5.0 * g[a + 5])))
+    dy = g[b + 1] + u * (2.0 * g[b + 2] + u * (3.0 * g[b + 3] + u * (4.0 * g[b + 4] + u * 5.0 * g[b + 5])))
+    ddx = 2.0 * g[a + 2] + u * (6.0 * g[a + 3] + u * (12.0 * g[a + 4] + u * 20.0 * g[a + 5]))
+    ddy = 2.0 * g[b + 2] + u * (6.0 * g[b + 3] + u * (12.0 * g[b + 4] + u * 20.0 * g[b + 5]))
+    return x, y, dx, dy, ddx, ddy
+
+
+@njit_leaf
 def contour_eval(g, theta):
     """Return (x, y, x', y', x'', y'') of the packed contour ``g`` at ``theta`` (mm, mm/rad, mm/rad^2)."""
     kind = int(g[G_KIND])
@@ -120,8 +172,9 @@ def contour_eval(g, theta):
         ddfx = (ddnx - 2.0 * dfx * dden - fx * ddden) * inv
         ddfy = (ddny - 2.0 * dfy * dden - fy * ddden) * inv
         return A * fx, A * fy, A * dfx, A * dfy, A * ddfx, A * ddfy
-    else:
+    elif kind == KIND_SPLINE:
         return _spline_eval(g, theta)
+    return _toolpath_eval(g, theta)
 
 
 @njit(cache=True)

@@ -1,0 +1,130 @@
+"""Corner blending: the path a controller follows rounds each corner of the programmed path
+within a tolerance, so that r' and r'' stay continuous.
+
+At every join of two pieces where r' or r'' jumps (a G1-G1 corner, a line meeting an arc,
+an arc meeting an arc), both pieces are cut back by the same parameter length delta (the
+same arc length, as theta is proportional to arc length on lines and arcs) and the gap is
+bridged by the quintic polynomial in theta that matches position, r' and r'' of both
+pieces at the cut points (a quintic Hermite blend). The blended path is therefore C2 in
+theta, and its theta is the programmed path's outside the blends. delta is the largest
+cut-back, at most BLEND_SHARE of either piece, whose blend stays within the tolerance of
+the two programmed pieces (the largest deviation over BLEND_SAMPLES points, each distance
+exact for a line or an arc, with DEVIATION_MARGIN to spare for the points in between), found
+by bisection, then checked on CHECK_SAMPLES points (and shrunk until it passes). The distance to the whole programmed path is never larger, so the blend is
+within the tolerance of the drawing.
+"""
+import math
+from typing import List
+
+import numpy as np
+
+from ..kernels.geometry import PIECE_ARC, PIECE_LINE, PIECE_QUINTIC
+from .pieces import Piece, piece_eval
+
+BLEND_SHARE = 0.45       # of a piece's length each blend may take (two blends never meet)
+BLEND_SAMPLES = 65       # points along a trial blend where its deviation is measured
+CHECK_SAMPLES = 4097     # and along the chosen blend, which shrinks until it passes
+DEVIATION_MARGIN = 0.98  # a trial blend must stay within this share of the tolerance
+_BISECTIONS = 48
+
+
+def quintic_piece(start: np.ndarray, end: np.ndarray, t0: float, t1: float) -> Piece:
+    """The quintic on [t0, t1] with the given (x, y, x', y', x'', y'') rows at its ends."""
+    h = t1 - t0
+    coef = []
+    for axis in (0, 1):
+        p0, v0, a0 = start[axis], start[2 + axis] * h, start[4 + axis] * h * h
+        p1, v1, a1 = end[axis], end[2 + axis] * h, end[4 + axis] * h * h
+        d = p1 - p0
+        c = [p0, v0, 0.5 * a0,
+             10.0 * d - 6.0 * v0 - 4.0 * v1 - 1.5 * a0 + 0.5 * a1,
+             -15.0 * d + 8.0 * v0 + 7.0 * v1 + 1.5 * a0 - a1,
+             6.0 * d - 3.0 * v0 - 3.0 * v1 - 0.5 * a0 + 0.5 * a1]
+        coef += [ck / h ** k for k, ck in enumerate(c)]  # from s = u / h to u
+    return Piece(PIECE_QUINTIC, tuple(float(c) for c in coef), t0, t1)
+
+
+def rebase(piece: Piece, t0: float) -> Piece:
+    """The same line or arc starting at t0 (a later start: u is measured from it)."""
+    c = list(piece.coef)
+    shift = t0 - piece.t0
+    if piece.kind == PIECE_LINE:
+        c[0] += c[2] * shift
+        c[1] += c[3] * shift
+    elif piece.kind == PIECE_ARC:
+        c[3] += c[4] * shift
+    else:
+        raise ValueError("a blend is never cut back")
+    return Piece(piece.kind, tuple(c), t0, piece.t1)
+
+
+def distance_to_piece(piece: Piece, points: np.ndarray) -> np.ndarray:
+    """Exact distance (mm) from (n, 2) points to a programmed line or arc piece."""
+    c = piece.coef
+    if piece.kind == PIECE_LINE:
+        h = piece.t1 - piece.t0
+        a = np.array([c[0], c[1]])
+        e = np.array([c[2], c[3]]) * h
+        s = np.clip(((points - a) @ e) / (e @ e), 0.0, 1.0)
+        return np.hypot(*(a + s[:, None] * e - points).T)
+    centre, radius, phi0, w = np.array([c[0], c[1]]), c[2], c[3], c[4]
+    sweep = w * (piece.t1 - piece.t0)
+    rel = points - centre
+    # the point's angle measured from the start in the arc's direction, in [0, 2 pi)
+    ang = np.arctan2(rel[:, 1], rel[:, 0]) - phi0
+    ang = np.mod(ang if sweep > 0 else -ang, 2.0 * math.pi)
+    on_arc = np.abs(np.hypot(rel[:, 0], rel[:, 1]) - radius)
+    ends = np.array([[c[0] + radius * math.cos(phi0), c[1] + radius * math.sin(phi0)],
+                     [c[0] + radius * math.cos(phi0 + sweep), c[1] + radius * math.sin(phi0 + sweep)]])
+    to_ends = np.min(np.hypot(points[:, None, 0] - ends[None, :, 0], points[:, None, 1] - ends[None, :, 1]), axis=1)
+    return np.where(ang <= abs(sweep), on_arc, to_ends)
+
+
+def _smooth_join(ea: np.ndarray, eb: np.ndarray) -> bool:
+    speed = math.hypot(ea[2], ea[3])
+    return (math.hypot(ea[2] - eb[2], ea[3] - eb[3]) <= 1e-9 * speed and
+            math.hypot(ea[4] - eb[4], ea[5] - eb[5]) <= 1e-9 * (math.hypot(ea[4], ea[5]) + speed))
+
+
+def _trial(a: Piece, b: Piece, corner: float, delta: float, samples: int = BLEND_SAMPLES):
+    start = piece_eval(a, corner - delta)[0]
+    end = piece_eval(b, corner + delta)[0]
+    blend = quintic_piece(start, end, corner - delta, corner + delta)
+    pts = piece_eval(blend, np.linspace(blend.t0, blend.t1, samples))[:, :2]
+    deviation = np.minimum(distance_to_piece(a, pts), distance_to_piece(b, pts)).max()
+    return blend, deviation
+
+
+def blend_corners(pieces: List[Piece], tolerance: float) -> List[Piece]:
+    """The packed pieces with every non-smooth join blended within ``tolerance`` mm."""
+    out = [pieces[0]]
+    for b in pieces[1:]:
+        a = out.pop()
+        corner = a.t1
+        ea, eb = piece_eval(a, corner)[0], piece_eval(b, corner)[0]
+        if _smooth_join(ea, eb):
+            out += [a, b]
+            continue
+        # each piece gives at most BLEND_SHARE of its programmed length (a's may be trimmed already)
+        original_a = next(p for p in reversed(pieces) if p.t1 == a.t1)
+        most = BLEND_SHARE * min(original_a.t1 - original_a.t0, b.t1 - b.t0)
+        limit = DEVIATION_MARGIN * tolerance
+        blend, deviation = _trial(a, b, corner, most)
+        if deviation > limit:
+            lo, hi = 0.0, most
+            blend = None
+            for _ in range(_BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                trial, deviation = _trial(a, b, corner, mid)
+                if deviation <= limit:
+                    lo, blend = mid, trial
+                else:
+                    hi = mid
+        # the chosen blend, checked on a dense grid: a sharp turn can peak between the samples
+        while blend is not None and _trial(a, b, corner, blend.t1 - corner, CHECK_SAMPLES)[1] > limit:
+            blend = _trial(a, b, corner, 0.9 * (blend.t1 - corner))[0] if blend.t1 - corner > 1e-12 else None
+        if blend is None:  # below the bisection's resolution: keep the corner sharp
+            out += [a, b]
+            continue
+        out += [Piece(a.kind, a.coef, a.t0, blend.t0), blend, rebase(b, blend.t1)]
+    return out

@@ -239,6 +239,7 @@ class FeedConfig:
         row[K.F_OMEGA] = self.omega
         row[K.F_RAMP] = self.ramp_time
         row[K.F_THETA0] = self.theta0
+        row[K.F_KIND] = K.FEED_RATE
         return row
 
 

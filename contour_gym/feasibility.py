@@ -36,6 +36,7 @@ import numpy as np
 
 from .config import FeedConfig, PlantConfig, plant_preset
 from .contours import Contour
+from .contours.feed import FeedProfile
 from .kernels.layout import TAU_S
 
 __all__ = ["LIMIT_FRACTION", "feed_schedule", "sample_times", "feedforward", "peak_feedforward", "feasibility",
@@ -54,8 +55,8 @@ def _check_contour(contour: Any) -> Contour:
 
 
 def _check_feed(feed: Any) -> FeedConfig:
-    if not isinstance(feed, FeedConfig):
-        raise ValueError(f"feed = {feed!r} must be a FeedConfig")
+    if not isinstance(feed, (FeedConfig, FeedProfile)):
+        raise ValueError(f"feed = {feed!r} must be a FeedConfig or a contours.feed.FeedProfile")
     return feed
 
 
@@ -92,6 +93,10 @@ def feed_schedule(feed: FeedConfig, t) -> Tuple[np.ndarray, np.ndarray, np.ndarr
     from theta0; afterwards theta_dot = omega, theta = theta0 + omega (t - ramp_time / 2)."""
     feed = _check_feed(feed)
     t = np.asarray(t, dtype=np.float64)
+    if isinstance(feed, FeedProfile):  # a planned profile: theta = theta0 + sigma / V
+        state = feed.state(t.ravel())
+        k = 1.0 / feed.speed_per_rad
+        return tuple((feed.theta0 * (i == 0) + k * state[:, i]).reshape(t.shape) for i in range(3))
     omega, ramp, theta0 = feed.omega, feed.ramp_time, feed.theta0
     theta = theta0 + omega * (t - 0.5 * ramp)
     rate = np.full(t.shape, omega)

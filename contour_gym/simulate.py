@@ -108,7 +108,7 @@ class Batch:
         self.parallel = parallel
         self.G = pack_rows([s.contour.packed() for s in self.specs])
         self.GL = pack_rows([leaf_table_cached(s.contour) for s in self.specs])
-        self.F = np.stack([s.feed.pack() for s in self.specs])
+        self.F = pack_rows([s.feed.pack() for s in self.specs])
         self.P = np.stack([s.plant.pack() for s in self.specs])
         self.C = np.stack([controller_row(s) for s in self.specs])
         self.S = np.zeros((len(self.specs), K.NS))
@@ -122,7 +122,7 @@ class Batch:
         self.specs[index] = spec
         self.G = _put_row(self.G, index, spec.contour.packed())
         self.GL = _put_row(self.GL, index, leaf_table_cached(spec.contour))
-        self.F[index] = spec.feed.pack()
+        self.F = _put_row(self.F, index, spec.feed.pack())
         self.P[index] = spec.plant.pack()
         self.C[index] = controller_row(spec)
         self.reset(index, seed)

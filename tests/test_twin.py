@@ -305,3 +305,20 @@ def test_twin_noise_generator_reference_values():
     assert (a, b) == (0xE220A8397B1DCDAF, 0x6E789E6AA1B965F4)
     st, z0, z1 = normal_pair(12345)
     assert 0 <= st < 2 ** 64 and math.isfinite(z0) and math.isfinite(z1)
+
+
+def test_twin_matches_kernel_on_a_toolpath_with_a_planned_feed():
+    """A G-code slot (lines, an arc, blended corners) on its jerk-limited profile, bench plant:
+    the toolpath geometry and the profile feed of docs/kernel.md, in both implementations."""
+    from contour_gym.contours.feed import plan_feed
+
+    path = contours.from_gcode("G1 X2 F1800\nG1 X3 Y0.5\nG3 X3 Y4.5 I0 J2\nG1 X0\n")
+    profile = plan_feed(path)
+    # the 2,500 samples compared run through the first corner's blend and into the arc
+    V = profile.speed_per_rad
+    blends = [p for p in path.packed_pieces if p.kind == 2]
+    assert profile.state(0.25)[0, 0] > V * blends[1].t1
+    for controller in sorted(CONTROLLERS):
+        arrays = _arrays(path, bench_plant(), CONTROLLERS[controller](), feed=profile)
+        assert arrays[2][0, K.F_KIND] == K.FEED_PROFILE
+        _compare(arrays, f"toolpath/{controller}")

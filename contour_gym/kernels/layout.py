@@ -20,10 +20,18 @@ TAU_S = 1e-4  # sample period (s): the paper's 10 kHz
 MAX_DELAY = 4  # longest computation delay the command buffer holds (samples)
 
 # ---- feed F: theta_dot ramps from 0 to omega_c by a quintic smoothstep over F_RAMP
-F_OMEGA = 0  # steady parameter rate omega_c (rad/s)
-F_RAMP = 1  # ramp duration (s); 0 = start at full rate
+# (FEED_RATE), or follows a planned profile along the path (FEED_PROFILE, contours/feed.py)
+F_OMEGA = 0  # steady parameter rate omega_c (rad/s); a profile's peak rate
+F_RAMP = 1  # ramp duration (s); 0 = start at full rate; metrics exclude t < F_RAMP
 F_THETA0 = 2  # parameter at t = 0 (rad)
-NF = 3
+F_KIND = 3  # FEED_RATE or FEED_PROFILE
+F_NSEG = 4  # a profile's number of constant-jerk segments
+F_PER_RAD = 5  # a profile's theta per mm of sigma (1 / V, rad/mm)
+F_SEG0 = 6  # then per segment: t0 (s), sigma0 (mm), v0 (mm/s), a0 (mm/s^2), jerk (mm/s^3)
+FEED_RATE = 0
+FEED_PROFILE = 1
+SEG_FIELDS = 5
+NF = 6  # the width of a constant-rate row; profile rows are longer (rows are zero-padded)
 
 # ---- plant P
 P_K = 0  # DC gain k_i (mm/(V s)), 2 columns

@@ -55,8 +55,37 @@ def normal_pair(rng, b):
 
 
 @njit_leaf
+def _profile(F, t):
+    """A planned profile's theta, theta_dot, theta_ddot at time t: binary search of its
+    constant-jerk segments (sigma is cubic in time on each), theta = theta0 + sigma / V."""
+    nseg = int(F[F_NSEG])
+    lo = 0
+    hi = nseg - 1
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if F[F_SEG0 + SEG_FIELDS * mid] <= t:
+            lo = mid
+        else:
+            hi = mid - 1
+    c = F_SEG0 + SEG_FIELDS * lo
+    tau = max(t - F[c], 0.0)
+    v0 = F[c + 2]
+    a0 = F[c + 3]
+    j = F[c + 4]
+    if lo == nseg - 1:  # at rest at the end
+        tau = 0.0
+    sigma = F[c + 1] + tau * (v0 + tau * (0.5 * a0 + tau * j / 6.0))
+    v = v0 + tau * (a0 + 0.5 * tau * j)
+    a = a0 + tau * j
+    k = F[F_PER_RAD]
+    return F[F_THETA0] + k * sigma, k * v, k * a
+
+
+@njit_leaf
 def feed(F, t):
     """Reference parameter (rad), rate (rad/s) and acceleration (rad/s^2) at time t (s)."""
+    if F[F_KIND] == FEED_PROFILE:
+        return _profile(F, t)
     omega = F[F_OMEGA]
     ramp = F[F_RAMP]
     if ramp > 0.0 and t < ramp:

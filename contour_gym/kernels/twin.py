@@ -26,7 +26,8 @@ TWO_PI = 2.0 * math.pi
 
 # packed contour row (geometry.py docstring)
 G_KIND, G_CLOSED, G_PERIOD, G_P0 = 0, 1, 2, 3
-KIND_CIRCLE, KIND_HYPOCYCLOID, KIND_LEMNISCATE, KIND_SPLINE = 0, 1, 2, 3
+KIND_CIRCLE, KIND_HYPOCYCLOID, KIND_LEMNISCATE, KIND_SPLINE, KIND_TOOLPATH = 0, 1, 2, 3, 4
+PIECE_LINE, PIECE_ARC, PIECE_STRIDE = 0, 1, 13
 
 
 # --------------------------------------------------------------------------- helpers
@@ -150,6 +151,8 @@ def contour_eval(g, theta):
         ddx = -Aa * c * (3.0 - 12.0 * s2 + s2 * s2) / D3
         ddy = -2.0 * Aa * s * c * (5.0 - 3.0 * s2) / D3
         return x, y, dx, dy, ddx, ddy
+    if kind == KIND_TOOLPATH:
+        return _toolpath_eval(g, theta)
     # spline: g[3] = S segments, knots g[4 : 5+S], then 8 coefficients per segment
     nseg = int(g[G_P0])
     k0 = G_P0 + 1
@@ -168,6 +171,48 @@ def contour_eval(g, theta):
     dy = g[a + 5] + u * (2.0 * g[a + 6] + 3.0 * u * g[a + 7])
     ddy = 2.0 * g[a + 6] + 6.0 * u * g[a + 7]
     return x, y, dx, dy, ddx, ddy
+
+
+def _toolpath_eval(g, theta):
+    """A toolpath: P pieces, breaks g[4 : 5+P], then 13 numbers per piece (its type first);
+    lines (x0 + vx u, y0 + vy u), arcs c + R (cos, sin)(phi0 + w u), quintics sum c_k u^k."""
+    npiece = int(g[G_P0])
+    b0 = G_P0 + 1
+    c0 = b0 + npiece + 1
+    t = _wrap(g, theta)
+    j = 0
+    while j < npiece - 1 and g[b0 + j + 1] <= t:
+        j += 1
+    u = t - g[b0 + j]
+    c = c0 + PIECE_STRIDE * j
+    kind = int(g[c])
+    q = [g[c + 1 + i] for i in range(12)]
+    if kind == PIECE_LINE:
+        return q[0] + q[2] * u, q[1] + q[3] * u, q[2], q[3], 0.0, 0.0
+    if kind == PIECE_ARC:
+        R, w = q[2], q[4]
+        co, si = _cos(q[3] + w * u), _sin(q[3] + w * u)
+        return q[0] + R * co, q[1] + R * si, -R * w * si, R * w * co, -R * w * w * co, -R * w * w * si
+    out = []
+    for a in (q[:6], q[6:]):  # Horner, as geometry.py rounds
+        out.append((a[0] + u * (a[1] + u * (a[2] + u * (a[3] + u * (a[4] + u * a[5])))),
+                    a[1] + u * (2.0 * a[2] + u * (3.0 * a[3] + u * (4.0 * a[4] + u * 5.0 * a[5]))),
+                    2.0 * a[2] + u * (6.0 * a[3] + u * (12.0 * a[4] + u * 20.0 * a[5]))))
+    (x, dx, ddx), (y, dy, ddy) = out
+    return x, y, dx, dy, ddx, ddy
+
+
+def _profile(F, t):
+    """A planned feed profile's theta, theta_dot, theta_ddot (docs/kernel.md, step 1)."""
+    n = int(F[K.F_NSEG])
+    j = 0
+    while j < n - 1 and F[K.F_SEG0 + K.SEG_FIELDS * (j + 1)] <= t:
+        j += 1
+    t0, s0, v0, a0, jerk = (F[K.F_SEG0 + K.SEG_FIELDS * j + i] for i in range(5))
+    tau = 0.0 if j == n - 1 else max(t - t0, 0.0)
+    k = F[K.F_PER_RAD]
+    sigma = s0 + tau * (v0 + tau * (0.5 * a0 + tau * jerk / 6.0))
+    return F[K.F_THETA0] + k * sigma, k * (v0 + tau * (a0 + 0.5 * tau * jerk)), k * (a0 + tau * jerk)
 
 
 # --------------------------------------------------------------------------- ripple
@@ -511,7 +556,9 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         t = m * TAU_S
 
         # 1. feed and reference (polynomials first, then scaled, in the spec's grouping)
-        if T > 0.0 and t < T:
+        if F[K.F_KIND] == K.FEED_PROFILE:
+            theta, theta_dot, theta_ddot = _profile(F, t)
+        elif T > 0.0 and t < T:
             x = t / T
             theta = th0 + (w * T) * (x * x * x * x * (2.5 + x * (-3.0 + x)))
             theta_dot = w * (x * x * x * (10.0 + x * (-15.0 + 6.0 * x)))

@@ -57,6 +57,12 @@ def _put_row(arr: np.ndarray, index: int, row: np.ndarray) -> np.ndarray:
     return arr
 
 
+def metric_contour(contour):
+    """The path the loop measures the contour error against: a blended toolpath's programmed
+    path (what the drawing asks for), the contour itself otherwise."""
+    return getattr(contour, "programmed", contour)
+
+
 _LEAF_CACHE: Dict[bytes, np.ndarray] = {}
 
 
@@ -107,7 +113,7 @@ class Batch:
         self.specs = list(specs)
         self.parallel = parallel
         self.G = pack_rows([s.contour.packed() for s in self.specs])
-        self.GL = pack_rows([leaf_table_cached(s.contour) for s in self.specs])
+        self.GL = pack_rows([leaf_table_cached(metric_contour(s.contour)) for s in self.specs])
         self.F = pack_rows([s.feed.pack() for s in self.specs])
         self.P = np.stack([s.plant.pack() for s in self.specs])
         self.C = np.stack([controller_row(s) for s in self.specs])
@@ -121,7 +127,7 @@ class Batch:
         """Give stage ``index`` a new spec (contour, feed, plant, controller) and reset it."""
         self.specs[index] = spec
         self.G = _put_row(self.G, index, spec.contour.packed())
-        self.GL = _put_row(self.GL, index, leaf_table_cached(spec.contour))
+        self.GL = _put_row(self.GL, index, leaf_table_cached(metric_contour(spec.contour)))
         self.F = _put_row(self.F, index, spec.feed.pack())
         self.P[index] = spec.plant.pack()
         self.C[index] = controller_row(spec)

@@ -119,4 +119,23 @@ def test_the_closed_loop_runs_a_program_to_rest_at_its_end():
     batch = Batch([StageSpec(path, profile, bench_plant(), ControllerConfig(), 0)])
     batch.run()
     m = batch.metrics()[0]
-    assert not m["diverged"] and 0 < m["contour_error_max"] < 0.01
+    # against the programmed path: the 10 um blend plus the bench's own error, a few um
+    assert not m["diverged"] and 0.0098 < m["contour_error_max"] < 0.01 + 0.01
+
+
+def test_the_contour_error_is_measured_against_the_programmed_path():
+    """On the ideal plant the stage follows the blended reference closely, so its contour
+    error against the programmed (sharp) path is the blends' own deviation: just under each
+    tolerance (the blends use 98 % of it), and growing with it."""
+    from contour_gym.config import ControllerConfig, ideal_plant
+    from contour_gym.simulate import Batch, StageSpec
+
+    program = "G1 X10 F1200\nG1 Y5\nG2 X15 Y10 I5 J0\n"
+    worst = []
+    for tol in (0.01, 0.05):
+        path = C.from_gcode(program, blend_tolerance=tol)
+        batch = Batch([StageSpec(path, plan_feed(path), ideal_plant(), ControllerConfig(), 0)])
+        batch.run()
+        worst.append(batch.metrics()[0]["contour_error_max"])
+        assert 0.9 * tol < worst[-1] < 1.05 * tol
+    assert worst[1] > 4 * worst[0]

@@ -208,7 +208,10 @@ class Toolpath(Contour):
         object.__setattr__(self, "pieces", _frozen(specs))
         sharp = programmed_pieces(specs)
         packed = blend_corners(sharp, float(tol)) if tol > 0.0 else sharp
-        object.__setattr__(self, "_row", pack(packed))
+        # a blended path carries its programmed path, against which the loop measures the
+        # contour error (kernels/geometry.py: metric_offset); the flag 0.0 says none follows
+        tail = [1.0, pack(sharp)] if packed is not sharp else [0.0]
+        object.__setattr__(self, "_row", np.concatenate([pack(packed)] + [np.atleast_1d(x) for x in tail]))
         object.__setattr__(self, "_packed_pieces", tuple(packed))
 
     def __hash__(self):

@@ -20,7 +20,9 @@ different contours is a plain 2-D array (one row per stage):
                       line      x0, y0, vx, vy: (x0 + vx u, y0 + vy u)
                       arc       cx, cy, R, phi0, w: c + R (cos(phi0 + w u), sin(phi0 + w u))
                       quintic   a0..a5, b0..b5: x = sum a_k u^k, y = sum b_k u^k
-                      with u = t - break_j; an open toolpath extrapolates its end pieces
+                      with u = t - break_j; an open toolpath extrapolates its end pieces;
+                      then a flag: 1.0 if the row of the programmed (sharp) path follows,
+                      against which the contour error is measured (metric_offset), else 0.0
 
 Nothing here imports gymnasium or allocates; every function is cache=True.
 """
@@ -127,6 +129,19 @@ def _toolpath_eval(g, theta):
     ddx = 2.0 * g[a + 2] + u * (6.0 * g[a + 3] + u * (12.0 * g[a + 4] + u * 20.0 * g[a + 5]))
     ddy = 2.0 * g[b + 2] + u * (6.0 * g[b + 3] + u * (12.0 * g[b + 4] + u * 20.0 * g[b + 5]))
     return x, y, dx, dy, ddx, ddy
+
+
+@njit_leaf
+def metric_offset(g):
+    """Where in ``g`` the row of the path that the contour error is measured against starts: a
+    blended toolpath carries its programmed path after its pieces; 0 (``g`` itself) otherwise."""
+    if int(g[G_KIND]) != KIND_TOOLPATH:
+        return 0
+    npiece = int(g[G_P0])
+    flag = G_P0 + 1 + npiece + 1 + PIECE_STRIDE * npiece
+    if flag < g.shape[0] and g[flag] == 1.0:
+        return flag + 1
+    return 0
 
 
 @njit_leaf

@@ -26,7 +26,7 @@ from numba import njit, prange
 
 from .controllers import ismc_axis
 from .estimators import cee_dispatch, exact_contour_error_pair, window_parameter
-from .geometry import contour_eval
+from .geometry import contour_eval, metric_offset
 from .jit import njit_leaf
 from .layout import *  # noqa: F403 - the column names are the vocabulary of this module
 from .plant import drive_lag, encoder_count, mode_step, ripple_wave, zoh_axis
@@ -112,6 +112,9 @@ def _is_finite(x):
 @njit(cache=True)
 def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     """Advance stage b (rows g, leaves, F, P, C, S, A, L of the batch) by n samples in place."""
+    # the contour error is measured against the programmed path of a blended toolpath (the
+    # leaves are its): the drawing's path, while the reference and the CEE follow the blend
+    g_metric = g[metric_offset(g):]
     alpha_v = 1.0 - np.exp(-P[P_VEL_W] * TAU_S)
     alpha_eps = 1.0 - np.exp(-C[C_WEPS] * TAU_S)
     decay0 = np.exp(-TAU_S / P[P_TAU])
@@ -187,7 +190,7 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         # the true position lies within a count (plus noise and the table's deflection) of the
         # measured one: one search serves both
         estar, th_star, estar_true, _ = exact_contour_error_pair(
-            g, leaves, px, py, S[S_TABLE], S[S_TABLE + 1], S[S_THETA_STAR], theta, th_hat
+            g_metric, leaves, px, py, S[S_TABLE], S[S_TABLE + 1], S[S_THETA_STAR], theta, th_hat
         )
         if m == 0:
             S[S_EPS_PREV] = ex

@@ -527,7 +527,18 @@ def exact_pair(g, leaves, p, q, th_prev, theta, th_hint):
 
 
 # --------------------------------------------------------------------------- the loop
+def _metric_offset(g):
+    """A blended toolpath's programmed row follows its pieces after a flag 1.0 (geometry.py)."""
+    if int(g[G_KIND]) != KIND_TOOLPATH:
+        return 0
+    npiece = int(g[G_P0])
+    flag = G_P0 + 1 + npiece + 1 + PIECE_STRIDE * npiece
+    return flag + 1 if flag < len(g) and g[flag] == 1.0 else 0
+
+
 def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
+    # the contour error is measured against a blended toolpath's programmed path
+    g_metric = g[_metric_offset(g):]
     # "Constants computed once per call and stage"
     alpha_v = 1.0 - _exp(-P[K.P_VEL_W] * TAU_S)
     alpha_eps = 1.0 - _exp(-C[K.C_WEPS] * TAU_S)
@@ -598,7 +609,7 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         th_mon, filt_mon, m0, m1, _ = cee(mon_kind, g, C, p[0], p[1], theta, theta_dot, geo,
                                           S[K.S_THETA_HAT_MON], S[K.S_NEWTON_FILT_MON], win)
         eps_mon = [m0, m1]
-        estar, th_star, estar_true, _ = exact_pair(g, leaves, p, table, S[K.S_THETA_STAR], theta, th_hat)
+        estar, th_star, estar_true, _ = exact_pair(g_metric, leaves, p, table, S[K.S_THETA_STAR], theta, th_hat)
         if m == 0:
             for i in range(2):
                 S[K.S_EPS_PREV + i] = eps_raw[i]

@@ -28,8 +28,10 @@ from .policies import NamedPolicy, make_policy
 #: evaluate's suites and the task suites each runs; "heldout" is another name for "test" (the
 #: held-out suite, reported), "validation" is the suite that chooses models
 SUITE_PARTS = {"paper": ("paper-cases",), "test": ("test",), "heldout": ("test",), "validation": ("validation",),
+               "toolpath": ("toolpath-test",),
                "all": ("paper-cases", "test")}
-SUITE_LABELS = {"paper-cases": "paper", "test": "test", "heldout": "test", "validation": "validation"}
+SUITE_LABELS = {"paper-cases": "paper", "test": "test", "heldout": "test", "validation": "validation",
+                "toolpath-test": "toolpath"}
 PLANTS = ("ideal", "lab", "bench")
 
 

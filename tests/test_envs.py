@@ -100,7 +100,7 @@ def test_random_and_corner_actions_run_whole_episodes_finite(env_id):
     for seed, plan in enumerate(plans):
         obs, info = env.reset(seed=seed)
         assert _finite_tree(info)
-        for k in range(1000):
+        for k in range(info["episode_steps"] + 1):  # the episode ends by its announced length
             obs, r, term, trunc, info = env.step(plan(k))
             assert np.all(np.isfinite(obs)) and np.isfinite(r) and _finite_tree(info)
             assert env.observation_space.contains(obs)
@@ -411,9 +411,38 @@ def test_random_bench_plant_is_centred_on_the_bench_within_the_documented_ranges
         assert all(getattr(p, field) == getattr(bench, field) for p in plants), field
 
 
-@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+@pytest.mark.parametrize("env_id", sorted(i for i in ENV_IDS if i != "contour_gym/Toolpath-v0"))  # new at v0
 def test_the_v0_ids_are_gone_with_a_pointer_to_v1(env_id):
     old = env_id.replace("-v1", "-v0")
     assert env_id.endswith("-v1") and old not in gym.registry
     with pytest.raises(gym.error.DeprecatedEnv, match="-v1"):
         gym.make(old)
+
+
+def test_toolpath_env_runs_a_program_given_as_text_and_the_held_out_programs_evaluate():
+    from baselines.evaluation import run_suite
+    from baselines.policies import make_policy
+    from contour_gym.contours.feed import plan_feed
+    from contour_gym import contours
+
+    program = "G21 G90\nG0 X0 Y0\nG1 X15 F1200\nG1 Y10\n"
+    env = gym.make("contour_gym/Toolpath-v0", gcode=program, plant="lab")
+    _, info = env.reset(seed=0)
+    profile = plan_feed(contours.from_gcode(program))
+    assert info["scenario"] == "program pass 0" and info["feasible"]
+    assert info["episode_steps"] == -(-profile.n_samples // 100)
+    steps = 0
+    while True:
+        _, _, term, trunc, last = env.step(np.zeros(5, np.float32))
+        steps += 1
+        if term or trunc:
+            break
+    assert trunc and not term and steps == info["episode_steps"]
+    # the programmed corner is in the drawing, the stage rounds it within 10 um plus its own error
+    assert 0.009 < last["metrics"]["contour_error_max"] < 0.02
+    venv = gym.make_vec("contour_gym/Toolpath-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    obs, _ = venv.reset(seed=1)
+    assert obs.shape == (2, env.observation_space.shape[0])
+    rows, _ = run_suite(make_policy("reference"), "toolpath-test", "bench", [0])
+    assert sorted(r["contour"] for r in rows) == ["gear", "slot pass 0", "slot pass 1"]
+    assert all(not r["metrics"]["diverged"] for r in rows)

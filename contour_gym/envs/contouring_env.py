@@ -127,7 +127,15 @@ class ContouringEnv(gym.Env):
     bench preset (k, tau x[0.8, 1.2] per axis, friction levels x[0.7, 1.3], each bench
     effect within its plausible range and [0.5, 1.5] x the bench value; see
     `envs.suites`), redrawing any scenario that is not feasible, so its reset info always
-    has `feasible` True; it takes no `plant` argument.
+    has `feasible` True; it takes no `plant` argument. Toolpath-v0 runs a G-code program
+    (`gcode=`, a path or the program's text; `pass_index=` picks its cutting pass) on the
+    given plant, or, without one, draws per reset a pass of the shipped training programs
+    (`envs.toolpaths`: a pocket outline, a rounded rectangle, a star, lettering, a hexagon
+    in inches); the reference follows the pass's corner-blended path (`blend_tolerance`,
+    10 um) on its jerk-limited feed profile (`contours.feed`: the programmed F times
+    `feedrate_override`, slowed for curvature and corners, from rest to rest), and the
+    contour error is measured against the programmed (sharp) path. Its episodes have no
+    start ramp: the metrics count from the first sample.
 
     ## Episode End
 
@@ -160,6 +168,8 @@ class ContouringEnv(gym.Env):
     | target_deadband | 0 | target mode: a target within this (action units) of the gains holds them, in [0, 1] |
     | reward, tracking_weight, chatter_weight | see Rewards | |
     | preview | 2 | reference preview points in the observation |
+    | gcode, pass_index | None, 0 | Toolpath-v0: a G-code program (path or text) and its pass |
+    | blend_tolerance, feedrate_override | 0.01 mm, 1 | Toolpath-v0: corner blending; scale of the programmed F |
     | render_mode | None | "rgb_array" or "human" |
 
     ## Vectorized environment
@@ -171,6 +181,7 @@ class ContouringEnv(gym.Env):
 
     ## Version History
 
+    * Toolpath-v0: new, on v1's task (reward, action, observation).
     * v1 (revised in place, behaviour unchanged by default): `action_mode`, `hold_band` and
       `target_deadband` added; the defaults give v1's original action.
     * v1: the reward prices chatter, saturation and lag beyond a tolerance; the gains are

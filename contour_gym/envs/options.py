@@ -6,12 +6,17 @@ from .. import contours
 from ..config import CEES, CONTROLLERS, ControllerConfig, FeedConfig, PlantConfig, plant_preset
 from ..validation import check_choice, check_range
 from .gains import DEFAULT_HOLD_BAND, DEFAULT_SPAN, GAIN_NAMES
-from .suites import FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases, validation_cases
+from .suites import CaseDraw, FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases, validation_cases
 from .task import ContouringTask, RewardConfig
+from .toolpaths import check_toolpath_args, heldout_toolpath_cases, program_cases, training_toolpath_cases
 
-SUITES = ("fixed", "paper", "randomized", "validation", "test", "heldout", "paper-cases")
-#: the evaluation suites' cases ("heldout" is another name for "test")
-EVALUATION_CASES = {"validation": validation_cases, "test": heldout_cases, "heldout": heldout_cases}
+SUITES = ("fixed", "paper", "randomized", "validation", "test", "heldout", "paper-cases", "toolpath", "toolpath-test")
+#: the evaluation suites' cases ("heldout" is another name for "test"; "toolpath-test" holds the
+#: held-out G-code programs)
+EVALUATION_CASES = {"validation": validation_cases, "test": heldout_cases, "heldout": heldout_cases,
+                    "toolpath-test": heldout_toolpath_cases}
+#: Toolpath-v0's arguments, which no other suite takes
+TOOLPATH_KWARGS = ("gcode", "pass_index", "blend_tolerance", "feedrate_override")
 DEFAULT_SIZES = {"circle": {"radius": 10.0}, "astroid": {"a": 40.0}, "lemniscate": {"a": 30.0},
                  "hypocycloid": {"r": 8.0, "n": 5}}
 
@@ -111,14 +116,30 @@ def build_task(
     tracking_weight: Optional[float] = None,
     chatter_weight: Optional[float] = None,
     preview: int = 2,
+    gcode: Optional[str] = None,
+    pass_index: int = 0,
+    blend_tolerance: float = 0.01,
+    feedrate_override: float = 1.0,
     log_every: int = 0,
 ) -> ContouringTask:
     """The task of the env arguments (ContouringEnv's card). ``plant`` None is the calibrated
     bench preset (config.bench_plant); the randomized suite draws its own plants around it."""
     check_choice("suite", suite, SUITES)
     revolutions = check_range("revolutions", revolutions, 0.0, 1e3, low_open=True)
+    check_toolpath_args(blend_tolerance, feedrate_override)
+    if suite != "toolpath" and (gcode is not None or pass_index != 0):
+        raise ValueError(f"gcode and pass_index apply to Toolpath-v0 (suite 'toolpath') only, not suite = {suite!r}")
     ctrl = make_controller(controller, cee)
-    if suite in EVALUATION_CASES or suite == "paper-cases":
+    if suite == "toolpath":
+        plant_cfg = plant_preset("bench" if plant is None else plant)
+        if gcode is not None:  # one pass of the user's program
+            if not isinstance(gcode, str) or not gcode:
+                raise ValueError(f"gcode = {gcode!r} must be a G-code program's path or its text")
+            name, curve, feed = program_cases(gcode, "program", blend_tolerance, feedrate_override, pass_index)[0]
+            draw = FixedDraw(name, curve, feed, plant_cfg)
+        else:  # a pass of the shipped training programs per reset
+            draw = CaseDraw(training_toolpath_cases(blend_tolerance, feedrate_override), plant_cfg)
+    elif suite in EVALUATION_CASES or suite == "paper-cases":
         # an evaluation suite: stage i always runs case i % n of the suite
         plant_cfg = plant_preset("bench" if plant is None else plant)
         cases = EVALUATION_CASES[suite]() if suite in EVALUATION_CASES else paper_cases(revolutions)

@@ -93,11 +93,11 @@ def paper_cases(revolutions: float = 1.0) -> List[Tuple[str, Any, FeedConfig]]:
     return cases
 
 
-class PaperSuiteDraw:
-    """One of R_pi, R_2pi or the astroid, uniformly, on a fixed plant."""
+class CaseDraw:
+    """One of a list of (name, contour, feed) cases, uniformly, on a fixed plant."""
 
-    def __init__(self, plant: PlantConfig, revolutions: float = 1.0) -> None:
-        self.cases = paper_cases(revolutions)
+    def __init__(self, cases: List[Tuple[str, Any, Any]], plant: PlantConfig) -> None:
+        self.cases = list(cases)
         self.plant = plant
         self._scenarios: Dict[int, Scenario] = {}  # each case's scenario, feasibility computed once
 
@@ -107,6 +107,13 @@ class PaperSuiteDraw:
             name, contour, feed = self.cases[i]
             self._scenarios[i] = with_feasibility(Scenario(name, contour, feed, self.plant))
         return self._scenarios[i]
+
+
+class PaperSuiteDraw(CaseDraw):
+    """One of R_pi, R_2pi or the astroid, uniformly, on a fixed plant."""
+
+    def __init__(self, plant: PlantConfig, revolutions: float = 1.0) -> None:
+        super().__init__(paper_cases(revolutions), plant)
 
 
 def _pair(x) -> Tuple[float, float]:

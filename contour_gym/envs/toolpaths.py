@@ -1,0 +1,75 @@
+"""The shipped G-code programs (contour_gym/shipped/toolpaths/*.nc) as episode scenarios.
+
+Training programs (Toolpath-v0's draw when no program is given): a rectangular pocket
+outline with sharp corners, a rounded rectangle (G3 arcs by I J and by R), a five-pointed
+star (ten sharp corners), the lettering "CG" (two passes: arcs, a bar and a stroke) and a
+hexagon in inches with incremental moves. Held out for evaluation only (the
+"toolpath-test" suite): a gear profile (8 teeth of lines and arcs) and a keyhole slot
+(two passes: half-circle ends by R, then a clockwise circle). Every pass of a program is
+a case; each runs on its jerk-limited feed profile (contours.feed) at the programmed F.
+"""
+import os
+from functools import lru_cache
+from typing import Any, List, Optional, Tuple
+
+import numpy as np
+
+from .. import contours
+from ..contours.feed import plan_feed
+from ..contours.programs import DEFAULT_BLEND_TOLERANCE
+from ..validation import check_range
+
+PROGRAM_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "shipped", "toolpaths")
+TRAINING_PROGRAMS = ("pocket", "rounded_rectangle", "star", "lettering", "inch_incremental")
+HELDOUT_PROGRAMS = ("gear", "slot")
+
+
+def program_path(name: str) -> str:
+    """The file of a shipped program (mm), by name."""
+    known = TRAINING_PROGRAMS + HELDOUT_PROGRAMS
+    if name not in known:
+        raise ValueError(f"toolpath program {name!r} is not one of {', '.join(known)}")
+    return os.path.join(PROGRAM_DIR, f"{name}.nc")
+
+
+def check_toolpath_args(blend_tolerance: float, feedrate_override: float) -> Tuple[float, float]:
+    return (check_range("blend_tolerance", blend_tolerance, 0.0, 10.0),
+            check_range("feedrate_override", feedrate_override, 0.0, 10.0, low_open=True))
+
+
+@lru_cache(maxsize=64)
+def _passes(source: str, blend_tolerance: float, feedrate_override: float) -> Tuple:
+    paths = contours.gcode_passes(source, blend_tolerance)
+    return tuple((path, plan_feed(path, feedrate_override=feedrate_override)) for path in paths)
+
+
+def program_cases(source: str, label: str, blend_tolerance: float = DEFAULT_BLEND_TOLERANCE,
+                  feedrate_override: float = 1.0, pass_index: Optional[int] = None) -> List[Tuple[str, Any, Any]]:
+    """(name, toolpath, feed profile) of every pass of a program (a path or its text), or of
+    pass ``pass_index`` only."""
+    blend_tolerance, feedrate_override = check_toolpath_args(blend_tolerance, feedrate_override)
+    passes = _passes(source, blend_tolerance, feedrate_override)
+    if pass_index is not None:
+        if isinstance(pass_index, bool) or not isinstance(pass_index, (int, np.integer)) or \
+                not 0 <= pass_index < len(passes):
+            raise ValueError(f"pass_index = {pass_index!r} must be an integer in [0, {len(passes) - 1}]: the "
+                             f"program has {len(passes)} cutting pass{'es' if len(passes) != 1 else ''}")
+        return [(f"{label} pass {pass_index}", *passes[pass_index])]
+    return [(f"{label} pass {i}" if len(passes) > 1 else label, path, feed) for i, (path, feed) in enumerate(passes)]
+
+
+def shipped_cases(names, blend_tolerance: float = DEFAULT_BLEND_TOLERANCE, feedrate_override: float = 1.0):
+    out = []
+    for name in names:
+        out += program_cases(program_path(name), name, blend_tolerance, feedrate_override)
+    return out
+
+
+def training_toolpath_cases(blend_tolerance: float = DEFAULT_BLEND_TOLERANCE, feedrate_override: float = 1.0):
+    """Every pass of the training programs."""
+    return shipped_cases(TRAINING_PROGRAMS, blend_tolerance, feedrate_override)
+
+
+def heldout_toolpath_cases(blend_tolerance: float = DEFAULT_BLEND_TOLERANCE, feedrate_override: float = 1.0):
+    """Every pass of the held-out programs: the "toolpath-test" evaluation suite."""
+    return shipped_cases(HELDOUT_PROGRAMS, blend_tolerance, feedrate_override)

@@ -62,6 +62,18 @@ def _cmd_score(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .program_run import metrics_table, run_program
+
+    result = run_program(args.program, args.out, policy=args.policy, plant=args.plant, pass_index=args.pass_index,
+                         blend_tolerance=args.blend_tolerance, feedrate_override=args.feedrate_override,
+                         seed=args.seed, force=args.force, command=args.command_line)
+    print(f"{args.program} pass {args.pass_index} under {args.policy} on the {args.plant} plant:")
+    print(metrics_table(result["metrics"], result["feed_profile"]))
+    print(f"wrote {args.out}/run.json, trajectory.csv, path_error.png and error_and_feed.png")
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     from . import bench
 
@@ -174,6 +186,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="tune_out")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cmd_tune)
+
+    p = sub.add_parser("run", help="simulate a G-code program (one cutting pass) under a policy")
+    p.add_argument("program", help="a G-code file (G0-G3, G17, G20/G21, G90/G91, F)")
+    p.add_argument("--policy", default="reference",
+                   help="reference, tuned, pretrained, agent:PATH, tuned:PATH, vg-ccc or ismc")
+    p.add_argument("--plant", default="bench", help="bench (default), lab or ideal")
+    p.add_argument("--out", required=True, help="a new folder for run.json, trajectory.csv and the plots")
+    p.add_argument("--force", action="store_true", help="replace --out if it exists")
+    p.add_argument("--pass-index", type=int, default=0, help="which cutting pass (rapid moves separate passes)")
+    p.add_argument("--blend-tolerance", type=float, default=0.01, help="corner blending tolerance (mm; 0 = stop)")
+    p.add_argument("--feedrate-override", type=float, default=1.0, help="scale of the programmed F")
+    p.add_argument("--seed", type=int, default=0, help="the position noise's seed")
+    p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("bench", help="measure the kernel's and the environments' speed")
     p.add_argument("--json", action="store_true")

@@ -90,3 +90,53 @@ def test_evaluate_and_tune_gains_default_to_the_bench_plant():
 def test_evaluate_rejects_an_unknown_plant(tmp_path, capsys):
     assert main(["evaluate", "--plant", "factory", "--out", str(tmp_path), "--no-plots"]) == 2
     assert "plant" in capsys.readouterr().err
+
+
+SLOT = os.path.join(os.path.dirname(__file__), "..", "contour_gym", "shipped", "toolpaths", "slot.nc")
+
+
+def test_run_simulates_a_program_and_writes_its_files_whole(tmp_path, capsys):
+    import gymnasium as gym
+
+    out = tmp_path / "slot"
+    assert main(["run", SLOT, "--policy", "reference", "--plant", "bench", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "contour error eps* ave / max (measured position)" in printed and "{" not in printed
+    assert sorted(os.listdir(out)) == ["error_and_feed.png", "path_error.png", "run.json", "trajectory.csv"]
+    run = json.loads((out / "run.json").read_text())
+    # the same run through the env: Toolpath-v0 on the program, the zero action, the same noise seed
+    env = gym.make("contour_gym/Toolpath-v0", gcode=SLOT, plant="bench")
+    env.reset(seed=0)
+    while True:
+        _, _, term, trunc, info = env.step(np.zeros(5, np.float32))
+        if term or trunc:
+            break
+    assert run["metrics"]["contour_error_ave_um"] == pytest.approx(1e3 * info["metrics"]["contour_error_ave"], rel=1e-12)
+    feed = run["feed_profile"]
+    assert feed["peak_speed_mm_s"] == pytest.approx(25.0, rel=1e-9)  # F1500 mm/min
+    assert feed["peak_accel_mm_s2"] <= 1000.0 * 1.01 and feed["peak_jerk_mm_s3"] <= 50_000.0 * 1.01
+    rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    # the last row (1 kHz) is within a millisecond of the end, where the feed comes to rest
+    assert rows.shape[1] == 12 and rows[-1, 11] == pytest.approx(feed["length_mm"], abs=1e-3)
+    # a second run into the same folder is refused and touches nothing; --force replaces it whole
+    before = {p: os.stat(out / p).st_mtime_ns for p in os.listdir(out)}
+    assert main(["run", SLOT, "--out", str(out)]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert {p: os.stat(out / p).st_mtime_ns for p in os.listdir(out)} == before
+    assert main(["run", SLOT, "--out", str(out), "--force", "--pass-index", "1"]) == 0
+    assert json.loads((out / "run.json").read_text())["pass_index"] == 1
+    assert sorted(os.listdir(tmp_path)) == ["slot"]  # no temporary folder left behind
+
+
+@pytest.mark.parametrize("args, message", [
+    (["missing.nc"], "is not a file"),
+    ([SLOT, "--policy", "nope"], "policy = 'nope'"),
+    ([SLOT, "--plant", "moon"], "plant = 'moon'"),
+    ([SLOT, "--pass-index", "5"], "pass_index = 5 must be an integer in"),
+    ([SLOT, "--blend-tolerance", "-1"], "blend_tolerance = -1"),
+])
+def test_run_refuses_bad_arguments_before_writing(tmp_path, capsys, args, message):
+    out = tmp_path / "out"
+    assert main(["run", *args, "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists() and os.listdir(tmp_path) == []

@@ -1,0 +1,187 @@
+"""`contour-gym run`: simulate a G-code program on the stage under a policy and write its
+metrics, trajectory and plots (mm, s, V; errors in um).
+
+Everything is validated (the program parsed and planned, the policy loaded, the plant
+known, the output folder new or ``force``) before anything is written; the outputs are
+written into a temporary folder beside DIR and moved into place whole.
+"""
+import csv
+import json
+import os
+import shutil
+import tempfile
+from typing import Dict, Optional
+
+import numpy as np
+
+from .kernels import layout as K
+from .metrics import report_metrics
+
+LOG_EVERY = 10  # samples between trajectory rows: 1 kHz
+TRAJECTORY_COLUMNS = ("t_s", "x_ref_mm", "y_ref_mm", "x_mm", "y_mm", "x_true_mm", "y_true_mm",
+                      "contour_error_um", "contour_error_true_um", "u_x_v", "u_y_v", "path_length_mm")
+
+
+def check_out_dir(out: str, force: bool) -> str:
+    """The output folder, refused if it stands (a file always; a folder unless ``force``)."""
+    if not isinstance(out, str) or not out:
+        raise ValueError(f"--out {out!r} must name a folder")
+    out = os.path.abspath(out)
+    if os.path.isfile(out):
+        raise ValueError(f"--out {out} is a file; name a new folder")
+    if os.path.exists(out) and not force:
+        raise ValueError(f"--out {out} already exists; choose a new folder or pass --force to replace it")
+    parent = os.path.dirname(out)
+    if not os.path.isdir(parent):
+        raise ValueError(f"--out {out}: its parent folder {parent} does not exist")
+    return out
+
+
+def write_whole(out: str, files: Dict[str, callable]) -> None:
+    """Write each file by its writer into a temporary folder beside ``out``, then move it in
+    (replacing an old ``out`` only once the new one is complete)."""
+    tmp = tempfile.mkdtemp(prefix=os.path.basename(out) + ".partial-", dir=os.path.dirname(out))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's folder is private; the result is an ordinary folder
+    try:
+        for name, writer in files.items():
+            writer(os.path.join(tmp, name))
+        if os.path.exists(out):
+            old = tempfile.mkdtemp(prefix=os.path.basename(out) + ".old-", dir=os.path.dirname(out))
+            os.rename(out, os.path.join(old, "previous"))
+            os.rename(tmp, out)
+            shutil.rmtree(old)
+        else:
+            os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def profile_peaks(profile, dt: float = K.TAU_S) -> Dict[str, float]:
+    """The planned feed's peak path speed, acceleration and jerk (mm/s, mm/s^2, mm/s^3)."""
+    state = profile.state(np.arange(0.0, profile.duration + dt, dt))
+    return {"peak_speed_mm_s": float(np.abs(state[:, 1]).max()), "peak_accel_mm_s2": float(np.abs(state[:, 2]).max()),
+            "peak_jerk_mm_s3": float(np.abs(state[:, 3]).max()), "duration_s": float(profile.duration),
+            "length_mm": float(profile.length), "accel_limit_mm_s2": profile.accel, "jerk_limit_mm_s3": profile.jerk}
+
+
+def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench", pass_index: int = 0,
+                     blend_tolerance: float = 0.01, feedrate_override: float = 1.0, seed: int = 0):
+    """Run one pass of a program under a named policy; returns (result dict, trajectory rows, task)."""
+    from baselines.policies import make_policy
+    from .envs.options import build_task
+    from .validation import check_choice
+
+    check_choice("plant", plant, ("ideal", "lab", "bench"))
+    if not isinstance(gcode, str) or not os.path.isfile(gcode):
+        raise ValueError(f"program {gcode!r} is not a file")
+    named = make_policy(policy)
+    task = build_task(num_stages=1, suite="toolpath", gcode=gcode, pass_index=pass_index,
+                      blend_tolerance=blend_tolerance, feedrate_override=feedrate_override, plant=plant,
+                      controller=named.controller, tuned_gains=named.tuned_gains, log_every=LOG_EVERY,
+                      **named.task_kwargs)
+    info = task.reset_stage(0, seed)
+    while True:
+        action, _ = named.policy.predict(task.obs, deterministic=True)
+        _, term, trunc = task.step(np.asarray(action, dtype=np.float64).reshape(1, -1))
+        if term[0] or trunc[0]:
+            break
+    scenario = task.scenarios[0]
+    log = task.trajectory(0)
+    metrics = report_metrics(task.run_metrics(0))
+    result = {
+        "program": os.path.abspath(gcode), "pass_index": pass_index, "policy": policy, "plant": plant,
+        "blend_tolerance_mm": blend_tolerance, "feedrate_override": feedrate_override, "noise_seed": info["noise_seed"],
+        "metrics": metrics,
+        "contour_error_against": "the programmed (sharp) path; the reference follows the corner-blended path",
+        "feed_profile": profile_peaks(scenario.feed),
+        "peak_feedforward_v": info["peak_feedforward_v"], "feasible": info["feasible"],
+        "samples_logged_every": LOG_EVERY,
+    }
+    return result, trajectory_rows(log, scenario.feed), task
+
+
+def trajectory_rows(log: np.ndarray, profile) -> np.ndarray:
+    """The trajectory table (TRAJECTORY_COLUMNS) from the loop's log rows."""
+    return np.column_stack([
+        log[:, K.LOG_T], log[:, K.LOG_XR], log[:, K.LOG_YR], log[:, K.LOG_X], log[:, K.LOG_Y],
+        log[:, K.LOG_XT], log[:, K.LOG_YT], 1e3 * log[:, K.LOG_ESTAR], 1e3 * log[:, K.LOG_ESTAR_TRUE],
+        log[:, K.LOG_U1], log[:, K.LOG_U2], profile.speed_per_rad * log[:, K.LOG_THETA_REF],
+    ])
+
+
+def write_csv(path: str, rows: np.ndarray) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(TRAJECTORY_COLUMNS)
+        w.writerows(np.round(rows, 9).tolist())
+
+
+def plot_run(folder_writer_png_path: str, which: str, programmed, rows: np.ndarray, profile, title: str) -> None:
+    from .toolpath_plots import plot_error_and_feed, plot_toolpath_error
+
+    if which == "path":
+        plot_toolpath_error(folder_writer_png_path, programmed, rows[:, 3:5], title)
+    else:
+        t = rows[:, 0]
+        dt = np.diff(t)
+        speed = np.hypot(*np.diff(rows[:, 3:5], axis=0).T) / np.where(dt > 0, dt, np.nan)
+        speed = np.concatenate([[0.0], speed])
+        plot_error_and_feed(folder_writer_png_path, rows[:, 11], rows[:, 7], profile.state(t)[:, 1], speed, title)
+
+
+def run_program(gcode: str, out: str, policy: str = "reference", plant: str = "bench", pass_index: int = 0,
+                blend_tolerance: float = 0.01, feedrate_override: float = 1.0, seed: int = 0, force: bool = False,
+                command: Optional[str] = None) -> Dict:
+    """Simulate and write DIR/run.json, DIR/trajectory.csv, DIR/path_error.png and
+    DIR/error_and_feed.png (see the module docstring)."""
+    out = check_out_dir(out, force)
+    result, rows, task = simulate_program(gcode, policy, plant, pass_index, blend_tolerance, feedrate_override, seed)
+    if command:
+        result["command"] = command
+    scenario = task.scenarios[0]
+    title = f"{os.path.basename(gcode)} pass {pass_index}, {policy}, {plant}"
+    programmed = scenario.contour.programmed
+
+    def write_json(path):
+        with open(path, "w") as fh:
+            json.dump(result, fh, indent=1)
+
+    write_whole(out, {
+        "run.json": write_json,
+        "trajectory.csv": lambda p: write_csv(p, rows),
+        "path_error.png": lambda p: plot_run(p, "path", programmed, rows, scenario.feed, title),
+        "error_and_feed.png": lambda p: plot_run(p, "feed", programmed, rows, scenario.feed, title),
+    })
+    return result
+
+
+METRIC_ROWS = (
+    ("contour error eps* ave / max (measured position)", "contour_error_ave_um", "contour_error_max_um", "um"),
+    ("contour error eps* ave / max (true position)", "contour_error_true_ave_um", "contour_error_true_max_um", "um"),
+    ("tracking RMS (measured / true)", "tracking_rms_um", "tracking_rms_true_um", "um"),
+)
+
+
+def metrics_table(metrics: Dict, feed: Optional[Dict] = None) -> str:
+    """The metrics as an aligned text table (the core's names, um and V)."""
+    lines = []
+
+    def row(label, value):
+        lines.append(f"  {label:<52s} {value}")
+
+    for label, a, b, unit in METRIC_ROWS:
+        if a in metrics and b in metrics:
+            row(label, f"{metrics[a]:.4g} / {metrics[b]:.4g} {unit}")
+    for label, key, unit in (("chatter, mean |du| per axis-sample", "chatter_v", "V"),
+                             ("saturation share", "saturation_fraction", ""),
+                             ("peak command", "u_peak_v", "V"), ("diverged", "diverged", "")):
+        if key in metrics:
+            row(label, f"{metrics[key]:.4g} {unit}".rstrip())
+    if feed:
+        row("feed: peak speed / accel / jerk", f"{feed['peak_speed_mm_s']:.4g} mm/s / "
+            f"{feed['peak_accel_mm_s2']:.4g} mm/s^2 / {feed['peak_jerk_mm_s3']:.4g} mm/s^3")
+        row("feed: duration, length", f"{feed['duration_s']:.4g} s, {feed['length_mm']:.4g} mm")
+    return "\n".join(lines)

@@ -1,6 +1,8 @@
 """The `contour-gym` command: reproduce the paper, score a recorded trajectory, benchmark."""
 import argparse
 import json
+import math
+import os
 import shlex
 import sys
 from typing import List, Optional
@@ -15,21 +17,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def read_trajectory(path: str):
-    """A CSV with a header naming the columns t, x, y (s, mm, mm); other columns are ignored."""
-    with open(path) as fh:
-        header = [h.strip() for h in fh.readline().strip().split(",")]
-    missing = [c for c in ("t", "x", "y") if c not in header]
-    if missing:
-        raise ValueError(f"{path}: the header {header} lacks the column(s) {missing}; it needs t, x, y")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    cols = [header.index(c) for c in ("t", "x", "y")]
-    t, x, y = (data[:, c] for c in cols)
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-        raise ValueError(f"{path}: t, x, y must all be finite numbers")
-    return t, np.column_stack([x, y])
-
-
 def _contour_from_args(args: argparse.Namespace):
     from . import contours
 
@@ -39,27 +26,88 @@ def _contour_from_args(args: argparse.Namespace):
         if value is not None:
             params[name] = int(value) if name == "n" else value
     if args.points is not None:
+        if not os.path.isfile(args.points):
+            raise ValueError(f"--points {args.points!r} is not a file")
         params["points"] = np.loadtxt(args.points, delimiter=",", ndmin=2)
         params["closed"] = not args.open
     return contours.make(args.contour, **params)
 
 
-def _cmd_score(args: argparse.Namespace) -> int:
-    from .metrics import trajectory_metrics
+def _score_target(args: argparse.Namespace):
+    """(the path to score against, the default start interval excluded, s): the programmed
+    path of a G-code pass (its metrics count from the first sample, as Toolpath-v0's), or a
+    named contour (the envs' 0.25 s start ramp excluded)."""
+    from . import contours
+    from .config import FeedConfig
 
+    if (args.gcode is None) == (args.contour is None):
+        raise ValueError("give one of --contour NAME (with its parameters) or --gcode FILE.nc")
+    if args.gcode is not None:
+        if not os.path.isfile(args.gcode):
+            raise ValueError(f"--gcode {args.gcode!r} is not a file")
+        path = contours.from_gcode(args.gcode, pass_index=args.pass_index, blend_tolerance=0.0)
+        return path, 0.0, f"{args.gcode} pass {args.pass_index} (programmed path)"
     contour = _contour_from_args(args)
-    t, xy = read_trajectory(args.log)
-    m = trajectory_metrics(contour, t, xy, exclude_before=args.exclude_before)
+    return contour, FeedConfig().ramp_time, str(contour.describe())
+
+
+def _cmd_score(args: argparse.Namespace) -> int:
+    from .log_score import apply_rigid, parse_log, read_text, register_rigid
+    from .metrics import trajectory_metrics
+    from .program_run import check_out_dir
+
+    target, default_exclude, described = _score_target(args)
+    columns = args.columns.split(",") if args.columns else None
+    out = check_out_dir(args.out, args.force) if args.out else None
+    text, label = read_text(args.log)
+    t, xy = parse_log(text, label, columns)
+    exclude = default_exclude if args.exclude_before is None else args.exclude_before
+    fit = None
+    if args.register:
+        fit = register_rigid(target, xy[t >= exclude] if np.any(t >= exclude) else xy)
+        xy = apply_rigid(fit, xy)
+    m = trajectory_metrics(target, t, xy, exclude_before=exclude)
     m["contour_error_max_um"] = m["contour_error_max"] * 1e3
     m["contour_error_ave_um"] = m["contour_error_ave"] * 1e3
-    m["contour"] = contour.describe()
+    m["excluded_before_s"] = exclude
+    m["contour"] = target.describe() if args.gcode is None else {"gcode": os.path.abspath(args.gcode),
+                                                                  "pass_index": args.pass_index}
+    if fit is not None:
+        m["registration"] = {k: fit[k] for k in ("rotation_rad", "offset_x_mm", "offset_y_mm")}
+    if out:
+        _write_score(out, m, target, t, xy, exclude, f"{label} against {described}")
     if args.json:
         print(json.dumps(m))
-    else:
-        print(f"{args.log}: {int(m['samples'])} samples against {contour.describe()}")
-        print(f"  eps*_max = {m['contour_error_max_um']:.4f} um")
-        print(f"  eps*_ave = {m['contour_error_ave_um']:.4f} um")
+        return 0
+    print(f"{label}: {int(m['samples'])} samples from t = {exclude:g} s against {described}")
+    if fit is not None:
+        print(f"  registered: rotation {math.degrees(fit['rotation_rad']):.6g} deg, offset "
+              f"({fit['offset_x_mm']:.6g}, {fit['offset_y_mm']:.6g}) mm")
+    print(f"  {'contour error eps* ave':<28s} {m['contour_error_ave_um']:.4f} um")
+    print(f"  {'contour error eps* max':<28s} {m['contour_error_max_um']:.4f} um")
+    if out:
+        print(f"wrote {out}/score.json, path_error.png and error_and_feed.png")
     return 0
+
+
+def _write_score(out: str, m, target, t, xy, exclude, title) -> None:
+    from .program_run import write_whole
+    from .toolpath_plots import plot_error_and_feed, plot_toolpath_error, speed_from_positions, travelled
+
+    keep = t >= exclude
+    t, xy = t[keep], xy[keep]
+    dist = target.distance(xy)
+    s = travelled(xy)  # the foot's path length is ambiguous where a closed pass meets its start
+    speed = speed_from_positions(t, xy)
+
+    def write_json(p):
+        with open(p, "w") as fh:
+            json.dump(m, fh, indent=1)
+
+    write_whole(out, {"score.json": write_json,
+                      "path_error.png": lambda p: plot_toolpath_error(p, target, xy, title),
+                      "error_and_feed.png": lambda p: plot_error_and_feed(
+                          p, s, 1e3 * dist, None, speed, title, xlabel="distance travelled by the stage (mm)")})
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -67,7 +115,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     result = run_program(args.program, args.out, policy=args.policy, plant=args.plant, pass_index=args.pass_index,
                          blend_tolerance=args.blend_tolerance, feedrate_override=args.feedrate_override,
-                         seed=args.seed, force=args.force, command=args.command_line)
+                         seed=args.seed, force=args.force, command=args.command_line, log_every=args.log_every)
     print(f"{args.program} pass {args.pass_index} under {args.policy} on the {args.plant} plant:")
     print(metrics_table(result["metrics"], result["feed_profile"]))
     print(f"wrote {args.out}/run.json, trajectory.csv, path_error.png and error_and_feed.png")
@@ -128,16 +176,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cmd_reproduce)
 
-    p = sub.add_parser("score", help="contour-error metrics of a recorded trajectory (CSV with t, x, y in s, mm)")
-    p.add_argument("log", help="CSV file with a header naming t, x, y")
-    p.add_argument("--contour", required=True, help="circle, astroid, lemniscate, hypocycloid or spline")
+    p = sub.add_parser("score", help="contour-error metrics of a recorded trajectory (CSV: time, x, y in s, mm)")
+    p.add_argument("log", help="CSV file with a header naming time, x, y (t/time/time_s, x/x_mm, y/y_mm); - reads "
+                   "standard input")
+    p.add_argument("--gcode", help="score against this G-code program's programmed path")
+    p.add_argument("--pass-index", type=int, default=0, help="the program's cutting pass (with --gcode)")
+    p.add_argument("--contour", help="or a named contour: circle, astroid, lemniscate, hypocycloid or spline")
     p.add_argument("--radius", type=float, help="circle radius (mm)")
     p.add_argument("--a", type=float, help="astroid or lemniscate size (mm)")
     p.add_argument("--r", type=float, help="hypocycloid rolling radius (mm)")
     p.add_argument("--n", type=float, help="hypocycloid cusps")
     p.add_argument("--points", help="spline points: a CSV of x,y rows (mm)")
     p.add_argument("--open", action="store_true", help="an open spline (default closed)")
-    p.add_argument("--exclude-before", type=float, default=0.0, help="ignore samples before this time (s)")
+    p.add_argument("--columns", help="the time, x and y column names, e.g. T,X,Y")
+    p.add_argument("--register", action="store_true", help="fit a rigid rotation and offset of the log to the path")
+    p.add_argument("--exclude-before", type=float, default=None,
+                   help="ignore samples before this time (s); default as the envs' metrics: 0 for a program, "
+                        "the 0.25 s start ramp for a named contour")
+    p.add_argument("--out", help="a new folder for score.json and the plots")
+    p.add_argument("--force", action="store_true", help="replace --out if it exists")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_score)
 
@@ -198,6 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--blend-tolerance", type=float, default=0.01, help="corner blending tolerance (mm; 0 = stop)")
     p.add_argument("--feedrate-override", type=float, default=1.0, help="scale of the programmed F")
     p.add_argument("--seed", type=int, default=0, help="the position noise's seed")
+    p.add_argument("--log-every", type=int, default=10, help="samples per trajectory row (10: 1 kHz; 1: 10 kHz)")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("bench", help="measure the kernel's and the environments' speed")

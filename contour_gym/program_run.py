@@ -68,19 +68,22 @@ def profile_peaks(profile, dt: float = K.TAU_S) -> Dict[str, float]:
 
 
 def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench", pass_index: int = 0,
-                     blend_tolerance: float = 0.01, feedrate_override: float = 1.0, seed: int = 0):
+                     blend_tolerance: float = 0.01, feedrate_override: float = 1.0, seed: int = 0,
+                     log_every: int = LOG_EVERY):
     """Run one pass of a program under a named policy; returns (result dict, trajectory rows, task)."""
     from baselines.policies import make_policy
     from .envs.options import build_task
     from .validation import check_choice
 
     check_choice("plant", plant, ("ideal", "lab", "bench"))
+    if isinstance(log_every, bool) or not isinstance(log_every, int) or not 1 <= log_every <= 1000:
+        raise ValueError(f"log_every = {log_every!r} must be an integer in [1, 1000] (samples per row)")
     if not isinstance(gcode, str) or not os.path.isfile(gcode):
         raise ValueError(f"program {gcode!r} is not a file")
     named = make_policy(policy)
     task = build_task(num_stages=1, suite="toolpath", gcode=gcode, pass_index=pass_index,
                       blend_tolerance=blend_tolerance, feedrate_override=feedrate_override, plant=plant,
-                      controller=named.controller, tuned_gains=named.tuned_gains, log_every=LOG_EVERY,
+                      controller=named.controller, tuned_gains=named.tuned_gains, log_every=log_every,
                       **named.task_kwargs)
     info = task.reset_stage(0, seed)
     while True:
@@ -98,7 +101,7 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
         "contour_error_against": "the programmed (sharp) path; the reference follows the corner-blended path",
         "feed_profile": profile_peaks(scenario.feed),
         "peak_feedforward_v": info["peak_feedforward_v"], "feasible": info["feasible"],
-        "samples_logged_every": LOG_EVERY,
+        "samples_logged_every": log_every,
     }
     return result, trajectory_rows(log, scenario.feed), task
 
@@ -120,25 +123,24 @@ def write_csv(path: str, rows: np.ndarray) -> None:
 
 
 def plot_run(folder_writer_png_path: str, which: str, programmed, rows: np.ndarray, profile, title: str) -> None:
-    from .toolpath_plots import plot_error_and_feed, plot_toolpath_error
+    from .toolpath_plots import plot_error_and_feed, plot_toolpath_error, speed_from_positions
 
     if which == "path":
         plot_toolpath_error(folder_writer_png_path, programmed, rows[:, 3:5], title)
     else:
         t = rows[:, 0]
-        dt = np.diff(t)
-        speed = np.hypot(*np.diff(rows[:, 3:5], axis=0).T) / np.where(dt > 0, dt, np.nan)
-        speed = np.concatenate([[0.0], speed])
+        speed = speed_from_positions(t, rows[:, 3:5])
         plot_error_and_feed(folder_writer_png_path, rows[:, 11], rows[:, 7], profile.state(t)[:, 1], speed, title)
 
 
 def run_program(gcode: str, out: str, policy: str = "reference", plant: str = "bench", pass_index: int = 0,
                 blend_tolerance: float = 0.01, feedrate_override: float = 1.0, seed: int = 0, force: bool = False,
-                command: Optional[str] = None) -> Dict:
+                command: Optional[str] = None, log_every: int = LOG_EVERY) -> Dict:
     """Simulate and write DIR/run.json, DIR/trajectory.csv, DIR/path_error.png and
     DIR/error_and_feed.png (see the module docstring)."""
     out = check_out_dir(out, force)
-    result, rows, task = simulate_program(gcode, policy, plant, pass_index, blend_tolerance, feedrate_override, seed)
+    result, rows, task = simulate_program(gcode, policy, plant, pass_index, blend_tolerance, feedrate_override, seed,
+                                          log_every)
     if command:
         result["command"] = command
     scenario = task.scenarios[0]

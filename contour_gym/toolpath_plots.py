@@ -49,19 +49,39 @@ def plot_toolpath_error(path_png: str, programmed, xy: np.ndarray, title: str) -
     plt.close(fig)
 
 
+def speed_from_positions(t: np.ndarray, xy: np.ndarray, window: float = 1e-3) -> np.ndarray:
+    """Path speed (mm/s) by central differences over about ``window`` s: a 0.1 ms difference
+    of encoder positions steps by a count per sample (1.25 mm/s at 8,000 counts/mm)."""
+    if len(t) < 3:
+        return np.zeros(len(t))
+    dt = float(np.median(np.diff(t)))
+    k = max(1, int(round(0.5 * window / dt))) if dt > 0 else 1
+    i = np.arange(len(t))
+    lo, hi = np.clip(i - k, 0, len(t) - 1), np.clip(i + k, 0, len(t) - 1)
+    span = t[hi] - t[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(span > 0, np.hypot(*(xy[hi] - xy[lo]).T) / span, 0.0)
+
+
+def travelled(xy: np.ndarray) -> np.ndarray:
+    """The distance the stage has travelled (mm) at each row."""
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+
+
 def plot_error_and_feed(path_png: str, s_ref: np.ndarray, error_um: np.ndarray, planned_speed: np.ndarray,
-                        stage_speed: np.ndarray, title: str) -> None:
-    """Contour error (um) and feed (mm/s, the plan's and the stage's) against the reference's
-    path length (mm)."""
+                        stage_speed: np.ndarray, title: str, xlabel: str = "path length along the program (mm)") -> None:
+    """Contour error (um) and feed (mm/s, the plan's, if known, and the stage's) against path
+    length (mm): the reference's along the program (a run), or the distance travelled (a log)."""
     fig, (ax_e, ax_f) = plt.subplots(2, 1, figsize=(8.5, 5.5), sharex=True, layout="constrained")
     ax_e.plot(s_ref, error_um, color="tab:red", lw=0.8)
     ax_e.set_ylabel("contour error eps* (um)")
     ax_e.set_ylim(bottom=0.0)
     ax_e.grid(alpha=0.3)
     ax_e.set_title(title, fontsize=10)
-    ax_f.plot(s_ref, planned_speed, color="k", lw=1.0, label="planned feed")
-    ax_f.plot(s_ref, stage_speed, color="tab:blue", lw=0.7, alpha=0.8, label="stage speed (measured)")
-    ax_f.set_xlabel("path length along the program (mm)")
+    if planned_speed is not None:
+        ax_f.plot(s_ref, planned_speed, color="k", lw=1.0, label="planned feed")
+    ax_f.plot(s_ref, stage_speed, color="tab:blue", lw=0.7, alpha=0.8, label="stage speed (measured, 1 ms differences)")
+    ax_f.set_xlabel(xlabel)
     ax_f.set_ylabel("path speed (mm/s)")
     ax_f.set_ylim(bottom=0.0)
     ax_f.grid(alpha=0.3)

@@ -29,7 +29,8 @@ def test_score_rejects_a_file_without_the_columns(tmp_path, capsys):
     log = tmp_path / "bad.csv"
     log.write_text("time,x\n0,1\n")
     assert main(["score", str(log), "--contour", "circle", "--radius", "10"]) == 2
-    assert "t, x, y" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "has no y column (one of y, y_mm" in err and "--columns T,X,Y" in err
 
 
 def test_score_rejects_a_bad_contour_parameter(tmp_path, capsys):
@@ -140,3 +141,83 @@ def test_run_refuses_bad_arguments_before_writing(tmp_path, capsys, args, messag
     assert main(["run", *args, "--out", str(out)]) == 2
     assert message in capsys.readouterr().err
     assert not out.exists() and os.listdir(tmp_path) == []
+
+
+def test_score_of_a_run_trajectory_gives_the_runs_metrics_from_a_file_and_from_stdin(tmp_path, capsys, monkeypatch):
+    import io
+
+    run_dir = tmp_path / "run"
+    assert main(["run", SLOT, "--out", str(run_dir), "--log-every", "1"]) == 0  # every 0.1 ms sample
+    capsys.readouterr()
+    run = json.loads((run_dir / "run.json").read_text())["metrics"]
+    log = str(run_dir / "trajectory.csv")
+    assert main(["score", log, "--gcode", SLOT, "--json"]) == 0
+    scored = json.loads(capsys.readouterr().out)
+    # the programmed path and every sample (a program's metrics count from the first): the same figures
+    assert scored["contour_error_ave_um"] == pytest.approx(run["contour_error_ave_um"], abs=1e-6)
+    assert scored["contour_error_max_um"] == pytest.approx(run["contour_error_max_um"], abs=1e-6)
+    # standard input is read once, whole: every row is scored
+    rows = (run_dir / "trajectory.csv").read_text()
+    monkeypatch.setattr("sys.stdin", io.StringIO(rows))
+    assert main(["score", "-", "--gcode", SLOT, "--json"]) == 0
+    piped = json.loads(capsys.readouterr().out)
+    assert piped["samples"] == scored["samples"] == len(rows.splitlines()) - 1
+    # the table, not a dict, and the plots, written whole
+    assert main(["score", log, "--gcode", SLOT, "--out", str(tmp_path / "score")]) == 0
+    printed = capsys.readouterr().out
+    assert "contour error eps* ave" in printed and "{" not in printed
+    assert sorted(os.listdir(tmp_path / "score")) == ["error_and_feed.png", "path_error.png", "score.json"]
+
+
+def test_score_registers_a_shifted_and_turned_log(tmp_path, capsys):
+    """A log of points exactly on the pocket outline, turned by 0.3 degrees and shifted by
+    (1.5, -0.7) mm: the fit recovers the motion and the error drops to nothing."""
+    from contour_gym import contours
+
+    pocket = os.path.join(os.path.dirname(SLOT), "pocket.nc")
+    path = contours.from_gcode(pocket, blend_tolerance=0.0)
+    theta = np.linspace(0.02, 2 * math.pi - 0.02, 3000)
+    xy = path.point(theta)
+    a = math.radians(0.3)
+    R = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    moved = (xy - [1.5, -0.7]) @ R  # the inverse motion: the fit must rotate by a, then shift by (1.5, -0.7)
+    log = tmp_path / "machine.csv"
+    np.savetxt(log, np.column_stack([np.linspace(0, 3, len(theta)), moved]), delimiter=",",
+               header="time_s,x_mm,y_mm", comments="")
+    assert main(["score", str(log), "--gcode", pocket, "--json"]) == 0
+    raw = json.loads(capsys.readouterr().out)
+    assert raw["contour_error_max_um"] > 100
+    assert main(["score", str(log), "--gcode", pocket, "--register", "--json"]) == 0
+    fit = json.loads(capsys.readouterr().out)
+    assert fit["registration"]["rotation_rad"] == pytest.approx(a, abs=1e-9)
+    assert fit["registration"]["offset_x_mm"] == pytest.approx(1.5, abs=1e-7)
+    assert fit["registration"]["offset_y_mm"] == pytest.approx(-0.7, abs=1e-7)
+    assert fit["contour_error_max_um"] < 1e-4
+
+
+@pytest.mark.parametrize("content, message", [
+    (None, "does not exist"),
+    ("", "empty"),
+    ("t,x,y\n", "no data rows"),
+    ("clock,x,y\n0,1,2\n", "has no time column"),
+    ("t,x,y\n0,1,a\n", "is not numbers"),
+    ("t,x,y\n1,0,0\n0,0,0\n", "time must not decrease"),
+])
+def test_score_refuses_bad_logs_with_a_clear_message(tmp_path, capsys, content, message):
+    log = tmp_path / "log.csv"
+    if content is not None:
+        log.write_text(content)
+    assert main(["score", str(log), "--gcode", SLOT]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_score_names_columns_and_refuses_a_folder_or_two_targets(tmp_path, capsys):
+    log = tmp_path / "log.csv"
+    log.write_text("T,X,Y\n0,10,0\n1,0,10.001\n")
+    assert main(["score", str(log), "--contour", "circle", "--radius", "10", "--columns", "T,X,Y",
+                 "--exclude-before", "0", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["contour_error_max_um"] == pytest.approx(1.0, abs=1e-6)
+    assert main(["score", str(tmp_path), "--gcode", SLOT]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert main(["score", str(log), "--gcode", SLOT, "--contour", "circle"]) == 2
+    assert "give one of --contour" in capsys.readouterr().err

@@ -15,6 +15,10 @@ Figures (see benchmarks/README.md for what they mean and how they are measured):
     batched                advance_parallel over 1 ... 256 stages, summed samples/s
     batched_speedup_2cores best batched samples/s / kernel_samples_per_s
     threads                numba.get_num_threads()
+    toolpath_samples_per_s advance_serial, one stage on the shipped gear program (lines, arcs,
+                           blends; the planned feed; the contour error against the programmed
+                           path), ideal plant, interleaved with the circle at the same counts
+    toolpath_vs_circle     toolpath / circle samples/s of those interleaved repeats
     cold_start_s           fresh process, empty NUMBA_CACHE_DIR: import + Batch + advance(100)
     warm_start_s           the same with the cache the cold run wrote
     machine                cpu count, python, numpy, numba versions
@@ -52,8 +56,10 @@ TARGETS = {
 
 #: per-repeat work: normal / quick
 SETTINGS = {
-    False: {"kernel_samples": 200_000, "python_samples": 2_000, "batched_total_samples": 2_000_000},
-    True: {"kernel_samples": 50_000, "python_samples": 500, "batched_total_samples": 400_000},
+    False: {"kernel_samples": 200_000, "python_samples": 2_000, "batched_total_samples": 2_000_000,
+            "toolpath_samples": 15_000},
+    True: {"kernel_samples": 50_000, "python_samples": 500, "batched_total_samples": 400_000,
+           "toolpath_samples": 5_000},
 }
 
 _REPO_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -184,6 +190,35 @@ def measure_kernel_and_twin(kernel_samples: int, python_samples: int, repeats: i
             "twin_error": twin_error,
         },
     }
+
+
+def measure_toolpath(samples: int, repeats: int, progress: bool = False) -> Dict[str, Any]:
+    """toolpath_samples_per_s and toolpath_vs_circle: the gear program against the circle,
+    one stage each on the ideal plant, repeats interleaved (the program's run, 8.8 s, holds
+    the warm-up and every repeat: no stage reaches its end)."""
+    from .config import ControllerConfig, PlantConfig
+    from .contours.feed import plan_feed
+    from .envs.toolpaths import program_path
+    from .kernels.loop import advance_serial
+    from .simulate import Batch, StageSpec
+    from . import contours
+
+    gear = contours.from_gcode(program_path("gear"))
+    feed = plan_feed(gear)
+    if WARMUP_SAMPLES + repeats * samples >= feed.n_samples:
+        raise RuntimeError(f"the gear program's {feed.n_samples} samples cannot hold {repeats} repeats of {samples}")
+    tb = Batch([StageSpec(gear, feed, PlantConfig(), ControllerConfig(), 0)], parallel=False)
+    cb = _benchmark_batch([10.0], WARMUP_SAMPLES + repeats * samples, parallel=False)
+    for b in (tb, cb):
+        advance_serial(WARMUP_SAMPLES, *_kernel_args(advance_serial, b))
+    tool, circle = [], []
+    for r in range(repeats):
+        tool.append(_timed_advance(advance_serial, samples, tb)["samples_per_s"])
+        circle.append(_timed_advance(advance_serial, samples, cb)["samples_per_s"])
+        _log(progress, f"  repeat {r + 1}/{repeats}: toolpath {tool[-1]:,.0f}/s, circle {circle[-1]:,.0f}/s")
+    return {"toolpath_samples_per_s": _median(tool), "toolpath_circle_samples_per_s": _median(circle),
+            "toolpath_vs_circle": _median(tool) / _median(circle),
+            "raw": {"toolpath_samples_per_s": tool, "toolpath_circle_samples_per_s": circle}}
 
 
 def measure_batched(total_samples: int, repeats: int, progress: bool = False) -> Dict[str, Any]:
@@ -355,6 +390,11 @@ def run_benchmarks(quick: bool = False, progress: bool = False) -> Dict[str, Any
     result["batched_best_stages"] = best["stages"]
     result["batched_speedup_2cores"] = best["samples_per_s"] / result["kernel_samples_per_s"]
 
+    _log(progress, f"toolpath (the gear program) against the circle, {cfg['toolpath_samples']:,} samples per repeat")
+    tp = measure_toolpath(cfg["toolpath_samples"], REPEATS, progress)
+    raw.update(tp.pop("raw"))
+    result.update(tp)
+
     _log(progress, "start-up in fresh subprocesses (cold: empty NUMBA_CACHE_DIR, warm: the same dir again)")
     st = measure_start(REPEATS, progress)
     raw.update(st.pop("raw"))
@@ -398,6 +438,8 @@ def format_table(r: Dict[str, Any]) -> str:
          met("ratio")),
         (f"batched_speedup_2cores (best: {r['batched_best_stages']} stages)", f"{r['batched_speedup_2cores']:.2f}",
          target("batched_speedup_2cores"), met("batched_speedup_2cores")),
+        ("toolpath_samples_per_s (gear program, one stage)", _fmt_rate(r["toolpath_samples_per_s"]), "-", "-"),
+        ("toolpath_vs_circle (same repeats, interleaved)", f"{r['toolpath_vs_circle']:.2f}", "-", "-"),
         ("cold_start_s", f"{r['cold_start_s']:.2f} s", "-", "-"),
         ("warm_start_s", f"{r['warm_start_s']:.2f} s", target("warm_start_s"), met("warm_start_s")),
         ("env_steps_per_s (Circle-v1, 10 ms steps)", f"{r['env_steps_per_s']:,.0f} steps/s",

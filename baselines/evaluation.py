@@ -21,6 +21,7 @@ from contour_gym.envs.options import EVALUATION_CASES
 from contour_gym.envs.suites import paper_cases
 from contour_gym.metrics import report_metrics
 from contour_gym.progress import Progress
+from contour_gym.simulate import metric_contour
 from contour_gym.validation import check_choice
 
 from .policies import NamedPolicy, make_policy
@@ -74,7 +75,8 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
         if record:
             traces.append({"log": task.trajectory(i), "gains": np.array(gains_log[i]),
                            "gain_names": task.gain_map.tuned, "gain_bounds": task.gain_map.bounds(),
-                           "contour": task.scenarios[i].contour,
+                           # the path the contour error is measured against (a program's sharp path)
+                           "contour": metric_contour(task.scenarios[i].contour),
                            "decision_period": task.decision_period})
     return rows, traces
 

@@ -209,6 +209,19 @@ def magnification(contour, max_error_mm: float, target_fraction: float = 0.06) -
     return nice_125(max(factor, 1e-12))
 
 
+def error_magnification(contour, dist_mm: np.ndarray) -> float:
+    """The drawing factor for errors ``dist_mm`` about ``contour``: from the 95th percentile,
+    so one spike at a cusp does not flatten the rest of a smooth path; from the largest error
+    on a toolpath, whose corners (a blend's rounding, the stage's lag) are the errors that
+    matter and would otherwise be drawn as spikes across the drawing."""
+    from .contours import Toolpath
+
+    if len(dist_mm) == 0:
+        return magnification(contour, 1e-9)
+    typical = float(np.max(dist_mm)) if isinstance(contour, Toolpath) else float(np.percentile(dist_mm, 95))
+    return magnification(contour, max(typical, 1e-9))
+
+
 def scale_bar_um(span_mm: float, factor: float, fraction: float = 0.25) -> float:
     """A round (1-2-5) error length in um whose magnified bar is at most fraction of span_mm
     (and at least 0.4 of that)."""
@@ -230,9 +243,7 @@ def plot_paths(path_png: str, contour, logs: Dict[str, np.ndarray], title: str) 
     span = float(np.ptp(curve, axis=0).max())
     panels = []
     for label, (xy, foot, dist) in near.items():
-        # the 95th percentile, so one spike at a cusp does not flatten the rest of the path
-        p95 = float(np.percentile(dist, 95)) if len(dist) else 0.0
-        factor = magnification(contour, max(p95, 1e-9))
+        factor = error_magnification(contour, dist)
         panels.append((label, factor, foot + factor * (xy - foot), dist))
     # one drawing box for every panel: the contour and the drawn paths, a spike reaching more
     # than 0.15 of the contour's size beyond the contour left cut (its size is in the panel title)

@@ -7,7 +7,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from .plots import magnification, scale_bar_um  # noqa: E402
+from .plots import error_magnification, scale_bar_um  # noqa: E402
 
 
 def plot_toolpath_error(path_png: str, programmed, xy: np.ndarray, title: str) -> None:
@@ -19,7 +19,7 @@ def plot_toolpath_error(path_png: str, programmed, xy: np.ndarray, title: str) -
     the typical error would draw each corner as a spike across the drawing."""
     theta, dist = programmed.closest(xy)
     foot = programmed.point(theta)
-    factor = magnification(programmed, max(float(dist.max()) if len(dist) else 0.0, 1e-9))
+    factor = error_magnification(programmed, dist)
     drawn = foot + factor * (xy - foot)
     curve = programmed.point(np.linspace(0.0, programmed.period, 4000))
     span = float(np.ptp(curve, axis=0).max())

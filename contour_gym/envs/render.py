@@ -3,6 +3,7 @@ beside the contour error against time. Drawn with matplotlib's Agg canvas into a
 import numpy as np
 
 from ..kernels import layout as K
+from ..simulate import metric_contour
 
 
 class Renderer:
@@ -16,10 +17,10 @@ class Renderer:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        from ..plots import magnification, scale_bar_um
+        from ..plots import error_magnification, scale_bar_um
 
         scenario = self.task.scenarios[index]
-        contour = scenario.contour
+        contour = metric_contour(scenario.contour)  # a program's sharp path: what the error is measured against
         log = self.task.trajectory(index)
         fig = Figure(figsize=self.size, dpi=100)
         canvas = FigureCanvasAgg(fig)
@@ -31,7 +32,7 @@ class Renderer:
             xy = log[:, [K.LOG_X, K.LOG_Y]]
             theta, dist = contour.closest(xy)
             foot = contour.point(theta)
-            factor = magnification(contour, max(float(np.percentile(dist, 95)), 1e-9))
+            factor = error_magnification(contour, dist)
             drawn = foot + factor * (xy - foot)
             ax_path.plot(drawn[:, 0], drawn[:, 1], color="tab:red", lw=0.8)
             bar_um = scale_bar_um(span, factor)

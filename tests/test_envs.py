@@ -411,11 +411,12 @@ def test_random_bench_plant_is_centred_on_the_bench_within_the_documented_ranges
         assert all(getattr(p, field) == getattr(bench, field) for p in plants), field
 
 
-@pytest.mark.parametrize("env_id", sorted(i for i in ENV_IDS if i != "contour_gym/Toolpath-v0"))  # new at v0
+@pytest.mark.parametrize("env_id", sorted(i for i in ENV_IDS if i.endswith("-v1")))  # Toolpath-v0 is new
 def test_the_v0_ids_are_gone_with_a_pointer_to_v1(env_id):
     old = env_id.replace("-v1", "-v0")
     assert env_id.endswith("-v1") and old not in gym.registry
-    with pytest.raises(gym.error.DeprecatedEnv, match="-v1"):
+    # Gymnasium names the newest version (Randomized has a v2)
+    with pytest.raises(gym.error.DeprecatedEnv, match=r"-v[12]` instead"):
         gym.make(old)
 
 
@@ -446,3 +447,31 @@ def test_toolpath_env_runs_a_program_given_as_text_and_the_held_out_programs_eva
     rows, _ = run_suite(make_policy("reference"), "toolpath-test", "bench", [0])
     assert sorted(r["contour"] for r in rows) == ["gear", "slot pass 0", "slot pass 1"]
     assert all(not r["metrics"]["diverged"] for r in rows)
+
+
+def test_randomized_v2_adds_the_training_programs_and_leaves_v1_draws_alone():
+    from contour_gym.envs.suites import RandomizedDraw
+    from contour_gym.envs.toolpaths import HELDOUT_PROGRAMS
+
+    # a share of 0 takes no random number for it: the draws are v1's, scenario for scenario
+    for seed in range(5):
+        a = RandomizedDraw()(np.random.default_rng(seed))
+        b = RandomizedDraw(toolpath_share=0.0)(np.random.default_rng(seed))
+        assert a.name == b.name and a.plant == b.plant
+    draw = RandomizedDraw(toolpath_share=0.2)
+    rng = np.random.default_rng(0)
+    names = [draw(rng).name for _ in range(200)]
+    share = np.mean([n.startswith("toolpath ") for n in names])
+    assert 0.12 < share < 0.28  # 0.2 +- 3 standard errors of 200 draws
+    assert not any(h in n for n in names for h in HELDOUT_PROGRAMS)  # the held-out programs never train
+    env = gym.make("contour_gym/Randomized-v2")
+    seen = set()
+    for seed in range(40):
+        _, info = env.reset(seed=seed)
+        assert info["feasible"]
+        seen.add(info["scenario"].split()[0])
+    assert "toolpath" in seen and len(seen) > 1
+    with pytest.raises(ValueError, match="toolpath_share = 0.5 applies to the randomized suite only"):
+        gym.make("contour_gym/Circle-v1", toolpath_share=0.5)
+    with pytest.raises(ValueError, match=r"toolpath_share = 2 is outside the allowed range \[0, 1\]"):
+        gym.make("contour_gym/Randomized-v1", toolpath_share=2)

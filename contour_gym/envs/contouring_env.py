@@ -127,7 +127,10 @@ class ContouringEnv(gym.Env):
     bench preset (k, tau x[0.8, 1.2] per axis, friction levels x[0.7, 1.3], each bench
     effect within its plausible range and [0.5, 1.5] x the bench value; see
     `envs.suites`), redrawing any scenario that is not feasible, so its reset info always
-    has `feasible` True; it takes no `plant` argument. Toolpath-v0 runs a G-code program
+    has `feasible` True; it takes no `plant` argument. Randomized-v2 is Randomized-v1 with a
+    fifth of its draws (`toolpath_share`, 0.2) a pass of the shipped training G-code programs
+    on its planned feed (see Toolpath-v0), on a plant drawn the same way; the held-out
+    programs never train. Toolpath-v0 runs a G-code program
     (`gcode=`, a path or the program's text; `pass_index=` picks its cutting pass) on the
     given plant, or, without one, draws per reset a pass of the shipped training programs
     (`envs.toolpaths`: a pocket outline, a rounded rectangle, a star, lettering, a hexagon
@@ -169,6 +172,7 @@ class ContouringEnv(gym.Env):
     | reward, tracking_weight, chatter_weight | see Rewards | |
     | preview | 2 | reference preview points in the observation |
     | gcode, pass_index | None, 0 | Toolpath-v0: a G-code program (path or text) and its pass |
+    | toolpath_share | 0 (v2: 0.2) | Randomized: the share of draws that are shipped training programs |
     | blend_tolerance, feedrate_override | 0.01 mm, 1 | Toolpath-v0: corner blending; scale of the programmed F |
     | render_mode | None | "rgb_array" or "human" |
 
@@ -181,7 +185,8 @@ class ContouringEnv(gym.Env):
 
     ## Version History
 
-    * Toolpath-v0: new, on v1's task (reward, action, observation).
+    * Toolpath-v0: new, on v1's task (reward, action, observation). Randomized-v2: v1's
+      draws plus the training programs (`toolpath_share` 0.2; v1's draws are unchanged).
     * v1 (revised in place, behaviour unchanged by default): `action_mode`, `hold_band` and
       `target_deadband` added; the defaults give v1's original action.
     * v1: the reward prices chatter, saturation and lag beyond a tolerance; the gains are

@@ -120,6 +120,7 @@ def build_task(
     pass_index: int = 0,
     blend_tolerance: float = 0.01,
     feedrate_override: float = 1.0,
+    toolpath_share: float = 0.0,
     log_every: int = 0,
 ) -> ContouringTask:
     """The task of the env arguments (ContouringEnv's card). ``plant`` None is the calibrated
@@ -129,6 +130,8 @@ def build_task(
     check_toolpath_args(blend_tolerance, feedrate_override)
     if suite != "toolpath" and (gcode is not None or pass_index != 0):
         raise ValueError(f"gcode and pass_index apply to Toolpath-v0 (suite 'toolpath') only, not suite = {suite!r}")
+    if suite != "randomized" and toolpath_share != 0.0:
+        raise ValueError(f"toolpath_share = {toolpath_share!r} applies to the randomized suite only, not suite = {suite!r}")
     ctrl = make_controller(controller, cee)
     if suite == "toolpath":
         plant_cfg = plant_preset("bench" if plant is None else plant)
@@ -148,7 +151,7 @@ def build_task(
     elif suite == "randomized":
         if plant is not None:
             raise ValueError(f"plant = {plant!r}: the randomized suite draws its own plants")
-        draw = RandomizedDraw(revolutions)
+        draw = RandomizedDraw(revolutions, toolpath_share=toolpath_share)
     else:
         plant_cfg = plant_preset("bench" if plant is None else plant)
         if suite == "paper":

@@ -21,6 +21,9 @@ draw produces its contours or feedrates):
   range's top]); the other fields (delay, velocity filter, encoder, u_max) are the
   bench's. A scenario whose peak feedforward exceeds 90 % of u_max is redrawn whole (at
   most MAX_REDRAWS times, then RuntimeError), so every draw is feasible.
+- Randomized with a toolpath share (Randomized-v2: 0.2): that share of the draws is a pass
+  of the shipped training G-code programs (envs.toolpaths) on its planned feed, on a plant
+  drawn as above; the rest are Randomized-v1's draws.
 - validation_cases (model choice: the training's evaluation callback, the best-model pick):
   a lemniscate a = 20 mm, a hypocycloid with 4 cusps, another closed spline, circles of
   radius 5 K + 1.25 mm at pi and at 1.5 pi rad/s. No training draw and no test case
@@ -180,7 +183,11 @@ class RandomizedDraw:
     FAMILY_P = (0.5, 0.2, 0.15, 0.15)  # circle, astroid, hypocycloid 3, hypocycloid 6
 
     def __init__(self, revolutions: float = 1.0, plant: Optional[PlantConfig] = None,
-                 max_redraws: int = MAX_REDRAWS, limit_fraction: float = LIMIT_FRACTION) -> None:
+                 max_redraws: int = MAX_REDRAWS, limit_fraction: float = LIMIT_FRACTION,
+                 toolpath_share: float = 0.0) -> None:
+        from ..validation import check_range
+
+        self.toolpath_share = check_range("toolpath_share", toolpath_share, 0.0, 1.0)
         if plant is not None and not isinstance(plant, PlantConfig):
             raise ValueError(f"plant = {plant!r} must be None (drawn per scenario) or a PlantConfig")
         if isinstance(max_redraws, bool) or not isinstance(max_redraws, int) or max_redraws < 1:
@@ -193,7 +200,17 @@ class RandomizedDraw:
                         for k, omega, radius in members]
 
     def draw_once(self, rng: np.random.Generator) -> Scenario:
-        """One draw, feasible or not (its feasibility filled)."""
+        """One draw, feasible or not (its feasibility filled). With a toolpath share, that
+        share of draws is a pass of the shipped training programs on its planned feed (no
+        random number is taken for it when the share is 0, so those draws are v1's)."""
+        if self.toolpath_share > 0.0 and rng.random() < self.toolpath_share:
+            from .toolpaths import training_toolpath_cases
+
+            cases = training_toolpath_cases()
+            name, contour, feed = cases[int(rng.integers(len(cases)))]
+            plant = random_bench_plant(rng) if self.plant is None else self.plant
+            return Scenario(f"toolpath {name}", contour, feed, plant,
+                            feasibility(contour, feed, plant, self.limit_fraction * SCREEN_MARGIN, stride=10))
         family = rng.choice(4, p=self.FAMILY_P)
         if family == 0:
             name, radius, omega = self.circles[int(rng.integers(len(self.circles)))]

@@ -1,7 +1,7 @@
 """The shipped G-code programs (contour_gym/shipped/toolpaths/*.nc) as episode scenarios.
 
 Training programs (Toolpath-v0's draw when no program is given): a rectangular pocket
-outline with sharp corners, a rounded rectangle (G3 arcs by I J and by R), a five-pointed
+outline with sharp corners, a rounded rectangle (clockwise G2 arcs by I J and by R), a five-pointed
 star (ten sharp corners), the lettering "CG" (two passes: arcs, a bar and a stroke) and a
 hexagon in inches with incremental moves. Held out for evaluation only (the
 "toolpath-test" suite): a gear profile (8 teeth of lines and arcs) and a keyhole slot

@@ -1,14 +1,14 @@
 %
-(rounded rectangle 40 x 25 mm, corner radius 5 mm, counter-clockwise: G3 arcs by I J and by R)
+(rounded rectangle 40 x 25 mm, corner radius 5 mm, clockwise: G2 arcs by I J and by R)
 G21 G90 G17
-G0 X5 Y0
-G1 X35 F1500
-G3 X40 Y5 I0 J5
-G1 Y20
-G3 X35 Y25 I-5 J0
-G1 X5
-G3 X0 Y20 R5
+G0 X0 Y5
+G1 Y20 F1500
+G2 X5 Y25 I5 J0
+G1 X35
+G2 X40 Y20 I0 J-5
 G1 Y5
-G3 X5 Y0 R5
+G2 X35 Y0 R5
+G1 X5
+G2 X0 Y5 R5
 M30
 %

@@ -180,7 +180,16 @@ def summary_table(rows: List[Dict]) -> List[Dict]:
 
 
 def write_outputs(out_dir: str, rows: List[Dict], traces: Dict) -> None:
-    os.makedirs(out_dir, exist_ok=True)
+    """evaluate.json, evaluate.csv, paired_differences.csv and the plots, written whole into
+    ``out_dir`` (a new folder, or one replaced only once the new one is complete: no file of
+    an earlier evaluation stays beside the new ones)."""
+    from contour_gym.output_folder import whole_folder
+
+    with whole_folder(out_dir) as tmp:
+        _write_outputs(tmp, rows, traces)
+
+
+def _write_outputs(out_dir: str, rows: List[Dict], traces: Dict) -> None:
     with open(os.path.join(out_dir, "evaluate.json"), "w") as fh:
         json.dump(rows, fh, indent=1)
     table = summary_table(rows)

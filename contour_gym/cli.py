@@ -54,7 +54,7 @@ def _score_target(args: argparse.Namespace):
 def _cmd_score(args: argparse.Namespace) -> int:
     from .log_score import apply_rigid, parse_log, read_text, register_rigid
     from .metrics import trajectory_metrics
-    from .program_run import check_out_dir
+    from .output_folder import check_out_dir
 
     target, default_exclude, described = _score_target(args)
     columns = args.columns.split(",") if args.columns else None
@@ -91,7 +91,7 @@ def _cmd_score(args: argparse.Namespace) -> int:
 
 
 def _write_score(out: str, m, target, t, xy, exclude, title) -> None:
-    from .program_run import write_whole
+    from .output_folder import write_whole
     from .toolpath_plots import plot_error_and_feed, plot_toolpath_error, speed_from_positions, travelled
 
     keep = t >= exclude
@@ -131,7 +131,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from baselines.evaluation import evaluate, print_summary, write_outputs
+    from .output_folder import check_out_dir
 
+    check_out_dir(args.out, args.force)  # before the evaluation runs, not after
     rows, traces = evaluate(args.policy, suite=args.suite, plant=args.plant, seeds=args.seeds,
                             record=not args.no_plots, show_progress=not args.no_progress)
     print_summary(rows)
@@ -206,7 +208,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plant", default="bench",
                    help="bench (the calibrated bench preset, default), lab or ideal")
     p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--out", default="evaluate_out")
+    p.add_argument("--out", default="evaluate_out", help="a new folder (refused if it exists, unless --force)")
+    p.add_argument("--force", action="store_true", help="replace --out if it exists (whole: no stale files stay)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cmd_evaluate)

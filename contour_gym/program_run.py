@@ -8,55 +8,17 @@ written into a temporary folder beside DIR and moved into place whole.
 import csv
 import json
 import os
-import shutil
-import tempfile
 from typing import Dict, Optional
 
 import numpy as np
 
 from .kernels import layout as K
 from .metrics import report_metrics
+from .output_folder import check_out_dir, write_whole
 
 LOG_EVERY = 10  # samples between trajectory rows: 1 kHz
 TRAJECTORY_COLUMNS = ("t_s", "x_ref_mm", "y_ref_mm", "x_mm", "y_mm", "x_true_mm", "y_true_mm",
                       "contour_error_um", "contour_error_true_um", "u_x_v", "u_y_v", "path_length_mm")
-
-
-def check_out_dir(out: str, force: bool) -> str:
-    """The output folder, refused if it stands (a file always; a folder unless ``force``)."""
-    if not isinstance(out, str) or not out:
-        raise ValueError(f"--out {out!r} must name a folder")
-    out = os.path.abspath(out)
-    if os.path.isfile(out):
-        raise ValueError(f"--out {out} is a file; name a new folder")
-    if os.path.exists(out) and not force:
-        raise ValueError(f"--out {out} already exists; choose a new folder or pass --force to replace it")
-    parent = os.path.dirname(out)
-    if not os.path.isdir(parent):
-        raise ValueError(f"--out {out}: its parent folder {parent} does not exist")
-    return out
-
-
-def write_whole(out: str, files: Dict[str, callable]) -> None:
-    """Write each file by its writer into a temporary folder beside ``out``, then move it in
-    (replacing an old ``out`` only once the new one is complete)."""
-    tmp = tempfile.mkdtemp(prefix=os.path.basename(out) + ".partial-", dir=os.path.dirname(out))
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp's folder is private; the result is an ordinary folder
-    try:
-        for name, writer in files.items():
-            writer(os.path.join(tmp, name))
-        if os.path.exists(out):
-            old = tempfile.mkdtemp(prefix=os.path.basename(out) + ".old-", dir=os.path.dirname(out))
-            os.rename(out, os.path.join(old, "previous"))
-            os.rename(tmp, out)
-            shutil.rmtree(old)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
 
 
 def profile_peaks(profile, dt: float = K.TAU_S) -> Dict[str, float]:

@@ -89,8 +89,8 @@ def test_evaluate_and_tune_gains_default_to_the_bench_plant():
 
 
 def test_evaluate_rejects_an_unknown_plant(tmp_path, capsys):
-    assert main(["evaluate", "--plant", "factory", "--out", str(tmp_path), "--no-plots"]) == 2
-    assert "plant" in capsys.readouterr().err
+    assert main(["evaluate", "--plant", "factory", "--out", str(tmp_path / "out"), "--no-plots"]) == 2
+    assert "plant" in capsys.readouterr().err and os.listdir(tmp_path) == []
 
 
 SLOT = os.path.join(os.path.dirname(__file__), "..", "contour_gym", "shipped", "toolpaths", "slot.nc")
@@ -221,3 +221,27 @@ def test_score_names_columns_and_refuses_a_folder_or_two_targets(tmp_path, capsy
     assert "is a folder" in capsys.readouterr().err
     assert main(["score", str(log), "--gcode", SLOT, "--contour", "circle"]) == 2
     assert "give one of --contour" in capsys.readouterr().err
+
+
+def test_evaluate_refuses_a_standing_output_before_running_and_replaces_it_whole(tmp_path, capsys, monkeypatch):
+    import baselines.evaluation as evaluation
+
+    ran = []
+    real = evaluation.evaluate
+    monkeypatch.setattr(evaluation, "evaluate", lambda *a, **k: ran.append(1) or real(*a, **k))
+    as_file = tmp_path / "results.json"
+    as_file.write_text("mine")
+    assert main(["evaluate", "--policy", "reference", "--suite", "toolpath", "--seeds", "1", "--no-plots",
+                 "--no-progress", "--out", str(as_file)]) == 2
+    assert "is a file" in capsys.readouterr().err and as_file.read_text() == "mine" and not ran
+    out = tmp_path / "eval"
+    out.mkdir()
+    (out / "paired_differences.csv").write_text("stale")
+    assert main(["evaluate", "--policy", "reference", "--suite", "toolpath", "--seeds", "1", "--no-plots",
+                 "--no-progress", "--out", str(out)]) == 2
+    assert "already exists" in capsys.readouterr().err and not ran
+    assert os.listdir(out) == ["paired_differences.csv"]
+    assert main(["evaluate", "--policy", "reference", "--suite", "toolpath", "--seeds", "1", "--no-plots",
+                 "--no-progress", "--out", str(out), "--force"]) == 0
+    assert ran and sorted(os.listdir(out)) == ["evaluate.csv", "evaluate.json"]  # the stale file is gone
+    assert sorted(os.listdir(tmp_path)) == ["eval", "results.json"]

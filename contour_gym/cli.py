@@ -24,7 +24,7 @@ def _contour_from_args(args: argparse.Namespace):
     for name in ("radius", "a", "r", "n"):
         value = getattr(args, name)
         if value is not None:
-            params[name] = int(value) if name == "n" else value
+            params[name] = value
     if args.points is not None:
         if not os.path.isfile(args.points):
             raise ValueError(f"--points {args.points!r} is not a file")
@@ -187,7 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--radius", type=float, help="circle radius (mm)")
     p.add_argument("--a", type=float, help="astroid or lemniscate size (mm)")
     p.add_argument("--r", type=float, help="hypocycloid rolling radius (mm)")
-    p.add_argument("--n", type=float, help="hypocycloid cusps")
+    p.add_argument("--n", type=int, help="hypocycloid cusps (an integer >= 3)")
     p.add_argument("--points", help="spline points: a CSV of x,y rows (mm)")
     p.add_argument("--open", action="store_true", help="an open spline (default closed)")
     p.add_argument("--columns", help="the time, x and y column names, e.g. T,X,Y")

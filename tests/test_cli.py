@@ -245,3 +245,12 @@ def test_evaluate_refuses_a_standing_output_before_running_and_replaces_it_whole
                  "--no-progress", "--out", str(out), "--force"]) == 0
     assert ran and sorted(os.listdir(out)) == ["evaluate.csv", "evaluate.json"]  # the stale file is gone
     assert sorted(os.listdir(tmp_path)) == ["eval", "results.json"]
+
+
+@pytest.mark.parametrize("n", ["3.7", "inf"])
+def test_score_refuses_a_non_integer_cusp_count(tmp_path, capsys, n):
+    log = tmp_path / "log.csv"
+    log.write_text("t,x,y\n0,1,0\n")
+    with pytest.raises(SystemExit) as stop:
+        main(["score", str(log), "--contour", "hypocycloid", "--r", "2", "--n", n])
+    assert stop.value.code == 2 and f"--n: invalid int value: '{n}'" in capsys.readouterr().err

@@ -475,3 +475,37 @@ def test_randomized_v2_adds_the_training_programs_and_leaves_v1_draws_alone():
         gym.make("contour_gym/Circle-v1", toolpath_share=0.5)
     with pytest.raises(ValueError, match=r"toolpath_share = 2 is outside the allowed range \[0, 1\]"):
         gym.make("contour_gym/Randomized-v1", toolpath_share=2)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"suite": "randomized", "radius": -5}, "radius = -5 applies to a fixed contour"),
+    ({"suite": "heldout", "feedrate": float("nan")}, "feedrate = nan applies to a fixed contour"),
+    ({"suite": "paper", "contour": "astroid"}, "contour = 'astroid' applies to a fixed contour"),
+    # a 10 mm circle at 1e-6 mm/s: 2 pi 10 / 1e-6 = 6.28e7 s
+    ({"feedrate": 1e-6}, r"feedrate = 1e-06 makes a run of 6.28e\+07 s .* at most 360 s"),
+    ({"contour": "astroid", "contour_kwargs": [1, 2]}, r"contour_kwargs = \[1, 2\] must be a dict"),
+    ({"reward": "x"}, "reward = 'x' must be None, a RewardConfig or a dict"),
+])
+def test_env_arguments_that_would_be_ignored_or_absurd_are_refused_by_name(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make("contour_gym/Contouring-v1", **kwargs)
+
+
+def test_actions_of_the_wrong_shape_or_type_are_refused_and_change_nothing():
+    env = gym.make("contour_gym/Circle-v1").unwrapped
+    env.reset(seed=0)
+    for bad in (np.zeros(4), np.zeros((2, 5)), np.zeros((5, 1)), np.zeros(5) + 0.5j, np.array(["a"] * 5),
+                np.zeros(5, dtype=bool)):
+        with pytest.raises(ValueError, match="action of"):
+            env.step(bad)
+    assert env.task.steps[0] == 0
+    env.step(np.zeros((1, 5)))  # one stage: (n,) or (1, n)
+    venv = gym.make_vec("contour_gym/Circle-v1", num_envs=2, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    task = venv.task
+    S = task.batch.S.copy()
+    for bad in (np.zeros(10), np.zeros((5, 2)), np.zeros((1, 2, 5)), np.zeros(5), np.zeros((2, 5)) * 1j):
+        with pytest.raises(ValueError, match=r"action of .* (must have shape \(2, 5\)|must be real)"):
+            venv.step(bad)
+    np.testing.assert_array_equal(task.batch.S, S)
+    venv.step(np.zeros((2, 5), np.float32))

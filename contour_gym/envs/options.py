@@ -17,6 +17,8 @@ EVALUATION_CASES = {"validation": validation_cases, "test": heldout_cases, "held
                     "toolpath-test": heldout_toolpath_cases}
 #: Toolpath-v0's arguments, which no other suite takes
 TOOLPATH_KWARGS = ("gcode", "pass_index", "blend_tolerance", "feedrate_override")
+#: the longest run (s) a fixed contour's feed may ask for: 36,000 decisions of 10 ms
+MAX_RUN_S = 360.0
 DEFAULT_SIZES = {"circle": {"radius": 10.0}, "astroid": {"a": 40.0}, "lemniscate": {"a": 30.0},
                  "hypocycloid": {"r": 8.0, "n": 5}}
 
@@ -29,6 +31,9 @@ def make_contour(contour: Union[str, contours.Contour], contour_kwargs: Optional
     if not isinstance(contour, str):
         raise ValueError(f"contour = {contour!r} must be a name ({', '.join(contours.KNOWN_CONTOURS)}) "
                          "or a contour from contour_gym.contours.make")
+    if contour_kwargs is not None and not isinstance(contour_kwargs, Mapping):
+        raise ValueError(f"contour_kwargs = {contour_kwargs!r} must be a dict of the contour's parameters (mm), "
+                         f"e.g. {{'a': 40.0}}")
     params = dict(DEFAULT_SIZES.get(contour, {}))
     params.update(contour_kwargs or {})
     if radius is not None:
@@ -49,7 +54,12 @@ def make_feed(contour, feedrate: Optional[float], omega: Optional[float], revolu
         omega = math.pi
     if not contour.closed:
         revolutions = min(revolutions, 1.0)
-    return FeedConfig(omega=omega, revolutions=revolutions)
+    feed = FeedConfig(omega=omega, revolutions=revolutions)
+    if feed.duration > MAX_RUN_S:
+        given = f"feedrate = {feedrate!r}" if feedrate is not None else f"omega = {omega!r}"
+        raise ValueError(f"{given} makes a run of {feed.duration:.3g} s ({revolutions:g} passes); the allowed run is "
+                         f"at most {MAX_RUN_S:g} s: raise the feed or lower revolutions")
+    return feed
 
 
 def make_controller(controller: Union[str, ControllerConfig, Mapping], cee: Optional[str]) -> ControllerConfig:
@@ -97,7 +107,7 @@ def default_tuned(controller: ControllerConfig) -> Sequence[str]:
 def build_task(
     num_stages: int = 1,
     suite: str = "fixed",
-    contour: Union[str, contours.Contour] = "circle",
+    contour: Union[str, contours.Contour, None] = None,
     contour_kwargs: Optional[Mapping] = None,
     radius: Optional[float] = None,
     feedrate: Optional[float] = None,
@@ -128,6 +138,13 @@ def build_task(
     check_choice("suite", suite, SUITES)
     revolutions = check_range("revolutions", revolutions, 0.0, 1e3, low_open=True)
     check_toolpath_args(blend_tolerance, feedrate_override)
+    if suite != "fixed":  # every other suite chooses its own contours and feeds: say so, never ignore
+        given = {"contour": contour, "contour_kwargs": contour_kwargs, "radius": radius, "feedrate": feedrate,
+                 "omega": omega}
+        for name, value in given.items():
+            if value is not None:
+                raise ValueError(f"{name} = {value!r} applies to a fixed contour (Contouring-v1, Circle-v1, "
+                                 f"Astroid-v1) only; suite = {suite!r} chooses its own contours and feeds")
     if suite != "toolpath" and (gcode is not None or pass_index != 0):
         raise ValueError(f"gcode and pass_index apply to Toolpath-v0 (suite 'toolpath') only, not suite = {suite!r}")
     if suite != "randomized" and toolpath_share != 0.0:
@@ -157,7 +174,7 @@ def build_task(
         if suite == "paper":
             draw = PaperSuiteDraw(plant_cfg, revolutions)
         else:
-            curve = make_contour(contour, contour_kwargs, radius)
+            curve = make_contour("circle" if contour is None else contour, contour_kwargs, radius)
             feed = make_feed(curve, feedrate, omega, revolutions)
             draw = FixedDraw(curve.name, curve, feed, plant_cfg)
     if not isinstance(preview, int) or not 0 <= preview <= 10:

@@ -143,10 +143,7 @@ class ContouringTask:
         """Apply actions (B, n_tuned), advance the active stages one decision period.
 
         Returns (reward, terminated, truncated) arrays; the observation is in self.obs."""
-        a = np.asarray(actions, dtype=np.float64)
-        if a.size != self.num_stages * self.gain_map.size:
-            raise ValueError(f"action of shape {a.shape} must have {self.gain_map.size} entries per stage")
-        a = a.reshape(self.num_stages, self.gain_map.size)
+        a = self.checked_actions(actions)
         batch = self.batch
         gm = self.gain_map
         if not before_step(a, self._all_active if active is None else active, self.last_action, batch.C, batch.A,
@@ -169,6 +166,20 @@ class ContouringTask:
                    terminated, truncated)
         self._observe()
         return reward, terminated, truncated
+
+    def checked_actions(self, actions) -> np.ndarray:
+        """The actions as a (B, n) float64 array: real numbers shaped (B, n), or (n,) or (1, n)
+        for one stage; anything else is a ValueError naming the shape or the type."""
+        n, B = self.gain_map.size, self.num_stages
+        raw = np.asarray(actions)
+        if raw.dtype.kind not in "iuf":
+            raise ValueError(f"action of dtype {raw.dtype} must be real numbers in [-1, 1] (a complex action "
+                             f"is not cut to its real part)")
+        if raw.shape != (B, n) and not (B == 1 and raw.shape == (n,)):
+            allowed = [(B, n)] + ([(n,)] if B == 1 else [])
+            raise ValueError(f"action of shape {raw.shape} must have shape {' or '.join(map(str, allowed))}: "
+                             f"{n} entries (one per tuned gain) for each of {B} stage{'s' if B > 1 else ''}")
+        return raw.astype(np.float64).reshape(B, n)
 
     def _observe(self) -> None:
         b = self.batch

@@ -71,6 +71,7 @@ class ContouringVectorEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("call reset() before step()")
         task = self.task
+        task.checked_actions(actions)  # a bad action changes nothing, not even the pending resets
         resetting = self._prev_done.copy()
         reset_infos = {}
         for i in np.flatnonzero(resetting):

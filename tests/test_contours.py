@@ -427,3 +427,42 @@ def test_from_packed_hypocycloid_four_is_astroid_and_bad_rows():
         C.from_packed([9.0, 1.0, TWO_PI, 1.0])
     with pytest.raises(ValueError):
         C.from_packed([0.0, 1.0])
+
+
+def test_the_banded_spline_solve_equals_a_dense_solve():
+    from contour_gym.contours.spline import cyclic_tridiagonal_solve, tridiagonal_solve
+
+    rng = np.random.default_rng(11)
+    for n in (3, 4, 9, 60):
+        lower, upper = rng.uniform(0.1, 2, n), rng.uniform(0.1, 2, n)
+        diag = lower + upper + rng.uniform(0.1, 1, n)  # strictly dominant, as the spline's rows are
+        rhs = rng.normal(size=(n, 2))
+        cyclic = np.diag(diag) + np.diag(lower[1:], -1) + np.diag(upper[:-1], 1)
+        cyclic[0, -1], cyclic[-1, 0] = lower[0], upper[-1]
+        np.testing.assert_allclose(cyclic_tridiagonal_solve(lower, diag, upper, rhs),
+                                   np.linalg.solve(cyclic, rhs), rtol=0, atol=1e-12)
+        plain = np.diag(diag) + np.diag(lower[1:], -1) + np.diag(upper[:-1], 1)
+        np.testing.assert_allclose(tridiagonal_solve(lower, diag, upper, rhs), np.linalg.solve(plain, rhs),
+                                   rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("closed", [True, False])
+def test_a_spline_of_20000_points_fits_and_passes_through_them(closed):
+    t = np.linspace(0, 2 * np.pi, 20000, endpoint=not closed)
+    pts = np.c_[30 * np.cos(t) + np.sin(7 * t), 20 * np.sin(t)]
+    s = C.spline(pts, closed=closed)  # a dense solve would need 3.2 GB here
+    knots = s.knots
+    np.testing.assert_allclose(s.point(knots[:-1]), pts[: len(knots) - 1], atol=1e-9)
+    # C2 at an interior knot: r'' from either side's cubic
+    k = knots[5000]
+    left, right = s._eval(np.nextafter(k, 0)), s._eval(k)
+    np.testing.assert_allclose(left[4:6], right[4:6], rtol=1e-6, atol=1e-9)
+
+
+def test_degenerate_spline_points_and_huge_curves_are_refused_by_name():
+    with pytest.raises(ValueError, match=r"rows 2 and 3 .* 1e-18 mm apart, less than 1e-09 of the polygon"):
+        C.make("spline", points=[(0, 0), (0, 1), (0, 1e-18), (0, 0)], closed=False)
+    with pytest.raises(ValueError, match=r"m = 100001 rows; at most 100000"):
+        C.spline(np.c_[np.arange(100001.0), np.zeros(100001)], closed=False)
+    with pytest.raises(ValueError, match=r"n must be an integer in \[3, 1000\]"):
+        C.make("hypocycloid", r=1.0, n=10 ** 9)

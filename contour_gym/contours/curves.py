@@ -23,16 +23,20 @@ def _positive(family, field, value):
     return value
 
 
+#: the most cusps a hypocycloid may have: its distance search and bounding leaves grow with n
+MAX_CUSPS = 1000
+
+
 def _cusps(value):
     """Return ``value`` as int if it is an integer >= 3 (integral floats accepted)."""
     ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
     if ok:
         try:
-            ok = float(value) == int(value) and int(value) >= 3
+            ok = float(value) == int(value) and 3 <= int(value) <= MAX_CUSPS
         except (OverflowError, ValueError):
             ok = False
     if not ok:
-        raise ValueError(f"hypocycloid: n must be an integer >= 3 (number of cusps), got {value!r}")
+        raise ValueError(f"hypocycloid: n must be an integer in [3, {MAX_CUSPS}] (number of cusps), got {value!r}")
     return int(value)
 
 

@@ -12,6 +12,12 @@ from ..kernels.geometry import G_CLOSED, G_P0, KIND_SPLINE, TWO_PI
 from .base import Contour, _subdivide, _COARSE_INTERVALS
 
 
+#: the most points a spline takes (its fit is O(m); the distance search holds m segments)
+MAX_SPLINE_POINTS = 100_000
+#: the shortest chord allowed, as a share of the polygon's length (shorter ones make knots degenerate)
+MIN_CHORD_SHARE = 1e-9
+
+
 def _spline_points(points, closed):
     """Validate spline points -> float64 (m, 2) array (exact duplicate closing point dropped)."""
     if not isinstance(closed, (bool, np.bool_)):
@@ -37,6 +43,17 @@ def _spline_points(points, closed):
         j = (i + 1) % len(p)
         raise ValueError(
             f"spline: points must not repeat consecutively, got {p[i].tolist()} at rows {i} and {j}")
+    if len(p) > MAX_SPLINE_POINTS:
+        raise ValueError(f"spline: points has m = {len(p)} rows; at most {MAX_SPLINE_POINTS} are allowed")
+    # a chord far shorter than the curve makes the knots (and the fit) degenerate
+    chords = np.hypot(*(nxt - p[: len(nxt)]).T)
+    short = chords < MIN_CHORD_SHARE * chords.sum()
+    if short.any():
+        i = int(np.argmax(short))
+        j = (i + 1) % len(p)
+        raise ValueError(f"spline: the points at rows {i} and {j} ({p[i].tolist()}, {p[j].tolist()}) are "
+                         f"{chords[i]:.3g} mm apart, less than {MIN_CHORD_SHARE:g} of the polygon's length "
+                         f"{chords.sum():.6g} mm: drop one or space them out")
     p.setflags(write=False)
     return p
 
@@ -56,23 +73,19 @@ def _fit_spline(p, closed):
     n = len(p)
     # second derivatives M at the points: h_{j-1} M_{j-1} + 2(h_{j-1}+h_j) M_j + h_j M_{j+1}
     #                                      = 6 (slope_j - slope_{j-1})
-    A = np.zeros((n, n))
+    # a (cyclic) tridiagonal, strictly diagonally dominant system: O(m), no pivoting needed
     rhs = np.zeros((n, 2))
     if closed:
-        for j in range(n):
-            hp, hj = h[j - 1], h[j]
-            A[j, (j - 1) % n] += hp
-            A[j, j] += 2.0 * (hp + hj)
-            A[j, (j + 1) % n] += hj
-            rhs[j] = 6.0 * (slope[j] - slope[j - 1])
+        hp = np.roll(h, 1)  # h_{j-1}
+        rhs[:] = 6.0 * (slope - np.roll(slope, 1, axis=0))
+        M = cyclic_tridiagonal_solve(hp, 2.0 * (hp + h), h.copy(), rhs)
     else:
-        A[0, 0] = A[-1, -1] = 1.0                    # natural ends: M = 0
-        for j in range(1, n - 1):
-            A[j, j - 1] = h[j - 1]
-            A[j, j] = 2.0 * (h[j - 1] + h[j])
-            A[j, j + 1] = h[j]
-            rhs[j] = 6.0 * (slope[j] - slope[j - 1])
-    M = np.linalg.solve(A, rhs)
+        # rows 1..n-2 as above; rows 0 and n-1 are the natural ends, M = 0
+        lower = np.concatenate([[0.0], h[:-1], [0.0]])
+        upper = np.concatenate([[0.0], h[1:], [0.0]])
+        diag = np.concatenate([[1.0], 2.0 * (h[:-1] + h[1:]), [1.0]])
+        rhs[1:-1] = 6.0 * (slope[1:] - slope[:-1])
+        M = tridiagonal_solve(lower, diag, upper, rhs)
     M0 = M[:S]
     M1 = M[(np.arange(S) + 1) % n]
     hh = h[:, None]
@@ -84,6 +97,44 @@ def _fit_spline(p, closed):
                      c0[:, 1], c1[:, 1], c2[:, 1], c3[:, 1]], axis=1)
     head = [KIND_SPLINE, 1.0 if closed else 0.0, TWO_PI, float(S)]
     return np.concatenate([head, knots, coef.ravel()])
+
+
+def tridiagonal_solve(lower, diag, upper, rhs):
+    """Solve the tridiagonal system (lower[j] x[j-1] + diag[j] x[j] + upper[j] x[j+1] =
+    rhs[j]; lower[0] and upper[-1] unused) by the Thomas algorithm, for (n, k) rhs."""
+    n = len(diag)
+    c = np.zeros(n)
+    d = np.array(rhs, dtype=np.float64)
+    b = float(diag[0])
+    c[0] = upper[0] / b if n > 1 else 0.0
+    d[0] = d[0] / b
+    for j in range(1, n):
+        b = diag[j] - lower[j] * c[j - 1]
+        if j < n - 1:
+            c[j] = upper[j] / b
+        d[j] = (d[j] - lower[j] * d[j - 1]) / b
+    for j in range(n - 2, -1, -1):
+        d[j] -= c[j] * d[j + 1]
+    return d
+
+
+def cyclic_tridiagonal_solve(lower, diag, upper, rhs):
+    """The periodic tridiagonal system (lower[0] couples x[0] to x[n-1], upper[n-1] couples
+    x[n-1] to x[0]) by Sherman-Morrison on the tridiagonal one."""
+    n = len(diag)
+    gamma = -diag[0]
+    dd = np.array(diag, dtype=np.float64)
+    dd[0] -= gamma
+    dd[-1] -= lower[0] * upper[-1] / gamma
+    x = tridiagonal_solve(lower, dd, upper, rhs)
+    u = np.zeros((n, 1))
+    u[0, 0] = gamma
+    u[-1, 0] = upper[-1]
+    z = tridiagonal_solve(lower, dd, upper, u)
+    # v = (1, 0, ..., 0, lower[0] / gamma)
+    vx = x[0] + lower[0] / gamma * x[-1]
+    vz = z[0, 0] + lower[0] / gamma * z[-1, 0]
+    return x - np.outer(z[:, 0], vx / (1.0 + vz))
 
 
 def _spline_parts(row):

@@ -99,9 +99,13 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
     "randomized" (see the module docstring). A resumed study should keep its plant."""
     import optuna
 
-    if not isinstance(trials, int) or trials < 1:
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ValueError(f"trials = {trials!r} must be an integer >= 1")
+    if isinstance(n_scenarios, bool) or not isinstance(n_scenarios, int) or not 1 <= n_scenarios <= 1000:
+        raise ValueError(f"scenarios = {n_scenarios!r} must be an integer in [1, 1000]")
     check_choice("plant", plant, TUNE_PLANTS)
+    if storage is not None:
+        _check_storage(storage)  # before anything is written
     os.makedirs(out_dir, exist_ok=True)
     storage = storage or f"sqlite:///{os.path.abspath(os.path.join(out_dir, 'tune.db'))}"
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -143,6 +147,20 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
     with open(os.path.join(out_dir, "tuned_gains.json"), "w") as fh:
         json.dump(result, fh, indent=1)
     return result
+
+
+def _check_storage(storage: str) -> None:
+    """A storage URL that Optuna can open (a database URL, e.g. sqlite:///tune.db or
+    postgresql://user@host/db), else a ValueError naming it."""
+    import optuna
+
+    if not isinstance(storage, str) or not storage:
+        raise ValueError(f"storage = {storage!r} must be an Optuna storage URL, e.g. sqlite:///tune.db")
+    try:
+        optuna.storages.RDBStorage(storage)
+    except Exception as exc:  # SQLAlchemy's errors for a bad dialect, host or path
+        raise ValueError(f"storage = {storage!r} cannot be opened ({type(exc).__name__}: {exc}); give a database "
+                         f"URL such as sqlite:///tune.db or postgresql://user@host/db") from None
 
 
 def _summary(rows: List[Dict]) -> Dict:

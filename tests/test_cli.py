@@ -254,3 +254,13 @@ def test_score_refuses_a_non_integer_cusp_count(tmp_path, capsys, n):
     with pytest.raises(SystemExit) as stop:
         main(["score", str(log), "--contour", "hypocycloid", "--r", "2", "--n", n])
     assert stop.value.code == 2 and f"--n: invalid int value: '{n}'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--scenarios", "0"], "scenarios = 0 must be an integer in [1, 1000]"),
+    (["--storage", "notaurl://x"], "storage = 'notaurl://x' cannot be opened"),
+])
+def test_tune_gains_refuses_bad_arguments_before_writing(tmp_path, capsys, args, message):
+    assert main(["tune-gains", "--trials", "1", "--no-progress", "--out", str(tmp_path / "tune"), *args]) == 2
+    assert message in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []

@@ -1,5 +1,6 @@
 """The `contour-gym` command: reproduce the paper, score a recorded trajectory, benchmark."""
 import argparse
+import functools
 import json
 import math
 import os
@@ -168,14 +169,20 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     parser = argparse.ArgumentParser(prog="contour-gym", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"contour-gym {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
+    # every subcommand's --help shows each option's default
+    sub.add_parser = functools.partial(sub.add_parser, formatter_class=argparse.ArgumentDefaultsHelpFormatter)
 
     p = sub.add_parser("reproduce", help="run the paper's experiments and write tables and plots")
     p.add_argument("--quick", action="store_true", help="fewer points per experiment (under a minute)")
     p.add_argument("--out", default="reproduce_out", help="output folder (default: reproduce_out)")
-    p.add_argument("--presets", nargs="+", default=["ideal", "lab", "bench"], choices=["ideal", "lab", "bench"])
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--presets", nargs="+", default=["ideal", "lab", "bench"], choices=["ideal", "lab", "bench"],
+                   help="the plant presets to run the experiments on")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("score", help="contour-error metrics of a recorded trajectory (CSV: time, x, y in s, mm)")
@@ -197,54 +204,55 @@ def build_parser() -> argparse.ArgumentParser:
                         "the 0.25 s start ramp for a named contour")
     p.add_argument("--out", help="a new folder for score.json and the plots")
     p.add_argument("--force", action="store_true", help="replace --out if it exists")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object instead of a table")
     p.set_defaults(func=_cmd_score)
 
     p = sub.add_parser("evaluate", help="run policies over a suite of contours and seeds")
     p.add_argument("--policy", nargs="+", default=["reference"],
                    help="reference, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH or pretrained (several allowed)")
     p.add_argument("--suite", default="test", help="test (held out; heldout is another name for it), validation "
-                   "(the suite that chooses models), paper, or all (paper and test)")
+                   "(the suite that chooses models), toolpath (the held-out G-code programs), paper, or all "
+                   "(paper and test)")
     p.add_argument("--plant", default="bench",
-                   help="bench (the calibrated bench preset, default), lab or ideal")
-    p.add_argument("--seeds", type=int, default=3)
+                   help="bench (the calibrated bench preset), lab or ideal")
+    p.add_argument("--seeds", type=int, default=3, help="evaluation seeds per case (0 .. seeds - 1)")
     p.add_argument("--out", default="evaluate_out", help="a new folder (refused if it exists, unless --force)")
     p.add_argument("--force", action="store_true", help="replace --out if it exists (whole: no stale files stay)")
-    p.add_argument("--no-plots", action="store_true")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-plots", action="store_true", help="write the tables only")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser("train", help="train a stable-baselines3 agent on the native vector env")
     p.add_argument("--algo", default="ppo", help="ppo, sac or td3")
-    p.add_argument("--env", default="contour_gym/Randomized-v1")
+    p.add_argument("--env", default="contour_gym/Randomized-v1", help="the registered env id to train on")
     p.add_argument("--timesteps", type=int, default=None,
                    help="environment steps in all (default 100,000; on --resume, the run's own target)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--n-envs", type=int, default=8)
-    p.add_argument("--out", default="runs/agent")
+    p.add_argument("--seed", type=int, default=0, help="the training seed (model, env draws)")
+    p.add_argument("--n-envs", type=int, default=8, help="stages of the native vector env")
+    p.add_argument("--out", default="runs/agent", help="the run folder (refused if it holds a run; see --force)")
     p.add_argument("--config", default=None, help="a hyperparameter TOML file (default agents/hyperparams/ALGO.toml)")
     p.add_argument("--resume", default=None, help="a run folder to continue from its newest checkpoint")
     p.add_argument("--force", action="store_true", help="replace a run that already stands in --out")
-    p.add_argument("--checkpoint-freq", type=int, default=20_000)
-    p.add_argument("--eval-freq", type=int, default=20_000)
+    p.add_argument("--checkpoint-freq", type=int, default=20_000, help="env steps between checkpoints")
+    p.add_argument("--eval-freq", type=int, default=20_000, help="env steps between validation-suite evaluations")
     p.add_argument("--max-minutes", type=float, default=None, help="stop training after this wall time")
     p.add_argument("--env-kwargs", default=None,
                    help='JSON keyword arguments of the env, e.g. \'{"controller": {"gamma": 5.2, "a": 80}}\'')
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("tune-gains", help="search constant gains with Optuna on the training scenarios")
-    p.add_argument("--suite", default="train")
-    p.add_argument("--trials", type=int, default=50)
+    p.add_argument("--suite", default="train", help="the scenarios searched on: train (the training draws) only")
+    p.add_argument("--trials", type=int, default=50, help="more trials to run (a study of the same name resumes)")
     p.add_argument("--storage", default=None, help="an Optuna storage URL (default: sqlite file in --out)")
-    p.add_argument("--study", default="contour-gym-fixed-gains")
-    p.add_argument("--scenarios", type=int, default=16)
+    p.add_argument("--study", default="contour-gym-fixed-gains", help="the Optuna study's name")
+    p.add_argument("--scenarios", type=int, default=16, help="fixed training draws each trial simulates")
     p.add_argument("--plant", default="bench",
                    help="the training scenarios' plant: bench (default), lab, ideal, or randomized "
                         "(Randomized-v1's own plant draws around the bench preset)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="tune_out")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--seed", type=int, default=0, help="the sampler's seed")
+    p.add_argument("--out", default="tune_out", help="folder of tuned_gains.json (and the default SQLite study)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_tune)
 
     p = sub.add_parser("run", help="simulate a G-code program (one cutting pass) under a policy")
@@ -262,8 +270,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("bench", help="measure the kernel's and the environments' speed")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--quick", action="store_true")
+    p.add_argument("--json", action="store_true", help="print every figure as JSON")
+    p.add_argument("--quick", action="store_true", help="shorter repeats (less precise)")
     p.set_defaults(func=_cmd_bench)
     return parser
 

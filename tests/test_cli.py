@@ -264,3 +264,46 @@ def test_tune_gains_refuses_bad_arguments_before_writing(tmp_path, capsys, args,
     assert main(["tune-gains", "--trials", "1", "--no-progress", "--out", str(tmp_path / "tune"), *args]) == 2
     assert message in capsys.readouterr().err
     assert os.listdir(tmp_path) == []
+
+
+def test_every_option_is_documented_with_its_default_and_version_and_module_run(capsys):
+    import argparse
+    import subprocess
+    import sys
+
+    from contour_gym import __version__
+    from contour_gym.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, p in sub.choices.items():
+        assert p.formatter_class is argparse.ArgumentDefaultsHelpFormatter, name
+        for action in p._actions:
+            assert action.help, f"{name} {action.option_strings or action.dest} has no help text"
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert capsys.readouterr().out.strip() == f"contour-gym {__version__}"
+    out = subprocess.run([sys.executable, "-m", "contour_gym", "evaluate", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0 and "(default: test)" in out.stdout
+    root = os.path.join(os.path.dirname(__file__), "..")
+    assert "MIT License" in open(os.path.join(root, "LICENSE")).read()
+    assert os.path.isfile(os.path.join(root, "contour_gym", "py.typed"))
+
+
+def test_a_first_use_says_it_compiles_once(tmp_path, monkeypatch):
+    """With an empty numba cache the first import says it will compile; once a step has filled
+    the cache (in the folders contour_gym.kernels names for it), the next import is silent."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    code = "import contour_gym, gymnasium as gym, numpy as np\n" \
+           "e = gym.make('contour_gym/Circle-v1'); e.reset(seed=0); e.step(np.zeros(5, np.float32))"
+    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert first.returncode == 0 and "compiling the jitted kernels" in first.stderr
+    again = subprocess.run([sys.executable, "-c", "import contour_gym.envs"], capture_output=True, text=True, env=env)
+    assert again.returncode == 0 and "compiling" not in again.stderr
+    from contour_gym.kernels import _cache_dirs
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert any(_cache_dirs()[0].glob("loop.*.nbi"))  # where numba itself wrote the loop's code

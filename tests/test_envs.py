@@ -9,6 +9,7 @@ import pytest
 import contour_gym
 from contour_gym.config import ControllerConfig
 from contour_gym.envs import ENV_IDS, ContouringEnv, ContouringVectorEnv
+from contour_gym.kernels import layout as K
 from contour_gym.simulate import Batch, StageSpec
 
 IDS = list(ENV_IDS)
@@ -509,3 +510,18 @@ def test_actions_of_the_wrong_shape_or_type_are_refused_and_change_nothing():
             venv.step(bad)
     np.testing.assert_array_equal(task.batch.S, S)
     venv.step(np.zeros((2, 5), np.float32))
+
+
+def test_a_stage_that_diverges_in_the_start_ramp_does_not_report_zero_error():
+    """The top corner of the gain box on the lab astroid with a 0.2 mm limit diverges in the
+    first 10 ms, inside the 0.25 s ramp: the sample it diverges at counts in the run."""
+    from contour_gym.config import ControllerConfig
+
+    env = gym.make("contour_gym/Contouring-v1", controller=ControllerConfig(error_limit=2e-4), plant="lab",
+                   contour="astroid").unwrapped
+    env.reset(seed=0)
+    _, _, term, _, info = env.step(np.ones(5, np.float32))
+    assert term and info["diverged"] and env.task.batch.S[0, K.S_M] * K.TAU_S < 0.25
+    m = info["metrics"]
+    assert m["diverged"] and m["contour_error_max"] > 2e-4 and m["contour_error_true_max"] > 0.0
+    assert env.task.run_metrics(0)["samples"] >= 1

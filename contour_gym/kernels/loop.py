@@ -299,7 +299,9 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             A[A_WIN_TV_U] += tv
             sat = (1.0 if abs(u_new_0) >= umax else 0.0) + (1.0 if abs(u_new_1) >= umax else 0.0)
             A[A_WIN_SAT] += sat
-            if t >= F[F_RAMP]:
+            # the run: after the ramp, and the sample a stage diverges at, even in the ramp, so
+            # a run that diverges early never reads as error-free
+            if t >= F[F_RAMP] or estar > C[C_ERR_LIMIT]:
                 A[A_COUNT] += 1.0
                 A[A_ESTAR_SUM] += estar
                 A[A_ESTAR_MAX] = max(A[A_ESTAR_MAX], estar)

@@ -714,7 +714,7 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             A[K.A_WIN_ABSU_SUM] += absu
             A[K.A_WIN_TV_U] += tv
             A[K.A_WIN_SAT] += sum(1.0 for i in range(2) if abs(u[i]) >= umax)
-        if finite and t >= T:  # the run: after the ramp
+        if finite and (t >= T or estar > C[K.C_ERR_LIMIT]):  # the run: after the ramp, or diverging
             A[K.A_COUNT] += 1.0
             A[K.A_ESTAR_SUM] += estar
             A[K.A_ESTAR_MAX] = max(A[K.A_ESTAR_MAX], estar)

@@ -11,8 +11,10 @@ for Randomized-v1's own plants, drawn around the bench preset, as the agents tra
 The search box is the agents' action box, x[1/span, span] around the paper's gains
 (span = DEFAULT_SPAN, the envs' default). The first trial is the paper's gains. The
 result also gives the mean eps*_ave (um) and the smoothness figures of the best gains.
-Any Optuna storage URL works (the default is a local SQLite file), and a study of the same
-name resumes where it stopped, so several machines can share one study.
+Any Optuna storage URL works (a database such as PostgreSQL, for workers on several
+machines); the default is Optuna's journal file `tune.journal` in the output folder, which
+several processes on one machine share safely. A study of the same name resumes where it
+stopped; each worker's sampler has a seed of its own, and the paper's gains are enqueued once.
 
 Budget: a trial simulates every scenario once, ``trial_seconds`` of simulated time; an
 agent trained for T steps of 10 ms gets T / 100 s. ``trials_for_budget`` converts.
@@ -107,12 +109,16 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
     if storage is not None:
         _check_storage(storage)  # before anything is written
     os.makedirs(out_dir, exist_ok=True)
-    storage = storage or f"sqlite:///{os.path.abspath(os.path.join(out_dir, 'tune.db'))}"
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(study_name=study_name, storage=storage, direction="minimize", load_if_exists=True,
-                                sampler=optuna.samplers.TPESampler(seed=seed + len_trials(storage, study_name)))
-    if len(study.trials) == 0:
-        study.enqueue_trial({g: 0.0 for g in GAIN_NAMES})  # the paper's gains first
+    backend = storage if storage is not None else local_storage(out_dir)
+    storage_label = storage if storage is not None else f"journal:{os.path.join(os.path.abspath(out_dir), JOURNAL)}"
+    # each worker's sampler gets a seed of its own (from --seed and its process id): workers
+    # started together on one study would otherwise propose the very same gains
+    worker_seed = int(np.random.SeedSequence([seed, os.getpid()]).generate_state(1)[0])
+    study = optuna.create_study(study_name=study_name, storage=backend, direction="minimize", load_if_exists=True,
+                                sampler=optuna.samplers.TPESampler(seed=worker_seed))
+    # the paper's gains first, once per study however many workers start on it
+    study.enqueue_trial({g: 0.0 for g in GAIN_NAMES}, skip_if_exists=True)
     objective = FixedGainObjective(training_scenarios(n_scenarios, plant=plant))
     box = GainMap(GAIN_NAMES, SPAN, paper=PAPER_GAINS)
 
@@ -138,14 +144,17 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
         "paper": _summary(paper),
         "trials": len(study.trials),
         "study_name": study_name,
-        "storage": storage,
+        "storage": storage_label,
         "scenarios": n_scenarios,
         "plant": plant,
         "simulated_seconds_per_trial": objective.trial_seconds,
         "simulated_seconds_total": objective.trial_seconds * len(study.trials),
     }
-    with open(os.path.join(out_dir, "tuned_gains.json"), "w") as fh:
+    # written whole (a temporary file, then renamed): workers sharing --out never leave half a file
+    path = os.path.join(out_dir, "tuned_gains.json")
+    with open(f"{path}.{os.getpid()}.part", "w") as fh:
         json.dump(result, fh, indent=1)
+    os.replace(f"{path}.{os.getpid()}.part", path)
     return result
 
 
@@ -168,11 +177,15 @@ def _summary(rows: List[Dict]) -> Dict:
     return {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
 
 
-def len_trials(storage: str, study_name: str) -> int:
-    """Trials already in the study (0 if none): a resumed study reseeds its sampler past them."""
-    import optuna
+#: the default study file in --out: Optuna's journal file storage, which several processes on
+#: one machine share safely through file locks (SQLite through SQLAlchemy raced on creating its
+#: tables when two workers started together; a database server is for several machines)
+JOURNAL = "tune.journal"
 
-    try:
-        return len(optuna.load_study(study_name=study_name, storage=storage).trials)
-    except KeyError:
-        return 0
+
+def local_storage(out_dir: str):
+    """The default storage: the journal file out_dir/tune.journal."""
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    return JournalStorage(JournalFileBackend(os.path.join(out_dir, JOURNAL)))

@@ -244,7 +244,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tune-gains", help="search constant gains with Optuna on the training scenarios")
     p.add_argument("--suite", default="train", help="the scenarios searched on: train (the training draws) only")
     p.add_argument("--trials", type=int, default=50, help="more trials to run (a study of the same name resumes)")
-    p.add_argument("--storage", default=None, help="an Optuna storage URL (default: sqlite file in --out)")
+    p.add_argument("--storage", default=None, help="an Optuna storage URL, e.g. postgresql://user@host/db for workers on several "
+                   "machines (default: the journal file tune.journal in --out, safe for several processes here)")
     p.add_argument("--study", default="contour-gym-fixed-gains", help="the Optuna study's name")
     p.add_argument("--scenarios", type=int, default=16, help="fixed training draws each trial simulates")
     p.add_argument("--plant", default="bench",

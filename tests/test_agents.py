@@ -384,3 +384,30 @@ def test_evaluation_runs_a_policy_in_its_own_action_mode():
     moved, _ = run_suite(NamedPolicy("moved", "mf-ismc", tuple(GAIN_NAMES), half), "validation", "bench", [0])
     assert all(r["metrics"]["gain_rate"] == 0.0 for r in held)
     assert all(r["metrics"]["gain_rate"] > 0.0 for r in moved)
+
+
+def test_tuner_workers_started_together_share_one_local_study(tmp_path):
+    """Two tune-gains processes started at once on a new --out: neither fails, no trial is
+    lost, no two trials propose the same gains, and the paper's gains run once."""
+    pytest.importorskip("optuna")
+    import subprocess
+    import sys
+
+    import optuna
+
+    out = tmp_path / "tune"
+    cmd = [sys.executable, "-m", "contour_gym", "tune-gains", "--trials", "4", "--scenarios", "1", "--no-progress",
+           "--out", str(out)]
+    workers = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    results = [w.communicate(timeout=600) for w in workers]
+    assert [w.returncode for w in workers] == [0, 0], [err for _, err in results]
+    from baselines.tune import local_storage
+
+    study = optuna.load_study(study_name="contour-gym-fixed-gains", storage=local_storage(str(out)))
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(done) == len(study.trials) == 8
+    params = [tuple(round(t.params[g], 12) for g in ("gamma", "a", "b", "kappa", "mu")) for t in done]
+    assert len(set(params)) == 8
+    assert params.count((0.0, 0.0, 0.0, 0.0, 0.0)) == 1
+    saved = json.load(open(out / "tuned_gains.json"))
+    assert saved["trials"] >= 4 and saved["objective_cost_per_step"] >= study.best_value

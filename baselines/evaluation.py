@@ -45,24 +45,22 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     task = build_task(num_stages=n, suite=suite_part, plant=plant, controller=named.controller,
                       tuned_gains=named.tuned_gains, log_every=10 if record else 0, **named.task_kwargs)
     reset_infos = [task.reset_stage(i, int(seeds[i // n_cases])) for i in range(n)]
-    done = np.zeros(n, dtype=bool)
     gains_log: List[List[np.ndarray]] = [[] for _ in range(n)]
     # gain_rate: mean |change of ln gain| per decision and tuned gain (the task's own gain_change)
     rate_sum = np.zeros(n)
     decisions = np.zeros(n)
-    cost = np.zeros(n)  # the env reward's cost (minus the return), summed over decisions
-    while not done.all():
-        actions, _ = named.policy.predict(task.obs, deterministic=True)
-        active = ~done
-        reward, terminated, truncated = task.step(np.asarray(actions, dtype=np.float64).reshape(n, -1), active=active)
-        cost[active] -= reward[active]
+
+    def each_step(active):
         rate_sum[active] += task.gain_change[active] / task.gain_map.size
         decisions[active] += 1
         if record:
             gains = task.gain_map.gains(task.last_action)
             for i in np.flatnonzero(active):
                 gains_log[i].append(gains[i])
-        done |= terminated | truncated
+
+    # the env reward's cost (minus the return), summed over decisions
+    cost = task.run_to_end(lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0],
+                                                  dtype=np.float64).reshape(n, -1), each_step)
     rows, traces = [], []
     for i in range(n):
         rows.append({"policy": named.name, "suite": SUITE_LABELS[suite_part],

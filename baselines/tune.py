@@ -68,15 +68,7 @@ class FixedGainObjective:
         for i in range(n):
             task.reset_stage(i, self.seed + i)
         actions = np.zeros((n, task.gain_map.size))
-        done = np.zeros(n, dtype=bool)
-        cost = np.zeros(n)
-        steps = np.zeros(n)
-        while not done.all():
-            active = ~done
-            reward, term, trunc = task.step(actions, active=active)
-            cost[active] -= reward[active]
-            steps[active] += 1
-            done |= term | trunc
+        cost = task.run_to_end(lambda obs: actions)
         self.last = []
         for i in range(n):
             m = task.run_metrics(i)

@@ -40,12 +40,7 @@ def run_fixed(task, actions: np.ndarray, noise_seed: int):
     for i in range(n):
         task.reset_stage(i, noise_seed)
     task.last_action[:] = actions  # the gains are there from the first sample: no move, no rate cost
-    done = np.zeros(n, dtype=bool)
-    cost = np.zeros(n)
-    while not done.all():
-        reward, term, trunc = task.step(actions, active=~done)
-        cost[~done] -= reward[~done]
-        done |= term | trunc
+    cost = task.run_to_end(lambda obs: actions)
     return [dict(report_metrics(task.run_metrics(i)), cost_per_step=float(cost[i] / task.episode_steps(i)))
             for i in range(n)]
 

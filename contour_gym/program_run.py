@@ -48,11 +48,8 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
                       controller=named.controller, tuned_gains=named.tuned_gains, log_every=log_every,
                       **named.task_kwargs)
     info = task.reset_stage(0, seed)
-    while True:
-        action, _ = named.policy.predict(task.obs, deterministic=True)
-        _, term, trunc = task.step(np.asarray(action, dtype=np.float64).reshape(1, -1))
-        if term[0] or trunc[0]:
-            break
+    task.run_to_end(lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0],
+                                           dtype=np.float64).reshape(1, -1))
     scenario = task.scenarios[0]
     log = task.trajectory(0)
     metrics = report_metrics(task.run_metrics(0))
@@ -84,15 +81,13 @@ def write_csv(path: str, rows: np.ndarray) -> None:
         w.writerows(np.round(rows, 9).tolist())
 
 
-def plot_run(folder_writer_png_path: str, which: str, programmed, rows: np.ndarray, profile, title: str) -> None:
-    from .toolpath_plots import plot_error_and_feed, plot_toolpath_error, speed_from_positions
+def plot_error_and_feed_of_run(png: str, rows: np.ndarray, profile, title: str) -> None:
+    """error_and_feed.png of a run: eps* and the planned and measured feed against the reference's path length."""
+    from .toolpath_plots import plot_error_and_feed, speed_from_positions
 
-    if which == "path":
-        plot_toolpath_error(folder_writer_png_path, programmed, rows[:, 3:5], title)
-    else:
-        t = rows[:, 0]
-        speed = speed_from_positions(t, rows[:, 3:5])
-        plot_error_and_feed(folder_writer_png_path, rows[:, 11], rows[:, 7], profile.state(t)[:, 1], speed, title)
+    t = rows[:, 0]
+    plot_error_and_feed(png, rows[:, 11], rows[:, 7], profile.state(t)[:, 1], speed_from_positions(t, rows[:, 3:5]),
+                        title)
 
 
 def run_program(gcode: str, out: str, policy: str = "reference", plant: str = "bench", pass_index: int = 0,
@@ -105,6 +100,8 @@ def run_program(gcode: str, out: str, policy: str = "reference", plant: str = "b
                                           log_every)
     if command:
         result["command"] = command
+    from .toolpath_plots import plot_toolpath_error
+
     scenario = task.scenarios[0]
     title = f"{os.path.basename(gcode)} pass {pass_index}, {policy}, {plant}"
     programmed = scenario.contour.programmed
@@ -116,8 +113,8 @@ def run_program(gcode: str, out: str, policy: str = "reference", plant: str = "b
     write_whole(out, {
         "run.json": write_json,
         "trajectory.csv": lambda p: write_csv(p, rows),
-        "path_error.png": lambda p: plot_run(p, "path", programmed, rows, scenario.feed, title),
-        "error_and_feed.png": lambda p: plot_run(p, "feed", programmed, rows, scenario.feed, title),
+        "path_error.png": lambda p: plot_toolpath_error(p, programmed, rows[:, 3:5], title),
+        "error_and_feed.png": lambda p: plot_error_and_feed_of_run(p, rows, scenario.feed, title),
     })
     return result
 

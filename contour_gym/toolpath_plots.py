@@ -23,14 +23,19 @@ def plot_toolpath_error(path_png: str, programmed, xy: np.ndarray, title: str) -
     drawn = foot + factor * (xy - foot)
     curve = programmed.point(np.linspace(0.0, programmed.period, 4000))
     span = float(np.ptp(curve, axis=0).max())
-    fig, ax = plt.subplots(figsize=(7.5, 6.0), layout="constrained")
+    # a figure of the drawing's own proportions (the scale bar's strip below included), so a long
+    # slot is not lost in a square of white
+    pts = np.vstack([curve, drawn])
+    w, h = np.ptp(pts, axis=0) + 1e-9
+    height = float(np.clip(7.0 * (h + 0.12 * span) / w, 2.8, 7.5))
+    fig, ax = plt.subplots(figsize=(8.5, height + 1.0), layout="constrained")
     ax.plot(curve[:, 0], curve[:, 1], color="k", lw=0.8, label="programmed path")
     segments = np.stack([drawn[:-1], drawn[1:]], axis=1)
     um = 1e3 * 0.5 * (dist[:-1] + dist[1:])
     lines = LineCollection(segments, cmap="viridis", linewidths=1.4)
     lines.set_array(um)
     ax.add_collection(lines)
-    bar = fig.colorbar(lines, ax=ax, shrink=0.8)
+    bar = fig.colorbar(lines, ax=ax, shrink=0.9, aspect=25)
     bar.set_label("contour error eps* (um)")
     bar_um = scale_bar_um(span, factor)
     lo = curve.min(axis=0)

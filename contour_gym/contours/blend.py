@@ -14,7 +14,7 @@ by bisection, then checked on CHECK_SAMPLES points (and shrunk until it passes).
 within the tolerance of the drawing.
 """
 import math
-from typing import List
+from typing import List, Tuple
 
 import numpy as np
 
@@ -80,10 +80,12 @@ def distance_to_piece(piece: Piece, points: np.ndarray) -> np.ndarray:
     return np.where(ang <= abs(sweep), on_arc, to_ends)
 
 
-def _smooth_join(ea: np.ndarray, eb: np.ndarray) -> bool:
+def join_jumps(a: Piece, b: Piece) -> Tuple[bool, bool]:
+    """Whether r' and whether r'' jump where piece a ends and piece b begins (relative 1e-9)."""
+    ea, eb = piece_eval(a, a.t1)[0], piece_eval(b, a.t1)[0]
     speed = math.hypot(ea[2], ea[3])
-    return (math.hypot(ea[2] - eb[2], ea[3] - eb[3]) <= 1e-9 * speed and
-            math.hypot(ea[4] - eb[4], ea[5] - eb[5]) <= 1e-9 * (math.hypot(ea[4], ea[5]) + speed))
+    return (math.hypot(ea[2] - eb[2], ea[3] - eb[3]) > 1e-9 * speed,
+            math.hypot(ea[4] - eb[4], ea[5] - eb[5]) > 1e-9 * (math.hypot(ea[4], ea[5]) + speed))
 
 
 def _trial(a: Piece, b: Piece, corner: float, delta: float, samples: int = BLEND_SAMPLES):
@@ -98,16 +100,14 @@ def _trial(a: Piece, b: Piece, corner: float, delta: float, samples: int = BLEND
 def blend_corners(pieces: List[Piece], tolerance: float) -> List[Piece]:
     """The packed pieces with every non-smooth join blended within ``tolerance`` mm."""
     out = [pieces[0]]
-    for b in pieces[1:]:
-        a = out.pop()
+    for programmed_a, b in zip(pieces[:-1], pieces[1:]):
+        a = out.pop()  # programmed_a, its start perhaps already cut back by the blend before
         corner = a.t1
-        ea, eb = piece_eval(a, corner)[0], piece_eval(b, corner)[0]
-        if _smooth_join(ea, eb):
+        if not any(join_jumps(a, b)):
             out += [a, b]
             continue
-        # each piece gives at most BLEND_SHARE of its programmed length (a's may be trimmed already)
-        original_a = next(p for p in reversed(pieces) if p.t1 == a.t1)
-        most = BLEND_SHARE * min(original_a.t1 - original_a.t0, b.t1 - b.t0)
+        # each piece gives at most BLEND_SHARE of its programmed length
+        most = BLEND_SHARE * min(programmed_a.t1 - programmed_a.t0, b.t1 - b.t0)
         limit = DEVIATION_MARGIN * tolerance
         blend, deviation = _trial(a, b, corner, most)
         if deviation > limit:

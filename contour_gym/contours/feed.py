@@ -28,12 +28,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Optional, Tuple
 
 import numpy as np
 
 from ..kernels import layout as K
 from ..kernels.geometry import PIECE_ARC, PIECE_QUINTIC, TWO_PI
+from .blend import join_jumps
 from .pieces import Toolpath, piece_eval
 
 DEFAULT_ACCEL = 1000.0     # mm/s^2
@@ -133,11 +134,11 @@ def _transition(segments: List, t: float, s: float, v1: float, v2: float, accel:
         return t, s
     sign = 1.0 if dv > 0 else -1.0
     dv = abs(dv)
+    # jerk phases of t1 each side of a constant-acceleration phase of t2 (none for a small change)
     if dv >= accel * accel / jerk:
-        t1, a_peak, t2 = accel / jerk, accel, dv / accel - accel / jerk
+        t1, t2 = accel / jerk, dv / accel - accel / jerk
     else:
-        t1 = math.sqrt(dv / jerk)
-        a_peak, t2 = jerk * t1, 0.0
+        t1, t2 = math.sqrt(dv / jerk), 0.0
     v, a = v1, 0.0
     for dur, j in ((t1, sign * jerk), (t2, 0.0), (t1, -sign * jerk)):
         if dur <= 0.0:
@@ -181,15 +182,10 @@ def speed_caps(path: Toolpath, feedrate: float, override: float, accel: float, j
             caps[-1][1] = iv[1]
         else:
             caps.append(list(iv))
-        if i + 1 < len(out) and _sharp(path.packed_pieces[i], path.packed_pieces[i + 1]):
+        if i + 1 < len(out) and join_jumps(path.packed_pieces[i], path.packed_pieces[i + 1])[0]:
             caps.append([iv[1], iv[1], 0.0])
     caps[-1][1] = path.programmed_length
     return caps
-
-
-def _sharp(a, b) -> bool:
-    ea, eb = piece_eval(a, a.t1)[0], piece_eval(b, a.t1)[0]
-    return math.hypot(ea[2] - eb[2], ea[3] - eb[3]) > 1e-9 * math.hypot(ea[2], ea[3])
 
 
 def plan_feed(path: Toolpath, feedrate: float = DEFAULT_FEEDRATE, feedrate_override: float = 1.0,

@@ -23,7 +23,7 @@ from typing import ClassVar, List, NamedTuple, Sequence
 
 import numpy as np
 
-from ..kernels.geometry import (KIND_TOOLPATH, PIECE_ARC, PIECE_LINE, PIECE_QUINTIC, PIECE_STRIDE, TWO_PI,
+from ..kernels.geometry import (KIND_TOOLPATH, PIECE_ARC, PIECE_LINE, PIECE_QUINTIC, TWO_PI,
                                 contour_eval_many)
 from .base import Contour, _COARSE_INTERVALS, _subdivide
 
@@ -213,9 +213,6 @@ class Toolpath(Contour):
         tail = [1.0, pack(sharp)] if packed is not sharp else [0.0]
         object.__setattr__(self, "_row", np.concatenate([pack(packed)] + [np.atleast_1d(x) for x in tail]))
         object.__setattr__(self, "_packed_pieces", tuple(packed))
-
-    def __hash__(self):
-        return hash((self.name, self._row.tobytes()))
 
     @property
     def params(self):

@@ -4,7 +4,7 @@ The physics lives in the kernel (simulate.Batch); this module is the dm_control-
 Task on top of it, shared by the single env (one stage) and the vector env (many), so
 both step through exactly the same code.
 """
-from typing import Dict, List, Optional, Sequence, Union
+from typing import Callable, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -166,6 +166,22 @@ class ContouringTask:
                    terminated, truncated)
         self._observe()
         return reward, terminated, truncated
+
+    def run_to_end(self, act: Callable[[np.ndarray], np.ndarray],
+                   each_step: Optional[Callable[[np.ndarray], None]] = None) -> np.ndarray:
+        """Step every stage from where it is until each run has ended (a stage that has ended
+        waits, parked, for the others); ``act(obs)`` gives the (B, n) actions, ``each_step(active)``
+        sees the task after each step. Returns each stage's summed cost (minus its return)."""
+        done = np.zeros(self.num_stages, dtype=bool)
+        cost = np.zeros(self.num_stages)
+        while not done.all():
+            active = ~done
+            reward, terminated, truncated = self.step(act(self.obs), active=active)
+            cost[active] -= reward[active]
+            if each_step is not None:
+                each_step(active)
+            done |= terminated | truncated
+        return cost
 
     def checked_actions(self, actions) -> np.ndarray:
         """The actions as a (B, n) float64 array: real numbers shaped (B, n), or (n,) or (1, n)

@@ -64,24 +64,28 @@ def wrap_parameter(g, theta):
 
 
 @njit_leaf
-def _spline_eval(g, theta):
-    nseg = int(g[G_P0])
-    knots0 = G_P0 + 1
-    coef0 = knots0 + nseg + 1
+def _locate(g, theta, stride):
+    """(u, c) for a row of a segment count, its breaks, then ``stride`` numbers per segment (a
+    spline, a toolpath): theta's offset from the start of its segment j, found by binary search
+    for break_j <= theta < break_{j+1}, and where segment j's numbers start. An open curve
+    extrapolates its first and last segments beyond the ends."""
+    count = int(g[G_P0])
+    breaks0 = G_P0 + 1
     t = wrap_parameter(g, theta)
-    # binary search for the segment j with knot_j <= t < knot_{j+1}; an open curve
-    # extrapolates its first and last segments beyond the ends
     lo = 0
-    hi = nseg - 1
+    hi = count - 1
     while lo < hi:
         mid = (lo + hi + 1) // 2
-        if g[knots0 + mid] <= t:
+        if g[breaks0 + mid] <= t:
             lo = mid
         else:
             hi = mid - 1
-    j = lo
-    u = t - g[knots0 + j]
-    c = coef0 + 8 * j
+    return t - g[breaks0 + lo], breaks0 + count + 1 + stride * lo
+
+
+@njit_leaf
+def _spline_eval(g, theta):
+    u, c = _locate(g, theta, 8)
     x = g[c] + u * (g[c + 1] + u * (g[c + 2] + u * g[c + 3]))
     dx = g[c + 1] + u * (2.0 * g[c + 2] + 3.0 * u * g[c + 3])
     ddx = 2.0 * g[c + 2] + 6.0 * u * g[c + 3]
@@ -93,20 +97,7 @@ def _spline_eval(g, theta):
 
 @njit_leaf
 def _toolpath_eval(g, theta):
-    npiece = int(g[G_P0])
-    breaks0 = G_P0 + 1
-    coef0 = breaks0 + npiece + 1
-    t = wrap_parameter(g, theta)
-    lo = 0
-    hi = npiece - 1
-    while lo < hi:
-        mid = (lo + hi + 1) // 2
-        if g[breaks0 + mid] <= t:
-            lo = mid
-        else:
-            hi = mid - 1
-    u = t - g[breaks0 + lo]
-    c = coef0 + PIECE_STRIDE * lo
+    u, c = _locate(g, theta, PIECE_STRIDE)
     kind = int(g[c])
     if kind == PIECE_LINE:
         vx = g[c + 3]

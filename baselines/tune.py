@@ -32,6 +32,8 @@ from contour_gym.envs.task import ContouringTask
 from contour_gym.config import ControllerConfig, plant_preset
 from contour_gym.validation import check_choice
 
+from .tune_storage import JOURNAL, join_study, local_storage, open_database, read_study, worker_seed
+
 DEFAULT_SCENARIOS = 16
 SPAN = DEFAULT_SPAN
 #: the tuner's plant choices: a preset for every scenario, or Randomized-v1's own plant draws
@@ -93,24 +95,30 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
     "randomized" (see the module docstring). A resumed study should keep its plant."""
     import optuna
 
-    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
-        raise ValueError(f"trials = {trials!r} must be an integer >= 1")
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 0:
+        raise ValueError(f"trials = {trials!r} must be an integer >= 0 (0: read the study's best back only)")
     if isinstance(n_scenarios, bool) or not isinstance(n_scenarios, int) or not 1 <= n_scenarios <= 1000:
         raise ValueError(f"scenarios = {n_scenarios!r} must be an integer in [1, 1000]")
     check_choice("plant", plant, TUNE_PLANTS)
-    if storage is not None:
-        _check_storage(storage)  # before anything is written
-    os.makedirs(out_dir, exist_ok=True)
+    if storage is None and trials == 0 and not os.path.exists(os.path.join(out_dir, JOURNAL)):
+        raise ValueError(f"trials = 0 reads a study back, but {os.path.join(out_dir, JOURNAL)} does not exist: "
+                         "give the study's --out or --storage")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    backend = storage if storage is not None else local_storage(out_dir)
-    storage_label = storage if storage is not None else f"journal:{os.path.join(os.path.abspath(out_dir), JOURNAL)}"
-    # each worker's sampler gets a seed of its own (from --seed and its process id): workers
-    # started together on one study would otherwise propose the very same gains
-    worker_seed = int(np.random.SeedSequence([seed, os.getpid()]).generate_state(1)[0])
-    study = optuna.create_study(study_name=study_name, storage=backend, direction="minimize", load_if_exists=True,
-                                sampler=optuna.samplers.TPESampler(seed=worker_seed))
-    # the paper's gains first, once per study however many workers start on it
-    study.enqueue_trial({g: 0.0 for g in GAIN_NAMES}, skip_if_exists=True)
+    if storage is not None:  # the database opened (and a study to read back found) before anything is written
+        backend, storage_label = open_database(storage), storage
+    else:
+        backend, storage_label = None, f"journal:{os.path.join(os.path.abspath(out_dir), JOURNAL)}"
+    study = read_study(backend, study_name) if trials == 0 and backend is not None else None
+    os.makedirs(out_dir, exist_ok=True)
+    if backend is None:
+        backend = local_storage(out_dir)
+    # constant liar: a worker's running trials count as bad guesses for the others, so workers
+    # sharing one study spread out instead of all sampling near the same best
+    sampler = optuna.samplers.TPESampler(seed=worker_seed(seed), constant_liar=True)
+    if trials == 0:
+        study = study or read_study(backend, study_name)
+    else:
+        study = join_study(backend, study_name, sampler, {g: 0.0 for g in GAIN_NAMES})  # the paper's gains first
     objective = FixedGainObjective(training_scenarios(n_scenarios, plant=plant))
     box = GainMap(GAIN_NAMES, SPAN, paper=PAPER_GAINS)
 
@@ -118,7 +126,8 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
         action = np.array([trial.suggest_float(g, -1.0, 1.0) for g in GAIN_NAMES])
         return objective(box.gains(action))
 
-    study.optimize(run, n_trials=trials, show_progress_bar=show_progress)
+    if trials:
+        study.optimize(run, n_trials=trials, show_progress_bar=show_progress)
     best_action = np.array([study.best_params[g] for g in GAIN_NAMES])
     gains = box.gains(best_action)
     objective(gains)  # the best gains' per-scenario figures
@@ -131,7 +140,7 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
         "span": SPAN,
         "objective": "mean cost per decision of the env reward (envs.reward.RewardConfig defaults)",
         "objective_cost_per_step": float(study.best_value),
-        "first_trial_cost_per_step": float(study.trials[0].value),
+        "first_trial_cost_per_step": _paper_trial_value(study),
         "best": _summary(best),
         "paper": _summary(paper),
         "trials": len(study.trials),
@@ -150,34 +159,14 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
     return result
 
 
-def _check_storage(storage: str) -> None:
-    """A storage URL that Optuna can open (a database URL, e.g. sqlite:///tune.db or
-    postgresql://user@host/db), else a ValueError naming it."""
-    import optuna
-
-    if not isinstance(storage, str) or not storage:
-        raise ValueError(f"storage = {storage!r} must be an Optuna storage URL, e.g. sqlite:///tune.db")
-    try:
-        optuna.storages.RDBStorage(storage)
-    except Exception as exc:  # SQLAlchemy's errors for a bad dialect, host or path
-        raise ValueError(f"storage = {storage!r} cannot be opened ({type(exc).__name__}: {exc}); give a database "
-                         f"URL such as sqlite:///tune.db or postgresql://user@host/db") from None
+def _paper_trial_value(study) -> Optional[float]:
+    """The cost of the study's trial of the paper's gains (all-zero action), None if it has not finished."""
+    for t in study.trials:
+        if t.value is not None and t.params and all(v == 0.0 for v in t.params.values()):
+            return float(t.value)
+    return None
 
 
 def _summary(rows: List[Dict]) -> Dict:
     """Mean over scenarios of each figure of FixedGainObjective.last."""
     return {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
-
-
-#: the default study file in --out: Optuna's journal file storage, which several processes on
-#: one machine share safely through file locks (SQLite through SQLAlchemy raced on creating its
-#: tables when two workers started together; a database server is for several machines)
-JOURNAL = "tune.journal"
-
-
-def local_storage(out_dir: str):
-    """The default storage: the journal file out_dir/tune.journal."""
-    from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
-
-    return JournalStorage(JournalFileBackend(os.path.join(out_dir, JOURNAL)))

@@ -243,7 +243,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("tune-gains", help="search constant gains with Optuna on the training scenarios")
     p.add_argument("--suite", default="train", help="the scenarios searched on: train (the training draws) only")
-    p.add_argument("--trials", type=int, default=50, help="more trials to run (a study of the same name resumes)")
+    p.add_argument("--trials", type=int, default=50, help="more trials to run (a study of the same name resumes); 0 reads the study's best back "
+                   "into --out/tuned_gains.json without running any")
     p.add_argument("--storage", default=None, help="an Optuna storage URL, e.g. postgresql://user@host/db for workers on several "
                    "machines (default: the journal file tune.journal in --out, safe for several processes here)")
     p.add_argument("--study", default="contour-gym-fixed-gains", help="the Optuna study's name")
@@ -251,8 +252,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plant", default="bench",
                    help="the training scenarios' plant: bench (default), lab, ideal, or randomized "
                         "(Randomized-v1's own plant draws around the bench preset)")
-    p.add_argument("--seed", type=int, default=0, help="the sampler's seed")
-    p.add_argument("--out", default="tune_out", help="folder of tuned_gains.json (and the default SQLite study)")
+    p.add_argument("--seed", type=int, default=0, help="the sampler's seed (mixed with the host and process id, so workers differ)")
+    p.add_argument("--out", default="tune_out", help="folder of tuned_gains.json (and of the default journal study)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_tune)
 

@@ -259,6 +259,8 @@ def test_score_refuses_a_non_integer_cusp_count(tmp_path, capsys, n):
 @pytest.mark.parametrize("args, message", [
     (["--scenarios", "0"], "scenarios = 0 must be an integer in [1, 1000]"),
     (["--storage", "notaurl://x"], "storage = 'notaurl://x' cannot be opened"),
+    (["--trials", "-1"], "trials = -1 must be an integer >= 0"),
+    (["--trials", "0"], "trials = 0 reads a study back, but"),  # no study to read in a new --out
 ])
 def test_tune_gains_refuses_bad_arguments_before_writing(tmp_path, capsys, args, message):
     assert main(["tune-gains", "--trials", "1", "--no-progress", "--out", str(tmp_path / "tune"), *args]) == 2

@@ -7,7 +7,7 @@ from gymnasium import spaces
 
 from ..kernels import layout as K
 from ..kernels.observe import OBS_BOUND
-from .options import build_task
+from .options import task_for_env
 from .render import Renderer
 
 INFO_METRIC_KEYS = ("contour_error_max", "contour_error_ave", "contour_error_true_max", "contour_error_true_ave",
@@ -206,7 +206,7 @@ class ContouringEnv(gym.Env):
             raise ValueError(f"render_mode = {render_mode!r} is not one of None, 'rgb_array', 'human'")
         self.render_mode = render_mode
         self._kwargs = dict(kwargs)
-        self.task = build_task(num_stages=1, log_every=10 if render_mode else 0, **kwargs)
+        self.task = task_for_env(1, render_mode is not None, kwargs)
         n = self.task.gain_map.size
         self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.task.obs_dim,), dtype=np.float32)

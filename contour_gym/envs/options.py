@@ -177,6 +177,8 @@ def build_task(
             curve = make_contour("circle" if contour is None else contour, contour_kwargs, radius)
             feed = make_feed(curve, feedrate, omega, revolutions)
             draw = FixedDraw(curve.name, curve, feed, plant_cfg)
+    if tuned_gains is not None and not isinstance(tuned_gains, (list, tuple)):
+        raise ValueError(f"tuned_gains = {tuned_gains!r} must be a list of gain names from {', '.join(GAIN_NAMES)}")
     if not isinstance(preview, int) or not 0 <= preview <= 10:
         raise ValueError(f"preview = {preview!r} must be an integer in [0, 10]")
     return ContouringTask(
@@ -186,3 +188,23 @@ def build_task(
         n_preview=preview, gain_span=gain_span, action_mode=action_mode, hold_band=hold_band,
         target_deadband=target_deadband, log_every=log_every,
     )
+
+
+#: build_task's arguments that the envs set themselves (the stage count, the render log)
+ENV_SET = ("num_stages", "log_every")
+
+
+def env_kwarg_names() -> Sequence[str]:
+    """The keyword arguments an env accepts (build_task's, but those the env sets itself)."""
+    import inspect
+
+    return tuple(n for n in inspect.signature(build_task).parameters if n not in ENV_SET)
+
+
+def task_for_env(num_stages: int, render: bool, kwargs: Mapping[str, Any]) -> ContouringTask:
+    """The env's task; an argument the envs do not take is a ValueError naming it."""
+    allowed = env_kwarg_names()
+    unknown = sorted(k for k in kwargs if k not in allowed)
+    if unknown:
+        raise ValueError(f"env argument {unknown[0]!r} is not one of: {', '.join(allowed)}")
+    return build_task(num_stages=num_stages, log_every=10 if render else 0, **kwargs)

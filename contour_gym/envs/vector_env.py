@@ -9,7 +9,7 @@ from gymnasium.vector.utils import batch_space
 from ..kernels import layout as K
 from ..kernels.observe import OBS_BOUND
 from .contouring_env import INFO_METRIC_KEYS, ContouringEnv
-from .options import build_task
+from .options import task_for_env
 from .render import Renderer
 
 
@@ -41,7 +41,7 @@ class ContouringVectorEnv(VectorEnv):
             raise ValueError(f"render_mode = {render_mode!r} is not one of None, 'rgb_array'")
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
-        self.task = build_task(num_stages=self.num_envs, log_every=10 if render_mode else 0, **kwargs)
+        self.task = task_for_env(self.num_envs, render_mode is not None, kwargs)
         n = self.task.gain_map.size
         self.single_action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
         self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.task.obs_dim,), dtype=np.float32)

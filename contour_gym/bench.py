@@ -51,6 +51,8 @@ TARGETS = {
     "warm_start_s": ("<", 2.0),
     "env_steps_per_s": (">=", 10_000.0),
     "vector_speedup": (">=", 3.0),
+    "randomized_vector_speedup": (">=", 3.0),
+    "randomized_busy_vector_speedup": (">=", 1.0),
     "memory_1024_stages_mb": ("<", 200.0),
 }
 
@@ -405,6 +407,11 @@ def run_benchmarks(quick: bool = False, progress: bool = False) -> Dict[str, Any
 
     result.update(run_env_benchmarks(quick))
 
+    _log(progress, "training throughput: stable-baselines3 PPO and SAC on 8 native stages of Randomized-v1")
+    from .bench_training import run_training_benchmarks
+
+    result.update(run_training_benchmarks(quick))
+
     result["targets"] = {k: {"op": op, "value": v} for k, (op, v) in TARGETS.items()}
     result["met"] = {k: _met(k, result.get(k)) for k in TARGETS}
     result["settings"] = dict(cfg, repeats=REPEATS, quick=bool(quick), warmup_samples=WARMUP_SAMPLES,
@@ -424,6 +431,7 @@ def format_table(r: Dict[str, Any]) -> str:
         op, v = TARGETS[key]
         unit = {"kernel_samples_per_s": " samples/s", "ratio": "", "batched_speedup_2cores": "",
                 "warm_start_s": " s", "env_steps_per_s": " steps/s", "vector_speedup": "",
+                "randomized_vector_speedup": "", "randomized_busy_vector_speedup": "",
                 "memory_1024_stages_mb": " MB"}[key]
         return f"{op} {v:,.6g}{unit}"
 
@@ -448,9 +456,28 @@ def format_table(r: Dict[str, Any]) -> str:
         ("sync_vector_env_steps_per_s (64 envs)", f"{r['sync_vector_env_steps_per_s']:,.0f} steps/s", "-", "-"),
         ("vector_speedup (native / SyncVectorEnv)", f"{r['vector_speedup']:.2f}", target("vector_speedup"),
          met("vector_speedup")),
+        ("Randomized-v1 as trained on (64 stages, autoresets): native",
+         f"{r['randomized_vector_env_steps_per_s']:,.0f} steps/s", "-", "-"),
+        ("  SyncVectorEnv (64 envs)", f"{r['randomized_sync_vector_env_steps_per_s']:,.0f} steps/s", "-", "-"),
+        (f"  randomized_vector_speedup (parallel kernel in {r['randomized_parallel_share']:.0%} of calls)",
+         f"{r['randomized_vector_speedup']:.2f}", target("randomized_vector_speedup"),
+         met("randomized_vector_speedup")),
+        ("  with one core busy: native", f"{r['randomized_busy_vector_env_steps_per_s']:,.0f} steps/s", "-", "-"),
+        ("  with one core busy: SyncVectorEnv", f"{r['randomized_busy_sync_vector_env_steps_per_s']:,.0f} steps/s",
+         "-", "-"),
+        (f"  randomized_busy_vector_speedup (parallel in {r['randomized_busy_parallel_share']:.0%} of calls)",
+         f"{r['randomized_busy_vector_speedup']:.2f}", target("randomized_busy_vector_speedup"),
+         met("randomized_busy_vector_speedup")),
         ("memory_1024_stages_mb", f"{r['memory_1024_stages_mb']:.1f} MB", target("memory_1024_stages_mb"),
          met("memory_1024_stages_mb")),
     ]
+    for algo in ("ppo", "sac"):
+        if f"{algo}_train_env_steps_per_s" in r:
+            rows.append((f"{algo.upper()} training, 8 stages (env alone: {r[f'{algo}_env_only_env_steps_per_s']:,.0f})",
+                         f"{r[f'{algo}_train_env_steps_per_s']:,.0f} steps/s", "-", "-"))
+            rows.append(("  share of training time in the env", f"{r[f'{algo}_env_share']:.0%}", "-", "-"))
+    if "training_skipped" in r:
+        rows.append(("training throughput", "skipped", "-", "-"))
     w0 = max(len(x[0]) for x in rows)
     w1 = max(len(x[1]) for x in rows)
     w2 = max(len(x[2]) for x in rows)

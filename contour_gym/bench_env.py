@@ -6,6 +6,11 @@ Figures (JSON keys):
     vector_env_steps_per_s    the native ContouringVectorEnv with 64 stages, env-steps/s summed
     sync_vector_env_steps_per_s  Gymnasium's SyncVectorEnv over 64 single envs, same actions
     vector_speedup            their ratio (target >= 3)
+    randomized_*              the same as training uses it: Randomized-v1, random actions,
+                              autoresets (a new scenario per episode), repeats interleaved;
+                              randomized_busy_* with another process keeping one core busy
+                              (targets: >= 3 quiet, >= 1 busy); *_parallel_share: the share
+                              of calls the native env ran on both cores (thread_choice)
     memory_1024_stages_mb     peak RSS growth building and stepping 1024 batched stages, in a
                               fresh subprocess (target < 200 MB)
 """
@@ -72,6 +77,67 @@ def vector_rates(steps: int, repeats: int) -> Dict[str, float]:
     return out
 
 
+BUSY_LOOP = "while True:\n    pass\n"
+
+
+def _busy_core():
+    """A process that keeps one core busy (a pure-Python loop) until killed."""
+    return subprocess.Popen([sys.executable, "-c", BUSY_LOOP])
+
+
+def training_vector_rates(steps: int, repeats: int) -> Dict[str, float]:
+    """The vector env as training uses it: Randomized-v1 (a new random scenario at every
+    episode end, autoresets included), random actions, 64 stages, native against
+    SyncVectorEnv, repeats interleaved, on a quiet machine and with a busy core beside it."""
+    import gymnasium as gym
+
+    import contour_gym  # noqa: F401
+
+    env_id = "contour_gym/Randomized-v1"
+    native = gym.make_vec(env_id, num_envs=STAGES, vectorization_mode="vector_entry_point")
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make(env_id) for _ in range(STAGES)])
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (64, STAGES) + native.single_action_space.shape).astype(np.float32)
+    envs = {"native": native, "sync": sync}
+    for venv in envs.values():
+        venv.reset(seed=0)
+        for k in range(5):  # compile, load, and fill the caches
+            venv.step(actions[k])
+    step_count = {"n": 0}
+
+    def run(venv, n):
+        for _ in range(n):
+            venv.step(actions[step_count["n"] % len(actions)])
+            step_count["n"] += 1
+
+    out: Dict[str, float] = {}
+    choice = native.unwrapped.task.batch.thread_choice if hasattr(native, "unwrapped") else native.task.batch.thread_choice
+    for load in ("quiet", "busy"):
+        busy = _busy_core() if load == "busy" else None
+        try:
+            time.sleep(0.2)
+            before = dict(choice.chosen)
+            rates = {name: [] for name in envs}
+            for _ in range(repeats):  # interleaved, so a change of load hits both alike
+                for name, venv in envs.items():
+                    t0 = time.perf_counter()
+                    run(venv, steps)
+                    rates[name].append(STAGES * steps / (time.perf_counter() - t0))
+        finally:
+            if busy is not None:
+                busy.kill()
+                busy.wait()
+        key = "randomized" if load == "quiet" else "randomized_busy"
+        out[f"{key}_vector_env_steps_per_s"] = statistics.median(rates["native"])
+        out[f"{key}_sync_vector_env_steps_per_s"] = statistics.median(rates["sync"])
+        out[f"{key}_vector_speedup"] = out[f"{key}_vector_env_steps_per_s"] / out[f"{key}_sync_vector_env_steps_per_s"]
+        calls = {mode: choice.chosen[mode] - before[mode] for mode in (True, False)}
+        out[f"{key}_parallel_share"] = calls[True] / max(calls[True] + calls[False], 1)
+    for venv in envs.values():
+        venv.close()
+    return out
+
+
 _MEMORY_PROBE = """
 import json
 def peak_kb():  # VmHWM: the peak resident set of this process image (reset by exec, unlike ru_maxrss)
@@ -106,6 +172,7 @@ def run_env_benchmarks(quick: bool = False) -> Dict[str, float]:
     repeats = 3 if quick else 5
     result = {"env_steps_per_s": single_env_rate(500 if quick else 2000, repeats)}
     result.update(vector_rates(10 if quick else 40, repeats))
+    result.update(training_vector_rates(10 if quick else 30, repeats))
     result.update(memory_1024_stages_mb())
     return result
 
@@ -113,6 +180,8 @@ def run_env_benchmarks(quick: bool = False) -> Dict[str, float]:
 TARGETS = {
     "env_steps_per_s": (">=", 10_000.0),
     "vector_speedup": (">=", 3.0),
+    "randomized_vector_speedup": (">=", 3.0),
+    "randomized_busy_vector_speedup": (">=", 1.0),
     "memory_1024_stages_mb": ("<", 200.0),
 }
 

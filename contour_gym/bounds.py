@@ -21,18 +21,21 @@ def leaf_table(contour, n_leaves: int = DEFAULT_LEAVES) -> np.ndarray:
     edges = np.linspace(0.0, period, n_leaves + 1)
     breaks = np.asarray(contour._breaks(), dtype=float)
     edges = np.unique(np.concatenate([edges, breaks[(breaks > 0.0) & (breaks < period)]]))
-    rows = [float(len(edges) - 1)]
-    for a, b in zip(edges[:-1], edges[1:]):
-        theta = np.linspace(a, b, _SAMPLES_PER_LEAF)
-        pts = contour.point(theta)
-        centre = contour.point(0.5 * (a + b))
-        spacing = theta[1] - theta[0]
-        speed = np.hypot(*contour.derivative(theta).T).max()
-        accel = np.hypot(*contour.second_derivative(theta).T).max()
-        # between two samples a point is within spacing/2 * (max speed) of one of them;
-        # the max speed of the leaf exceeds the sampled one by at most spacing/2 * max |r''|
-        # (doubled for safety, as |r''| too is sampled)
-        slack = 0.5 * spacing * (speed + spacing * accel) + 1e-12
-        radius = np.hypot(*(pts - centre).T).max() + slack
-        rows += [a, b, centre[0], centre[1], radius]
-    return np.array(rows)
+    a, b = edges[:-1], edges[1:]
+    # every leaf's samples in one evaluation (the sums and maxima below are per leaf)
+    theta = a[:, None] + (b - a)[:, None] * np.linspace(0.0, 1.0, _SAMPLES_PER_LEAF)[None, :]
+    shape = theta.shape
+    flat = theta.ravel()
+    pts = contour.point(flat).reshape(shape + (2,))
+    centre = contour.point(0.5 * (a + b))
+    spacing = theta[:, 1] - theta[:, 0]
+    speed = np.hypot(*contour.derivative(flat).T).reshape(shape).max(axis=1)
+    accel = np.hypot(*contour.second_derivative(flat).T).reshape(shape).max(axis=1)
+    # between two samples a point is within spacing/2 * (max speed) of one of them;
+    # the max speed of the leaf exceeds the sampled one by at most spacing/2 * max |r''|
+    # (doubled for safety, as |r''| too is sampled)
+    slack = 0.5 * spacing * (speed + spacing * accel) + 1e-12
+    radius = np.hypot(pts[..., 0] - centre[:, None, 0], pts[..., 1] - centre[:, None, 1]).max(axis=1) + slack
+    leaves = np.column_stack([a, b, centre[:, 0], centre[:, 1], radius])
+    return np.concatenate([[float(len(a))], leaves.ravel()])
+

@@ -6,6 +6,7 @@ and the allowed range. ``pack()`` turns a config into the float64 row of the ker
 (see kernels/layout.py).
 """
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Dict, Tuple, Union
@@ -163,10 +164,18 @@ def bench_plant(**overrides: Any) -> PlantConfig:
     """The lab plant plus the bench effects: BENCH_FIXED (representative values, not fitted)
     and BENCH_CALIBRATION (fitted to the paper's Fig. 12-13 by benchmarks/calibrate_bench.py;
     the fit and its residuals are in the README). Every value lies inside its BENCH_EFFECTS range."""
+    if not overrides:
+        return _bench_preset()  # frozen, so one instance serves every caller (resets draw around it)
+    base = dict(_bench_preset().as_dict())
+    base.update(overrides)
+    return PlantConfig(**base)
+
+
+@functools.lru_cache(maxsize=1)
+def _bench_preset() -> "PlantConfig":
     base = dict(lab_plant().as_dict())
     base.update(BENCH_FIXED)
     base.update(BENCH_CALIBRATION)
-    base.update(overrides)
     return PlantConfig(**base)
 
 

@@ -15,6 +15,7 @@ from .bounds import leaf_table
 from .config import ControllerConfig, FeedConfig, PlantConfig, plant_preset
 from .kernels import layout as K
 from .kernels.loop import advance_parallel, advance_serial
+from .thread_choice import ThreadChoice
 from .metrics import metrics_from_accumulators
 
 
@@ -104,7 +105,9 @@ def seed_state(seed: int) -> np.uint64:
 class Batch:
     """B stages advanced together by the jitted loop; arrays are public for the env layer.
 
-    ``parallel=None`` spreads stages over the cores when there are more than 4 of them.
+    ``parallel=None`` (auto) advances more than 4 stages with whichever of the parallel and the
+    serial kernel has been faster lately (thread_choice: a busy core can make the parallel one
+    the slower); True or False fixes the kernel.
     """
 
     def __init__(self, specs: Sequence[StageSpec], parallel: Optional[bool] = None) -> None:
@@ -112,6 +115,7 @@ class Batch:
             raise ValueError("specs = [] must hold at least one StageSpec")
         self.specs = list(specs)
         self.parallel = parallel
+        self.thread_choice = ThreadChoice()
         self.G = pack_rows([s.contour.packed() for s in self.specs])
         self.GL = pack_rows([leaf_table_cached(metric_contour(s.contour)) for s in self.specs])
         self.F = pack_rows([s.feed.pack() for s in self.specs])
@@ -161,9 +165,13 @@ class Batch:
             log = np.full((self.size, -(-n // log_every), K.NL), np.nan)
         else:
             log = self._no_log
-        parallel = self.parallel if self.parallel is not None else self.size > 4
-        kernel = advance_parallel if parallel else advance_serial
-        kernel(int(n), self.G, self.GL, self.F, self.P, self.C, self.S, self.A, self.rng, log, int(log_every))
+        args = (int(n), self.G, self.GL, self.F, self.P, self.C, self.S, self.A, self.rng, log, int(log_every))
+        if self.parallel is None and self.size > 4:
+            self.thread_choice.run(lambda: advance_parallel(*args), lambda: advance_serial(*args), n * self.size)
+        elif self.parallel:
+            advance_parallel(*args)
+        else:
+            advance_serial(*args)
         return log if log_every > 0 else None
 
     def run(self, log_every: int = 0):

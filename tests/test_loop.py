@@ -130,3 +130,36 @@ def test_delay_applies_the_command_of_earlier_samples():
             if moved_at is None and b.S[0, K.S_VEL + 1] != 0.0:
                 moved_at = m
         assert moved_at == delay
+
+
+def test_thread_choice_measures_both_kernels_then_keeps_the_faster_and_probes_the_other():
+    from contour_gym.thread_choice import ThreadChoice
+
+    choice = ThreadChoice(probe_every=4)
+    seconds = {True: 3.0, False: 1.0}  # the serial kernel is the faster (a busy core)
+    picks = []
+    for _ in range(12):
+        mode = choice.pick()
+        picks.append(mode)
+        choice.record(mode, seconds[mode], 1)
+    assert picks[:2] == [True, False]  # each measured once first
+    assert [p for i, p in enumerate(picks, 1) if i > 2 and i % 4 == 0] == [True] * 3  # the probes
+    assert all(p is False for i, p in enumerate(picks, 1) if i > 2 and i % 4 != 0)
+    seconds = {True: 0.5, False: 1.0}  # the load goes away: the next probes bring the parallel one back
+    for _ in range(12):
+        mode = choice.pick()
+        choice.record(mode, seconds[mode], 1)
+    assert choice.pick() is True
+
+
+def test_automatic_kernel_choice_never_changes_a_run():
+    """Auto (thread_choice, switching kernels between calls) gives the serial kernel's run bit for bit."""
+    specs = [spec(ASTROID, seed=s) for s in range(6)]
+    fixed = Batch(specs, parallel=False)
+    auto = Batch(specs)
+    auto.thread_choice.probe_every = 2  # switch as often as it can
+    for _ in range(12):
+        fixed.advance(250)
+        auto.advance(250)
+    assert auto.thread_choice.chosen[True] > 0 and auto.thread_choice.chosen[False] > 0
+    assert np.array_equal(fixed.S, auto.S) and np.array_equal(fixed.A, auto.A)

@@ -79,7 +79,7 @@ class ContouringTask:
             if id(d) not in first:
                 first[id(d)] = d(np.random.default_rng(0))
         self.scenarios: List[Scenario] = [first[id(d)] for d in self.draws]
-        self.batch = Batch([self._spec(s, 0) for s in self.scenarios], parallel=self.num_stages > 4)
+        self.batch = Batch([self._spec(s, 0) for s in self.scenarios])  # auto: thread_choice
         self.draw_rngs: List[Optional[np.random.Generator]] = [None] * self.num_stages
         self.noise_rngs: List[Optional[np.random.Generator]] = [None] * self.num_stages
         self.last_action = np.zeros((self.num_stages, self.gain_map.size))

@@ -6,8 +6,9 @@ parallel kernel can take longer than the serial one (measured on 2 cores: 64 sta
 Randomized-v1 with one core busy stepped at 0.8x the serial kernel's rate with 2 threads).
 No schedule cures that for a batch split evenly, and the machine's load changes while a run
 goes on, so the batch measures both: it runs the kernel that has been faster per
-stage-sample (an exponential average of the recent calls) and, every ``probe_every``-th
-call, the other one, so a change of load is noticed within a few dozen calls. The probes
+stage-sample (an exponential average of its recent calls) and, every ``probe_every``-th
+call, the other one, whose figure the probe replaces (its old average is stale), so a
+change of load is noticed within one or two probes. The probes
 cost at most 1/probe_every of the gap between the two. Both kernels give bit-identical
 results (each stage is advanced by the same code, in its own order), so the choice never
 changes a trajectory.
@@ -41,8 +42,9 @@ class ThreadChoice:
         if stage_samples <= 0:
             return
         c = seconds / stage_samples
-        old = self.cost[parallel]
-        self.cost[parallel] = c if old is None else old + self.smoothing * (c - old)
+        old, other = self.cost[parallel], self.cost[not parallel]
+        probe = old is not None and other is not None and old > other  # the one not in use
+        self.cost[parallel] = c if old is None or probe else old + self.smoothing * (c - old)
         self.chosen[parallel] += 1
 
     def run(self, parallel_kernel: Callable[[], None], serial_kernel: Callable[[], None], stage_samples: int) -> bool:

@@ -145,11 +145,11 @@ def test_thread_choice_measures_both_kernels_then_keeps_the_faster_and_probes_th
     assert picks[:2] == [True, False]  # each measured once first
     assert [p for i, p in enumerate(picks, 1) if i > 2 and i % 4 == 0] == [True] * 3  # the probes
     assert all(p is False for i, p in enumerate(picks, 1) if i > 2 and i % 4 != 0)
-    seconds = {True: 0.5, False: 1.0}  # the load goes away: the next probes bring the parallel one back
-    for _ in range(12):
+    seconds = {True: 0.5, False: 1.0}  # the load goes away: the next probe brings the parallel one back
+    for _ in range(4):
         mode = choice.pick()
         choice.record(mode, seconds[mode], 1)
-    assert choice.pick() is True
+    assert [choice.pick() for _ in range(3)] == [True] * 3
 
 
 def test_automatic_kernel_choice_never_changes_a_run():

@@ -99,15 +99,17 @@ def test_a_non_finite_state_is_flagged_and_never_stored():
     ("hypocycloid5", contours.make("hypocycloid", r=6.0, n=5)),
     ("spline", contours.make("spline", points=[[0, 0], [20, 5], [30, 25], [10, 35], [-10, 20]])),
 ])
-@pytest.mark.parametrize("plant", ["ideal", "lab"])
-def test_the_loop_exact_error_is_the_global_distance_of_the_measured_position(name, contour, plant):
+@pytest.mark.parametrize("plant", ["ideal", "lab", "bench"])
+def test_the_loop_exact_error_is_the_global_distance_of_the_measured_and_true_positions(name, contour, plant):
+    """At every sample (the certificate skips most searches: kernels/certificate.py), against
+    the standalone global search of every point on its own."""
     s = StageSpec(contour, FeedConfig(omega=math.pi), plant, ControllerConfig())
     b = Batch([s])
-    log = b.advance(s.feed.n_samples, log_every=7)[0]
+    log = b.advance(s.feed.n_samples, log_every=1)[0]
     ok = np.isfinite(log[:, K.LOG_T])
-    xy = log[ok][:, [K.LOG_X, K.LOG_Y]]
-    want = contour.distance(xy)
-    assert np.max(np.abs(log[ok, K.LOG_ESTAR] - want)) < 1e-9
+    for cols, err in (([K.LOG_X, K.LOG_Y], K.LOG_ESTAR), ([K.LOG_XT, K.LOG_YT], K.LOG_ESTAR_TRUE)):
+        want = contour.distance(log[ok][:, cols])
+        assert np.max(np.abs(log[ok, err] - want)) < 1e-9
 
 
 def test_the_start_ramp_is_excluded_from_the_metrics():

@@ -347,7 +347,8 @@ def exact_contour_error_pair(g, leaves, px, py, tx, ty, theta_star_prev, theta_r
         if refined:
             if d4 - gap >= tr_d:
                 continue  # no point of this leaf comes nearer t than tr_d
-            t5, d5 = _local_foot(g, tx, ty, t4, period)
+            # from p's foot in this leaf, unless that is a cusp, where r' = 0 leaves t stuck
+            t5, d5 = _local_foot(g, tx, ty, t4 if _home(g, t4) >= 0.0 else 0.5 * (ta + tb), period)
         else:
             t5, d5 = _local_foot(g, tx, ty, 0.5 * (ta + tb), period)
         if d5 < tr_d:

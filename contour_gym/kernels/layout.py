@@ -127,7 +127,8 @@ S_UDRIVE = S_TABLE_VEL + 2  # the drive's output at the sample start (V), 2 colu
 S_CEEBUF = S_UDRIVE + 2  # CEE ring buffer, 4 * (MAX_DELAY + 1) columns: slot j holds eps_x, eps_y,
 #                          epsd_x, epsd_y at S_CEEBUF + 4 j
 S_ESTAR_TRUE = S_CEEBUF + 4 * (MAX_DELAY + 1)  # last exact contour error of the true position (mm)
-NS = S_ESTAR_TRUE + 1
+S_CERT = S_ESTAR_TRUE + 1  # the exact contour error's certificate (kernels/certificate.py): cx, cy (mm), LB (mm), ta, tb (rad)
+NS = S_CERT + 5
 
 STATUS_RUNNING = 0
 STATUS_DIVERGED = 1  # the exact contour error passed C_ERR_LIMIT

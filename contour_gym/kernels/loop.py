@@ -25,7 +25,8 @@ import numpy as np
 from numba import njit, prange
 
 from .controllers import ismc_axis
-from .estimators import cee_dispatch, exact_contour_error_pair, window_parameter
+from .certificate import NCERT, certified_contour_error_pair
+from .estimators import cee_dispatch, window_parameter
 from .geometry import contour_eval, metric_offset
 from .jit import njit_leaf
 from .layout import *  # noqa: F403 - the column names are the vocabulary of this module
@@ -189,8 +190,9 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         )
         # the true position lies within a count (plus noise and the table's deflection) of the
         # measured one: one search serves both
-        estar, th_star, estar_true, _ = exact_contour_error_pair(
-            g_metric, leaves, px, py, S[S_TABLE], S[S_TABLE + 1], S[S_THETA_STAR], theta, th_hat
+        estar, th_star, estar_true, _ = certified_contour_error_pair(
+            g_metric, leaves, px, py, S[S_TABLE], S[S_TABLE + 1], S[S_THETA_STAR], theta, th_hat,
+            S[S_CERT:S_CERT + NCERT]
         )
         if m == 0:
             S[S_EPS_PREV] = ex

@@ -517,13 +517,44 @@ def exact_pair(g, leaves, p, q, th_prev, theta, th_hint):
         if refined is not None:
             if refined[1] - gap >= q_d:
                 continue
-            th, d = _foot(g, qx, qy, refined[0])
+            # spec: from p's foot in this leaf unless that foot is on a cusp
+            th, d = _foot(g, qx, qy, refined[0] if _home(g, refined[0]) >= 0.0 else 0.5 * (ta + tb))
         else:
             th, d = _foot(g, qx, qy, 0.5 * (ta + tb))
         if d < q_d:
             q_th, q_d = th, d
             home_q = _wrap(g, q_th)
     return best_d, best_th, q_d, q_th
+
+
+def certified_pair(g, leaves, p, q, th_prev, theta, th_hint, cert):
+    """exact_pair through the certificate ``cert`` = [cx, cy, LB, ta, tb] (a view, updated
+    in place): spec "certified_pair"."""
+    px, py = p
+    qx, qy = q
+    if int(g[G_KIND]) == KIND_CIRCLE:
+        return exact_pair(g, leaves, p, q, th_prev, theta, th_hint)
+    cx, cy, lb, ta, tb = (float(v) for v in cert)
+    if lb > 0.0:
+        t_p, d_p = _foot(g, px, py, th_prev)
+        if ta <= _home(g, t_p) <= tb and d_p <= lb - _sqrt((px - cx) ** 2 + (py - cy) ** 2):
+            t_q, d_q = _foot(g, qx, qy, t_p)
+            if ta <= _home(g, t_q) <= tb and d_q <= lb - _sqrt((qx - cx) ** 2 + (qy - cy) ** 2):
+                return d_p, t_p, d_q, t_q
+    d_p, t_p, d_q, t_q = exact_pair(g, leaves, p, q, th_prev, theta, th_hint)
+    h = _home(g, t_p)
+    if h < 0.0:
+        cert[2] = -1.0
+        return d_p, t_p, d_q, t_q
+    lo, hi, bound = math.inf, -math.inf, math.inf
+    for i in range(int(leaves[0])):
+        a, b, lx, ly, rad = leaves[1 + 5 * i:6 + 5 * i]
+        if a <= h <= b:
+            lo, hi = min(lo, a), max(hi, b)
+        else:
+            bound = min(bound, _sqrt((px - lx) ** 2 + (py - ly) ** 2) - rad)
+    cert[0], cert[1], cert[2], cert[3], cert[4] = px, py, (bound if lo <= hi else -1.0), lo, hi
+    return d_p, t_p, d_q, t_q
 
 
 # --------------------------------------------------------------------------- the loop
@@ -609,7 +640,10 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         th_mon, filt_mon, m0, m1, _ = cee(mon_kind, g, C, p[0], p[1], theta, theta_dot, geo,
                                           S[K.S_THETA_HAT_MON], S[K.S_NEWTON_FILT_MON], win)
         eps_mon = [m0, m1]
-        estar, th_star, estar_true, _ = exact_pair(g_metric, leaves, p, table, S[K.S_THETA_STAR], theta, th_hat)
+        cert = S[K.S_CERT:K.S_CERT + 5]  # a copy of the list's slice: written back at once
+        estar, th_star, estar_true, _ = certified_pair(g_metric, leaves, p, table, S[K.S_THETA_STAR], theta, th_hat,
+                                                       cert)
+        S[K.S_CERT:K.S_CERT + 5] = cert
         if m == 0:
             for i in range(2):
                 S[K.S_EPS_PREV + i] = eps_raw[i]

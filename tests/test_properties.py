@@ -50,6 +50,7 @@ KWARG_VALUES = {
     "action_mode": st.one_of(st.sampled_from(["target", "increment", "nope"]), JUNK),
     "hold_band": st.one_of(NUMBERS, JUNK),
     "target_deadband": st.one_of(NUMBERS, JUNK),
+    "preset_gains": st.one_of(st.booleans(), JUNK),
     "reward": st.one_of(JUNK, st.dictionaries(st.sampled_from(["chatter_weight", "lag_tolerance", "gain_rate_limit",
                                                                 "step_cost_max", "nope"]), NUMBERS, max_size=2)),
     "chatter_weight": st.one_of(NUMBERS, JUNK),

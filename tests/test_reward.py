@@ -195,3 +195,30 @@ def test_a_diverging_constant_policy_returns_less_than_the_papers_gains_on_the_7
     assert not paper_term and crash_term and info["diverged"]
     assert crash_steps > 0.2 * paper_steps  # it crashes well into the run, not at once
     assert crash_return < paper_return
+
+
+def test_preset_gains_sets_the_first_decision_at_once_then_rate_limits():
+    """preset_gains: the episode's first action is the gains, at no rate cost; the next
+    decisions move at most the rate limit and pay for it; a reset presets again."""
+    task = build_task(tuned_gains=("gamma", "a", "kappa"), revolutions=0.2, preset_gains=True)
+    task.reset_stage(0, 0)
+    first = np.array([[0.7, -0.4, 0.2]])
+    task.step(first)
+    np.testing.assert_array_equal(task.last_action, first)
+    assert task.gain_change[0] == 0.0
+    limit = task.reward_config.gain_rate_limit / task.gain_map.log_span
+    task.step(np.array([[-1.0, 1.0, 0.2]]))
+    np.testing.assert_allclose(task.last_action, [[0.7 - limit, -0.4 + limit, 0.2]], rtol=0, atol=1e-15)
+    assert task.gain_change[0] == pytest.approx(2 * task.reward_config.gain_rate_limit, rel=1e-12)
+    task.reset_stage(0, 0)
+    task.step(np.array([[-1.0, 1.0, -1.0]]))
+    np.testing.assert_array_equal(task.last_action, [[-1.0, 1.0, -1.0]])
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"preset_gains": "yes"}, "preset_gains = 'yes' must be True or False"),
+    ({"preset_gains": True, "action_mode": "increment"}, "preset_gains = True needs action_mode = 'target'"),
+])
+def test_preset_gains_refuses_what_it_cannot_mean(kwargs, message):
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace("[", r"\[")):
+        build_task(**kwargs)

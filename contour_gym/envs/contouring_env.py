@@ -61,6 +61,15 @@ class ContouringEnv(gym.Env):
     mode, `target_deadband` (action units, default 0) does the same: a target within it of
     where the gains are leaves them where they are.
 
+    `preset_gains` (default False; target mode only): the first action of an episode sets
+    the gains at once, at no rate cost, and the rate limit holds from the second decision
+    on. Why: the rate limit protects a moving axis from a gain schedule that jumps; before
+    the program starts the stage is at rest on its start point with every error zero, and a
+    drive is configured then with whatever gains the job needs. Without it, a residual
+    schedule that wants a case's best fixed gains must glide there at the rate limit, which
+    costs 8 to 26 times what those gains win over a 2 s validation run
+    (`benchmarks/move_economics.py`), so a reward-maximising agent keeps the tuned gains.
+
     ## Observation Space
 
     `Box(-10, 10, (17 + 2 preview + n,), float32)` (26 with the defaults), every entry
@@ -169,6 +178,7 @@ class ContouringEnv(gym.Env):
     | action_mode | "target" | "target" (the gains head for the action) or "increment" (the action moves them) |
     | hold_band | 0.5 | increment mode: entries within this of 0 hold their gain, in [0, 0.95] |
     | target_deadband | 0 | target mode: a target within this (action units) of the gains holds them, in [0, 1] |
+    | preset_gains | False | target mode: the episode's first action sets the gains at once (the drive configured at rest) |
     | reward, tracking_weight, chatter_weight | see Rewards | |
     | preview | 2 | reference preview points in the observation |
     | gcode, pass_index | None, 0 | Toolpath-v0: a G-code program (path or text) and its pass |
@@ -187,8 +197,8 @@ class ContouringEnv(gym.Env):
 
     * Toolpath-v0: new, on v1's task (reward, action, observation). Randomized-v2: v1's
       draws plus the training programs (`toolpath_share` 0.2; v1's draws are unchanged).
-    * v1 (revised in place, behaviour unchanged by default): `action_mode`, `hold_band` and
-      `target_deadband` added; the defaults give v1's original action.
+    * v1 (revised in place, behaviour unchanged by default): `action_mode`, `hold_band`,
+      `target_deadband` and `preset_gains` added; the defaults give v1's original action.
     * v1: the reward prices chatter, saturation and lag beyond a tolerance; the gains are
       rate-limited in log-gain space and their change costs; a crash is charged every step it
       had left (v0 charged 100 once, so crashing could pay). The action box widens from

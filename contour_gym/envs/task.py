@@ -38,7 +38,7 @@ class ContouringTask:
     def __init__(self, num_stages: int, draw: Union[Draw, Sequence[Draw]], controller: ControllerConfig, tuned_gains: Sequence[str],
                  decision_period: float = 0.01, reward: RewardConfig = RewardConfig(), n_preview: int = 2,
                  gain_span: float = DEFAULT_SPAN, action_mode: str = "target", hold_band: float = DEFAULT_HOLD_BAND,
-                 target_deadband: float = 0.0, log_every: int = 0) -> None:
+                 target_deadband: float = 0.0, preset_gains: bool = False, log_every: int = 0) -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
         self.samples_per_step = int(round(decision_period / K.TAU_S))
         if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
@@ -69,6 +69,12 @@ class ContouringTask:
         self.action_mode = check_choice("action_mode", action_mode, ACTION_MODES)
         self.hold_band = check_range("hold_band", hold_band, 0.0, 0.95)
         self.target_deadband = check_range("target_deadband", target_deadband, 0.0, 1.0)
+        if not isinstance(preset_gains, bool):
+            raise ValueError(f"preset_gains = {preset_gains!r} must be True or False")
+        if preset_gains and self.action_mode != "target":
+            raise ValueError(f"preset_gains = True needs action_mode = 'target' (the first action is where the gains "
+                             f"start), not {self.action_mode!r}")
+        self.preset_gains = preset_gains
         self._gain_change = np.zeros(num_stages)
         self._reward = np.zeros(num_stages)
         self._terminated = np.zeros(num_stages, dtype=bool)
@@ -86,6 +92,7 @@ class ContouringTask:
         self.obs = np.zeros((self.num_stages, self.obs_dim), dtype=np.float32)
         self.logs: List[List[np.ndarray]] = [[] for _ in range(self.num_stages)]
         self.steps = np.zeros(self.num_stages, dtype=np.int64)
+        self._no_preset = np.zeros(self.num_stages, dtype=np.bool_)
 
     def _spec(self, scenario: Scenario, noise_seed: int) -> StageSpec:
         return StageSpec(scenario.contour, scenario.feed, scenario.plant, self.controller, noise_seed)
@@ -146,7 +153,8 @@ class ContouringTask:
         a = self.checked_actions(actions)
         batch = self.batch
         gm = self.gain_map
-        if not before_step(a, self._all_active if active is None else active, self.last_action, batch.C, batch.A,
+        preset = (self.steps == 0) if self.preset_gains else self._no_preset
+        if not before_step(a, self._all_active if active is None else active, preset, self.last_action, batch.C, batch.A,
                            gm.columns, gm.column_source, gm.base, gm.log_span, self._max_move,
                            self.action_mode == "increment", self.hold_band, self.target_deadband,
                            self._gain_change):

@@ -30,7 +30,7 @@ _WINDOW = np.array(WINDOW_COLUMNS, dtype=np.int64)
 
 
 @njit(cache=True)
-def before_step(actions, active, last_action, C, A, gain_cols, gain_src, gain_base, log_span, max_move,
+def before_step(actions, active, preset, last_action, C, A, gain_cols, gain_src, gain_base, log_span, max_move,
                 increment, hold_band, target_deadband, gain_change):
     """Clip the actions, move each active row's gains by at most ``max_move`` (action units
     per decision: the gain-rate limit over log(span)), write the gains into C, zero the
@@ -41,7 +41,10 @@ def before_step(actions, active, last_action, C, A, gain_cols, gain_src, gain_ba
     action asks for a move; an entry within ``hold_band`` of 0 holds its gain exactly, and
     beyond it the move grows linearly to ``max_move`` at +-1, the gains staying in the box.
     gain_change[b] gets the sum over tuned gains of |change of log gain| this decision (0 for
-    an inactive row). Returns False if an action is not finite (nothing changed)."""
+    an inactive row). A row with ``preset[b]`` (its episode's first decision, when the env
+    presets the gains) takes the clipped action as its gains at once, at no rate cost: the
+    drive is configured before the program starts, at rest. Returns False if an action is not
+    finite (nothing changed)."""
     B, n = actions.shape
     for b in range(B):
         for j in range(n):
@@ -54,6 +57,9 @@ def before_step(actions, active, last_action, C, A, gain_cols, gain_src, gain_ba
             for j in range(n):
                 x = actions[b, j]
                 x = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+                if preset[b]:
+                    last_action[b, j] = x
+                    continue
                 if increment:
                     excess = abs(x) - hold_band
                     step = 0.0 if excess <= 0.0 else max_move * excess / (1.0 - hold_band)

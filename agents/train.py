@@ -73,10 +73,8 @@ def make_vec_env(env_id: str, n_envs: int, seed: int, env_kwargs: Optional[Dict]
     kwargs = dict(env_kwargs or {})
     if suite is not None:
         kwargs["suite"] = suite
-    try:
-        venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
-    except TypeError as exc:  # an unknown keyword: say which, as for any other bad value
-        raise ValueError(f"env_kwargs = {env_kwargs!r} for {env_id}: {exc}") from None
+    # an unknown keyword is the env's own ValueError, naming it (envs.options.task_for_env)
+    venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
     sb3 = SB3VecEnv(venv)
     sb3.seed(seed)
     return sb3

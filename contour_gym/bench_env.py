@@ -111,7 +111,7 @@ def training_vector_rates(steps: int, repeats: int) -> Dict[str, float]:
             step_count["n"] += 1
 
     out: Dict[str, float] = {}
-    choice = native.unwrapped.task.batch.thread_choice if hasattr(native, "unwrapped") else native.task.batch.thread_choice
+    choice = native.unwrapped.task.batch.thread_choice
     for load in ("quiet", "busy"):
         busy = _busy_core() if load == "busy" else None
         try:

@@ -206,8 +206,8 @@ def test_train_refuses_a_standing_run_and_bad_arguments_before_writing(tmp_path)
         train("sac", **_tiny(out))  # without --resume or --force: refused
     assert _snapshot(out) == before  # and nothing touched
     fresh = str(tmp_path / "fresh")
-    with pytest.raises(ValueError):
-        train("ppo", **_tiny(fresh, env_kwargs={"foo": 1}))  # a bad env kwarg
+    with pytest.raises(ValueError, match="env argument 'foo' is not one of"):
+        train("ppo", **_tiny(fresh, env_kwargs={"foo": 1}))  # a bad env kwarg, named
     with pytest.raises(ValueError, match="not a registered environment"):
         train("ppo", **_tiny(fresh, env_id="contour_gym/Nope-v0"))
     with pytest.raises(ValueError, match="max_minutes"):

@@ -17,7 +17,7 @@ from contour_gym.cli import main
 from contour_gym.envs.vector_env import ContouringVectorEnv
 
 from test_contours import brute_distance as brute_distance_curve
-from test_toolpath import brute_distance as brute_distance_toolpath
+from test_toolpath import brute_distance as brute_distance_toolpath, random_toolpath
 
 def examples(n: int):
     """n examples, no deadline (a first env build compiles kernels)."""
@@ -150,84 +150,42 @@ def _acceptable(action, n_stages, n_gains) -> bool:
     return a.shape in shapes and bool(np.all(np.isfinite(a.astype(np.float64))))
 
 
-@pytest.fixture(scope="module")
-def single_env():
-    return gym.make("contour_gym/Circle-v1", disable_env_checker=True, revolutions=0.2)
-
-
-@pytest.fixture(scope="module")
-def vector_env():
-    return ContouringVectorEnv(num_envs=2, revolutions=0.2)
-
-
-@examples(200)
-@given(st.data())
-def test_any_action_is_taken_finite_or_refused_for_the_single_env(single_env, data):
-    env = single_env
-    env.reset(seed=0)
-    n = env.action_space.shape[0]
-    action = data.draw(odd_actions(1, n))
-    try:
-        obs, reward, terminated, truncated, _ = env.step(action)
-    except ValueError as exc:
-        assert "action" in str(exc) and not _acceptable(action, 1, n), str(exc)
-        return
-    assert _acceptable(action, 1, n), f"{action!r} was taken"
-    assert np.all(np.isfinite(obs)) and math.isfinite(reward)
+@pytest.fixture(scope="module", params=[1, 2], ids=["single env", "vector env (2 stages)"])
+def env_and_stages(request):
+    """Circle-v1 as one env, and the native vector env of two stages."""
+    if request.param == 1:
+        return gym.make("contour_gym/Circle-v1", disable_env_checker=True, revolutions=0.2), 1
+    return ContouringVectorEnv(num_envs=2, revolutions=0.2), 2
 
 
 @examples(200)
 @given(st.data())
-def test_any_action_is_taken_finite_or_refused_for_the_vector_env(vector_env, data):
-    env = vector_env
+def test_any_action_is_taken_finite_or_refused(env_and_stages, data):
+    env, stages = env_and_stages
     env.reset(seed=0)
-    n = env.single_action_space.shape[0]
-    action = data.draw(odd_actions(2, n))
+    n = (env.action_space if stages == 1 else env.single_action_space).shape[0]
+    action = data.draw(odd_actions(stages, n))
     try:
         obs, reward, terminated, truncated, _ = env.step(action)
     except ValueError as exc:
-        assert "action" in str(exc) and not _acceptable(action, 2, n), str(exc)
+        assert "action" in str(exc) and not _acceptable(action, stages, n), str(exc)
         return
-    assert _acceptable(action, 2, n), f"{action!r} was taken"
+    assert _acceptable(action, stages, n), f"{action!r} was taken"
     assert np.all(np.isfinite(obs)) and np.all(np.isfinite(reward))
 
 
 # ----------------------------------------------------------------------------- geometry
-@st.composite
-def toolpaths(draw):
-    """Lines and arcs, each starting where the last ended (turns, lengths and radii drawn)."""
-    pieces, at = [], np.zeros(2)
-    heading = draw(st.floats(0, 2 * math.pi))
-    for _ in range(draw(st.integers(1, 6))):
-        if draw(st.booleans()):
-            heading += draw(st.floats(-3.0, 3.0))
-            end = at + draw(st.floats(0.5, 20.0)) * np.array([math.cos(heading), math.sin(heading)])
-            pieces.append({"type": "line", "start": at.tolist(), "end": end.tolist()})
-        else:
-            radius = draw(st.floats(0.3, 12.0))
-            ccw = draw(st.booleans())
-            side = 1 if ccw else -1
-            normal = side * np.array([-math.sin(heading), math.cos(heading)])
-            centre = at + radius * normal
-            a0 = math.atan2(*(at - centre)[::-1])
-            sweep = side * draw(st.floats(0.1, 6.0))
-            end = centre + radius * np.array([math.cos(a0 + sweep), math.sin(a0 + sweep)])
-            pieces.append({"type": "arc", "start": at.tolist(), "end": end.tolist(), "centre": centre.tolist(),
-                           "ccw": ccw})
-            heading = a0 + sweep + side * math.pi / 2
-        at = np.array(pieces[-1]["end"])
-    return pieces
-
-
 @examples(60)
-@given(toolpaths(), st.sampled_from([0.0, 0.005, 0.05]), st.integers(0, 2**31 - 1))
-def test_toolpath_distance_equals_a_brute_force_for_any_path(pieces, tolerance, seed):
+@given(st.integers(1, 6), st.sampled_from([0.0, 0.005, 0.05]), st.integers(0, 2**31 - 1))
+def test_toolpath_distance_equals_a_brute_force_for_any_path(n_pieces, tolerance, seed):
+    rng = np.random.default_rng(seed)
+    pieces = random_toolpath(rng, n_pieces)  # lines and arcs, each from where the last ended
     try:
         path = C.toolpath(pieces, tolerance)
     except ValueError:  # a degenerate draw (a reversal the blend cannot round, a zero-length piece) is refused
         return
-    rng = np.random.default_rng(seed)
-    lo, hi = path.point(np.linspace(0, 2 * math.pi, 400)).min(0), path.point(np.linspace(0, 2 * math.pi, 400)).max(0)
+    xy = path.point(np.linspace(0, 2 * math.pi, 400))
+    lo, hi = xy.min(0), xy.max(0)
     pts = np.vstack([rng.uniform(lo - 3, hi + 3, (8, 2)),
                      path.point(rng.uniform(0, 2 * math.pi, 4)) + rng.normal(0, 0.02, (4, 2))])
     for p, d in zip(pts, path.distance(pts)):

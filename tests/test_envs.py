@@ -28,7 +28,8 @@ def run_episode(env, actions, seed):
 
 @pytest.mark.parametrize("env_id,kwargs", [(i, {}) for i in IDS] +
                          [("contour_gym/Randomized-v1", {"action_mode": "increment"}),
-                          ("contour_gym/Randomized-v1", {"preset_gains": True, "target_deadband": 0.3})])
+                          ("contour_gym/Randomized-v1", {"preset_gains": True, "target_deadband": 0.3}),
+                          ("contour_gym/Toolpath-v0", {"preset_gains": True, "program_preview": True})])
 def test_gymnasium_and_sb3_checkers_pass(env_id, kwargs):
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env

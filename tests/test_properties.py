@@ -51,6 +51,7 @@ KWARG_VALUES = {
     "hold_band": st.one_of(NUMBERS, JUNK),
     "target_deadband": st.one_of(NUMBERS, JUNK),
     "preset_gains": st.one_of(st.booleans(), JUNK),
+    "program_preview": st.one_of(st.booleans(), JUNK),
     "reward": st.one_of(JUNK, st.dictionaries(st.sampled_from(["chatter_weight", "lag_tolerance", "gain_rate_limit",
                                                                 "step_cost_max", "nope"]), NUMBERS, max_size=2)),
     "chatter_weight": st.one_of(NUMBERS, JUNK),

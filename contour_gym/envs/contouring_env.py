@@ -72,7 +72,7 @@ class ContouringEnv(gym.Env):
 
     ## Observation Space
 
-    `Box(-10, 10, (17 + 2 preview + n,), float32)` (26 with the defaults), every entry
+    `Box(-10, 10, (17 + 2 preview + n (+ 3),), float32)` (26 with the defaults), every entry
     clipped to +-10:
 
     | index | observation | scale |
@@ -87,6 +87,15 @@ class ContouringEnv(gym.Env):
     | next 5 | gains in force: log(g / paper) / log(span) for gamma, a, b, kappa, mu (0 if not tuned) | - |
     | next 2 | drive commands | 10 V |
     | last n | where the tuned gains are, in action units (the clipped last action once the rate limit has reached it) | - |
+    | last 3, with `program_preview` | the run's peak feedrate, peak bounded curvature and peak normal acceleration v^2 kappa | 100 mm/s, -, 1000 mm/s^2 |
+
+    `program_preview` (default False) adds what a CNC's look-ahead knows of the program before
+    it starts: the peaks of its reference over the whole run (`kernels.program_features`,
+    read at 2000 evenly spaced times; fixed within an episode). Why: at rest the local
+    reference features see only the start ramp, so the first observation tells a fast run
+    from a slow one, or a cusped path from a smooth one, barely at all; a `preset_gains`
+    policy that must choose its gains there is blind without it. It describes the program,
+    never the plant.
 
     ## Rewards
 
@@ -179,6 +188,7 @@ class ContouringEnv(gym.Env):
     | hold_band | 0.5 | increment mode: entries within this of 0 hold their gain, in [0, 0.95] |
     | target_deadband | 0 | target mode: a target within this (action units) of the gains holds them, in [0, 1] |
     | preset_gains | False | target mode: the episode's first action sets the gains at once (the drive configured at rest) |
+    | program_preview | False | 3 more observation entries: the run's peak feedrate, curvature and normal acceleration |
     | reward, tracking_weight, chatter_weight | see Rewards | |
     | preview | 2 | reference preview points in the observation |
     | gcode, pass_index | None, 0 | Toolpath-v0: a G-code program (path or text) and its pass |
@@ -199,6 +209,7 @@ class ContouringEnv(gym.Env):
       draws plus the training programs (`toolpath_share` 0.2; v1's draws are unchanged).
     * v1 (revised in place, behaviour unchanged by default): `action_mode`, `hold_band`,
       `target_deadband` and `preset_gains` added; the defaults give v1's original action.
+      `program_preview` added; off, the observation is v1's.
     * v1: the reward prices chatter, saturation and lag beyond a tolerance; the gains are
       rate-limited in log-gain space and their change costs; a crash is charged every step it
       had left (v0 charged 100 once, so crashing could pay). The action box widens from

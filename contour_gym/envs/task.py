@@ -12,6 +12,7 @@ from ..config import ControllerConfig
 from ..kernels import layout as K
 from ..kernels.env_step import after_step, before_step
 from ..kernels.observe import observe
+from ..kernels.program_features import N_PROGRAM_FEATURES, PROGRAM_FEATURE_NAMES, program_features
 from ..metrics import metrics_from_accumulators
 from ..simulate import Batch, StageSpec
 from ..validation import check_choice, check_range
@@ -22,14 +23,17 @@ from .suites import Draw, Scenario, with_feasibility
 PARKED = -1.0  # a status the kernel skips: a stage reset in this step does not advance
 
 
-def observation_names(tuned: Sequence[str], n_preview: int) -> List[str]:
+PROGRAM_POINTS = 2000  # times at which the run's reference is read for its peaks (1-3 ms apart)
+
+
+def observation_names(tuned: Sequence[str], n_preview: int, with_program: bool = False) -> List[str]:
     names = ["cee_signed", "cee_rate", "track_err_x", "track_err_y", "sigma_x", "sigma_y",
              "window_contour_err_mean", "window_contour_err_max", "feedrate", "curvature"]
     for k in range(n_preview):
         names += [f"feedrate_ahead_{k + 1}", f"curvature_ahead_{k + 1}"]
     names += [f"gain_{g}" for g in GAIN_NAMES] + ["command_x", "command_y"]
     names += [f"last_action_{g}" for g in tuned]
-    return names
+    return names + list(PROGRAM_FEATURE_NAMES) if with_program else names
 
 
 class ContouringTask:
@@ -38,7 +42,8 @@ class ContouringTask:
     def __init__(self, num_stages: int, draw: Union[Draw, Sequence[Draw]], controller: ControllerConfig, tuned_gains: Sequence[str],
                  decision_period: float = 0.01, reward: RewardConfig = RewardConfig(), n_preview: int = 2,
                  gain_span: float = DEFAULT_SPAN, action_mode: str = "target", hold_band: float = DEFAULT_HOLD_BAND,
-                 target_deadband: float = 0.0, preset_gains: bool = False, log_every: int = 0) -> None:
+                 target_deadband: float = 0.0, preset_gains: bool = False, program_preview: bool = False,
+                 log_every: int = 0) -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
         self.samples_per_step = int(round(decision_period / K.TAU_S))
         if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
@@ -59,8 +64,12 @@ class ContouringTask:
         self.reward_config = reward
         self.n_preview = int(n_preview)
         self.log_every = int(log_every)
-        self.obs_names = observation_names(self.gain_map.tuned, self.n_preview)
+        if not isinstance(program_preview, bool):
+            raise ValueError(f"program_preview = {program_preview!r} must be True or False")
+        self.program_preview = program_preview
+        self.obs_names = observation_names(self.gain_map.tuned, self.n_preview, program_preview)
         self.obs_dim = len(self.obs_names)
+        self._local_obs_dim = self.obs_dim - (N_PROGRAM_FEATURES if program_preview else 0)
         self._tuned_gain_index = np.array([GAIN_NAMES.index(g) for g in self.gain_map.tuned], dtype=np.int64)
         self._reward_cfg = reward.row()
         self._episode_steps = np.ones(num_stages, dtype=np.int64)
@@ -90,6 +99,13 @@ class ContouringTask:
         self.noise_rngs: List[Optional[np.random.Generator]] = [None] * self.num_stages
         self.last_action = np.zeros((self.num_stages, self.gain_map.size))
         self.obs = np.zeros((self.num_stages, self.obs_dim), dtype=np.float32)
+        # the kernel fills the local columns; the program's peaks are fixed per episode
+        self._local_obs = self.obs if not program_preview else np.zeros((self.num_stages, self._local_obs_dim),
+                                                                          dtype=np.float32)
+        self._program = np.zeros((self.num_stages, N_PROGRAM_FEATURES))
+        if program_preview:
+            for i in range(self.num_stages):
+                self._read_program(i)
         self.logs: List[List[np.ndarray]] = [[] for _ in range(self.num_stages)]
         self.steps = np.zeros(self.num_stages, dtype=np.int64)
         self._no_preset = np.zeros(self.num_stages, dtype=np.bool_)
@@ -111,6 +127,8 @@ class ContouringTask:
         noise_seed = int(self.noise_rngs[index].integers(2 ** 63))
         self.scenarios[index] = scenario
         self.batch.set_stage(index, self._spec(scenario, noise_seed))
+        if self.program_preview:
+            self._read_program(index)
         self.last_action[index] = 0.0
         self.steps[index] = 0
         self._episode_steps[index] = self.episode_steps(index)
@@ -205,10 +223,18 @@ class ContouringTask:
                              f"{n} entries (one per tuned gain) for each of {B} stage{'s' if B > 1 else ''}")
         return raw.astype(np.float64).reshape(B, n)
 
+    def _read_program(self, index: int) -> None:
+        b = self.batch
+        program_features(b.G[index], b.F[index], self.scenarios[index].feed.n_samples, PROGRAM_POINTS,
+                         self._program[index])
+
     def _observe(self) -> None:
         b = self.batch
         observe(b.G, b.F, b.S, b.A, self.decision_period, self.n_preview, self.last_action,
-                self._tuned_gain_index, self.obs)
+                self._tuned_gain_index, self._local_obs)
+        if self.program_preview:
+            self.obs[:, :self._local_obs_dim] = self._local_obs
+            self.obs[:, self._local_obs_dim:] = self._program
 
     # ------------------------------------------------------------------ reporting
     @property

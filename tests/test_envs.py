@@ -336,7 +336,18 @@ def test_default_plant_is_the_bench_preset():
     assert ContouringEnv(plant="lab").reset(seed=0)[1]["plant"] == contour_gym.config.lab_plant().as_dict()
     assert "bench" in ContouringEnv.__doc__ and "Randomized-v1 draws" in ContouringEnv.__doc__
     with pytest.raises(ValueError, match="plant"):
-        ContouringEnv(suite="randomized", plant="bench")
+        ContouringEnv(suite="randomized", plant="nope")
+
+
+def test_randomized_on_one_plant_keeps_it_and_still_draws_contours():
+    from contour_gym.config import bench_plant
+
+    env = gym.make("contour_gym/Randomized-v1", plant="bench")
+    infos = [env.reset(seed=s)[1] for s in range(12)]
+    assert all(i["plant"] == bench_plant().as_dict() for i in infos)
+    assert len({i["scenario"] for i in infos}) > 6 and all(i["feasible"] for i in infos)
+    drawn = gym.make("contour_gym/Randomized-v1")  # no plant: a plant per draw, as before
+    assert len({str(drawn.reset(seed=s)[1]["plant"]) for s in range(6)}) == 6
 
 
 def test_randomized_never_hands_out_an_infeasible_scenario():

@@ -145,7 +145,10 @@ class ContouringEnv(gym.Env):
     bench preset (k, tau x[0.8, 1.2] per axis, friction levels x[0.7, 1.3], each bench
     effect within its plausible range and [0.5, 1.5] x the bench value; see
     `envs.suites`), redrawing any scenario that is not feasible, so its reset info always
-    has `feasible` True; it takes no `plant` argument. Randomized-v2 is Randomized-v1 with a
+    has `feasible` True. Given `plant=` (a preset name or a `PlantConfig`), Randomized-v1 puts
+    every draw on that one plant instead (the contours and feeds are drawn and screened the
+    same way): the machine at hand, as the fixed-gain tuner sees it by default
+    (`tune-gains --plant bench`). Randomized-v2 is Randomized-v1 with a
     fifth of its draws (`toolpath_share`, 0.2) a pass of the shipped training G-code programs
     on its planned feed (see Toolpath-v0), on a plant drawn the same way; the held-out
     programs never train. Toolpath-v0 runs a G-code program
@@ -178,7 +181,7 @@ class ContouringEnv(gym.Env):
     | radius, feedrate | 10 mm, 10 pi mm/s | a circle's radius; the contour's top speed (mm/s) |
     | omega | pi | parameter rate (rad/s), instead of feedrate |
     | revolutions | 1 | passes after the ramp |
-    | plant | "bench" | "ideal", "lab", "bench" (the calibrated bench preset) or a `PlantConfig`; not with Randomized-v1 |
+    | plant | "bench" | "ideal", "lab", "bench" (the calibrated bench preset) or a `PlantConfig`; Randomized: None draws a plant per reset |
     | controller | "mf-ismc" | "mf-ismc", "ismc" or "vg-ccc" (or a `ControllerConfig`) |
     | cee | per controller | "newton", "tangent", "koren", "osculating" |
     | decision_period | 0.01 | seconds between actions (whole samples of 0.1 ms) |
@@ -209,7 +212,8 @@ class ContouringEnv(gym.Env):
       draws plus the training programs (`toolpath_share` 0.2; v1's draws are unchanged).
     * v1 (revised in place, behaviour unchanged by default): `action_mode`, `hold_band`,
       `target_deadband` and `preset_gains` added; the defaults give v1's original action.
-      `program_preview` added; off, the observation is v1's.
+      `program_preview` added; off, the observation is v1's. Randomized-v1 and -v2 accept
+      `plant=` (every draw on that plant); without it they draw plants as before.
     * v1: the reward prices chatter, saturation and lag beyond a tolerance; the gains are
       rate-limited in log-gain space and their change costs; a crash is charged every step it
       had left (v0 charged 100 once, so crashing could pay). The action box widens from

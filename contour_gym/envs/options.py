@@ -136,7 +136,8 @@ def build_task(
     log_every: int = 0,
 ) -> ContouringTask:
     """The task of the env arguments (ContouringEnv's card). ``plant`` None is the calibrated
-    bench preset (config.bench_plant); the randomized suite draws its own plants around it."""
+    bench preset (config.bench_plant); the randomized suite then draws its own plants around
+    it, and with a plant puts every draw on that plant."""
     check_choice("suite", suite, SUITES)
     revolutions = check_range("revolutions", revolutions, 0.0, 1e3, low_open=True)
     check_toolpath_args(blend_tolerance, feedrate_override)
@@ -168,9 +169,10 @@ def build_task(
         draw = [FixedDraw(name, curve, feed, plant_cfg) for name, curve, feed in
                 (cases[i % len(cases)] for i in range(num_stages))]
     elif suite == "randomized":
-        if plant is not None:
-            raise ValueError(f"plant = {plant!r}: the randomized suite draws its own plants")
-        draw = RandomizedDraw(revolutions, toolpath_share=toolpath_share)
+        # no plant: each draw's own plant around the bench preset; a preset: every draw on it
+        # (the contours and feeds still drawn and screened on it), as the tuner's default
+        draw = RandomizedDraw(revolutions, plant=None if plant is None else plant_preset(plant),
+                              toolpath_share=toolpath_share)
     else:
         plant_cfg = plant_preset("bench" if plant is None else plant)
         if suite == "paper":

@@ -1,0 +1,76 @@
+"""Does a gain setting that wins on the bench preset keep winning on the plants agents train on?
+
+    python benchmarks/setting_across_plants.py [--gains '{"gamma": 19, "a": 28, "b": 6.5, "kappa": 0.8, "mu": 0.02}']
+        [--tuned contour_gym/shipped/tuned_gains.json] [--draws 96] [--seed 100]
+
+Runs the tuned gains and the given setting (default: the cluster of the smooth curves' best
+fixed gains in benchmarks/results/headroom_validation.json) fixed on the same Randomized-v1
+draws twice: once with each draw's own plant (as Randomized-v1 trains agents) and once with
+every draw on the bench preset (as the tuner and the evaluation suites see the machine).
+Prints, per contour family and plant choice, the mean cost per decision under the env reward,
+the median eps*_ave (um) and the mean chatter (V) of both, and the quantiles of the cost ratio.
+A setting that wins on the bench but loses on drawn plants is one that an agent unable to
+identify the plant before it presets its gains should not choose.
+"""
+import argparse
+import json
+import os
+import sys
+from typing import Dict, Optional
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from baselines.policies import load_tuned_gains  # noqa: E402
+from contour_gym.envs.options import build_task  # noqa: E402
+
+SMOOTH_CLUSTER = {"gamma": 19.0, "a": 28.0, "b": 6.5, "kappa": 0.8, "mu": 0.02}
+FAMILIES = ("circle", "astroid", "hypocycloid")
+
+
+def run_fixed(gains: Dict[str, float], draws: int, seed: int, plant: Optional[str]):
+    """Per draw: (family, cost per decision, eps*_ave um, chatter V), gains fixed from the start."""
+    task = build_task(num_stages=draws, suite="randomized", controller=gains, plant=plant)
+    for i in range(draws):
+        task.reset_stage(i, seed=seed + i)
+    steps = np.array([task.episode_steps(i) for i in range(draws)])
+    cost = task.run_to_end(lambda obs: np.zeros((draws, task.gain_map.size)))
+    rows = []
+    for i in range(draws):
+        m = task.run_metrics(i)
+        rows.append((task.scenarios[i].name.split()[0], cost[i] / steps[i], m["contour_error_ave"] * 1e3, m["chatter"]))
+    return rows
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--gains", default=json.dumps(SMOOTH_CLUSTER), help="JSON dict of the five gains")
+    parser.add_argument("--tuned", default="contour_gym/shipped/tuned_gains.json")
+    parser.add_argument("--draws", type=int, default=96)
+    parser.add_argument("--seed", type=int, default=100)
+    args = parser.parse_args(argv)
+    setting = json.loads(args.gains)
+    tuned = load_tuned_gains(args.tuned)
+    print(f"setting {setting}; tuned {dict((k, round(v, 4)) for k, v in tuned.items())}; {args.draws} draws")
+    for plant in (None, "bench"):
+        base = run_fixed(tuned, args.draws, args.seed, plant)
+        other = run_fixed(setting, args.draws, args.seed, plant)
+        label = "each draw's own plant" if plant is None else "every draw on the bench preset"
+        print(f"\n{label}")
+        print(f"{'family':12s} {'n':>3s}  cost/step tuned  setting  eps*_ave um tuned  setting  chatter V tuned  setting"
+              "  cost ratio q10 q50 q90")
+        for fam in FAMILIES:
+            idx = [i for i, r in enumerate(base) if r[0] == fam]
+            if not idx:
+                continue
+            b = np.array([base[i][1:] for i in idx])
+            o = np.array([other[i][1:] for i in idx])
+            q = np.quantile(o[:, 0] / b[:, 0], [0.1, 0.5, 0.9])
+            print(f"{fam:12s} {len(idx):3d}  {b[:, 0].mean():15.3f} {o[:, 0].mean():8.3f}  {np.median(b[:, 1]):17.3f} "
+                  f"{np.median(o[:, 1]):8.3f}  {b[:, 2].mean():15.3f} {o[:, 2].mean():8.3f}  "
+                  f"{q[0]:14.2f} {q[1]:.2f} {q[2]:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -171,7 +171,7 @@ def test_shipped_policies_load_and_act():
     size = sum(os.path.getsize(os.path.join(agent_dir, f)) for f in os.listdir(agent_dir))
     assert size <= 2 * 1024 * 1024
     agent = make_policy("pretrained")
-    obs = np.zeros((3, 26), np.float32)
+    obs = np.zeros((3,) + agent.policy.model.observation_space.shape, np.float32)
     a1, _ = agent.policy.predict(obs, deterministic=True)
     a2, _ = agent.policy.predict(obs, deterministic=True)
     assert a1.shape == (3, 5) and np.array_equal(a1, a2) and np.all(np.abs(a1) <= 1.0)

@@ -4,9 +4,10 @@
         [--tuned contour_gym/shipped/tuned_gains.json] [--draws 96] [--seed 100]
 
 Runs the tuned gains and the given setting (default: the cluster of the smooth curves' best
-fixed gains in benchmarks/results/headroom_validation.json) fixed on the same Randomized-v1
-draws twice: once with each draw's own plant (as Randomized-v1 trains agents) and once with
-every draw on the bench preset (as the tuner and the evaluation suites see the machine).
+fixed gains in benchmarks/results/headroom_validation.json) fixed on the same draws of the
+training distribution, through the tuner's own objective (baselines.tune.FixedGainObjective on
+training_scenarios): once with each draw's own plant (as Randomized-v1 trains agents) and once
+with every draw on the bench preset (as the tuner and the evaluation suites see the machine).
 Prints, per contour family and plant choice, the mean cost per decision under the env reward,
 the median eps*_ave (um) and the mean chatter (V) of both, and the quantiles of the cost ratio.
 A setting that wins on the bench but loses on drawn plants is one that an agent unable to
@@ -16,31 +17,24 @@ import argparse
 import json
 import os
 import sys
-from typing import Dict, Optional
+from typing import Dict
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from baselines.policies import load_tuned_gains  # noqa: E402
-from contour_gym.envs.options import build_task  # noqa: E402
+from baselines.tune import FixedGainObjective, training_scenarios  # noqa: E402
+from contour_gym.envs.gains import GAIN_NAMES  # noqa: E402
 
 SMOOTH_CLUSTER = {"gamma": 19.0, "a": 28.0, "b": 6.5, "kappa": 0.8, "mu": 0.02}
 FAMILIES = ("circle", "astroid", "hypocycloid")
 
 
-def run_fixed(gains: Dict[str, float], draws: int, seed: int, plant: Optional[str]):
-    """Per draw: (family, cost per decision, eps*_ave um, chatter V), gains fixed from the start."""
-    task = build_task(num_stages=draws, suite="randomized", controller=gains, plant=plant)
-    for i in range(draws):
-        task.reset_stage(i, seed=seed + i)
-    steps = np.array([task.episode_steps(i) for i in range(draws)])
-    cost = task.run_to_end(lambda obs: np.zeros((draws, task.gain_map.size)))
-    rows = []
-    for i in range(draws):
-        m = task.run_metrics(i)
-        rows.append((task.scenarios[i].name.split()[0], cost[i] / steps[i], m["contour_error_ave"] * 1e3, m["chatter"]))
-    return rows
+def per_draw(objective: FixedGainObjective, gains: Dict[str, float]) -> np.ndarray:
+    """(cost per decision, eps*_ave um, chatter V) per scenario, the gains fixed from the start."""
+    objective(np.array([gains[g] for g in GAIN_NAMES]))
+    return np.array([[r["cost_per_step"], r["contour_error_ave_um"], r["chatter_v"]] for r in objective.last])
 
 
 def main(argv=None) -> None:
@@ -53,19 +47,19 @@ def main(argv=None) -> None:
     setting = json.loads(args.gains)
     tuned = load_tuned_gains(args.tuned)
     print(f"setting {setting}; tuned {dict((k, round(v, 4)) for k, v in tuned.items())}; {args.draws} draws")
-    for plant in (None, "bench"):
-        base = run_fixed(tuned, args.draws, args.seed, plant)
-        other = run_fixed(setting, args.draws, args.seed, plant)
-        label = "each draw's own plant" if plant is None else "every draw on the bench preset"
+    for plant in ("randomized", "bench"):
+        objective = FixedGainObjective(training_scenarios(args.draws, args.seed, plant))
+        base, other = per_draw(objective, tuned), per_draw(objective, setting)
+        families = [sc.name.split()[0] for sc in objective.scenarios]
+        label = "each draw's own plant" if plant == "randomized" else "every draw on the bench preset"
         print(f"\n{label}")
         print(f"{'family':12s} {'n':>3s}  cost/step tuned  setting  eps*_ave um tuned  setting  chatter V tuned  setting"
               "  cost ratio q10 q50 q90")
         for fam in FAMILIES:
-            idx = [i for i, r in enumerate(base) if r[0] == fam]
+            idx = [i for i, f in enumerate(families) if f == fam]
             if not idx:
                 continue
-            b = np.array([base[i][1:] for i in idx])
-            o = np.array([other[i][1:] for i in idx])
+            b, o = base[idx], other[idx]
             q = np.quantile(o[:, 0] / b[:, 0], [0.1, 0.5, 0.9])
             print(f"{fam:12s} {len(idx):3d}  {b[:, 0].mean():15.3f} {o[:, 0].mean():8.3f}  {np.median(b[:, 1]):17.3f} "
                   f"{np.median(o[:, 1]):8.3f}  {b[:, 2].mean():15.3f} {o[:, 2].mean():8.3f}  "

@@ -33,7 +33,7 @@ def observation_names(tuned: Sequence[str], n_preview: int, with_program: bool =
         names += [f"feedrate_ahead_{k + 1}", f"curvature_ahead_{k + 1}"]
     names += [f"gain_{g}" for g in GAIN_NAMES] + ["command_x", "command_y"]
     names += [f"last_action_{g}" for g in tuned]
-    return names + list(PROGRAM_FEATURE_NAMES) if with_program else names
+    return names + (list(PROGRAM_FEATURE_NAMES) if with_program else [])
 
 
 class ContouringTask:
@@ -69,7 +69,6 @@ class ContouringTask:
         self.program_preview = program_preview
         self.obs_names = observation_names(self.gain_map.tuned, self.n_preview, program_preview)
         self.obs_dim = len(self.obs_names)
-        self._local_obs_dim = self.obs_dim - (N_PROGRAM_FEATURES if program_preview else 0)
         self._tuned_gain_index = np.array([GAIN_NAMES.index(g) for g in self.gain_map.tuned], dtype=np.int64)
         self._reward_cfg = reward.row()
         self._episode_steps = np.ones(num_stages, dtype=np.int64)
@@ -99,10 +98,6 @@ class ContouringTask:
         self.noise_rngs: List[Optional[np.random.Generator]] = [None] * self.num_stages
         self.last_action = np.zeros((self.num_stages, self.gain_map.size))
         self.obs = np.zeros((self.num_stages, self.obs_dim), dtype=np.float32)
-        # the kernel fills the local columns; the program's peaks are fixed per episode
-        self._local_obs = self.obs if not program_preview else np.zeros((self.num_stages, self._local_obs_dim),
-                                                                          dtype=np.float32)
-        self._program = np.zeros((self.num_stages, N_PROGRAM_FEATURES))
         if program_preview:
             for i in range(self.num_stages):
                 self._read_program(i)
@@ -224,17 +219,17 @@ class ContouringTask:
         return raw.astype(np.float64).reshape(B, n)
 
     def _read_program(self, index: int) -> None:
+        """The program preview into the last columns of stage index's observation, once per
+        episode: the observe kernel leaves those columns alone."""
         b = self.batch
-        program_features(b.G[index], b.F[index], self.scenarios[index].feed.n_samples, PROGRAM_POINTS,
-                         self._program[index])
+        peaks = np.zeros(N_PROGRAM_FEATURES)
+        program_features(b.G[index], b.F[index], self.scenarios[index].feed.n_samples, PROGRAM_POINTS, peaks)
+        self.obs[index, -N_PROGRAM_FEATURES:] = peaks
 
     def _observe(self) -> None:
         b = self.batch
         observe(b.G, b.F, b.S, b.A, self.decision_period, self.n_preview, self.last_action,
-                self._tuned_gain_index, self._local_obs)
-        if self.program_preview:
-            self.obs[:, :self._local_obs_dim] = self._local_obs
-            self.obs[:, self._local_obs_dim:] = self._program
+                self._tuned_gain_index, self.obs)
 
     # ------------------------------------------------------------------ reporting
     @property

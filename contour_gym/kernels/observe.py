@@ -43,6 +43,12 @@ def _clip(x):
 
 
 @njit_leaf
+def bounded_curvature(kappa):
+    """kappa R0 / (1 + |kappa| R0), R0 = CURV_SCALE: about unit size, +-1 at a cusp."""
+    return kappa * CURV_SCALE / (1.0 + abs(kappa) * CURV_SCALE)
+
+
+@njit_leaf
 def _reference_features(g, F, t):
     """(feedrate mm/s, bounded curvature, unit normal x, unit normal y) of the reference at time t."""
     theta, theta_dot, _ = feed(F, t)
@@ -58,13 +64,13 @@ def _reference_features(g, F, t):
         kappa = 1e300
         nx = -ddy / acc
         ny = ddx / acc
-    curv = kappa * CURV_SCALE / (1.0 + abs(kappa) * CURV_SCALE)
-    return np.sqrt(speed_sq) * abs(theta_dot), curv, nx, ny
+    return np.sqrt(speed_sq) * abs(theta_dot), bounded_curvature(kappa), nx, ny
 
 
 @njit(cache=True)
 def observe(G, F, S, A, preview_dt, n_preview, last_action, tuned_gain_index, out):
-    """Fill every column of out (B, N_BASE + 2 n_preview + 5 + 2 + n_tuned).
+    """Fill the first N_BASE + 2 n_preview + 5 + 2 + n_tuned columns of out; any after them
+    (the program preview, fixed per episode) are left as they are.
 
     The gains block holds log(g / paper) / log(span) = the clipped action of each tuned gain
     (tuned_gain_index: its position among the 5) and 0 for the others."""

@@ -13,7 +13,7 @@ from numba import njit
 from .geometry import contour_eval
 from .layout import TAU_S
 from .loop import feed
-from .observe import CURV_SCALE, FEED_SCALE, OBS_BOUND
+from .observe import FEED_SCALE, OBS_BOUND, bounded_curvature
 
 ACCEL_SCALE = 1000.0  # mm/s^2
 N_PROGRAM_FEATURES = 3
@@ -40,12 +40,11 @@ def program_features(g, F, n_run_samples, n_points, out):
         cross = abs(dx * ddy - dy * ddx)
         feedrate = speed * abs(theta_dot)
         if speed > 1e-12:
-            kappa = cross / (speed * speed * speed)
+            curv = bounded_curvature(cross / (speed * speed * speed))
             acc = cross / speed * theta_dot * theta_dot
-        else:
-            kappa = np.inf
+        else:  # on a cusp
+            curv = 1.0
             acc = 0.0
-        curv = 1.0 if kappa == np.inf else kappa * CURV_SCALE / (1.0 + kappa * CURV_SCALE)
         peak_feed = max(peak_feed, feedrate)
         peak_curv = max(peak_curv, curv)
         peak_acc = max(peak_acc, acc)

@@ -2,6 +2,7 @@
 
     python benchmarks/agents_vs_baselines.py --runs RUNS_DIR --tuned TUNED.json --out DIR
         [--suite test] [--seeds 3] [--reps 2000] [--results benchmarks/results] [--force]
+        [--fixed NAME=GAINS.json ...]
 
 RUNS_DIR holds `contour-gym train` folders named CONFIG_sSEED (e.g. res_sac_s0, cen_ppo_s4):
 the runs of one configuration share CONFIG. Every policy runs the suite (test: held out,
@@ -18,6 +19,11 @@ per step), whether chatter and saturation are no worse than the tuned gains' (a 
 "better" needs both), the tracking RMS against the paper's gains', and the budget
 (training minutes on one core, summed over runs; the tuner's trials for configurations
 that start from the tuned gains).
+
+--fixed adds rows for other fixed gains (a file in the tuner's shape, e.g. the centres that
+validation_centre.py writes): the same fixed-from-the-first-sample policy as the tuned gains.
+An agent whose box is centred on such gains is then measured against its own centre, so the
+table tells what the learning added from what the choice of centre did.
 
 Writes DIR/comparison.json, DIR/comparison.md and DIR/performance_profile.png; with
 --results, each run's summary (config, status, evaluation history; not the model) under
@@ -67,10 +73,12 @@ def run_summary(run_dir: str):
     return out
 
 
-def build_table(rows, groups, tuned_info, reps, suite):
-    """The comparison entries and the score matrices behind them."""
+def build_table(rows, groups, tuned_info, reps, suite, fixed_files=None):
+    """The comparison entries and the score matrices behind them; ``fixed_files`` {row name:
+    gains file} adds fixed-gain rows beside the tuned gains."""
     policy_of = {g: [f"agent:{d}" for d in runs] for g, runs in groups.items()}
     policy_of.update({"tuned": ["tuned:" + tuned_info["path"]]}, **{f: [f] for f in FIXED})
+    policy_of.update({name: ["tuned:" + path] for name, path in (fixed_files or {}).items()})
     cases = sorted({r["contour"] for r in rows})
     tuned_policy = policy_of["tuned"][0]
     scores = {g: score_matrix(rows, pols, "contour_error_ave_um", tuned_policy, cases)[0] for g, pols in policy_of.items()}
@@ -159,6 +167,25 @@ def plot_profiles(scores, path, suite):
     plt.close(fig)
 
 
+def parse_fixed(parser, specs, taken):
+    """{row name: gains file} of the --fixed NAME=PATH arguments, checked before anything runs."""
+    from baselines.policies import load_tuned_gains
+
+    out = {}
+    for spec in specs:
+        name, sep, path = spec.partition("=")
+        if not sep or not re.fullmatch(r"[a-z0-9_-]+", name):
+            parser.error(f"--fixed {spec!r} must be NAME=GAINS.json, NAME of a-z, 0-9, _ and -")
+        if name in taken or name in out:
+            parser.error(f"--fixed {spec!r}: the row name {name!r} is taken")
+        try:
+            load_tuned_gains(path)
+        except ValueError as exc:
+            parser.error(f"--fixed {spec!r}: {exc}")
+        out[name] = path
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", required=True)
@@ -169,6 +196,8 @@ def main(argv=None) -> int:
     p.add_argument("--reps", type=int, default=2000)
     p.add_argument("--results", default=None, help="also keep the run summaries and the table here")
     p.add_argument("--force", action="store_true", help="write into an --out folder that already holds a comparison")
+    p.add_argument("--fixed", action="append", default=[], metavar="NAME=GAINS.json",
+                   help="another fixed-gain row (repeatable)")
     args = p.parse_args(argv)
     if args.seeds < 1 or args.reps < 100:
         p.error(f"--seeds {args.seeds} must be >= 1 and --reps {args.reps} >= 100")
@@ -179,12 +208,14 @@ def main(argv=None) -> int:
     groups = find_runs(args.runs)
     if not groups:
         p.error(f"--runs {args.runs!r} holds no finished run folders named CONFIG_sSEED")
+    fixed_files = parse_fixed(p, args.fixed, set(groups) | {"tuned", *FIXED})
     assert args.suite in SUITE_PARTS
     with open(args.tuned) as fh:
         tuned_info = dict(json.load(fh), path=args.tuned)
     policies = [f"agent:{d}" for runs in groups.values() for d in runs] + [f"tuned:{args.tuned}", *FIXED]
+    policies += [f"tuned:{path}" for path in fixed_files.values()]
     rows, _ = evaluate(policies, suite=args.suite, plant="bench", seeds=args.seeds, show_progress=True)
-    table, scores = build_table(rows, groups, tuned_info, args.reps, args.suite)
+    table, scores = build_table(rows, groups, tuned_info, args.reps, args.suite, fixed_files)
     text = markdown(table, args.suite, args.seeds)
     os.makedirs(args.out, exist_ok=True)
     plot_profiles(scores, os.path.join(args.out, "performance_profile.png"), args.suite)

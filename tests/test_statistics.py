@@ -101,3 +101,34 @@ def test_comparison_table_claims_better_only_with_the_interval_below_one_and_smo
     assert not by["reference"]["better_than_tuned"]
     text = cmp.markdown(table, "test", 3)
     assert "| calm | 5 |" in text and "7 tuner trials, 10 min training" in text
+
+
+def test_comparison_table_takes_other_fixed_gains_as_rows_and_checks_their_files(tmp_path):
+    import json
+    import os
+    import sys
+
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
+    import agents_vs_baselines as cmp
+
+    rows = []
+    for seed in range(3):
+        for i, c in enumerate(("c1", "c2")):
+            rows.append({"policy": "tuned:T", "contour": c, "seed": seed, "metrics": _metrics(1.0 + i)})
+            rows.append({"policy": "tuned:C", "contour": c, "seed": seed, "metrics": _metrics(0.5 * (1.0 + i))})
+            for f in cmp.FIXED:
+                rows.append({"policy": f, "contour": c, "seed": seed, "metrics": _metrics(3.0)})
+    table, scores = cmp.build_table(rows, {}, {"path": "T", "trials": 7}, reps=200, suite="validation",
+                                    fixed_files={"centre": "C"})
+    by = {t["policy"]: t for t in table}
+    assert by["centre"]["iqm"] == pytest.approx(0.5) and scores["centre"].shape == (3, 2)
+    assert by["centre"]["better_than_tuned"] and by["centre"]["tuner_trials"] == 0
+    gains = tmp_path / "g.json"
+    gains.write_text(json.dumps({"gains": {"gamma": 1, "a": 2, "b": 3, "kappa": 1, "mu": 0.1}}))
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    assert cmp.parse_fixed(parser, [f"centre={gains}"], {"tuned"}) == {"centre": str(gains)}
+    for bad in (f"tuned={gains}", "centre", f"Centre={gains}", f"centre={tmp_path / 'missing.json'}"):
+        with pytest.raises(SystemExit):
+            cmp.parse_fixed(parser, [bad], {"tuned"})

@@ -9,7 +9,7 @@ training distribution, through the tuner's own objective (baselines.tune.FixedGa
 training_scenarios): once with each draw's own plant (as Randomized-v1 trains agents) and once
 with every draw on the bench preset (as the tuner and the evaluation suites see the machine).
 Prints, per contour family and plant choice, the mean cost per decision under the env reward,
-the median eps*_ave (um) and the mean chatter (V) of both, and the quantiles of the cost ratio.
+the median eps*_ave (um) and the mean chatter (V) of both, and the quantiles of the cost ratio, and the same over all draws (the tuner's view).
 A setting that wins on the bench but loses on drawn plants is one that an agent unable to
 identify the plant before it presets its gains should not choose.
 """
@@ -39,12 +39,13 @@ def per_draw(objective: FixedGainObjective, gains: Dict[str, float]) -> np.ndarr
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--gains", default=json.dumps(SMOOTH_CLUSTER), help="JSON dict of the five gains")
+    parser.add_argument("--gains", default=json.dumps(SMOOTH_CLUSTER),
+                        help="JSON dict of the five gains, or a gains file in the tuner's shape")
     parser.add_argument("--tuned", default="contour_gym/shipped/tuned_gains.json")
     parser.add_argument("--draws", type=int, default=96)
     parser.add_argument("--seed", type=int, default=100)
     args = parser.parse_args(argv)
-    setting = json.loads(args.gains)
+    setting = load_tuned_gains(args.gains) if os.path.isfile(args.gains) else json.loads(args.gains)
     tuned = load_tuned_gains(args.tuned)
     print(f"setting {setting}; tuned {dict((k, round(v, 4)) for k, v in tuned.items())}; {args.draws} draws")
     for plant in ("randomized", "bench"):
@@ -55,8 +56,8 @@ def main(argv=None) -> None:
         print(f"\n{label}")
         print(f"{'family':12s} {'n':>3s}  cost/step tuned  setting  eps*_ave um tuned  setting  chatter V tuned  setting"
               "  cost ratio q10 q50 q90")
-        for fam in FAMILIES:
-            idx = [i for i, f in enumerate(families) if f == fam]
+        for fam in FAMILIES + ("all",):
+            idx = [i for i, f in enumerate(families) if f == fam or fam == "all"]
             if not idx:
                 continue
             b, o = base[idx], other[idx]

@@ -9,7 +9,8 @@ training distribution, through the tuner's own objective (baselines.tune.FixedGa
 training_scenarios): once with each draw's own plant (as Randomized-v1 trains agents) and once
 with every draw on the bench preset (as the tuner and the evaluation suites see the machine).
 Prints, per contour family and plant choice, the mean cost per decision under the env reward,
-the median eps*_ave (um) and the mean chatter (V) of both, and the quantiles of the cost ratio, and the same over all draws (the tuner's view).
+the median eps*_ave (um) and the mean chatter (V) of both and the quantiles of the cost ratio,
+then the same over all draws (the tuner's view).
 A setting that wins on the bench but loses on drawn plants is one that an agent unable to
 identify the plant before it presets its gains should not choose.
 """

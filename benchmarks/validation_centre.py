@@ -23,6 +23,7 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 
 import numpy as np
 
@@ -44,6 +45,21 @@ def between(first: dict, second: dict) -> dict:
     return {g: float(np.sqrt(first[g] * second[g])) for g in GAIN_NAMES}
 
 
+def write_centres(folder: str, results: dict, sources: dict) -> None:
+    """Each centre as folder/NAME_centre.json; the folder appears whole or not at all."""
+    parent = os.path.dirname(os.path.abspath(folder))
+    staging = tempfile.mkdtemp(prefix=".centres_", dir=parent)
+    for name, gains in results.items():
+        with open(os.path.join(staging, f"{name}_centre.json"), "w") as fh:
+            json.dump({"gains": gains, "how": HOW[name], **sources}, fh, indent=1)
+    os.replace(staging, folder)
+
+
+#: how each centre is made, written beside its gains
+HOW = {"validation": "per-gain median in log space of the validation cases' best fixed gains",
+       "between": "geometric mean of the validation centre and the tuned gains"}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--headroom", default=os.path.join("benchmarks", "results", "headroom_validation.json"))
@@ -52,19 +68,17 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     if os.path.exists(args.out):
         p.error(f"--out {args.out} exists; choose a new folder")
-    with open(args.headroom) as fh:
-        headroom = json.load(fh)
-    centre = validation_centre(headroom)
-    tuned = {g: float(v) for g, v in load_tuned_gains(args.tuned).items() if g in GAIN_NAMES}
-    how = {"validation": "per-gain median in log space of the validation cases' best fixed gains",
-           "between": "geometric mean of the validation centre and the tuned gains"}
+    try:
+        with open(args.headroom) as fh:
+            centre = validation_centre(json.load(fh))
+    except (OSError, ValueError, KeyError) as exc:
+        p.error(f"--headroom {args.headroom!r}: {exc}")
+    try:
+        tuned = load_tuned_gains(args.tuned)
+    except ValueError as exc:
+        p.error(f"--tuned {args.tuned!r}: {exc}")
     results = {"validation": centre, "between": between(centre, tuned)}
-    os.makedirs(args.out + ".part")
-    for name, gains in results.items():
-        with open(os.path.join(args.out + ".part", f"{name}_centre.json"), "w") as fh:
-            json.dump({"gains": gains, "how": how[name], "headroom": args.headroom, "tuned": args.tuned}, fh,
-                      indent=1)
-    os.replace(args.out + ".part", args.out)  # the folder appears whole or not at all
+    write_centres(args.out, results, {"headroom": args.headroom, "tuned": args.tuned})
     for name, gains in results.items():
         print(f"{name:10s} " + ", ".join(f"{g} {v:.4g}" for g, v in gains.items()))
     return 0

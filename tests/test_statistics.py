@@ -48,6 +48,17 @@ def test_error_profile_is_the_share_of_scores_below_tau():
     assert np.all(low <= prof[0] + 1e-12) and np.all(prof[0] <= high + 1e-12)
 
 
+def _comparison_module():
+    """benchmarks/agents_vs_baselines.py, imported as the benchmark runs it."""
+    import os
+    import sys
+
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
+    import agents_vs_baselines
+
+    return agents_vs_baselines
+
+
 def _metrics(e, chatter=0.2, sat=0.0):
     keys = ("contour_error_max_um", "contour_error_true_ave_um", "contour_error_true_max_um", "tracking_rms_um",
             "tracking_rms_true_um", "u_peak_v", "gain_rate", "cost_per_step")
@@ -57,12 +68,8 @@ def _metrics(e, chatter=0.2, sat=0.0):
 
 def test_comparison_table_claims_better_only_with_the_interval_below_one_and_smoothness_kept(tmp_path):
     import json
-    import os
-    import sys
 
-    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
-    import agents_vs_baselines as cmp
-
+    cmp = _comparison_module()
     runs = {}
     for config in ("calm", "loud"):
         runs[config] = []
@@ -104,13 +111,10 @@ def test_comparison_table_claims_better_only_with_the_interval_below_one_and_smo
 
 
 def test_comparison_table_takes_other_fixed_gains_as_rows_and_checks_their_files(tmp_path):
+    import argparse
     import json
-    import os
-    import sys
 
-    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
-    import agents_vs_baselines as cmp
-
+    cmp = _comparison_module()
     rows = []
     for seed in range(3):
         for i, c in enumerate(("c1", "c2")):
@@ -125,8 +129,6 @@ def test_comparison_table_takes_other_fixed_gains_as_rows_and_checks_their_files
     assert by["centre"]["better_than_tuned"] and by["centre"]["tuner_trials"] == 0
     gains = tmp_path / "g.json"
     gains.write_text(json.dumps({"gains": {"gamma": 1, "a": 2, "b": 3, "kappa": 1, "mu": 0.1}}))
-    import argparse
-
     parser = argparse.ArgumentParser()
     assert cmp.parse_fixed(parser, [f"centre={gains}"], {"tuned"}) == {"centre": str(gains)}
     for bad in (f"tuned={gains}", "centre", f"Centre={gains}", f"centre={tmp_path / 'missing.json'}"):

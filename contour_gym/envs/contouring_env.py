@@ -70,6 +70,19 @@ class ContouringEnv(gym.Env):
     costs 8 to 26 times what those gains win over a 2 s validation run
     (`benchmarks/move_economics.py`), so a reward-maximising agent keeps the tuned gains.
 
+    `gain_line` (default None; needs `preset_gains`): two gain settings `[soft, stiff]`, each
+    a dict of the tuned gains inside the box above, and the action becomes `Box(-1, 1, (1,))`:
+    -1 is the first setting, +1 the second, and between them every gain is the log-space
+    blend (`envs.gain_line`). The rate limit and `target_deadband` act on that coordinate, so
+    the gains stay on the line in transit, the gain with the longest way moving at most
+    `gain_rate_limit` in ln(gain) per decision. Why: the stable region couples the gains (the
+    modified feedback puts gamma in front of a and b: at gamma 19, raising a alone from 28.5
+    to 91 1/s puts the validation hypocycloid's command at the rail 38 % of the time), so an
+    agent exploring five gains independently keeps falling off the ridge; between two
+    settings that both finish every case, it learns one thing, how stiff and when, as a
+    drive schedules between two tuned operating points. `task.gain_map` still maps the five
+    gains; `task.gain_line` maps the coordinate (`gains(x)`, `action(gains)`).
+
     ## Observation Space
 
     `Box(-10, 10, (17 + 2 preview + n (+ 3),), float32)` (26 with the defaults), every entry
@@ -191,6 +204,7 @@ class ContouringEnv(gym.Env):
     | hold_band | 0.5 | increment mode: entries within this of 0 hold their gain, in [0, 0.95] |
     | target_deadband | 0 | target mode: a target within this (action units) of the gains holds them, in [0, 1] |
     | preset_gains | False | target mode: the episode's first action sets the gains at once (the drive configured at rest) |
+    | gain_line | None | two gain settings (dicts of the tuned gains); the action is one coordinate between them (needs preset_gains) |
     | program_preview | False | 3 more observation entries: the run's peak feedrate, curvature and normal acceleration |
     | reward, tracking_weight, chatter_weight | see Rewards | |
     | preview | 2 | reference preview points in the observation |
@@ -208,6 +222,8 @@ class ContouringEnv(gym.Env):
 
     ## Version History
 
+    * v1, Randomized-v2 and Toolpath-v0 (revised in place, behaviour unchanged by default):
+      `gain_line` added; without it the action is as before.
     * Toolpath-v0: new, on v1's task (reward, action, observation). Randomized-v2: v1's
       draws plus the training programs (`toolpath_share` 0.2; v1's draws are unchanged).
     * v1 (revised in place, behaviour unchanged by default): `action_mode`, `hold_band`,
@@ -232,7 +248,7 @@ class ContouringEnv(gym.Env):
         self.render_mode = render_mode
         self._kwargs = dict(kwargs)
         self.task = task_for_env(1, render_mode is not None, kwargs)
-        n = self.task.gain_map.size
+        n = self.task.action_size
         self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.task.obs_dim,), dtype=np.float32)
         self._renderer = Renderer(self.task) if render_mode else None

@@ -124,6 +124,7 @@ def build_task(
     target_deadband: float = 0.0,
     preset_gains: bool = False,
     program_preview: bool = False,
+    gain_line: Optional[Sequence[Mapping]] = None,
     reward: Union[None, RewardConfig, Mapping] = None,
     tracking_weight: Optional[float] = None,
     chatter_weight: Optional[float] = None,
@@ -190,7 +191,8 @@ def build_task(
         decision_period=decision_period,
         reward=make_reward(reward, {"tracking_weight": tracking_weight, "chatter_weight": chatter_weight}),
         n_preview=preview, gain_span=gain_span, action_mode=action_mode, hold_band=hold_band,
-        target_deadband=target_deadband, preset_gains=preset_gains, program_preview=program_preview, log_every=log_every,
+        target_deadband=target_deadband, preset_gains=preset_gains, program_preview=program_preview,
+        gain_line=gain_line, log_every=log_every,
     )
 
 

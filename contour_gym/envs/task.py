@@ -4,7 +4,7 @@ The physics lives in the kernel (simulate.Batch); this module is the dm_control-
 Task on top of it, shared by the single env (one stage) and the vector env (many), so
 both step through exactly the same code.
 """
-from typing import Callable, Dict, List, Optional, Sequence, Union
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -16,6 +16,7 @@ from ..kernels.program_features import N_PROGRAM_FEATURES, PROGRAM_FEATURE_NAMES
 from ..metrics import metrics_from_accumulators
 from ..simulate import Batch, StageSpec
 from ..validation import check_choice, check_range
+from .gain_line import GainLine
 from .gains import ACTION_MODES, DEFAULT_HOLD_BAND, DEFAULT_SPAN, GAIN_NAMES, GainMap
 from .reward import RewardConfig
 from .suites import Draw, Scenario, with_feasibility
@@ -43,7 +44,7 @@ class ContouringTask:
                  decision_period: float = 0.01, reward: RewardConfig = RewardConfig(), n_preview: int = 2,
                  gain_span: float = DEFAULT_SPAN, action_mode: str = "target", hold_band: float = DEFAULT_HOLD_BAND,
                  target_deadband: float = 0.0, preset_gains: bool = False, program_preview: bool = False,
-                 log_every: int = 0) -> None:
+                 gain_line: Optional[Sequence[Mapping[str, float]]] = None, log_every: int = 0) -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
         self.samples_per_step = int(round(decision_period / K.TAU_S))
         if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
@@ -83,6 +84,15 @@ class ContouringTask:
             raise ValueError(f"preset_gains = True needs action_mode = 'target' (the first action is where the gains "
                              f"start), not {self.action_mode!r}")
         self.preset_gains = preset_gains
+        # with a gain line the action is one coordinate along it (envs.gain_line)
+        self.gain_line = None
+        if gain_line is not None:
+            if not preset_gains:
+                raise ValueError("gain_line needs preset_gains = True: the drive starts on the line, configured "
+                                 "before the program runs (preset_gains = False starts at the controller's gains)")
+            self.gain_line = GainLine(gain_line, self.gain_map, self._max_move)
+        self.action_size = self.gain_map.size if self.gain_line is None else self.gain_line.size
+        self.line_x = np.zeros(self.num_stages)  # each stage's place on the gain line (action units of x)
         self._gain_change = np.zeros(num_stages)
         self._reward = np.zeros(num_stages)
         self._terminated = np.zeros(num_stages, dtype=bool)
@@ -125,6 +135,7 @@ class ContouringTask:
         if self.program_preview:
             self._read_program(index)
         self.last_action[index] = 0.0
+        self.line_x[index] = 0.0
         self.steps[index] = 0
         self._episode_steps[index] = self.episode_steps(index)
         self.logs[index] = []
@@ -167,9 +178,17 @@ class ContouringTask:
         batch = self.batch
         gm = self.gain_map
         preset = (self.steps == 0) if self.preset_gains else self._no_preset
-        if not before_step(a, self._all_active if active is None else active, preset, self.last_action, batch.C, batch.A,
+        moving = self._all_active if active is None else active
+        deadband = self.target_deadband
+        if self.gain_line is not None:
+            if not np.isfinite(a).all():
+                raise ValueError(f"action = {np.asarray(actions)!r} must be finite; the allowed range is [-1, 1]")
+            # the rate limit and deadband act on x; the kernel then moves every gain exactly there
+            self.gain_line.move(self.line_x, a[:, 0], preset, moving, deadband)
+            a, deadband = self.gain_line.actions(self.line_x[:, None]), 0.0
+        if not before_step(a, moving, preset, self.last_action, batch.C, batch.A,
                            gm.columns, gm.column_source, gm.base, gm.log_span, self._max_move,
-                           self.action_mode == "increment", self.hold_band, self.target_deadband,
+                           self.action_mode == "increment", self.hold_band, deadband,
                            self._gain_change):
             raise ValueError(f"action = {np.asarray(actions)!r} must be finite; the allowed range is [-1, 1]")
         if active is not None and not active.all():
@@ -207,7 +226,7 @@ class ContouringTask:
     def checked_actions(self, actions) -> np.ndarray:
         """The actions as a (B, n) float64 array: real numbers shaped (B, n), or (n,) or (1, n)
         for one stage; anything else is a ValueError naming the shape or the type."""
-        n, B = self.gain_map.size, self.num_stages
+        n, B = self.action_size, self.num_stages
         raw = np.asarray(actions)
         if raw.dtype.kind not in "iuf":
             raise ValueError(f"action of dtype {raw.dtype} must be real numbers in [-1, 1] (a complex action "
@@ -215,7 +234,7 @@ class ContouringTask:
         if raw.shape != (B, n) and not (B == 1 and raw.shape == (n,)):
             allowed = [(B, n)] + ([(n,)] if B == 1 else [])
             raise ValueError(f"action of shape {raw.shape} must have shape {' or '.join(map(str, allowed))}: "
-                             f"{n} entries (one per tuned gain) for each of {B} stage{'s' if B > 1 else ''}")
+                             f"{n} entries ({'the gain line coordinate' if self.gain_line is not None else 'one per tuned gain'}) for each of {B} stage{'s' if B > 1 else ''}")
         return raw.astype(np.float64).reshape(B, n)
 
     def _read_program(self, index: int) -> None:

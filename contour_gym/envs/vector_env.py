@@ -42,7 +42,7 @@ class ContouringVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
         self.task = task_for_env(self.num_envs, render_mode is not None, kwargs)
-        n = self.task.gain_map.size
+        n = self.task.action_size
         self.single_action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
         self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.task.obs_dim,), dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)

@@ -1,0 +1,93 @@
+"""A one-entry action: where the gains sit on a line in log-gain space between two settings.
+
+Gain scheduling between two tuned operating points, as drives do it: one setting for smooth
+paths, one stiff enough for cusps and fast feeds. Action -1 is the first setting, +1 the
+second, and x between them gives each gain the log-space blend
+
+    ln g(x) = ln g0 + (x + 1) / 2 * (ln g1 - ln g0),
+
+which is a straight line in the gain map's action units too (they are affine in ln g).
+
+Why: on the bench the stable region couples the gains (the modified feedback puts gamma in
+front of the contour loop's a and b, so raising a or b alone at a high gamma destabilises
+it, e.g. a 28.5 -> 91 /s at gamma 19), and an agent exploring five gains independently
+walks off that ridge. The line between two settings that both finish every case keeps every
+point a plausible setting and leaves the agent one thing to learn: how stiff, when.
+
+The rate limit and the deadband act on x, so the gains stay on the line in transit: x moves
+by at most the amount that moves the gain with the longest way by ``gain_rate_limit`` in
+ln(gain) per decision. Units: gamma (-), a and b (1/s), kappa (-), mu (mm/s).
+"""
+from typing import Dict, Mapping, Sequence
+
+import numpy as np
+
+from .gains import GainMap
+
+#: keeps the kernel's own per-gain rate limit from ever binding on a move along the line
+_RATE_MARGIN = 1.0 - 1e-9
+
+
+class GainLine:
+    """Two gain settings (``ends``) of the tuned gains and the line between them."""
+
+    def __init__(self, ends: Sequence[Mapping[str, float]], gain_map: GainMap, max_move: float) -> None:
+        if not isinstance(ends, (list, tuple)) or len(ends) != 2:
+            raise ValueError(f"gain_line = {ends!r} must be a list of two gain settings (dicts of "
+                             f"{', '.join(gain_map.tuned)}), the ends of the line")
+        self.ends = tuple(self._checked_end(i, end, gain_map) for i, end in enumerate(ends))
+        self.gain_map = gain_map
+        low, high = (gain_map.action(np.array([end[g] for g in gain_map.tuned])) for end in self.ends)
+        self.mid = (low + high) / 2.0
+        self.half = (high - low) / 2.0
+        longest = float(np.abs(self.half).max())
+        if longest == 0.0:
+            raise ValueError(f"gain_line = {list(ends)!r} has two equal ends: the line must have a length")
+        # x's largest move per decision: the gain with the longest way moves by max_move (action units)
+        self.max_move = max_move / longest * _RATE_MARGIN
+
+    @staticmethod
+    def _checked_end(index: int, end: Mapping[str, float], gain_map: GainMap) -> Dict[str, float]:
+        if not isinstance(end, Mapping) or sorted(end) != sorted(gain_map.tuned):
+            names = sorted(end) if isinstance(end, Mapping) else end
+            raise ValueError(f"gain_line[{index}] = {names!r} must give exactly the tuned gains "
+                             f"{', '.join(gain_map.tuned)}")
+        bounds = gain_map.bounds()
+        out = {}
+        for name in gain_map.tuned:
+            value = end[name]
+            low, high = bounds[name]
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+            if not ok or not low * (1 - 1e-9) <= value <= high * (1 + 1e-9):
+                raise ValueError(f"gain_line[{index}][{name!r}] = {value!r} must lie in the action box "
+                                 f"[{low:.6g}, {high:.6g}] around the controller's gains")
+            out[name] = float(value)
+        return out
+
+    @property
+    def size(self) -> int:
+        return 1
+
+    def actions(self, x: np.ndarray) -> np.ndarray:
+        """The gain map's actions (..., n_tuned) of line coordinates x (..., 1), clipped to [-1, 1]."""
+        return self.mid + np.clip(x, -1.0, 1.0) * self.half
+
+    def gains(self, x: np.ndarray) -> np.ndarray:
+        """The tuned gains at line coordinates x (..., 1); shape (..., n_tuned)."""
+        return self.gain_map.gains(self.actions(x))
+
+    def action(self, gains: np.ndarray) -> np.ndarray:
+        """The line coordinate (..., 1) nearest these gains in action units (exact on the line)."""
+        a = self.gain_map.action(np.asarray(gains, dtype=float))
+        x = ((a - self.mid) @ self.half) / float(self.half @ self.half)
+        return np.clip(np.asarray(x)[..., None], -1.0, 1.0)
+
+    def move(self, x: np.ndarray, target: np.ndarray, preset: np.ndarray, active: np.ndarray,
+             deadband: float) -> None:
+        """Move coordinates x (B,) in place toward ``target`` (B,): a preset row takes it at once;
+        otherwise a move within ``deadband`` holds, and a move is at most max_move."""
+        target = np.clip(target, -1.0, 1.0)
+        step = target - x
+        step = np.where(np.abs(step) <= deadband, 0.0, np.clip(step, -self.max_move, self.max_move))
+        new = np.where(preset, target, x + step)
+        x[:] = np.where(active, new, x)

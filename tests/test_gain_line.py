@@ -1,0 +1,118 @@
+"""The gain line (envs.gain_line): a one-entry action between two gain settings, checked
+against the log-space blend of the ends computed here, for any action sequence."""
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import contour_gym  # noqa: F401 - registers the ids
+from contour_gym.envs.gains import GAIN_NAMES
+from contour_gym.envs.options import build_task
+from contour_gym.kernels import layout as K
+
+SOFT = {"gamma": 19.0, "a": 28.5, "b": 7.9, "kappa": 0.81, "mu": 0.0148}
+STIFF = {"gamma": 4.4, "a": 90.7, "b": 35.1, "kappa": 0.52, "mu": 0.0183}
+
+
+def line_task(**kwargs):
+    args = dict(controller=SOFT, preset_gains=True, gain_line=[SOFT, STIFF], revolutions=0.3)
+    args.update(kwargs)
+    return build_task(**args)
+
+
+def place_on_line(gains):
+    """t in [0, 1] with ln g = ln soft + t (ln stiff - ln soft) for every gain, or None."""
+    ln0 = np.log([SOFT[g] for g in GAIN_NAMES])
+    ln1 = np.log([STIFF[g] for g in GAIN_NAMES])
+    t = (np.log(gains[GAIN_NAMES[0]]) - ln0[0]) / (ln1[0] - ln0[0])
+    blend = ln0 + t * (ln1 - ln0)
+    on = np.allclose(np.log([gains[g] for g in GAIN_NAMES]), blend, rtol=0, atol=1e-9)
+    return t if on and -1e-9 <= t <= 1 + 1e-9 else None
+
+
+def test_the_ends_and_the_middle_are_the_settings_and_their_log_blend():
+    for x, t in ((-1.0, 0.0), (1.0, 1.0), (0.0, 0.5)):
+        task = line_task()
+        task.reset_stage(0, 0)
+        task.step(np.array([[x]]))
+        gains = task.gains_in_force(0)
+        assert place_on_line(gains) == pytest.approx(t, abs=1e-9)
+        for g in GAIN_NAMES:
+            assert gains[g] == pytest.approx(SOFT[g] ** (1 - t) * STIFF[g] ** t, rel=1e-9)
+        assert task.gain_change[0] == 0.0  # the preset is free
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=2, max_size=40),
+       st.floats(0.01, 1.0), st.sampled_from([0.0, 0.0, 0.05, 0.3]))
+def test_any_action_sequence_keeps_the_gains_on_the_line_within_the_rate_limit(actions, limit, deadband):
+    task = line_task(reward={"gain_rate_limit": limit}, target_deadband=deadband)
+    task.reset_stage(0, 0)
+    longest = np.abs(np.log([STIFF[g] / SOFT[g] for g in GAIN_NAMES])).max()
+    prev = None
+    for a in actions:
+        x_before = float(task.line_x[0])
+        task.step(np.array([[a]]))
+        gains = task.gains_in_force(0)
+        t = place_on_line(gains)
+        assert t is not None, gains
+        now = np.log([gains[g] for g in GAIN_NAMES])
+        if prev is not None:
+            change = np.abs(now - prev)
+            assert np.all(change <= limit * (1 + 1e-9))
+            assert task.gain_change[0] == pytest.approx(change.sum(), rel=1e-9, abs=1e-12)
+            goal = (np.clip(a, -1, 1) + 1) / 2  # where on the line the action asks for
+            if abs(np.clip(a, -1, 1) - x_before) <= deadband:
+                assert change.max() == 0.0
+            else:  # there, or the longest way moved at the limit
+                assert t == pytest.approx(goal, abs=1e-9) or change.max() == pytest.approx(limit, rel=1e-6)
+        prev = now
+        if task.batch.S[0, K.S_STATUS] != K.STATUS_RUNNING or task.steps[0] >= task.episode_steps(0):
+            break
+    assert longest > limit  # the line is longer than one move: the limit was exercised
+
+
+def test_a_non_finite_action_changes_nothing():
+    task = line_task()
+    task.reset_stage(0, 0)
+    task.step(np.array([[0.2]]))
+    before = (task.line_x.copy(), task.gains_in_force(0))
+    with pytest.raises(ValueError, match="must be finite"):
+        task.step(np.array([[np.nan]]))
+    assert task.line_x[0] == before[0][0] and task.gains_in_force(0) == before[1]
+
+
+def test_the_projection_of_a_point_on_the_line_is_its_coordinate():
+    task = line_task()
+    line = task.gain_line
+    for x in (-1.0, -0.3, 0.55, 1.0):
+        assert line.action(line.gains(np.array([x])))[0] == pytest.approx(x, abs=1e-12)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"gain_line": [SOFT]}, "must be a list of two gain settings"),
+    ({"gain_line": [SOFT, SOFT]}, "has two equal ends"),
+    ({"gain_line": [SOFT, {k: v for k, v in STIFF.items() if k != "mu"}]}, r"gain_line\[1\] = .* must give exactly"),
+    ({"gain_line": [SOFT, dict(STIFF, a=1000.0)]}, r"gain_line\[1\]\['a'\] = 1000.0 must lie in the action box \[3.5625, 228\]"),
+    ({"gain_line": [dict(SOFT, b=float("nan")), STIFF]}, r"gain_line\[0\]\['b'\] = nan must lie"),
+    ({"preset_gains": False}, "gain_line needs preset_gains = True"),
+])
+def test_a_bad_gain_line_is_refused_naming_it(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        line_task(**kwargs)
+
+
+def test_a_gain_line_env_passes_both_checkers_and_takes_one_entry():
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("contour_gym/Randomized-v1", controller=SOFT, preset_gains=True, target_deadband=0.3,
+                   program_preview=True, gain_line=[SOFT, STIFF])
+    assert env.action_space.shape == (1,)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    check_env(env.unwrapped, skip_render_check=True)
+    sb3_check_env(env.unwrapped, warn=True)
+    with pytest.raises(ValueError, match=r"must have shape \(1, 1\) or \(1,\): 1 entries \(the gain line coordinate\)"):
+        env.step(np.zeros(5, np.float32))

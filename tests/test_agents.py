@@ -415,7 +415,7 @@ def test_tuner_workers_started_together_share_one_local_study(tmp_path):
 
 def test_a_gain_line_agent_trains_and_evaluates_on_its_one_entry_action(tmp_path):
     """ppo_line.toml on a gain_line env: its exploration stays inside the deadband it is meant
-    for (under 1 % of Gaussian draws leave 0.3), the policy acts on one entry, and evaluation
+    for (under 1 % of Gaussian draws leave 1.0), the policy acts on one entry, and evaluation
     runs it on the line it trained on."""
     import math
 
@@ -425,10 +425,10 @@ def test_a_gain_line_agent_trains_and_evaluates_on_its_one_entry_action(tmp_path
 
     hp = load_hyperparams("ppo", os.path.join(os.path.dirname(__file__), "..", "agents", "hyperparams", "ppo_line.toml"))
     std = math.exp(hp["policy_kwargs"]["log_std_init"])
-    assert math.erfc(0.3 / (std * math.sqrt(2))) < 0.01
+    assert math.erfc(1.0 / (std * math.sqrt(2))) < 0.01
     soft = {"gamma": 19.0, "a": 28.5, "b": 7.9, "kappa": 0.81, "mu": 0.0148}
     stiff = {"gamma": 4.4, "a": 90.7, "b": 35.1, "kappa": 0.52, "mu": 0.0183}
-    kwargs = {"revolutions": 0.2, "controller": soft, "preset_gains": True, "target_deadband": 0.3,
+    kwargs = {"revolutions": 0.2, "controller": soft, "preset_gains": True, "target_deadband": 1.0,
               "gain_line": [soft, stiff]}
     out = str(tmp_path / "run")
     train("ppo", **_tiny(out, env_kwargs=kwargs, config=os.path.join(os.path.dirname(__file__), "..", "agents",

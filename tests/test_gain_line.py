@@ -116,3 +116,24 @@ def test_a_gain_line_env_passes_both_checkers_and_takes_one_entry():
     sb3_check_env(env.unwrapped, warn=True)
     with pytest.raises(ValueError, match=r"must have shape \(1, 1\) or \(1,\): 1 entries \(the gain line coordinate\)"):
         env.step(np.zeros(5, np.float32))
+
+
+def test_the_cusp_rule_of_line_family_rule_finds_exactly_the_cusped_cases():
+    """benchmarks/line_family_rule.py's rule reads one observation entry: it must mark the
+    suites' hypocycloids (cusps) and nothing else (circles, lemniscates, splines)."""
+    import importlib.util
+    import os
+
+    from contour_gym.envs.options import EVALUATION_CASES
+
+    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "line_family_rule.py")
+    spec = importlib.util.spec_from_file_location("line_family_rule", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for suite in ("validation", "test"):
+        n = len(EVALUATION_CASES[suite]())
+        task = build_task(num_stages=n, suite=suite, program_preview=True)
+        peak = task.obs[:, task.obs_names.index("program_curvature_peak")]
+        cusped = np.array([s.name.startswith("hypocycloid") for s in task.scenarios])
+        assert cusped.sum() == 1
+        np.testing.assert_array_equal(peak >= module.CUSP_LEVEL, cusped)

@@ -160,6 +160,7 @@ def test_tuned_gains_file_is_usable_as_a_policy(tmp_path):
 
 def test_shipped_policies_load_and_act():
     from baselines.policies import SHIPPED_DIR, make_policy
+    from contour_gym.envs.gains import GAIN_NAMES as GAIN_NAMES_ALL
 
     if not os.path.isfile(os.path.join(SHIPPED_DIR, "tuned_gains.json")):
         pytest.skip("no tuned gains shipped")
@@ -174,8 +175,11 @@ def test_shipped_policies_load_and_act():
     obs = np.zeros((3,) + agent.policy.model.observation_space.shape, np.float32)
     a1, _ = agent.policy.predict(obs, deterministic=True)
     a2, _ = agent.policy.predict(obs, deterministic=True)
-    assert a1.shape == (3, 5) and np.array_equal(a1, a2) and np.all(np.abs(a1) <= 1.0)
-    assert "command" in json.load(open(os.path.join(agent_dir, "config.json")))
+    config = json.load(open(os.path.join(agent_dir, "config.json")))
+    kwargs = config.get("env_kwargs") or {}
+    size = 1 if kwargs.get("gain_line") else len(kwargs.get("tuned_gains", GAIN_NAMES_ALL))
+    assert a1.shape == (3, size) and np.array_equal(a1, a2) and np.all(np.abs(a1) <= 1.0)
+    assert "command" in config
 
 
 def _tiny(out, **extra):

@@ -158,10 +158,6 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 def _cmd_train(args: argparse.Namespace) -> int:
     from agents.train import train
 
-    from .thread_choice import set_kernel_threads
-
-    if args.kernel_threads is not None:
-        set_kernel_threads(args.kernel_threads)
     env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else None
     summary = train(args.algo, env_id=args.env, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
                     env_kwargs=env_kwargs,
@@ -243,9 +239,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env-kwargs", default=None,
                    help='JSON keyword arguments of the env, e.g. \'{"controller": {"gamma": 5.2, "a": 80}}\'')
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--kernel-threads", type=int, default=None,
-                   help="threads of the simulation's parallel kernel (default: every core); give each run 1 when "
-                        "several train on one machine (thread_choice.set_kernel_threads says why)")
     p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("tune-gains", help="search constant gains with Optuna on the training scenarios")

@@ -54,22 +54,3 @@ class ThreadChoice:
         (parallel_kernel if parallel else serial_kernel)()
         self.record(parallel, time.perf_counter() - t0, stage_samples)
         return parallel
-
-
-def set_kernel_threads(threads) -> int:
-    """Cap the parallel kernel's threads in this process (numba.set_num_threads) and return the cap.
-
-    Why: the choice above cures a busy core, not a crowded machine. Two trainings on 2 cores
-    each keep a 2-thread pool, and their threads contend for the cores whatever kernel the
-    batch picks: two SAC runs on the gain line made 2,400 steps each in 30 s, and 11,500 each
-    with one thread per process (one alone: 13,400); two PPO runs 12,300 against 16,000. Give
-    every run of a shared machine one thread. Both kernels give bit-identical results, so the
-    cap never changes a trajectory."""
-    import numba
-
-    available = numba.config.NUMBA_NUM_THREADS
-    ok = isinstance(threads, int) and not isinstance(threads, bool) and 1 <= threads <= available
-    if not ok:
-        raise ValueError(f"kernel_threads = {threads!r} must be an integer in [1, {available}] (the cores numba sees)")
-    numba.set_num_threads(threads)
-    return threads

@@ -309,25 +309,3 @@ def test_a_first_use_says_it_compiles_once(tmp_path, monkeypatch):
 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     assert any(_cache_dirs()[0].glob("loop.*.nbi"))  # where numba itself wrote the loop's code
-
-
-def test_train_kernel_threads_caps_the_parallel_kernel_and_refuses_a_bad_count(tmp_path, capsys):
-    """--kernel-threads N sets numba's thread count for the run; 0 or more than the cores numba
-    sees is refused before anything is written, naming the option's range."""
-    import numba
-
-    pytest.importorskip("stable_baselines3")
-    before = numba.get_num_threads()
-    out = tmp_path / "run"
-    available = numba.config.NUMBA_NUM_THREADS
-    for bad in ("0", str(available + 1)):
-        assert main(["train", "--kernel-threads", bad, "--timesteps", "100", "--out", str(out), "--no-progress"]) == 2
-        assert f"kernel_threads = {bad} must be an integer in [1, {available}]" in capsys.readouterr().err
-        assert not out.exists()
-    try:
-        code = main(["train", "--kernel-threads", "1", "--timesteps", "200", "--n-envs", "2", "--eval-freq", "10000",
-                     "--out", str(out), "--no-progress", "--env-kwargs", '{"revolutions": 0.2}'])
-        assert code == 0 and numba.get_num_threads() == 1
-        assert "--kernel-threads 1" in json.load(open(out / "config.json"))["command"]
-    finally:
-        numba.set_num_threads(before)

@@ -3,7 +3,9 @@
     python benchmarks/training_concurrency.py [--minutes 2] [--repeats 2] [--algo ppo]
         [--env-kwargs JSON]
 
-Each repeat runs one training alone, then two at once, each for --minutes of wall time with
+Each repeat runs one training alone, then two at once, then two at once with
+NUMBA_NUM_THREADS=1 in each one's environment (a one-thread pool for the simulation's parallel
+kernel), each for --minutes of wall time with
 OMP_NUM_THREADS=1 (as the protocol's runs were started), on Randomized-v1 with the given env
 kwargs (default: the vc_ppo runs' bench plant, preset, deadband and preview, centred on the
 paper's gains) and the default evaluation and checkpoint intervals, so the figure is what a
@@ -26,11 +28,13 @@ import numpy as np
 DEFAULT_KWARGS = {"plant": "bench", "preset_gains": True, "target_deadband": 0.3, "program_preview": True}
 
 
-def start(out: str, minutes: float, algo: str, seed: int, env_kwargs: dict) -> subprocess.Popen:
+def start(out: str, minutes: float, algo: str, seed: int, env_kwargs: dict, numba_threads=None) -> subprocess.Popen:
     cmd = ["contour-gym", "train", "--algo", algo, "--seed", str(seed), "--n-envs", "8", "--timesteps", "100000000",
            "--max-minutes", str(minutes), "--out", out, "--no-progress", "--env-kwargs", json.dumps(env_kwargs)]
-    return subprocess.Popen(cmd, env=dict(os.environ, OMP_NUM_THREADS="1"), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    if numba_threads is not None:  # read once, when numba is imported: it must be in the environment
+        env["NUMBA_NUM_THREADS"] = str(numba_threads)
+    return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def rate(out: str) -> float:
@@ -40,9 +44,9 @@ def rate(out: str) -> float:
     return status["num_timesteps"] / status["train_minutes"]
 
 
-def run_together(root: str, tag: str, count: int, args, env_kwargs) -> list:
+def run_together(root: str, tag: str, count: int, args, env_kwargs, numba_threads=None) -> list:
     outs = [os.path.join(root, f"{tag}_{i}") for i in range(count)]
-    procs = [start(o, args.minutes, args.algo, i, env_kwargs) for i, o in enumerate(outs)]
+    procs = [start(o, args.minutes, args.algo, i, env_kwargs, numba_threads) for i, o in enumerate(outs)]
     for p in procs:
         if p.wait() != 0:
             raise SystemExit(f"a training run failed (exit {p.returncode}); rerun one by hand to see why")
@@ -60,20 +64,23 @@ def main(argv=None) -> int:
         p.error(f"--minutes {args.minutes} must be in [0.2, 60] and --repeats {args.repeats} >= 1")
     env_kwargs = json.loads(args.env_kwargs)
     root = tempfile.mkdtemp(prefix="training_concurrency_")
-    alone, pairs = [], []
+    alone, pairs, pairs1 = [], [], []
     try:
         for r in range(args.repeats):
             t0 = time.perf_counter()
             alone += run_together(root, f"alone{r}", 1, args, env_kwargs)
             pairs.append(run_together(root, f"pair{r}", 2, args, env_kwargs))
-            print(f"repeat {r}: alone {alone[-1]:,.0f} steps/min; pair {pairs[-1][0]:,.0f} + {pairs[-1][1]:,.0f} "
-                  f"steps/min ({time.perf_counter() - t0:.0f} s)", flush=True)
+            pairs1.append(run_together(root, f"pair1t{r}", 2, args, env_kwargs, numba_threads=1))
+            print(f"repeat {r}: alone {alone[-1]:,.0f} steps/min; pair {pairs[-1][0]:,.0f} + {pairs[-1][1]:,.0f}; "
+                  f"pair with NUMBA_NUM_THREADS=1 {pairs1[-1][0]:,.0f} + {pairs1[-1][1]:,.0f} steps/min "
+                  f"({time.perf_counter() - t0:.0f} s)", flush=True)
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    summed = [sum(pr) for pr in pairs]
-    print(f"median over {args.repeats} repeats: alone {np.median(alone):,.0f} steps/min; each of a pair "
-          f"{np.median([x for pr in pairs for x in pr]):,.0f}; the pair together {np.median(summed):,.0f}; "
-          f"ratio pair/alone {np.median(summed) / np.median(alone):.2f}")
+    print(f"median over {args.repeats} repeats: alone {np.median(alone):,.0f} steps/min")
+    for label, runs in (("pair", pairs), ("pair, NUMBA_NUM_THREADS=1", pairs1)):
+        summed = [sum(pr) for pr in runs]
+        print(f"  {label}: each {np.median([x for pr in runs for x in pr]):,.0f}; together {np.median(summed):,.0f}; "
+              f"ratio together/alone {np.median(summed) / np.median(alone):.2f}")
     return 0
 
 

@@ -427,7 +427,8 @@ def test_a_gain_line_agent_trains_and_evaluates_on_its_one_entry_action(tmp_path
     from baselines.evaluation import run_suite
     from baselines.policies import make_policy
 
-    hp = load_hyperparams("ppo", os.path.join(os.path.dirname(__file__), "..", "agents", "hyperparams", "ppo_line.toml"))
+    toml = os.path.join(os.path.dirname(__file__), "..", "agents", "hyperparams", "ppo_line.toml")
+    hp = load_hyperparams("ppo", toml)
     std = math.exp(hp["policy_kwargs"]["log_std_init"])
     assert math.erfc(1.0 / (std * math.sqrt(2))) < 0.01
     soft = {"gamma": 19.0, "a": 28.5, "b": 7.9, "kappa": 0.81, "mu": 0.0148}
@@ -435,8 +436,7 @@ def test_a_gain_line_agent_trains_and_evaluates_on_its_one_entry_action(tmp_path
     kwargs = {"revolutions": 0.2, "controller": soft, "preset_gains": True, "target_deadband": 1.0,
               "gain_line": [soft, stiff]}
     out = str(tmp_path / "run")
-    train("ppo", **_tiny(out, env_kwargs=kwargs, config=os.path.join(os.path.dirname(__file__), "..", "agents",
-                                                                      "hyperparams", "ppo_line.toml")))
+    train("ppo", **_tiny(out, env_kwargs=kwargs, config=toml))
     agent = make_policy(f"agent:{out}")
     assert agent.task_kwargs["gain_line"] == [soft, stiff]
     action, _ = agent.policy.predict(np.zeros((1, agent.policy.model.observation_space.shape[0]), np.float32))

@@ -180,9 +180,10 @@ class ContouringTask:
         preset = (self.steps == 0) if self.preset_gains else self._no_preset
         moving = self._all_active if active is None else active
         deadband = self.target_deadband
+        not_finite = ValueError(f"action = {np.asarray(actions)!r} must be finite; the allowed range is [-1, 1]")
         if self.gain_line is not None:
-            if not np.isfinite(a).all():
-                raise ValueError(f"action = {np.asarray(actions)!r} must be finite; the allowed range is [-1, 1]")
+            if not np.isfinite(a).all():  # before x moves: a bad action changes nothing
+                raise not_finite
             # the rate limit and deadband act on x; the kernel then moves every gain exactly there
             self.gain_line.move(self.line_x, a[:, 0], preset, moving, deadband)
             a, deadband = self.gain_line.actions(self.line_x[:, None]), 0.0
@@ -190,7 +191,7 @@ class ContouringTask:
                            gm.columns, gm.column_source, gm.base, gm.log_span, self._max_move,
                            self.action_mode == "increment", self.hold_band, deadband,
                            self._gain_change):
-            raise ValueError(f"action = {np.asarray(actions)!r} must be finite; the allowed range is [-1, 1]")
+            raise not_finite
         if active is not None and not active.all():
             status = batch.S[:, K.S_STATUS].copy()
             batch.S[~active, K.S_STATUS] = PARKED
@@ -233,8 +234,9 @@ class ContouringTask:
                              f"is not cut to its real part)")
         if raw.shape != (B, n) and not (B == 1 and raw.shape == (n,)):
             allowed = [(B, n)] + ([(n,)] if B == 1 else [])
+            entries = "the gain line coordinate" if self.gain_line is not None else "one per tuned gain"
             raise ValueError(f"action of shape {raw.shape} must have shape {' or '.join(map(str, allowed))}: "
-                             f"{n} entries ({'the gain line coordinate' if self.gain_line is not None else 'one per tuned gain'}) for each of {B} stage{'s' if B > 1 else ''}")
+                             f"{n} entries ({entries}) for each of {B} stage{'s' if B > 1 else ''}")
         return raw.astype(np.float64).reshape(B, n)
 
     def _read_program(self, index: int) -> None:

@@ -83,6 +83,13 @@ class ContouringEnv(gym.Env):
     drive schedules between two tuned operating points. `task.gain_map` still maps the five
     gains; `task.gain_line` maps the coordinate (`gains(x)`, `action(gains)`).
 
+    `gain_line_levels` (default 0, a continuous line; needs `gain_line`): K in [2, 101] turns
+    the line into K gain settings evenly spaced along it, as a drive's parameter sets: the
+    target snaps to the nearest (a tie goes to the stiffer), and the gains still glide there
+    at the rate limit. K = 2 is the choice "soft or stiff". Why: on cusped training draws the
+    line's interior can saturate more than either end (`benchmarks/line_levels.py`), and a
+    Gaussian policy that hedges between the ends lands there.
+
     ## Observation Space
 
     `Box(-10, 10, (17 + 2 preview + n (+ 3),), float32)` (26 with the defaults), every entry
@@ -205,6 +212,7 @@ class ContouringEnv(gym.Env):
     | target_deadband | 0 | target mode: a target within this (action units) of the gains holds them, in [0, 1] |
     | preset_gains | False | target mode: the episode's first action sets the gains at once (the drive configured at rest) |
     | gain_line | None | two gain settings (dicts of the tuned gains); the action is one coordinate between them (needs preset_gains) |
+    | gain_line_levels | 0 | with gain_line: 0 a continuous line, K in [2, 101] that many settings along it |
     | program_preview | False | 3 more observation entries: the run's peak feedrate, curvature and normal acceleration |
     | reward, tracking_weight, chatter_weight | see Rewards | |
     | preview | 2 | reference preview points in the observation |
@@ -223,7 +231,8 @@ class ContouringEnv(gym.Env):
     ## Version History
 
     * v1, Randomized-v2 and Toolpath-v0 (revised in place, behaviour unchanged by default):
-      `gain_line` added; without it the action is as before.
+      `gain_line` added; without it the action is as before. Then `gain_line_levels`
+      (default 0, the continuous line as it was).
     * Toolpath-v0: new, on v1's task (reward, action, observation). Randomized-v2: v1's
       draws plus the training programs (`toolpath_share` 0.2; v1's draws are unchanged).
     * v1 (revised in place, behaviour unchanged by default): `action_mode`, `hold_band`,

@@ -16,7 +16,14 @@ point a plausible setting and leaves the agent one thing to learn: how stiff, wh
 
 The rate limit and the deadband act on x, so the gains stay on the line in transit: x moves
 by at most the amount that moves the gain with the longest way by ``gain_rate_limit`` in
-ln(gain) per decision. Units: gamma (-), a and b (1/s), kappa (-), mu (mm/s).
+ln(gain) per decision.
+
+With ``levels`` K >= 2 the line is a set of K gain settings, as a drive's parameter sets are:
+the agent's target snaps to the nearest of K evenly spaced points of [-1, 1] (a tie goes to
+the stiffer), and the gains still move there along the line at the rate limit. K = 2 is a
+choice between the two settings. Why: on the bench the line's interior can saturate more
+than either end on a cusped program (on the training draws `benchmarks/line_levels.py`
+prints it), so a policy that hedges between the ends pays in saturation. Units: gamma (-), a and b (1/s), kappa (-), mu (mm/s).
 """
 from typing import Dict, Mapping, Sequence
 
@@ -26,12 +33,20 @@ from .gains import GainMap
 
 #: keeps the kernel's own per-gain rate limit from ever binding on a move along the line
 _RATE_MARGIN = 1.0 - 1e-9
+#: the most settings a quantised line may have (beyond that it is a continuous line in all but name)
+MAX_LEVELS = 101
 
 
 class GainLine:
     """Two gain settings (``ends``) of the tuned gains and the line between them."""
 
-    def __init__(self, ends: Sequence[Mapping[str, float]], gain_map: GainMap, max_move: float) -> None:
+    def __init__(self, ends: Sequence[Mapping[str, float]], gain_map: GainMap, max_move: float,
+                 levels: int = 0) -> None:
+        if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or not (
+                levels == 0 or 2 <= levels <= MAX_LEVELS):
+            raise ValueError(f"gain_line_levels = {levels!r} must be 0 (a continuous line) or a whole number "
+                             f"of settings in [2, {MAX_LEVELS}]")
+        self.levels = int(levels)
         if not isinstance(ends, (list, tuple)) or len(ends) != 2:
             raise ValueError(f"gain_line = {ends!r} must be a list of two gain settings (dicts of "
                              f"{', '.join(gain_map.tuned)}), the ends of the line")
@@ -82,11 +97,20 @@ class GainLine:
         x = ((a - self.mid) @ self.half) / float(self.half @ self.half)
         return np.clip(np.asarray(x)[..., None], -1.0, 1.0)
 
+    def snapped(self, target: np.ndarray) -> np.ndarray:
+        """Targets clipped to [-1, 1] and, with levels, snapped to the nearest setting (ties stiffer)."""
+        target = np.clip(target, -1.0, 1.0)
+        if self.levels:
+            span = self.levels - 1
+            target = np.floor((target + 1.0) / 2.0 * span + 0.5) / span * 2.0 - 1.0
+        return target
+
     def move(self, x: np.ndarray, target: np.ndarray, preset: np.ndarray, active: np.ndarray,
              deadband: float) -> None:
-        """Move coordinates x (B,) in place toward ``target`` (B,): a preset row takes it at once;
-        otherwise a move within ``deadband`` holds, and a move is at most max_move."""
-        target = np.clip(target, -1.0, 1.0)
+        """Move coordinates x (B,) in place toward ``target`` (B,), snapped to a setting when the
+        line has levels: a preset row takes it at once; otherwise a move within ``deadband``
+        holds, and a move is at most max_move."""
+        target = self.snapped(target)
         step = target - x
         step = np.where(np.abs(step) <= deadband, 0.0, np.clip(step, -self.max_move, self.max_move))
         new = np.where(preset, target, x + step)

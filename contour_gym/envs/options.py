@@ -125,6 +125,7 @@ def build_task(
     preset_gains: bool = False,
     program_preview: bool = False,
     gain_line: Optional[Sequence[Mapping]] = None,
+    gain_line_levels: int = 0,
     reward: Union[None, RewardConfig, Mapping] = None,
     tracking_weight: Optional[float] = None,
     chatter_weight: Optional[float] = None,
@@ -192,7 +193,7 @@ def build_task(
         reward=make_reward(reward, {"tracking_weight": tracking_weight, "chatter_weight": chatter_weight}),
         n_preview=preview, gain_span=gain_span, action_mode=action_mode, hold_band=hold_band,
         target_deadband=target_deadband, preset_gains=preset_gains, program_preview=program_preview,
-        gain_line=gain_line, log_every=log_every,
+        gain_line=gain_line, gain_line_levels=gain_line_levels, log_every=log_every,
     )
 
 

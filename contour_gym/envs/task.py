@@ -44,7 +44,8 @@ class ContouringTask:
                  decision_period: float = 0.01, reward: RewardConfig = RewardConfig(), n_preview: int = 2,
                  gain_span: float = DEFAULT_SPAN, action_mode: str = "target", hold_band: float = DEFAULT_HOLD_BAND,
                  target_deadband: float = 0.0, preset_gains: bool = False, program_preview: bool = False,
-                 gain_line: Optional[Sequence[Mapping[str, float]]] = None, log_every: int = 0) -> None:
+                 gain_line: Optional[Sequence[Mapping[str, float]]] = None, gain_line_levels: int = 0,
+                 log_every: int = 0) -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
         self.samples_per_step = int(round(decision_period / K.TAU_S))
         if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
@@ -90,7 +91,9 @@ class ContouringTask:
             if not preset_gains:
                 raise ValueError("gain_line needs preset_gains = True: the drive starts on the line, configured "
                                  "before the program runs (preset_gains = False starts at the controller's gains)")
-            self.gain_line = GainLine(gain_line, self.gain_map, self._max_move)
+            self.gain_line = GainLine(gain_line, self.gain_map, self._max_move, gain_line_levels)
+        elif gain_line_levels != 0:
+            raise ValueError(f"gain_line_levels = {gain_line_levels!r} needs a gain_line: the levels are settings on it")
         self.action_size = self.gain_map.size if self.gain_line is None else self.gain_line.size
         self.line_x = np.zeros(self.num_stages)  # each stage's place on the gain line (action units of x)
         self._gain_change = np.zeros(num_stages)

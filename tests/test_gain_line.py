@@ -137,3 +137,68 @@ def test_the_cusp_rule_of_line_family_rule_finds_exactly_the_cusped_cases():
         cusped = np.array([s.name.startswith("hypocycloid") for s in task.scenarios])
         assert cusped.sum() == 1
         np.testing.assert_array_equal(peak >= module.CUSP_LEVEL, cusped)
+
+
+def nearest_setting(a, levels):
+    """Brute force: the nearest of `levels` evenly spaced settings of [-1, 1] to clip(a), ties stiffer."""
+    settings_ = np.linspace(-1.0, 1.0, levels)
+    distance = np.abs(settings_ - np.clip(a, -1.0, 1.0))
+    return settings_[np.flatnonzero(distance <= distance.min() + 1e-12)[-1]]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=2, max_size=30),
+       st.sampled_from([2, 3, 5, 101]), st.sampled_from([0.0, 0.3, 1.0]))
+def test_with_levels_the_gains_head_for_the_nearest_setting_along_the_line(actions, levels, deadband):
+    task = line_task(gain_line_levels=levels, target_deadband=deadband)
+    task.reset_stage(0, 0)
+    for k, a in enumerate(actions):
+        x_before = float(task.line_x[0])
+        task.step(np.array([[a]]))
+        goal = nearest_setting(a, levels)
+        x = float(task.line_x[0])
+        assert place_on_line(task.gains_in_force(0)) == pytest.approx((x + 1) / 2, abs=1e-9)
+        if k == 0:  # the preset lands on a setting
+            assert x == pytest.approx(goal, abs=1e-12)
+        elif abs(goal - x_before) <= deadband:
+            assert x == x_before
+        else:  # toward the setting, never past it
+            assert (x - x_before) * (goal - x_before) > 0 and abs(x - x_before) <= abs(goal - x_before) + 1e-12
+        if task.batch.S[0, K.S_STATUS] != K.STATUS_RUNNING or task.steps[0] >= task.episode_steps(0):
+            break
+
+
+def test_two_levels_are_the_two_ends_and_a_tie_goes_to_the_stiffer():
+    task = line_task(gain_line_levels=2)
+    np.testing.assert_array_equal(task.gain_line.snapped(np.array([-7.0, -0.2, 0.0, 1e-9, 0.4, 3.0])),
+                                  [-1.0, -1.0, 1.0, 1.0, 1.0, 1.0])
+    for a, end in ((-0.01, SOFT), (0.0, STIFF)):
+        task.reset_stage(0, 0)
+        task.step(np.array([[a]]))
+        gains = task.gains_in_force(0)
+        assert all(gains[g] == pytest.approx(end[g], rel=1e-9) for g in GAIN_NAMES)
+
+
+@pytest.mark.parametrize("levels, message", [
+    (1, r"gain_line_levels = 1 must be 0 \(a continuous line\) or a whole number of settings in \[2, 101\]"),
+    (102, r"gain_line_levels = 102 must be"), (2.0, r"gain_line_levels = 2.0 must be"),
+    (True, r"gain_line_levels = True must be"), (-3, r"gain_line_levels = -3 must be"),
+])
+def test_bad_levels_are_refused_naming_them(levels, message):
+    with pytest.raises(ValueError, match=message):
+        line_task(gain_line_levels=levels)
+
+
+def test_levels_without_a_line_are_refused():
+    with pytest.raises(ValueError, match="gain_line_levels = 2 needs a gain_line"):
+        build_task(gain_line_levels=2)
+
+
+def test_a_two_setting_env_passes_both_checkers():
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("contour_gym/Randomized-v1", controller=SOFT, preset_gains=True, target_deadband=1.0,
+                   program_preview=True, gain_line=[SOFT, STIFF], gain_line_levels=2)
+    check_env(env.unwrapped, skip_render_check=True)
+    sb3_check_env(env.unwrapped, warn=True)

@@ -86,9 +86,10 @@ class ContouringEnv(gym.Env):
     `gain_line_levels` (default 0, a continuous line; needs `gain_line`): K in [2, 101] turns
     the line into K gain settings evenly spaced along it, as a drive's parameter sets: the
     target snaps to the nearest (a tie goes to the stiffer), and the gains still glide there
-    at the rate limit. K = 2 is the choice "soft or stiff". Why: on cusped training draws the
-    line's interior can saturate more than either end (`benchmarks/line_levels.py`), and a
-    Gaussian policy that hedges between the ends lands there.
+    at the rate limit. K = 2 is the choice "soft or stiff". Why: a Gaussian policy unsure
+    between the ends hedges in the interior, and on a cusped program the interior can
+    saturate more than either end (9 of 49 cusped training draws at the midpoint,
+    `benchmarks/line_levels.py`).
 
     ## Observation Space
 

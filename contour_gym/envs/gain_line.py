@@ -21,9 +21,9 @@ ln(gain) per decision.
 With ``levels`` K >= 2 the line is a set of K gain settings, as a drive's parameter sets are:
 the agent's target snaps to the nearest of K evenly spaced points of [-1, 1] (a tie goes to
 the stiffer), and the gains still move there along the line at the rate limit. K = 2 is a
-choice between the two settings. Why: on the bench the line's interior can saturate more
-than either end on a cusped program (on the training draws `benchmarks/line_levels.py`
-prints it), so a policy that hedges between the ends pays in saturation. Units: gamma (-), a and b (1/s), kappa (-), mu (mm/s).
+choice between the two settings. Why: a Gaussian policy unsure between the ends hedges in
+the interior, and on a cusped program the interior can saturate more than either end (9 of
+49 cusped training draws at the midpoint, `benchmarks/line_levels.py`). Units: gamma (-), a and b (1/s), kappa (-), mu (mm/s).
 """
 from typing import Dict, Mapping, Sequence
 

@@ -1,0 +1,88 @@
+"""Where along the gain line do training draws cost least, and where do they saturate?
+
+    python benchmarks/line_levels.py [--draws 96] [--first-seed 50000]
+        [--soft benchmarks/results/centres/validation_centre.json] [--stiff contour_gym/shipped/tuned_gains.json]
+
+Training draws only (Randomized-v1 on the bench preset, the training distribution; no
+validation or test case): each draw runs to its end at five fixed places on the line,
+x = -1 (soft), -0.5, 0, 0.5, +1 (stiff), with `preset_gains`, `program_preview`, 0.1 s
+decisions and `target_deadband` 1, as the line agents train. Prints, for the cusped draws
+(`program_curvature_peak` at its cap: hypocycloids and astroids) and the smooth ones
+(circles), the mean cost per decision (the env's reward, negated), eps*_ave (um) and the
+saturation share at each place; how many cusped draws saturate more at the midpoint than at
+either end; and at which place each draw costs least.
+
+It is the reason for `gain_line_levels` (envs.gain_line): a policy that hedges between the
+ends can land where a cusped program saturates most.
+"""
+import argparse
+import collections
+import json
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from baselines.policies import load_tuned_gains  # noqa: E402
+from contour_gym.envs.options import build_task  # noqa: E402
+
+PLACES = (-1.0, -0.5, 0.0, 0.5, 1.0)
+CUSP_LEVEL = 0.999  # program_curvature_peak at its cap (benchmarks/line_family_rule.py)
+
+
+def run_draws(task, x: float, first_seed: int):
+    """Each draw's (cost per decision, eps*_ave um, saturation share) at the fixed place x."""
+    n = task.num_stages
+    for i in range(n):
+        task.reset_stage(i, first_seed + i)
+    cost = task.run_to_end(lambda obs: np.full((n, 1), x))
+    metrics = [task.run_metrics(i) for i in range(n)]
+    steps = np.array([task.episode_steps(i) for i in range(n)])
+    return np.stack([cost / steps, [1e3 * m["contour_error_ave"] for m in metrics],
+                     [m["saturation_fraction"] for m in metrics]])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--draws", type=int, default=96)
+    parser.add_argument("--first-seed", type=int, default=50_000)
+    parser.add_argument("--soft", default="benchmarks/results/centres/validation_centre.json")
+    parser.add_argument("--stiff", default="contour_gym/shipped/tuned_gains.json")
+    args = parser.parse_args(argv)
+    if not 2 <= args.draws <= 4096:
+        parser.error(f"--draws = {args.draws} must be in [2, 4096]")
+    if not 0 <= args.first_seed <= 2 ** 32:
+        parser.error(f"--first-seed = {args.first_seed} must be in [0, 2**32]")
+    ends = []
+    for option, path in (("--soft", args.soft), ("--stiff", args.stiff)):
+        try:
+            ends.append(load_tuned_gains(path))
+        except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
+            parser.error(f"{option} = {path!r} is not a readable gains file: {exc}")
+    task = build_task(num_stages=args.draws, suite="randomized", plant="bench", controller=ends[0],
+                      gain_line=ends, preset_gains=True, program_preview=True, decision_period=0.1,
+                      target_deadband=1.0)
+    results = np.stack([run_draws(task, x, args.first_seed) for x in PLACES])  # (place, quantity, draw)
+    cusped = task.obs[:, task.obs_names.index("program_curvature_peak")] >= CUSP_LEVEL
+    families = collections.Counter(s.name.split()[0] for s in task.scenarios)
+    print(f"{args.draws} training draws (seeds {args.first_seed}..{args.first_seed + args.draws - 1}, "
+          f"Randomized-v1, bench preset): {dict(families)}; soft {args.soft}, stiff {args.stiff}")
+    best = np.array(PLACES)[results[:, 0].argmin(axis=0)]
+    for label, mask in (("cusped", cusped), ("smooth", ~cusped)):
+        print(f"{label} draws: {mask.sum()}")
+        for k, x in enumerate(PLACES):
+            cost, eps, sat = (results[k, q, mask].mean() for q in range(3))
+            print(f"  x {x:+.1f}  cost per decision {cost:.4f}  eps*_ave {eps:.3f} um  saturation {100 * sat:.3f} %")
+        counts = collections.Counter(best[mask].tolist())
+        print("  cheapest place, draws: " + ", ".join(f"x {x:+.1f}: {counts.get(x, 0)}" for x in PLACES))
+    sat = results[:, 2, :]
+    mid, low, high = sat[PLACES.index(0.0)], sat[0], sat[-1]
+    worse = cusped & (mid > np.maximum(low, high))
+    print(f"cusped draws saturating more at the midpoint than at either end: {worse.sum()} of {cusped.sum()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -2,7 +2,8 @@
 
 A run folder holds:
     config.json           the whole configuration, hyperparameters, package versions, the command
-                          line as typed, the date, the host and the git commit (written once)
+                          line as typed, the date, the host, the git commit and the numba
+                          threads of the simulation kernel (written once)
     status.json           the steps done, where a resume started, the best evaluation reward
     checkpoints/          model (and replay buffer, VecNormalize statistics) every checkpoint_freq steps
     best_model.zip        the best model on the validation suite (EvalCallback; the test suite stays unseen)
@@ -49,6 +50,13 @@ def load_hyperparams(algo: str, path: Optional[str] = None) -> Dict[str, Any]:
     if hp.pop("algo", algo) != algo:
         raise ValueError(f"config file {path!r} is for another algorithm than {algo!r}")
     return hp
+
+
+def _kernel_threads() -> int:
+    """The numba threads the simulation's parallel kernel may use in this process."""
+    import numba
+
+    return int(numba.config.NUMBA_NUM_THREADS)
 
 
 def versions() -> Dict[str, str]:
@@ -318,7 +326,8 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timestep
             "command": command_line or (f"contour-gym train --algo {algo} --env {env_id} --timesteps {timesteps} "
                                         f"--seed {seed} --n-envs {n_envs} --out {out}"),
             "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "host": socket.gethostname(), "git_commit": _git_commit()})
+            "host": socket.gethostname(), "git_commit": _git_commit(),
+            "kernel_threads": _kernel_threads()})
         os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
         tmp = os.path.join(out, "config.json.tmp")
         with open(tmp, "w") as fh:

@@ -155,9 +155,40 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+#: the most numba threads `train --kernel-threads` takes (a pool beyond the cores only contends)
+MAX_KERNEL_THREADS = 256
+
+
+def _train_in_child_with_kernel_threads(args: argparse.Namespace) -> Optional[int]:
+    """With --kernel-threads N, the training runs in a child process started with
+    NUMBA_NUM_THREADS=N, and this returns its exit code; None when this process already has it.
+
+    numba reads the variable once, when it is imported, and this process imported it with the
+    package, before the arguments were parsed (`numba.set_num_threads` at run time did not
+    help two runs side by side: benchmarks/training_concurrency.py)."""
+    n = args.kernel_threads
+    if n is None:
+        return None
+    if not 1 <= n <= MAX_KERNEL_THREADS:
+        raise ValueError(f"--kernel-threads = {n} must be in [1, {MAX_KERNEL_THREADS}]")
+    if os.environ.get("NUMBA_NUM_THREADS") == str(n):
+        return None
+    import subprocess
+
+    env = dict(os.environ, NUMBA_NUM_THREADS=str(n))
+    child = subprocess.Popen([sys.executable, "-m", "contour_gym", *args.argv], env=env)
+    try:
+        return child.wait()
+    except KeyboardInterrupt:  # the child got it too (same process group): let it save and stop
+        return child.wait()
+
+
 def _cmd_train(args: argparse.Namespace) -> int:
     from agents.train import train
 
+    code = _train_in_child_with_kernel_threads(args)
+    if code is not None:
+        return code
     env_kwargs = json.loads(args.env_kwargs) if args.env_kwargs else None
     summary = train(args.algo, env_id=args.env, timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs,
                     env_kwargs=env_kwargs,
@@ -238,6 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-minutes", type=float, default=None, help="stop training after this wall time")
     p.add_argument("--env-kwargs", default=None,
                    help='JSON keyword arguments of the env, e.g. \'{"controller": {"gamma": 5.2, "a": 80}}\'')
+    p.add_argument("--kernel-threads", type=int, default=None,
+                   help="numba threads of the simulation's parallel kernel (NUMBA_NUM_THREADS; default one per "
+                        "core). 1 for each of two runs side by side on two cores")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_train)
 
@@ -282,6 +316,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     args.command_line = "contour-gym " + shlex.join(argv)  # as typed, for the run's record
+    args.argv = argv
     try:
         return args.func(args)
     except ValueError as exc:

@@ -443,3 +443,30 @@ def test_a_gain_line_agent_trains_and_evaluates_on_its_one_entry_action(tmp_path
     assert action.shape == (1, 1)
     rows, _ = run_suite(agent, "validation", "bench", [0])
     assert len(rows) == 8 and all(np.isfinite(r["metrics"]["contour_error_ave_um"]) for r in rows)
+
+
+def test_kernel_threads_runs_the_training_with_that_many_numba_threads(tmp_path, capsys, monkeypatch):
+    """`train --kernel-threads 1` trains in a child started with NUMBA_NUM_THREADS=1; the run's
+    config.json records the threads numba had there (read from numba, not from the option)."""
+    import numba
+
+    from contour_gym.cli import main
+
+    monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
+    common = ["train", "--algo", "ppo", "--timesteps", "64", "--n-envs", "2", "--checkpoint-freq", "64",
+              "--eval-freq", "100000", "--no-progress", "--env-kwargs", '{"revolutions": 0.2}']
+    own = numba.config.NUMBA_NUM_THREADS  # this process's pool, fixed when numba was imported
+    other = 1 if own != 1 else 2  # a count this process does not have, so only the child can report it
+    out = tmp_path / "other"
+    assert main(common + ["--out", str(out), "--kernel-threads", str(other)]) == 0
+    config = json.load(open(out / "config.json"))
+    assert config["kernel_threads"] == other
+    assert f"--kernel-threads {other}" in config["command"]
+    plain = tmp_path / "plain"  # without the option the run stays in this process
+    assert main(common + ["--out", str(plain)]) == 0
+    assert json.load(open(plain / "config.json"))["kernel_threads"] == own
+    capsys.readouterr()
+    bad = tmp_path / "bad"
+    assert main(common + ["--out", str(bad), "--kernel-threads", "0"]) == 2
+    assert "--kernel-threads = 0 must be in [1, 256]" in capsys.readouterr().err
+    assert not bad.exists()

@@ -445,6 +445,36 @@ def test_a_gain_line_agent_trains_and_evaluates_on_its_one_entry_action(tmp_path
     assert len(rows) == 8 and all(np.isfinite(r["metrics"]["contour_error_ave_um"]) for r in rows)
 
 
+def test_a_preset_agent_chooses_one_setting_per_run(tmp_path):
+    """ppo_preset.toml on the two-setting line with one decision per run: nothing follows the
+    decision to bootstrap from (gamma 0), each episode is one step, and on every validation
+    case the agent runs exactly one of the two settings, set at rest (no gain change)."""
+    from agents.train import load_hyperparams, train
+    from baselines.evaluation import run_suite
+    from baselines.policies import make_policy
+    from contour_gym.envs.options import build_task
+
+    toml = os.path.join(os.path.dirname(__file__), "..", "agents", "hyperparams", "ppo_preset.toml")
+    assert load_hyperparams("ppo", toml)["gamma"] == 0.0
+    soft = {"gamma": 19.0, "a": 28.5, "b": 7.9, "kappa": 0.81, "mu": 0.0148}
+    stiff = {"gamma": 4.4, "a": 90.7, "b": 35.1, "kappa": 0.52, "mu": 0.0183}
+    kwargs = {"revolutions": 0.2, "controller": soft, "preset_gains": True, "target_deadband": 1.0,
+              "program_preview": True, "decision_period": 10.0, "gain_line": [soft, stiff], "gain_line_levels": 2}
+    task = build_task(num_stages=4, suite="randomized", **kwargs)
+    for i in range(4):
+        task.reset_stage(i, i)
+        assert task.episode_steps(i) == 1
+    out = str(tmp_path / "run")
+    train("ppo", **_tiny(out, timesteps=32, checkpoint_freq=16, eval_freq=16, env_kwargs=kwargs, config=toml))
+    rows, traces = run_suite(make_policy(f"agent:{out}"), "validation", "bench", [0], record=True)
+    assert len(rows) == 8
+    settings = [np.array([setting[g] for g in traces[0]["gain_names"]]) for setting in (soft, stiff)]
+    for row, trace in zip(rows, traces):
+        assert np.isfinite(row["metrics"]["contour_error_ave_um"]) and row["metrics"]["gain_rate"] == 0.0
+        assert len(trace["gains"]) == 1
+        assert any(np.allclose(trace["gains"][0], setting, rtol=1e-9, atol=0) for setting in settings)
+
+
 def test_kernel_threads_runs_the_training_with_that_many_numba_threads(tmp_path, capsys, monkeypatch):
     """`train --kernel-threads 1` trains in a child started with NUMBA_NUM_THREADS=1; the run's
     config.json records the threads numba had there (read from numba, not from the option)."""

@@ -23,7 +23,9 @@ the agent's target snaps to the nearest of K evenly spaced points of [-1, 1] (a 
 the stiffer), and the gains still move there along the line at the rate limit. K = 2 is a
 choice between the two settings. Why: a Gaussian policy unsure between the ends hedges in
 the interior, and on a cusped program the interior can saturate more than either end (9 of
-49 cusped training draws at the midpoint, `benchmarks/line_levels.py`). Units: gamma (-), a and b (1/s), kappa (-), mu (mm/s).
+49 cusped training draws at the midpoint, `benchmarks/line_levels.py`).
+
+Units: gamma (-), a and b (1/s), kappa (-), mu (mm/s).
 """
 from typing import Dict, Mapping, Sequence
 

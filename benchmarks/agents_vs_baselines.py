@@ -27,14 +27,17 @@ table tells what the learning added from what the choice of centre did.
 
 Writes DIR/comparison.json, DIR/comparison.md and DIR/performance_profile.png; with
 --results, each run's summary (config, status, evaluation history; not the model) under
-RESULTS/runs/NAME/ and the table under RESULTS/comparison_SUITE.{json,md}, so the table can
-be rebuilt without the models.
+RESULTS/runs/NAME/ and the table and plot under RESULTS/comparison_SUITE.{json,md} and
+RESULTS/performance_profile_SUITE.png, so the table can be rebuilt without the models. A
+folder that already holds that suite's table is refused unless --force (as is an --out
+holding a comparison); every file is written whole.
 """
 import argparse
 import glob
 import json
 import os
 import re
+import shutil
 import sys
 from collections import defaultdict
 
@@ -186,6 +189,14 @@ def parse_fixed(parser, specs, taken):
     return out
 
 
+def write_whole(path: str, content: str) -> None:
+    """Write a file whole: a temporary beside it, then renamed over it."""
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        fh.write(content)
+    os.replace(tmp, path)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", required=True)
@@ -203,6 +214,8 @@ def main(argv=None) -> int:
         p.error(f"--seeds {args.seeds} must be >= 1 and --reps {args.reps} >= 100")
     if os.path.isfile(os.path.join(args.out, "comparison.json")) and not args.force:
         p.error(f"--out {args.out!r} already holds a comparison; give another folder or --force")
+    if args.results and os.path.isfile(os.path.join(args.results, f"comparison_{args.suite}.json")) and not args.force:
+        p.error(f"--results {args.results!r} already holds a {args.suite} comparison; give another folder or --force")
     if not os.path.isfile(args.tuned):
         p.error(f"--tuned {args.tuned!r} is not a file")
     groups = find_runs(args.runs)
@@ -224,21 +237,18 @@ def main(argv=None) -> int:
               "runs": {g: [os.path.basename(d) for d in runs] for g, runs in groups.items()},
               "tuned": {k: tuned_info[k] for k in ("gains", "trials") if k in tuned_info}}
     for name, content in (("comparison.json", json.dumps(result, indent=1)), ("comparison.md", text + "\n")):
-        tmp = os.path.join(args.out, name + ".tmp")
-        with open(tmp, "w") as fh:
-            fh.write(content)
-        os.replace(tmp, os.path.join(args.out, name))
+        write_whole(os.path.join(args.out, name), content)
     if args.results:
         for runs in groups.values():
             for d in runs:
                 dest = os.path.join(args.results, "runs", os.path.basename(d))
                 os.makedirs(dest, exist_ok=True)
-                with open(os.path.join(dest, "summary.json"), "w") as fh:
-                    json.dump(run_summary(d), fh, indent=1)
-        with open(os.path.join(args.results, f"comparison_{args.suite}.json"), "w") as fh:
-            json.dump({k: v for k, v in result.items() if k != "rows"}, fh, indent=1)
-        with open(os.path.join(args.results, f"comparison_{args.suite}.md"), "w") as fh:
-            fh.write(text + "\n")
+                write_whole(os.path.join(dest, "summary.json"), json.dumps(run_summary(d), indent=1))
+        write_whole(os.path.join(args.results, f"comparison_{args.suite}.json"),
+                    json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=1))
+        write_whole(os.path.join(args.results, f"comparison_{args.suite}.md"), text + "\n")
+        shutil.copyfile(os.path.join(args.out, "performance_profile.png"),
+                        os.path.join(args.results, f"performance_profile_{args.suite}.png"))
     print(text)
     return 0
 

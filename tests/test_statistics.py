@@ -134,3 +134,19 @@ def test_comparison_table_takes_other_fixed_gains_as_rows_and_checks_their_files
     for bad in (f"tuned={gains}", "centre", f"Centre={gains}", f"centre={tmp_path / 'missing.json'}"):
         with pytest.raises(SystemExit):
             cmp.parse_fixed(parser, [bad], {"tuned"})
+
+
+def test_comparison_refuses_a_results_folder_that_holds_the_suites_table(tmp_path, capsys):
+    import pytest
+
+    cmp = _comparison_module()
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "comparison_test.json").write_text("kept")
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exc:
+        cmp.main(["--runs", str(tmp_path), "--tuned", str(tmp_path / "none.json"), "--out", str(out),
+                  "--suite", "test", "--results", str(results)])
+    assert exc.value.code == 2
+    assert "already holds a test comparison" in capsys.readouterr().err
+    assert (results / "comparison_test.json").read_text() == "kept" and not out.exists()

@@ -62,6 +62,19 @@ def plot_error(path_png: str, picks: Dict, styles: Dict[str, Dict], title: str) 
     plt.close(fig)
 
 
+def gain_steps(gains: np.ndarray, decision_period: float, log=None):
+    """(time s, values) of one gain's staircase: each decision's gain is in force from the start
+    of its period to the next one, and the last to the run's end where the log shows it ended
+    sooner (a 10 s decision on a 2.5 s run is drawn to 2.5 s)."""
+    time = np.arange(len(gains) + 1) * decision_period
+    if not len(gains):
+        return time[:0], gains
+    logged = np.asarray(log)[:, K.LOG_T] if log is not None else np.array([])
+    if np.isfinite(logged).any():
+        time[-1] = min(time[-1], max(float(np.nanmax(logged)), time[-2]))
+    return time, np.append(gains, gains[-1])
+
+
 def plot_gains(path_png: str, picks: Dict, styles: Dict[str, Dict], title: str) -> None:
     """The gains in force against time, one log-scaled panel per gain, with the allowed range
     (the env's action box) shaded and the paper's value as a reference line."""
@@ -82,9 +95,7 @@ def plot_gains(path_png: str, picks: Dict, styles: Dict[str, Dict], title: str) 
                 continue
             j = list(t["gain_names"]).index(name)
             g = np.asarray(t["gains"])[:, j]
-            # a gain is in force from the start of its decision period to the next one
-            time = np.arange(len(g) + 1) * t["decision_period"]
-            values = np.append(g, g[-1]) if len(g) else g
+            time, values = gain_steps(g, t["decision_period"], t.get("log"))
             st = styles[p]
             k = list(picks).index(p)
             every = max(len(time) // 6, 1)

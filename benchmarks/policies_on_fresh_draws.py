@@ -1,0 +1,74 @@
+"""Policies on fresh draws of the training distribution, seeds no other script uses.
+
+    python benchmarks/policies_on_fresh_draws.py [--policy pretrained tuned ...] [--draws 96]
+        [--first-seed 90000]
+
+A third check beside the validation and test suites: Randomized-v1 on the bench preset,
+--draws draws from --first-seed on (training used the env's own seeds, the line benchmarks
+50,000 on; nothing was chosen on these), each policy run to the end on the same draws with
+its own task (an agent's decision period, gain line and preview, as `evaluate` builds it).
+Prints per policy and per family (cusped: hypocycloids and astroids; smooth: circles) the
+mean eps*_ave (um), saturation share, chatter (V) and cost per decision, and the share of
+draws on which the policy's eps*_ave is below the first policy's.
+"""
+import argparse
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from baselines.policies import make_policy  # noqa: E402
+from contour_gym.envs.options import build_task  # noqa: E402
+
+
+def run_policy(spec: str, draws: int, first_seed: int):
+    """(eps*_ave um, saturation share, chatter V, cost per decision, family) per draw."""
+    named = make_policy(spec)
+    task = build_task(num_stages=draws, suite="randomized", plant="bench", controller=named.controller,
+                      tuned_gains=named.tuned_gains, **named.task_kwargs)
+    for i in range(draws):
+        task.reset_stage(i, first_seed + i)
+    family = [s.name.split()[0] for s in task.scenarios]
+    cost = task.run_to_end(lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0],
+                                                  dtype=np.float64).reshape(draws, -1))
+    metrics = [task.run_metrics(i) for i in range(draws)]
+    steps = np.array([task.episode_steps(i) for i in range(draws)])
+    return {"eps": np.array([1e3 * m["contour_error_ave"] for m in metrics]),
+            "sat": np.array([m["saturation_fraction"] for m in metrics]),
+            "chatter": np.array([m["chatter"] for m in metrics]), "cost": cost / steps, "family": family}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policy", nargs="+", default=["tuned", "pretrained"])
+    parser.add_argument("--draws", type=int, default=96)
+    parser.add_argument("--first-seed", type=int, default=90_000)
+    args = parser.parse_args(argv)
+    if not 2 <= args.draws <= 4096:
+        parser.error(f"--draws = {args.draws} must be in [2, 4096]")
+    if not 0 <= args.first_seed <= 2 ** 32:
+        parser.error(f"--first-seed = {args.first_seed} must be in [0, 2**32]")
+    try:
+        results = {spec: run_policy(spec, args.draws, args.first_seed) for spec in args.policy}
+    except ValueError as exc:
+        parser.error(str(exc))
+    first = results[args.policy[0]]
+    if any(r["family"] != first["family"] for r in results.values()):
+        raise SystemExit("the policies' tasks drew different scenarios from the same seeds")
+    cusped = np.array([f in ("hypocycloid", "astroid") for f in first["family"]])
+    print(f"{args.draws} fresh training-distribution draws (Randomized-v1, bench preset, seeds "
+          f"{args.first_seed}..{args.first_seed + args.draws - 1}): {cusped.sum()} cusped, {(~cusped).sum()} smooth")
+    for label, mask in (("all", np.ones_like(cusped)), ("cusped", cusped), ("smooth", ~cusped)):
+        print(f"{label} draws ({mask.sum()}):")
+        for spec, r in results.items():
+            below = (r["eps"][mask] < first["eps"][mask]).mean()
+            print(f"  {spec:28s} eps*_ave {r['eps'][mask].mean():.3f} um  saturation {100 * r['sat'][mask].mean():.4f} %  "
+                  f"chatter {r['chatter'][mask].mean():.4f} V  cost/decision {r['cost'][mask].mean():.4f}  "
+                  f"eps below {args.policy[0]}'s on {100 * below:.0f} % of draws")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -130,6 +130,11 @@ def plot_gains(path_png: str, picks: Dict, styles: Dict[str, Dict], title: str) 
     plt.close(fig)
 
 
+def period_label(seconds: float) -> str:
+    """A decision period for a title: ms below a second, s from one up (10 ms, 0.1 s is 100 ms, 10 s)."""
+    return f"{1e3 * seconds:g} ms" if seconds < 1.0 else f"{seconds:g} s"
+
+
 def plot_evaluation(out_dir: str, traces: Dict) -> None:
     """One set of figures per contour, for the first seed of each policy."""
     contours_seen = dict.fromkeys((c, s) for (_, c, s) in traces)
@@ -146,5 +151,5 @@ def plot_evaluation(out_dir: str, traces: Dict) -> None:
         plot_error(os.path.join(out_dir, f"error_{slug}.png"), picks, styles,
                    f"Contour error against time: {contour}, seed {seed}")
         plot_gains(os.path.join(out_dir, f"gains_{slug}.png"), picks, styles,
-                   f"Gains in force (one decision every {1e3 * next(iter(picks.values()))['decision_period']:g} ms): "
+                   f"Gains in force (one decision every {period_label(next(iter(picks.values()))['decision_period'])}): "
                    f"{contour}, seed {seed}")

@@ -18,3 +18,9 @@ def test_a_gain_staircase_ends_where_the_run_ends():
     np.testing.assert_allclose(values, [1.0, 2.0, 3.0, 3.0])
     time, _ = gain_steps(np.array([1.0, 2.0]), 10.0, log[:0])  # no log: whole periods
     np.testing.assert_allclose(time, [0.0, 10.0, 20.0])
+
+
+def test_a_decision_period_is_titled_in_ms_below_a_second_and_in_s_from_one_up():
+    from baselines.plots import period_label
+
+    assert [period_label(p) for p in (0.0001, 0.01, 0.1, 1.0, 10.0)] == ["0.1 ms", "10 ms", "100 ms", "1 s", "10 s"]

@@ -33,6 +33,7 @@ import numpy as np
 
 from contour_gym.envs.options import SCENARIO_KWARGS
 from contour_gym.envs.suites import validation_cases
+from contour_gym.output_folder import write_file_whole
 
 HYPERPARAMS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "hyperparams")
 ALGOS = ("ppo", "sac", "td3")
@@ -329,10 +330,7 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timestep
             "host": socket.gethostname(), "git_commit": _git_commit(),
             "kernel_threads": _kernel_threads()})
         os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
-        tmp = os.path.join(out, "config.json.tmp")
-        with open(tmp, "w") as fh:
-            json.dump(summary, fh, indent=1)
-        os.replace(tmp, os.path.join(out, "config.json"))
+        write_file_whole(os.path.join(out, "config.json"), json.dumps(summary, indent=1))
 
     # episode returns and lengths for TensorBoard (rollout/ep_rew_mean) and the evaluation
     env = VecMonitor(env)
@@ -367,10 +365,7 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timestep
               # wall time of learn() over this run and the runs it resumed (the training budget)
               "train_minutes": float((status or {}).get("train_minutes", 0.0)) + (time.perf_counter() - started) / 60.0,
               "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
-    tmp = os.path.join(out, "status.json.tmp")
-    with open(tmp, "w") as fh:
-        json.dump(status, fh, indent=1)
-    os.replace(tmp, os.path.join(out, "status.json"))
+    write_file_whole(os.path.join(out, "status.json"), json.dumps(status, indent=1))
     env.close()
     eval_env.close()
     return dict(summary, **status)

@@ -36,6 +36,25 @@ SUITE_LABELS = {"paper-cases": "paper", "test": "test", "heldout": "test", "vali
 PLANTS = ("ideal", "lab", "bench")
 
 
+def deterministic_actions(named: NamedPolicy, n: int):
+    """``act(obs)`` for ContouringTask.run_to_end: the policy's deterministic (n, entries) actions."""
+    return lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0], dtype=np.float64).reshape(n, -1)
+
+
+def run_seeded_draws(task, act, first_seed: int) -> Dict[str, np.ndarray]:
+    """Each stage i of ``task`` from seed first_seed + i run to its end under ``act``: per draw
+    eps*_ave (um), saturation share, chatter (V) and cost per decision (the reward, negated)."""
+    n = task.num_stages
+    for i in range(n):
+        task.reset_stage(i, first_seed + i)
+    cost = task.run_to_end(act)
+    metrics = [task.run_metrics(i) for i in range(n)]
+    return {"eps": np.array([1e3 * m["contour_error_ave"] for m in metrics]),
+            "sat": np.array([m["saturation_fraction"] for m in metrics]),
+            "chatter": np.array([m["chatter"] for m in metrics]),
+            "cost": cost / np.array([task.episode_steps(i) for i in range(n)])}
+
+
 
 
 def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[int], record: bool = False):
@@ -59,8 +78,7 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
                 gains_log[i].append(gains[i])
 
     # the env reward's cost (minus the return), summed over decisions
-    cost = task.run_to_end(lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0],
-                                                  dtype=np.float64).reshape(n, -1), each_step)
+    cost = task.run_to_end(deterministic_actions(named, n), each_step)
     rows, traces = [], []
     for i in range(n):
         rows.append({"policy": named.name, "suite": SUITE_LABELS[suite_part],

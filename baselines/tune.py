@@ -30,6 +30,7 @@ from contour_gym.envs.reward import RewardConfig
 from contour_gym.envs.suites import FixedDraw, RandomizedDraw
 from contour_gym.envs.task import ContouringTask
 from contour_gym.config import ControllerConfig, plant_preset
+from contour_gym.output_folder import write_file_whole
 from contour_gym.validation import check_choice
 
 from .tune_storage import JOURNAL, join_study, local_storage, open_database, read_study, worker_seed
@@ -152,10 +153,7 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
         "simulated_seconds_total": objective.trial_seconds * len(study.trials),
     }
     # written whole (a temporary file, then renamed): workers sharing --out never leave half a file
-    path = os.path.join(out_dir, "tuned_gains.json")
-    with open(f"{path}.{os.getpid()}.part", "w") as fh:
-        json.dump(result, fh, indent=1)
-    os.replace(f"{path}.{os.getpid()}.part", path)
+    write_file_whole(os.path.join(out_dir, "tuned_gains.json"), json.dumps(result, indent=1))
     return result
 
 

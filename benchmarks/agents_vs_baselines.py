@@ -47,6 +47,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from baselines.evaluation import AGGREGATE_KEYS, SUITE_PARTS, evaluate, policy_aggregates  # noqa: E402
 from baselines.statistics import error_profiles, interval_estimates, score_matrix  # noqa: E402
+from contour_gym.output_folder import write_file_whole  # noqa: E402
 
 FIXED = ("reference", "vg-ccc", "ismc")
 RUN_NAME = re.compile(r"^(?P<config>[a-z0-9_]+?)_s(?P<seed>\d+)$")
@@ -189,14 +190,6 @@ def parse_fixed(parser, specs, taken):
     return out
 
 
-def write_whole(path: str, content: str) -> None:
-    """Write a file whole: a temporary beside it, then renamed over it."""
-    tmp = path + ".tmp"
-    with open(tmp, "w") as fh:
-        fh.write(content)
-    os.replace(tmp, path)
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", required=True)
@@ -237,16 +230,16 @@ def main(argv=None) -> int:
               "runs": {g: [os.path.basename(d) for d in runs] for g, runs in groups.items()},
               "tuned": {k: tuned_info[k] for k in ("gains", "trials") if k in tuned_info}}
     for name, content in (("comparison.json", json.dumps(result, indent=1)), ("comparison.md", text + "\n")):
-        write_whole(os.path.join(args.out, name), content)
+        write_file_whole(os.path.join(args.out, name), content)
     if args.results:
         for runs in groups.values():
             for d in runs:
                 dest = os.path.join(args.results, "runs", os.path.basename(d))
                 os.makedirs(dest, exist_ok=True)
-                write_whole(os.path.join(dest, "summary.json"), json.dumps(run_summary(d), indent=1))
-        write_whole(os.path.join(args.results, f"comparison_{args.suite}.json"),
+                write_file_whole(os.path.join(dest, "summary.json"), json.dumps(run_summary(d), indent=1))
+        write_file_whole(os.path.join(args.results, f"comparison_{args.suite}.json"),
                     json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=1))
-        write_whole(os.path.join(args.results, f"comparison_{args.suite}.md"), text + "\n")
+        write_file_whole(os.path.join(args.results, f"comparison_{args.suite}.md"), text + "\n")
         shutil.copyfile(os.path.join(args.out, "performance_profile.png"),
                         os.path.join(args.results, f"performance_profile_{args.suite}.png"))
     print(text)

@@ -27,6 +27,7 @@ import time
 
 from contour_gym import paper_suite as ps
 from contour_gym.config import BENCH_EFFECTS, BENCH_FIXED, lab_plant
+from contour_gym.output_folder import write_file_whole
 
 FITTED = ("stiction_excess", "drive_bandwidth", "cee_delay_samples", "force_ripple", "friction_ripple")
 
@@ -77,10 +78,7 @@ def write_calibration(fields, path):
     new = re.sub(r"(# calibration begins\n).*?(# calibration ends)", lambda m: m.group(1) + "BENCH_CALIBRATION: Dict[str, Any] = {\n" + body + "}\n" + m.group(2), text, flags=re.S)
     if not re.search(r"# calibration begins\n.*?# calibration ends", text, flags=re.S):
         raise SystemExit(f"no calibration markers found in {path}")
-    tmp = path + ".tmp"
-    with open(tmp, "w") as fh:
-        fh.write(new)
-    os.replace(tmp, path)
+    write_file_whole(path, new)
 
 
 def main(argv=None):

@@ -18,19 +18,17 @@ stiff end's mean on that case, with the means of saturation and chatter.
 It bounds nothing: it shows what the line's two ends give a policy that learned one bit.
 """
 import argparse
-import json
 import os
 import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [os.path.dirname(HERE), HERE]
 
-from baselines.policies import load_tuned_gains  # noqa: E402
 from baselines.statistics import iqm  # noqa: E402
 from contour_gym.envs.options import EVALUATION_CASES, build_task  # noqa: E402
-
-CUSP_LEVEL = 0.999  # program_curvature_peak at its cap
+from line_ends import CUSP_LEVEL, add_end_arguments, load_ends  # noqa: E402,F401 (CUSP_LEVEL: the rule's flag)
 
 
 def run(task, policy, seed: int):
@@ -50,17 +48,11 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suite", default="test", choices=tuple(EVALUATION_CASES))
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--soft", default="benchmarks/results/centres/validation_centre.json")
-    parser.add_argument("--stiff", default="contour_gym/shipped/tuned_gains.json")
+    add_end_arguments(parser)
     args = parser.parse_args(argv)
     if not 1 <= args.seeds <= 100:
         parser.error(f"--seeds = {args.seeds} must be in [1, 100]")
-    ends = []
-    for option, path in (("--soft", args.soft), ("--stiff", args.stiff)):
-        try:
-            ends.append(load_tuned_gains(path))
-        except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
-            parser.error(f"{option} = {path!r} is not a readable gains file: {exc}")
+    ends = load_ends(parser, args)
     n = len(EVALUATION_CASES[args.suite]())
     task = build_task(num_stages=n, suite=args.suite, controller=ends[0], gain_line=ends, preset_gains=True,
                       program_preview=True)

@@ -17,50 +17,38 @@ ends can land where a cusped program saturates most.
 """
 import argparse
 import collections
-import json
 import os
 import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path[:0] = [os.path.dirname(HERE), HERE]
 
-from baselines.policies import load_tuned_gains  # noqa: E402
+from baselines.evaluation import run_seeded_draws  # noqa: E402
 from contour_gym.envs.options import build_task  # noqa: E402
+from line_ends import CUSP_LEVEL, add_end_arguments, load_ends  # noqa: E402
 
 PLACES = (-1.0, -0.5, 0.0, 0.5, 1.0)
-CUSP_LEVEL = 0.999  # program_curvature_peak at its cap (benchmarks/line_family_rule.py)
 
 
 def run_draws(task, x: float, first_seed: int):
     """Each draw's (cost per decision, eps*_ave um, saturation share) at the fixed place x."""
-    n = task.num_stages
-    for i in range(n):
-        task.reset_stage(i, first_seed + i)
-    cost = task.run_to_end(lambda obs: np.full((n, 1), x))
-    metrics = [task.run_metrics(i) for i in range(n)]
-    steps = np.array([task.episode_steps(i) for i in range(n)])
-    return np.stack([cost / steps, [1e3 * m["contour_error_ave"] for m in metrics],
-                     [m["saturation_fraction"] for m in metrics]])
+    r = run_seeded_draws(task, lambda obs: np.full((task.num_stages, 1), x), first_seed)
+    return np.stack([r["cost"], r["eps"], r["sat"]])
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--draws", type=int, default=96)
     parser.add_argument("--first-seed", type=int, default=50_000)
-    parser.add_argument("--soft", default="benchmarks/results/centres/validation_centre.json")
-    parser.add_argument("--stiff", default="contour_gym/shipped/tuned_gains.json")
+    add_end_arguments(parser)
     args = parser.parse_args(argv)
     if not 2 <= args.draws <= 4096:
         parser.error(f"--draws = {args.draws} must be in [2, 4096]")
     if not 0 <= args.first_seed <= 2 ** 32:
         parser.error(f"--first-seed = {args.first_seed} must be in [0, 2**32]")
-    ends = []
-    for option, path in (("--soft", args.soft), ("--stiff", args.stiff)):
-        try:
-            ends.append(load_tuned_gains(path))
-        except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
-            parser.error(f"{option} = {path!r} is not a readable gains file: {exc}")
+    ends = load_ends(parser, args)
     task = build_task(num_stages=args.draws, suite="randomized", plant="bench", controller=ends[0],
                       gain_line=ends, preset_gains=True, program_preview=True, decision_period=0.1,
                       target_deadband=1.0)

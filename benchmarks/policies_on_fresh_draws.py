@@ -19,6 +19,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from baselines.evaluation import deterministic_actions, run_seeded_draws  # noqa: E402
 from baselines.policies import make_policy  # noqa: E402
 from contour_gym.envs.options import build_task  # noqa: E402
 
@@ -28,16 +29,8 @@ def run_policy(spec: str, draws: int, first_seed: int):
     named = make_policy(spec)
     task = build_task(num_stages=draws, suite="randomized", plant="bench", controller=named.controller,
                       tuned_gains=named.tuned_gains, **named.task_kwargs)
-    for i in range(draws):
-        task.reset_stage(i, first_seed + i)
-    family = [s.name.split()[0] for s in task.scenarios]
-    cost = task.run_to_end(lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0],
-                                                  dtype=np.float64).reshape(draws, -1))
-    metrics = [task.run_metrics(i) for i in range(draws)]
-    steps = np.array([task.episode_steps(i) for i in range(draws)])
-    return {"eps": np.array([1e3 * m["contour_error_ave"] for m in metrics]),
-            "sat": np.array([m["saturation_fraction"] for m in metrics]),
-            "chatter": np.array([m["chatter"] for m in metrics]), "cost": cost / steps, "family": family}
+    result = run_seeded_draws(task, deterministic_actions(named, draws), first_seed)
+    return dict(result, family=[s.name.split()[0] for s in task.scenarios])
 
 
 def main(argv=None) -> int:

@@ -161,7 +161,8 @@ MAX_KERNEL_THREADS = 256
 
 def _train_in_child_with_kernel_threads(args: argparse.Namespace) -> Optional[int]:
     """With --kernel-threads N, the training runs in a child process started with
-    NUMBA_NUM_THREADS=N, and this returns its exit code; None when this process already has it.
+    NUMBA_NUM_THREADS=N, and this returns its exit code; None when this process's numba already
+    has N threads (no child needed).
 
     numba reads the variable once, when it is imported, and this process imported it with the
     package, before the arguments were parsed (`numba.set_num_threads` at run time did not
@@ -171,9 +172,12 @@ def _train_in_child_with_kernel_threads(args: argparse.Namespace) -> Optional[in
         return None
     if not 1 <= n <= MAX_KERNEL_THREADS:
         raise ValueError(f"--kernel-threads = {n} must be in [1, {MAX_KERNEL_THREADS}]")
-    if os.environ.get("NUMBA_NUM_THREADS") == str(n):
-        return None
     import subprocess
+
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS == n:
+        return None
 
     env = dict(os.environ, NUMBA_NUM_THREADS=str(n))
     child = subprocess.Popen([sys.executable, "-m", "contour_gym", *args.argv], env=env)

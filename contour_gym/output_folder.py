@@ -51,3 +51,17 @@ def write_whole(out: str, files: Dict[str, Callable[[str], None]]) -> None:
     with whole_folder(out) as tmp:
         for name, writer in files.items():
             writer(os.path.join(tmp, name))
+
+
+def write_file_whole(path: str, text: str) -> None:
+    """Write one text file whole: into a temporary beside it (named by this process, so workers
+    sharing a folder never write the same one), then renamed over ``path``."""
+    tmp = f"{path}.{os.getpid()}.part"
+    try:
+        with open(tmp, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise

@@ -37,6 +37,11 @@ def observation_names(tuned: Sequence[str], n_preview: int, with_program: bool =
     return names + (list(PROGRAM_FEATURE_NAMES) if with_program else [])
 
 
+def _not_finite(actions) -> ValueError:
+    """The error for an action with a NaN or an infinity (built only when one is raised)."""
+    return ValueError(f"action = {np.asarray(actions)!r} must be finite; the allowed range is [-1, 1]")
+
+
 class ContouringTask:
     """B stages with their own scenario, gains and random streams."""
 
@@ -183,10 +188,9 @@ class ContouringTask:
         preset = (self.steps == 0) if self.preset_gains else self._no_preset
         moving = self._all_active if active is None else active
         deadband = self.target_deadband
-        not_finite = ValueError(f"action = {np.asarray(actions)!r} must be finite; the allowed range is [-1, 1]")
         if self.gain_line is not None:
             if not np.isfinite(a).all():  # before x moves: a bad action changes nothing
-                raise not_finite
+                raise _not_finite(actions)
             # the rate limit and deadband act on x; the kernel then moves every gain exactly there
             self.gain_line.move(self.line_x, a[:, 0], preset, moving, deadband)
             a, deadband = self.gain_line.actions(self.line_x[:, None]), 0.0
@@ -194,7 +198,7 @@ class ContouringTask:
                            gm.columns, gm.column_source, gm.base, gm.log_span, self._max_move,
                            self.action_mode == "increment", self.hold_band, deadband,
                            self._gain_change):
-            raise not_finite
+            raise _not_finite(actions)
         if active is not None and not active.all():
             status = batch.S[:, K.S_STATUS].copy()
             batch.S[~active, K.S_STATUS] = PARKED

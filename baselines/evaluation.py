@@ -3,7 +3,7 @@
 Each (contour, seed) is one stage of a ContouringTask (the environments' own task layer),
 so the numbers are those of the env and of the core for the same run (a test checks it).
 Metrics are reported in micrometres and volts, named as in reproduce.json. Each row also
-carries the case's feasibility on the plant (contour_gym.feasibility): ``peak_feedforward_v``,
+carries the case's feasibility on the plant (contour_gym.sim.feasibility): ``peak_feedforward_v``,
 the worst-case drive voltage per axis the true plant needs to follow the reference, and
 ``feasible``, whether it stays within 90 % of u_max; ``evaluate`` warns of each infeasible case.
 The default plant is the calibrated bench preset.
@@ -19,9 +19,9 @@ import numpy as np
 from contour_gym.envs.options import build_task
 from contour_gym.envs.options import EVALUATION_CASES
 from contour_gym.envs.suites import paper_cases
-from contour_gym.metrics import report_metrics
+from contour_gym.sim.metrics import report_metrics
 from contour_gym.progress import Progress
-from contour_gym.simulate import metric_contour
+from contour_gym.sim.batch import metric_contour
 from contour_gym.validation import check_choice
 
 from .policies import NamedPolicy, make_policy

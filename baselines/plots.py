@@ -11,7 +11,8 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from contour_gym.envs.gains import GAIN_NAMES, PAPER_GAINS, GainMap
 from contour_gym.kernels import layout as K
-from contour_gym.plots import DPI, plot_paths
+from contour_gym.viz.paths import plot_paths
+from contour_gym.viz.style import DPI
 
 #: y label (with units) per gain, as in contour_gym.envs.gains
 GAIN_LABELS = {"gamma": "gamma (-)", "a": "a (1/s)", "b": "b (1/s)", "kappa": "kappa (-)", "mu": "mu (mm/s)"}

@@ -18,7 +18,7 @@ import numpy as np
 
 from contour_gym.envs.gains import GAIN_NAMES
 from contour_gym.envs.options import SCENARIO_KWARGS
-from contour_gym.policies import ConstantPolicy
+from contour_gym.envs.policies import ConstantPolicy
 
 SHIPPED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "contour_gym", "shipped")
 POLICY_NAMES = ("reference", "ismc", "vg-ccc", "tuned", "tuned:PATH", "agent:PATH", "pretrained")

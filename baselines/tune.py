@@ -29,7 +29,7 @@ from contour_gym.envs.gains import DEFAULT_SPAN, GAIN_NAMES, PAPER_GAINS, GainMa
 from contour_gym.envs.reward import RewardConfig
 from contour_gym.envs.suites import FixedDraw, RandomizedDraw
 from contour_gym.envs.task import ContouringTask
-from contour_gym.config import ControllerConfig, plant_preset
+from contour_gym.sim.config import ControllerConfig, plant_preset
 from contour_gym.output_folder import write_file_whole
 from contour_gym.validation import check_choice
 

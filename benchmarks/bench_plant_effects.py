@@ -19,9 +19,9 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from contour_gym import contours  # noqa: E402
-from contour_gym.config import ControllerConfig, FeedConfig, plant_preset  # noqa: E402
+from contour_gym.sim.config import ControllerConfig, FeedConfig, plant_preset  # noqa: E402
 from contour_gym.kernels import layout as K  # noqa: E402
-from contour_gym.simulate import Batch, StageSpec  # noqa: E402
+from contour_gym.sim.batch import Batch, StageSpec  # noqa: E402
 
 PRESETS = ("ideal", "lab", "bench")
 SAMPLES = 100_000  # per timed repeat, after a warm-up past the feed ramp

@@ -25,8 +25,8 @@ import sys
 import time
 
 
-from contour_gym import paper_suite as ps
-from contour_gym.config import BENCH_EFFECTS, BENCH_FIXED, lab_plant
+from contour_gym.paper import experiments as ps
+from contour_gym.sim.config import BENCH_EFFECTS, BENCH_FIXED, lab_plant
 from contour_gym.output_folder import write_file_whole
 
 FITTED = ("stiction_excess", "drive_bandwidth", "cee_delay_samples", "force_ripple", "friction_ripple")

@@ -13,8 +13,8 @@ import statistics
 import time
 
 from contour_gym import contours
-from contour_gym.config import ControllerConfig, FeedConfig, bench_plant
-from contour_gym.simulate import Batch, StageSpec
+from contour_gym.sim.config import ControllerConfig, FeedConfig, bench_plant
+from contour_gym.sim.batch import Batch, StageSpec
 
 FAMILIES = {"circle r=10": ("circle", {"radius": 10.0}), "astroid a=25": ("astroid", {"a": 25.0}),
             "hypocycloid n=6 r=4": ("hypocycloid", {"r": 4.0, "n": 6}), "lemniscate a=30": ("lemniscate", {"a": 30.0}),

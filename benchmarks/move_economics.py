@@ -29,7 +29,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from baselines.policies import load_tuned_gains  # noqa: E402
 from contour_gym.envs.gains import GAIN_NAMES  # noqa: E402
 from contour_gym.envs.options import EVALUATION_CASES, build_task  # noqa: E402
-from contour_gym.metrics import report_metrics  # noqa: E402
+from contour_gym.sim.metrics import report_metrics  # noqa: E402
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results")
 

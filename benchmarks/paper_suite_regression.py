@@ -15,7 +15,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def snapshot(preset: str) -> dict:
-    from contour_gym import paper_suite as ps
+    from contour_gym.paper import experiments as ps
 
     out = {}
     rows, _ = ps.fig13(preset)

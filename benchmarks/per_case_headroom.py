@@ -28,7 +28,7 @@ from baselines.policies import load_tuned_gains  # noqa: E402
 from baselines.statistics import iqm  # noqa: E402
 from contour_gym.envs.gains import GAIN_NAMES  # noqa: E402
 from contour_gym.envs.options import EVALUATION_CASES, build_task  # noqa: E402
-from contour_gym.metrics import report_metrics  # noqa: E402
+from contour_gym.sim.metrics import report_metrics  # noqa: E402
 
 SUITES = tuple(EVALUATION_CASES)
 

@@ -7,6 +7,6 @@ __version__ = "0.1.0"
 
 from . import envs  # noqa: E402,F401  (registers the ids)
 from .envs import ContouringEnv, ContouringVectorEnv  # noqa: E402
-from .policies import ReferencePolicy  # noqa: E402
+from .envs.policies import ReferencePolicy  # noqa: E402
 
 __all__ = ["ContouringEnv", "ContouringVectorEnv", "ReferencePolicy", "envs"]

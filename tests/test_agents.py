@@ -5,9 +5,9 @@ import os
 import numpy as np
 import pytest
 
-from contour_gym.config import ControllerConfig
+from contour_gym.sim.config import ControllerConfig
 from contour_gym.envs import ContouringEnv, RewardConfig
-from contour_gym.simulate import Batch, StageSpec
+from contour_gym.sim.batch import Batch, StageSpec
 
 pytest.importorskip("stable_baselines3")
 
@@ -86,9 +86,9 @@ def test_evaluation_of_the_reference_equals_a_direct_core_run():
 def test_evaluation_rows_carry_the_feasibility_and_infeasible_cases_are_named(capsys):
     from baselines.evaluation import evaluate, infeasible_warnings, run_suite
     from baselines.policies import make_policy
-    from contour_gym.config import bench_plant
+    from contour_gym.sim.config import bench_plant
     from contour_gym.envs.suites import heldout_cases, paper_cases
-    from contour_gym.feasibility import feasibility
+    from contour_gym.sim.feasibility import feasibility
 
     # a weak drive: some held-out cases need more than 90 % of its 6 V
     weak = bench_plant(u_max=6.0)
@@ -112,7 +112,7 @@ def test_evaluation_rows_carry_the_feasibility_and_infeasible_cases_are_named(ca
 
 def test_tuner_scenarios_default_to_the_bench_plant_and_are_feasible():
     from baselines.tune import training_scenarios
-    from contour_gym.config import bench_plant
+    from contour_gym.sim.config import bench_plant
 
     scenarios = training_scenarios(12)
     assert all(s.plant == bench_plant() and s.feasibility["feasible"] for s in scenarios)
@@ -380,7 +380,7 @@ def test_evaluation_runs_a_policy_in_its_own_action_mode():
     from baselines.evaluation import run_suite
     from baselines.policies import NamedPolicy
     from contour_gym.envs.gains import GAIN_NAMES
-    from contour_gym.policies import ConstantPolicy
+    from contour_gym.envs.policies import ConstantPolicy
 
     half = ConstantPolicy(np.full(5, 0.5))
     held, _ = run_suite(NamedPolicy("held", "mf-ismc", tuple(GAIN_NAMES), half,

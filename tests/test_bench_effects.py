@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from contour_gym import contours
-from contour_gym.config import ControllerConfig, FeedConfig, bench_plant, ideal_plant
-from contour_gym.discretize import expm, mode_coefficients
+from contour_gym.sim.config import ControllerConfig, FeedConfig, bench_plant, ideal_plant
+from contour_gym.sim.discretize import expm, mode_coefficients
 from contour_gym.kernels.layout import TAU_S
 from contour_gym.kernels.plant import drive_lag, encoder_count, mode_step, zoh_axis
-from contour_gym.simulate import Batch, StageSpec
+from contour_gym.sim.batch import Batch, StageSpec
 
 LSB = 1.0 / 8000.0  # mm per count
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from contour_gym import contours
-from contour_gym.config import (ControllerConfig, FeedConfig, NewtonConfig, PlantConfig, lab_plant,
+from contour_gym.sim.config import (ControllerConfig, FeedConfig, NewtonConfig, PlantConfig, lab_plant,
                                 plant_preset)
 from contour_gym.kernels import layout as K
 
@@ -81,7 +81,7 @@ def test_the_paper_gains_are_the_defaults():
 
 
 def test_bench_preset_stays_inside_its_documented_ranges():
-    from contour_gym.config import BENCH_EFFECTS, bench_plant
+    from contour_gym.sim.config import BENCH_EFFECTS, bench_plant
     bench = bench_plant()
     for name, (_, (low, high)) in BENCH_EFFECTS.items():
         for value in np.atleast_1d(getattr(bench, name)):

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from contour_gym import contours
-from contour_gym.config import ControllerConfig, FeedConfig, ideal_plant
+from contour_gym.sim.config import ControllerConfig, FeedConfig, ideal_plant
 from contour_gym.kernels import layout as K
-from contour_gym.simulate import Batch, StageSpec
+from contour_gym.sim.batch import Batch, StageSpec
 
 LINEAR_PLANT = ideal_plant(friction_pos=0.0, friction_neg=0.0, dac_bits=0, encoder_counts_per_mm=0.0)
 STATE_COLUMNS = lambda ax: [K.S_POS + ax, K.S_VEL + ax, K.S_Q + ax, K.S_DHAT + ax]  # noqa: E731

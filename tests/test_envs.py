@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import contour_gym
-from contour_gym.config import ControllerConfig
+from contour_gym.sim.config import ControllerConfig
 from contour_gym.envs import ENV_IDS, ContouringEnv, ContouringVectorEnv
 from contour_gym.kernels import layout as K
-from contour_gym.simulate import Batch, StageSpec
+from contour_gym.sim.batch import Batch, StageSpec
 
 IDS = list(ENV_IDS)
 
@@ -312,7 +312,7 @@ def test_controller_fields_as_a_dict_set_what_the_zero_action_means():
 # ---------------------------------------------------------------- feasibility, default plant, Randomized draw
 @pytest.mark.parametrize("env_id", IDS)
 def test_reset_info_carries_the_feasibility(env_id):
-    from contour_gym.feasibility import feasibility
+    from contour_gym.sim.feasibility import feasibility
 
     env = gym.make(env_id)
     _, info = env.reset(seed=3)
@@ -329,18 +329,18 @@ def test_reset_info_carries_the_feasibility(env_id):
 
 
 def test_default_plant_is_the_bench_preset():
-    from contour_gym.config import bench_plant
+    from contour_gym.sim.config import bench_plant
 
     for env_id in ("contour_gym/Contouring-v1", "contour_gym/Circle-v1", "contour_gym/PaperSuite-v1"):
         assert gym.make(env_id).reset(seed=0)[1]["plant"] == bench_plant().as_dict(), env_id
-    assert ContouringEnv(plant="lab").reset(seed=0)[1]["plant"] == contour_gym.config.lab_plant().as_dict()
+    assert ContouringEnv(plant="lab").reset(seed=0)[1]["plant"] == contour_gym.sim.config.lab_plant().as_dict()
     assert "bench" in ContouringEnv.__doc__ and "Randomized-v1 draws" in ContouringEnv.__doc__
     with pytest.raises(ValueError, match="plant"):
         ContouringEnv(suite="randomized", plant="nope")
 
 
 def test_randomized_on_one_plant_keeps_it_and_still_draws_contours():
-    from contour_gym.config import bench_plant
+    from contour_gym.sim.config import bench_plant
 
     env = gym.make("contour_gym/Randomized-v1", plant="bench")
     infos = [env.reset(seed=s)[1] for s in range(12)]
@@ -352,7 +352,7 @@ def test_randomized_on_one_plant_keeps_it_and_still_draws_contours():
 
 def test_randomized_never_hands_out_an_infeasible_scenario():
     from contour_gym.envs.suites import RandomizedDraw
-    from contour_gym.feasibility import feasibility
+    from contour_gym.sim.feasibility import feasibility
 
     draw = RandomizedDraw()
     tried = []
@@ -370,7 +370,7 @@ def test_randomized_never_hands_out_an_infeasible_scenario():
 
 
 def test_randomized_draw_is_reproducible_and_gives_up_with_a_clear_error():
-    from contour_gym.config import bench_plant
+    from contour_gym.sim.config import bench_plant
     from contour_gym.envs.suites import RandomizedDraw
 
     a = RandomizedDraw()(np.random.default_rng(9))
@@ -383,7 +383,7 @@ def test_randomized_draw_is_reproducible_and_gives_up_with_a_clear_error():
 
 
 def test_random_bench_plant_is_centred_on_the_bench_within_the_documented_ranges():
-    from contour_gym.config import BENCH_EFFECTS, bench_plant, lab_plant
+    from contour_gym.sim.config import BENCH_EFFECTS, bench_plant, lab_plant
     from contour_gym.envs.suites import random_bench_plant
 
     bench = bench_plant()
@@ -528,7 +528,7 @@ def test_actions_of_the_wrong_shape_or_type_are_refused_and_change_nothing():
 def test_a_stage_that_diverges_in_the_start_ramp_does_not_report_zero_error():
     """The top corner of the gain box on the lab astroid with a 0.2 mm limit diverges in the
     first 10 ms, inside the 0.25 s ramp: the sample it diverges at counts in the run."""
-    from contour_gym.config import ControllerConfig
+    from contour_gym.sim.config import ControllerConfig
 
     env = gym.make("contour_gym/Contouring-v1", controller=ControllerConfig(error_limit=2e-4), plant="lab",
                    contour="astroid").unwrapped

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from contour_gym import contours
-from contour_gym.bounds import leaf_table
-from contour_gym.config import ControllerConfig, NewtonConfig
+from contour_gym.sim.bounds import leaf_table
+from contour_gym.sim.config import ControllerConfig, NewtonConfig
 from contour_gym.kernels import layout as K
 from contour_gym.kernels.estimators import exact_contour_error, newton_iterate, static_cee
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from contour_gym import contours
-from contour_gym.config import FeedConfig, PlantConfig, bench_plant, ideal_plant, lab_plant
-from contour_gym.feasibility import (feasibility, feed_schedule, feedforward, max_feasible_omega, peak_feedforward,
+from contour_gym.sim.config import FeedConfig, PlantConfig, bench_plant, ideal_plant, lab_plant
+from contour_gym.sim.feasibility import (feasibility, feed_schedule, feedforward, max_feasible_omega, peak_feedforward,
                                      sample_times)
 from contour_gym.kernels.layout import TAU_S
 from contour_gym.kernels.loop import feed as jitted_feed

@@ -109,9 +109,9 @@ def test_feedrate_override_scales_and_bad_arguments_are_named():
 
 
 def test_the_closed_loop_runs_a_program_to_rest_at_its_end():
-    from contour_gym.config import ControllerConfig, bench_plant
-    from contour_gym.feasibility import peak_feedforward
-    from contour_gym.simulate import Batch, StageSpec
+    from contour_gym.sim.config import ControllerConfig, bench_plant
+    from contour_gym.sim.feasibility import peak_feedforward
+    from contour_gym.sim.batch import Batch, StageSpec
 
     path = C.from_gcode("G1 X10 F1200\nG1 Y5\nG2 X15 Y10 I5 J0\n")
     profile = plan_feed(path)
@@ -127,8 +127,8 @@ def test_the_contour_error_is_measured_against_the_programmed_path():
     """On the ideal plant the stage follows the blended reference closely, so its contour
     error against the programmed (sharp) path is the blends' own deviation: just under each
     tolerance (the blends use 98 % of it), and growing with it."""
-    from contour_gym.config import ControllerConfig, ideal_plant
-    from contour_gym.simulate import Batch, StageSpec
+    from contour_gym.sim.config import ControllerConfig, ideal_plant
+    from contour_gym.sim.batch import Batch, StageSpec
 
     program = "G1 X10 F1200\nG1 Y5\nG2 X15 Y10 I5 J0\n"
     worst = []

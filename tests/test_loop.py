@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from contour_gym import contours
-from contour_gym.config import ControllerConfig, FeedConfig, ideal_plant, lab_plant
+from contour_gym.sim.config import ControllerConfig, FeedConfig, ideal_plant, lab_plant
 from contour_gym.kernels import layout as K
-from contour_gym.simulate import Batch, StageSpec
+from contour_gym.sim.batch import Batch, StageSpec
 
 CIRCLE = contours.make("circle", radius=10.0)
 ASTROID = contours.make("astroid", a=40.0)
@@ -135,7 +135,7 @@ def test_delay_applies_the_command_of_earlier_samples():
 
 
 def test_thread_choice_measures_both_kernels_then_keeps_the_faster_and_probes_the_other():
-    from contour_gym.thread_choice import ThreadChoice
+    from contour_gym.sim.thread_choice import ThreadChoice
 
     choice = ThreadChoice(probe_every=4)
     seconds = {True: 3.0, False: 1.0}  # the serial kernel is the faster (a busy core)

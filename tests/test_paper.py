@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from contour_gym import paper_suite as ps
+from contour_gym.paper import experiments as ps
 
 
 @pytest.fixture(scope="module", params=["ideal", "lab"])
@@ -80,8 +80,8 @@ def test_fig12_monitor_does_not_change_the_run():
     rows, _ = ps.fig13("lab", sets=("R_pi",), ks=[3])
     assert with_monitor[0]["newton"]["delta_max_um"] < with_monitor[0]["static"]["delta_max_um"]
     from contour_gym import contours
-    from contour_gym.config import ControllerConfig, FeedConfig, lab_plant
-    from contour_gym.simulate import Batch, StageSpec
+    from contour_gym.sim.config import ControllerConfig, FeedConfig, lab_plant
+    from contour_gym.sim.batch import Batch, StageSpec
     c = contours.make("circle", radius=15.0)
     a = Batch([StageSpec(c, FeedConfig(omega=math.pi), lab_plant(), ControllerConfig(monitor_cee="koren"))])
     b = Batch([StageSpec(c, FeedConfig(omega=math.pi), lab_plant(), ControllerConfig())])
@@ -93,8 +93,8 @@ def test_fig12_monitor_does_not_change_the_run():
 
 
 def _mf_vs_vg(curve, omega, preset):
-    from contour_gym.config import ControllerConfig, FeedConfig, plant_preset
-    from contour_gym.simulate import Batch, StageSpec
+    from contour_gym.sim.config import ControllerConfig, FeedConfig, plant_preset
+    from contour_gym.sim.batch import Batch, StageSpec
     feed = FeedConfig(omega=omega)
     batch = Batch([StageSpec(curve, feed, plant_preset(preset), ControllerConfig(kind=k))
                    for k in ("mf-ismc", "vg-ccc")])
@@ -115,8 +115,8 @@ def test_default_guard_on_the_seven_cusp_hypocycloid():
 def test_default_guard_scales_with_the_astroid_on_the_bench(a_mm):
     """The same default window works on a 10 mm and an 80 mm astroid (at a feasible feed)."""
     from contour_gym import contours
-    from contour_gym.config import FeedConfig
-    from contour_gym.feasibility import max_feasible_omega
+    from contour_gym.sim.config import FeedConfig
+    from contour_gym.sim.feasibility import max_feasible_omega
     curve = contours.make("astroid", a=a_mm)
     omega = min(math.pi, max_feasible_omega(curve, "bench", FeedConfig()))
     mf, vg = _mf_vs_vg(curve, omega, "bench")

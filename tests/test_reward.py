@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from contour_gym.config import ControllerConfig
+from contour_gym.sim.config import ControllerConfig
 from contour_gym.envs import ContouringEnv
 from contour_gym.envs.gains import PAPER_GAINS
 from contour_gym.envs.options import build_task

@@ -33,13 +33,13 @@ import numpy as np
 import pytest
 
 from contour_gym import contours
-from contour_gym.config import ControllerConfig, FeedConfig, NewtonConfig, bench_plant, ideal_plant, lab_plant
-from contour_gym.discretize import mode_coefficients
+from contour_gym.sim.config import ControllerConfig, FeedConfig, NewtonConfig, bench_plant, ideal_plant, lab_plant
+from contour_gym.sim.discretize import mode_coefficients
 from contour_gym.kernels import layout as K
 from contour_gym.kernels import twin
 from contour_gym.kernels.loop import advance_serial
 from contour_gym.kernels.twin import advance_twin, contour_eval, normal_pair, splitmix64
-from contour_gym.simulate import Batch, StageSpec
+from contour_gym.sim.batch import Batch, StageSpec
 
 RTOL = 1e-9
 ATOL = 1e-12

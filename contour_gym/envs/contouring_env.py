@@ -149,7 +149,7 @@ class ContouringEnv(gym.Env):
     rate ramps from zero over 0.25 s. `reset(seed=...)` seeds every random part (scenario
     draw, position noise) through one `numpy.random.SeedSequence`. The reset info carries
     the contour, the feed, the plant's physical parameters, the gains and the episode length,
-    and the scenario's feasibility (`contour_gym.feasibility`): `peak_feedforward_v`, the
+    and the scenario's feasibility (`contour_gym.sim.feasibility`): `peak_feedforward_v`, the
     worst-case drive voltage per axis (V) the true plant needs to follow the reference
     exactly (ramp included; Randomized-v1 screens on a 1 kHz grid, within 0.1 % of the
     10 kHz peak), and `feasible`, True when that stays within 90 % of `u_max` on both axes.
@@ -191,7 +191,7 @@ class ContouringEnv(gym.Env):
     `contour_error_max`, `contour_error_ave` (measured position), `contour_error_true_max`,
     `contour_error_true_ave` (true table position), `estimation_error_max`,
     `estimation_error_ave`, `tracking_rms`, `tracking_rms_true`, `effort`, `chatter`,
-    `saturation_fraction`, `u_peak`, as in `contour_gym.metrics`.
+    `saturation_fraction`, `u_peak`, as in `contour_gym.sim.metrics`.
 
     ## Arguments
 

@@ -3,7 +3,7 @@ import math
 from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
 from .. import contours
-from ..config import CEES, CONTROLLERS, ControllerConfig, FeedConfig, PlantConfig, plant_preset
+from ..sim.config import CEES, CONTROLLERS, ControllerConfig, FeedConfig, PlantConfig, plant_preset
 from ..validation import check_choice, check_range
 from .gains import DEFAULT_HOLD_BAND, DEFAULT_SPAN, GAIN_NAMES
 from .suites import CaseDraw, FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases, validation_cases

@@ -3,7 +3,7 @@ beside the contour error against time. Drawn with matplotlib's Agg canvas into a
 import numpy as np
 
 from ..kernels import layout as K
-from ..simulate import metric_contour
+from ..sim.batch import metric_contour
 
 
 class Renderer:
@@ -17,7 +17,7 @@ class Renderer:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        from ..plots import error_magnification, scale_bar_um
+        from ..viz.paths import error_magnification, scale_bar_um
 
         scenario = self.task.scenarios[index]
         contour = metric_contour(scenario.contour)  # a program's sharp path: what the error is measured against

@@ -2,7 +2,7 @@
 
 Draws are callables ``draw(rng) -> Scenario`` with ``rng`` a numpy Generator, so each
 reset is reproducible from the env's SeedSequence. Every scenario carries its
-feasibility (contour_gym.feasibility: the peak feedforward voltage the true plant needs,
+feasibility (contour_gym.sim.feasibility: the peak feedforward voltage the true plant needs,
 and whether it stays within 90 % of u_max on both axes).
 
 Training and held-out contours (the held-out suite is for evaluation only; no training
@@ -40,9 +40,9 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 from .. import contours
-from ..config import BENCH_EFFECTS, FeedConfig, PlantConfig, bench_plant
-from ..feasibility import LIMIT_FRACTION, feasibility
-from ..paper_suite import ASTROID_A, ASTROID_OMEGA, REFERENCE_SETS
+from ..sim.config import BENCH_EFFECTS, FeedConfig, PlantConfig, bench_plant
+from ..sim.feasibility import LIMIT_FRACTION, feasibility
+from ..sim.cases import ASTROID_A, ASTROID_OMEGA, REFERENCE_SETS
 
 #: the 1 kHz screen's limit, as a share of the 10 kHz limit (the screen's peak errs by < 0.1 %)
 SCREEN_MARGIN = 0.999
@@ -53,7 +53,7 @@ MAX_REDRAWS = 100
 
 @dataclass(frozen=True)
 class Scenario:
-    """A contour, its feed and the plant; ``feasibility`` is contour_gym.feasibility's dict
+    """A contour, its feed and the plant; ``feasibility`` is contour_gym.sim.feasibility's dict
     for them (None until computed: :func:`with_feasibility` fills it)."""
 
     name: str

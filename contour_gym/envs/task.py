@@ -8,13 +8,13 @@ from typing import Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
-from ..config import ControllerConfig
+from ..sim.config import ControllerConfig
 from ..kernels import layout as K
 from ..kernels.env_step import after_step, before_step
 from ..kernels.observe import observe
 from ..kernels.program_features import N_PROGRAM_FEATURES, PROGRAM_FEATURE_NAMES, program_features
-from ..metrics import metrics_from_accumulators
-from ..simulate import Batch, StageSpec
+from ..sim.metrics import metrics_from_accumulators
+from ..sim.batch import Batch, StageSpec
 from ..validation import check_choice, check_range
 from .gain_line import GainLine
 from .gains import ACTION_MODES, DEFAULT_HOLD_BAND, DEFAULT_SPAN, GAIN_NAMES, GainMap
@@ -159,7 +159,7 @@ class ContouringTask:
                      "duration": s.feed.duration},
             "plant": s.plant.as_dict(),
             # the worst-case drive voltage the true plant needs to follow this reference (V, per
-            # axis) and whether it stays within 90 % of u_max on both axes (contour_gym.feasibility)
+            # axis) and whether it stays within 90 % of u_max on both axes (contour_gym.sim.feasibility)
             "peak_feedforward_v": list(s.feasibility["peak_feedforward_v"]),
             "feasible": bool(s.feasibility["feasible"]),
             "controller": self.controller.kind,

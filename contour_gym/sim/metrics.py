@@ -23,7 +23,11 @@ from typing import Dict
 
 import numpy as np
 
-from .kernels import layout as K
+from ..kernels import layout as K
+
+#: a delta below this (um) is float64 round-off: about 100 times the spacing of doubles near
+#: 40 mm (9e-15 mm); ratios of deltas take at least this on both sides
+DELTA_FLOOR_UM = 1e-9
 
 
 def metrics_from_accumulators(acc: np.ndarray, state: np.ndarray) -> Dict[str, float]:

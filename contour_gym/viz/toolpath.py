@@ -7,7 +7,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from .plots import error_magnification, scale_bar_um  # noqa: E402
+from .paths import error_magnification, scale_bar_um  # noqa: E402
 
 
 def plot_toolpath_error(path_png: str, programmed, xy: np.ndarray, title: str) -> None:

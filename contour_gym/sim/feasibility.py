@@ -35,9 +35,9 @@ from typing import Any, Dict, Optional, Tuple, Union
 import numpy as np
 
 from .config import FeedConfig, PlantConfig, plant_preset
-from .contours import Contour
-from .contours.feed import FeedProfile
-from .kernels.layout import TAU_S
+from ..contours import Contour
+from ..contours.feed import FeedProfile
+from ..kernels.layout import TAU_S
 
 __all__ = ["LIMIT_FRACTION", "feed_schedule", "sample_times", "feedforward", "peak_feedforward", "feasibility",
            "max_feasible_omega"]

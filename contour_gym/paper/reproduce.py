@@ -7,10 +7,13 @@ import json
 import os
 import sys
 import time
-from typing import Dict, List, Sequence
+from typing import Callable, Dict, List, Optional, Sequence
 
-from . import contours, paper_suite as ps, plots
-from .progress import Progress
+from .. import contours
+from . import experiments as ps
+from . import figures
+from ..viz import paths
+from ..progress import Progress
 
 
 def _flatten(row: Dict, prefix: str = "") -> Dict:
@@ -54,14 +57,22 @@ def print_table(title: str, rows: List[Dict], columns: Sequence[str], out=sys.st
         print("  ".join(v.ljust(w) for v, w in zip(row, widths)), file=out)
 
 
+#: a comparison of policies on the held-out suite, given the evaluation seeds per case; baselines/
+#: supplies the shipped policies' (`baselines.reproduction`), as the library cannot load them
+Comparison = Callable[[int], Dict]
+
+
 def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("ideal", "lab", "bench"),
-              show_progress: bool = True, out=sys.stdout) -> Dict:
-    """Run every experiment; return the dict written to out_dir/reproduce.json."""
+              show_progress: bool = True, out=sys.stdout, comparison: Optional[Comparison] = None) -> Dict:
+    """Run every experiment; return the dict written to out_dir/reproduce.json. With
+    ``comparison``, its result on the held-out suite (1 seed per case with ``quick``, else 3) is
+    the JSON's ``heldout_comparison``."""
     os.makedirs(out_dir, exist_ok=True)
     iterations = [1, 2, 3, 5, 10, 20] if quick else list(range(1, 21))
     sweep_ks = [1, 4, 8] if quick else None
     sweep_lags = (0.1, 1.0, 5.0) if quick else (0.1, 0.5, 1.0, 2.0, 5.0)
-    steps = len(presets) * (4 if quick else 5) + sum(p in ("ideal", "bench") for p in presets) * (not quick) + 3
+    steps = len(presets) * (4 if quick else 5) + sum(p in ("ideal", "bench") for p in presets) * (not quick) \
+        + 2 + (comparison is not None)
     bar = Progress(steps, "reproduce", enabled=show_progress)
     started = time.perf_counter()
     result: Dict = {"quick": quick, "paper": ps.PAPER, "fig11": [], "fig12": [], "fig13": [], "astroid": []}
@@ -89,8 +100,9 @@ def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("idea
                 result["guard_study"] += ps.guard_study(preset)
     bar.step("estimator sweep")
     result["cee_sweep"] = ps.cee_sweep(lags=sweep_lags, radii_ks=sweep_ks)
-    bar.step("held-out comparison of the shipped policies")
-    result["heldout_comparison"] = heldout_comparison(seeds=1 if quick else 3)
+    if comparison is not None:
+        bar.step("held-out comparison of the shipped policies")
+        result["heldout_comparison"] = comparison(1 if quick else 3)
     result["summary"] = summarize(result, presets)
     result["feasibility"] = feasibility_report(presets)
     result["calibration"] = calibration_report()
@@ -105,34 +117,10 @@ def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("idea
     return result
 
 
-def shipped_policies() -> List[str]:
-    """The policies to compare: the baselines, plus the shipped tuned gains and agent where present
-    (the agent needs the rl extra: stable-baselines3 and torch)."""
-    import importlib.util
-
-    from baselines.policies import SHIPPED_DIR
-
-    policies = ["reference", "vg-ccc", "ismc"]
-    if os.path.isfile(os.path.join(SHIPPED_DIR, "tuned_gains.json")):
-        policies.insert(0, "tuned")
-    if os.path.isdir(os.path.join(SHIPPED_DIR, "agent")) and importlib.util.find_spec("stable_baselines3"):
-        policies.insert(0, "pretrained")
-    return policies
-
-
-def heldout_comparison(seeds: int = 3) -> Dict:
-    """The shipped policies on the held-out suite, lab preset: per policy and contour, in um."""
-    from baselines.evaluation import evaluate, summary_table
-
-    policies = shipped_policies()
-    rows, _ = evaluate(policies, suite="heldout", plant="bench", seeds=seeds)
-    return {"policies": policies, "seeds": seeds, "table": summary_table(rows)}
-
-
 def feasibility_report(presets: Sequence[str]) -> List[Dict]:
     """Peak feedforward of every paper and held-out case under each preset (feasibility.py)."""
-    from .envs.suites import heldout_cases, paper_cases
-    from .feasibility import feasibility
+    from ..envs.suites import heldout_cases, paper_cases
+    from ..sim.feasibility import feasibility
 
     rows = []
     for preset in presets:
@@ -146,7 +134,7 @@ def feasibility_report(presets: Sequence[str]) -> List[Dict]:
 
 def calibration_report() -> Dict:
     """The bench preset's fitted and fixed effects with their documented ranges."""
-    from .config import BENCH_CALIBRATION, BENCH_EFFECTS, BENCH_FIXED
+    from ..sim.config import BENCH_CALIBRATION, BENCH_EFFECTS, BENCH_FIXED
 
     def row(name, value):
         return {"value": value, "range": BENCH_EFFECTS[name][1], "reason": BENCH_EFFECTS[name][0]}
@@ -188,7 +176,7 @@ def report(result: Dict, out=sys.stdout) -> None:
         print_table("Newton guard study (MF-ISMC for several windows against VG-CCC)", result["guard_study"],
                     ["preset", "contour", "omega", "controller", "window_mm", "contour_error_ave_um",
                      "contour_error_max_um", "contour_error_true_ave_um", "chatter_v", "diverged"], out)
-        from .config import NewtonConfig
+        from ..sim.config import NewtonConfig
         for w in ps.GUARD_WINDOWS_MM:
             v = ps.guard_verdict(result["guard_study"], w)
             mark = " (the default)" if w == NewtonConfig().window_mm else ""
@@ -241,10 +229,10 @@ def _write_files(out_dir: str, result: Dict, traces: Dict, presets: Sequence[str
             write_csv(os.path.join(out_dir, f"{key}.csv"), result[key])
     if result.get("heldout_comparison"):
         write_csv(os.path.join(out_dir, "heldout_comparison.csv"), result["heldout_comparison"]["table"])
-    plots.plot_fig11(os.path.join(out_dir, "fig11.png"), result["fig11"])
-    plots.plot_fig12(os.path.join(out_dir, "fig12.png"), result["fig12"])
-    plots.plot_fig13(os.path.join(out_dir, "fig13.png"), result["fig13"])
-    plots.plot_cee_sweep(os.path.join(out_dir, "cee_sweep.png"), result["cee_sweep"])
+    figures.plot_fig11(os.path.join(out_dir, "fig11.png"), result["fig11"])
+    figures.plot_fig12(os.path.join(out_dir, "fig12.png"), result["fig12"])
+    figures.plot_fig13(os.path.join(out_dir, "fig13.png"), result["fig13"])
+    figures.plot_cee_sweep(os.path.join(out_dir, "cee_sweep.png"), result["cee_sweep"])
     curve = contours.make("astroid", a=ps.ASTROID_A)
     for preset in presets:
         logs13, logs_ast = traces[preset]
@@ -252,13 +240,13 @@ def _write_files(out_dir: str, result: Dict, traces: Dict, presets: Sequence[str
             pick = {lab: logs13[(set_name, k_, short)] for short, lab in (("mf", "MF-ISMC"), ("vg", "VG-CCC"))
                     if (set_name, k_, short) in logs13}
             if pick:
-                plots.plot_error_time(os.path.join(out_dir, f"fig14_{preset}_{set_name}.png"), pick,
+                paths.plot_error_time(os.path.join(out_dir, f"fig14_{preset}_{set_name}.png"), pick,
                                       f"Fig. 14 ({preset}): {set_name}, K = {k_}")
         newton_mf = logs_ast[("mf-ismc", "newton (approx Hessian)")]
-        plots.plot_estimation_error_time(os.path.join(out_dir, f"fig16_{preset}.png"), curve, newton_mf,
+        figures.plot_estimation_error_time(os.path.join(out_dir, f"fig16_{preset}.png"), curve, newton_mf,
                                          f"Fig. 16 ({preset}): astroid, MF-ISMC run")
         pick = {"MF-ISMC (Newton CEE)": newton_mf, "VG-CCC (Koren CEE)": logs_ast[("vg-ccc", "koren")]}
-        plots.plot_paths(os.path.join(out_dir, f"fig17_{preset}.png"), curve, pick,
+        paths.plot_paths(os.path.join(out_dir, f"fig17_{preset}.png"), curve, pick,
                          f"Fig. 17 ({preset}): astroid, A = 40 mm, one turn in 2 s")
-        plots.plot_error_time(os.path.join(out_dir, f"astroid_error_{preset}.png"), pick,
+        paths.plot_error_time(os.path.join(out_dir, f"astroid_error_{preset}.png"), pick,
                               f"Astroid contour error ({preset})")

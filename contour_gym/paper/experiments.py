@@ -12,12 +12,13 @@ from typing import Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from . import contours
-from .config import ControllerConfig, FeedConfig, NewtonConfig, PlantConfig, plant_preset
-from .kernels import layout as K
-from .kernels.cee_track import cee_over_trajectory
-from .metrics import report_metrics
-from .simulate import Batch, StageSpec
+from .. import contours
+from ..sim.config import ControllerConfig, FeedConfig, NewtonConfig, PlantConfig, plant_preset
+from ..kernels import layout as K
+from ..kernels.cee_track import cee_over_trajectory
+from ..sim.metrics import DELTA_FLOOR_UM, report_metrics
+from ..sim.batch import Batch, StageSpec
+from ..sim.cases import ASTROID_A, ASTROID_OMEGA, REFERENCE_SETS  # noqa: F401  (part of this module's names)
 
 UM = 1e3  # micrometres per millimetre
 
@@ -30,12 +31,6 @@ PAPER = {
     "astroid": "Newton CEE delta below 20 um; the static CEE much worse at the corners",
 }
 
-REFERENCE_SETS = {
-    "R_pi": [(K_, math.pi, 5.0 * K_) for K_ in range(1, 9)],
-    "R_2pi": [(K_, 2.0 * math.pi, 5.0 * K_) for K_ in range(1, 5)],
-}
-ASTROID_A = 40.0  # mm
-ASTROID_OMEGA = math.pi  # rad/s: one turn in 2 s
 
 
 def _plant(preset: Union[str, PlantConfig]) -> Tuple[PlantConfig, str]:
@@ -183,7 +178,7 @@ def guard_study(preset: Union[str, PlantConfig] = "bench", windows: Sequence[flo
                 omega: float = math.pi) -> List[Dict]:
     """MF-ISMC for several Newton windows (mm of arc length) against VG-CCC on the guard cases,
     each at omega (rad/s) or, where that is infeasible for the plant, at the largest feasible rate."""
-    from .feasibility import max_feasible_omega
+    from ..sim.feasibility import max_feasible_omega
 
     plant, preset = _plant(preset)
     specs, keys = [], []
@@ -281,11 +276,6 @@ def cee_sweep(lags: Sequence[float] = (0.1, 0.5, 1.0, 2.0, 5.0), radii_ks: Optio
 
 
 # ------------------------------------------------------------------------------ summaries
-#: a delta below this (um) is float64 round-off: about 100 times the spacing of doubles near
-#: 40 mm (9e-15 mm); ratios of deltas take at least this on both sides
-DELTA_FLOOR_UM = 1e-9
-
-
 def fig12_factors(rows: List[Dict]) -> Dict[str, float]:
     """Mean over K of static/newton for delta_max and delta_ave (the paper: 37 and 81).
 

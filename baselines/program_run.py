@@ -12,9 +12,9 @@ from typing import Dict, Optional
 
 import numpy as np
 
-from .kernels import layout as K
-from .metrics import report_metrics
-from .output_folder import check_out_dir, write_whole
+from contour_gym.kernels import layout as K
+from contour_gym.sim.metrics import report_metrics
+from contour_gym.output_folder import check_out_dir, write_whole
 
 LOG_EVERY = 10  # samples between trajectory rows: 1 kHz
 TRAJECTORY_COLUMNS = ("t_s", "x_ref_mm", "y_ref_mm", "x_mm", "y_mm", "x_true_mm", "y_true_mm",
@@ -34,8 +34,8 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
                      log_every: int = LOG_EVERY):
     """Run one pass of a program under a named policy; returns (result dict, trajectory rows, task)."""
     from baselines.policies import make_policy
-    from .envs.options import build_task
-    from .validation import check_choice
+    from contour_gym.envs.options import build_task
+    from contour_gym.validation import check_choice
 
     check_choice("plant", plant, ("ideal", "lab", "bench"))
     if isinstance(log_every, bool) or not isinstance(log_every, int) or not 1 <= log_every <= 1000:
@@ -83,7 +83,7 @@ def write_csv(path: str, rows: np.ndarray) -> None:
 
 def plot_error_and_feed_of_run(png: str, rows: np.ndarray, profile, title: str) -> None:
     """error_and_feed.png of a run: eps* and the planned and measured feed against the reference's path length."""
-    from .toolpath_plots import plot_error_and_feed, speed_from_positions
+    from contour_gym.viz.toolpath import plot_error_and_feed, speed_from_positions
 
     t = rows[:, 0]
     plot_error_and_feed(png, rows[:, 11], rows[:, 7], profile.state(t)[:, 1], speed_from_positions(t, rows[:, 3:5]),
@@ -100,7 +100,7 @@ def run_program(gcode: str, out: str, policy: str = "reference", plant: str = "b
                                           log_every)
     if command:
         result["command"] = command
-    from .toolpath_plots import plot_toolpath_error
+    from contour_gym.viz.toolpath import plot_toolpath_error
 
     scenario = task.scenarios[0]
     title = f"{os.path.basename(gcode)} pass {pass_index}, {policy}, {plant}"

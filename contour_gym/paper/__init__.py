@@ -1,0 +1,1 @@
+"""The paper's experiments (Section V), their figures and `contour-gym reproduce`."""

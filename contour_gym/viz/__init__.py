@@ -1,0 +1,1 @@
+"""Shared plotting: the figures' style, paths with magnified error, toolpath plots (PNG files)."""

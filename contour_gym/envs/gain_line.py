@@ -39,19 +39,42 @@ _RATE_MARGIN = 1.0 - 1e-9
 MAX_LEVELS = 101
 
 
+def checked_levels(levels: int) -> int:
+    """gain_line_levels: 0 (a continuous line) or a whole number in [2, MAX_LEVELS] (else ValueError)."""
+    if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or not (
+            levels == 0 or 2 <= levels <= MAX_LEVELS):
+        raise ValueError(f"gain_line_levels = {levels!r} must be 0 (a continuous line) or a whole number "
+                         f"of settings in [2, {MAX_LEVELS}]")
+    return int(levels)
+
+
+def check_ends_shape(ends: Sequence[Mapping[str, float]], tuned: Sequence[str]) -> None:
+    """gain_line is a list (or tuple) of two settings, each naming exactly the tuned gains (else
+    ValueError); whether each value lies in the action box needs the centre (GainLine)."""
+    if not isinstance(ends, (list, tuple)) or len(ends) != 2:
+        raise ValueError(f"gain_line = {ends!r} must be a list of two gain settings (dicts of "
+                         f"{', '.join(tuned)}), the ends of the line")
+    for index, end in enumerate(ends):
+        _check_end_names(index, end, tuned)
+
+
+def _check_end_names(index: int, end: Mapping[str, float], tuned: Sequence[str]) -> None:
+    if not isinstance(end, Mapping) or sorted(end) != sorted(tuned):
+        names = sorted(end) if isinstance(end, Mapping) else end
+        raise ValueError(f"gain_line[{index}] = {names!r} must give exactly the tuned gains {', '.join(tuned)}")
+
+
 class GainLine:
-    """Two gain settings (``ends``) of the tuned gains and the line between them."""
+    """Two gain settings (``ends``) of the tuned gains and the line between them.
+
+    ``max_move`` is the gain-rate limit in the gain map's action units per decision;
+    ActionConfig.line builds one from the env's action."""
 
     def __init__(self, ends: Sequence[Mapping[str, float]], gain_map: GainMap, max_move: float,
                  levels: int = 0) -> None:
-        if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or not (
-                levels == 0 or 2 <= levels <= MAX_LEVELS):
-            raise ValueError(f"gain_line_levels = {levels!r} must be 0 (a continuous line) or a whole number "
-                             f"of settings in [2, {MAX_LEVELS}]")
-        self.levels = int(levels)
+        self.levels = checked_levels(levels)
         if not isinstance(ends, (list, tuple)) or len(ends) != 2:
-            raise ValueError(f"gain_line = {ends!r} must be a list of two gain settings (dicts of "
-                             f"{', '.join(gain_map.tuned)}), the ends of the line")
+            check_ends_shape(ends, gain_map.tuned)
         self.ends = tuple(self._checked_end(i, end, gain_map) for i, end in enumerate(ends))
         self.gain_map = gain_map
         low, high = (gain_map.action(np.array([end[g] for g in gain_map.tuned])) for end in self.ends)
@@ -65,10 +88,7 @@ class GainLine:
 
     @staticmethod
     def _checked_end(index: int, end: Mapping[str, float], gain_map: GainMap) -> Dict[str, float]:
-        if not isinstance(end, Mapping) or sorted(end) != sorted(gain_map.tuned):
-            names = sorted(end) if isinstance(end, Mapping) else end
-            raise ValueError(f"gain_line[{index}] = {names!r} must give exactly the tuned gains "
-                             f"{', '.join(gain_map.tuned)}")
+        _check_end_names(index, end, gain_map.tuned)
         bounds = gain_map.bounds()
         out = {}
         for name in gain_map.tuned:

@@ -31,20 +31,33 @@ ACTION_MODES = ("target", "increment")
 DEFAULT_HOLD_BAND = 0.5
 
 
+def checked_tuned(tuned: Sequence[str]) -> Tuple[str, ...]:
+    """The tuned gains as a tuple: at least one, each of GAIN_NAMES, none twice (else ValueError)."""
+    tuned = tuple(tuned)
+    if len(tuned) == 0:
+        raise ValueError("tuned_gains = () must name at least one of " + ", ".join(GAIN_NAMES))
+    for name in tuned:
+        if name not in PAPER_GAINS:
+            raise ValueError(f"tuned_gains entry {name!r} is not one of {', '.join(GAIN_NAMES)}")
+    if len(set(tuned)) != len(tuned):
+        raise ValueError(f"tuned_gains = {tuned!r} names a gain twice")
+    return tuned
+
+
+def checked_span(span: float) -> float:
+    """The action box's factor each way from the centre, in (1, 1000] (else ValueError)."""
+    return check_range("gain_span", span, 1.0, 1e3, low_open=True)
+
+
 class GainMap:
-    """Maps actions to gains for the tuned subset of GAIN_NAMES, and writes them into C rows."""
+    """Maps actions to gains for the tuned subset of GAIN_NAMES, and writes them into C rows.
+
+    ``paper`` is the centre, the gains of the zero action (the paper's by default; the task
+    passes its controller's). ActionConfig.gain_map builds one from the env's action."""
 
     def __init__(self, tuned: Sequence[str], span: float = DEFAULT_SPAN, paper: Dict[str, float] = None) -> None:
-        tuned = tuple(tuned)
-        if len(tuned) == 0:
-            raise ValueError("tuned_gains = () must name at least one of " + ", ".join(GAIN_NAMES))
-        for name in tuned:
-            if name not in PAPER_GAINS:
-                raise ValueError(f"tuned_gains entry {name!r} is not one of {', '.join(GAIN_NAMES)}")
-        if len(set(tuned)) != len(tuned):
-            raise ValueError(f"tuned_gains = {tuned!r} names a gain twice")
-        self.tuned = tuned
-        self.span = check_range("gain_span", span, 1.0, 1e3, low_open=True)
+        self.tuned = checked_tuned(tuned)
+        self.span = checked_span(span)
         self.paper = dict(PAPER_GAINS if paper is None else paper)
         self.base = np.array([self.paper[n] for n in tuned])
         self.log_span = math.log(self.span)

@@ -5,7 +5,9 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Union
 from .. import contours
 from ..config import CEES, CONTROLLERS, ControllerConfig, FeedConfig, PlantConfig, plant_preset
 from ..validation import check_choice, check_range
-from .gains import DEFAULT_HOLD_BAND, DEFAULT_SPAN, GAIN_NAMES
+from .action import ActionConfig
+from .action import default_tuned as action_default_tuned
+from .gains import DEFAULT_HOLD_BAND, DEFAULT_SPAN
 from .suites import CaseDraw, FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases, validation_cases
 from .task import ContouringTask, RewardConfig
 from .toolpaths import check_toolpath_args, heldout_toolpath_cases, program_cases, training_toolpath_cases
@@ -101,7 +103,7 @@ SCENARIO_KWARGS = ("suite", "contour", "contour_kwargs", "radius", "feedrate", "
 
 
 def default_tuned(controller: ControllerConfig) -> Sequence[str]:
-    return GAIN_NAMES if controller.kind == "mf-ismc" else tuple(g for g in GAIN_NAMES if g != "gamma")
+    return action_default_tuned(controller.kind)
 
 
 def build_task(
@@ -183,18 +185,16 @@ def build_task(
             curve = make_contour("circle" if contour is None else contour, contour_kwargs, radius)
             feed = make_feed(curve, feedrate, omega, revolutions)
             draw = FixedDraw(curve.name, curve, feed, plant_cfg)
-    if tuned_gains is not None and not isinstance(tuned_gains, (list, tuple)):
-        raise ValueError(f"tuned_gains = {tuned_gains!r} must be a list of gain names from {', '.join(GAIN_NAMES)}")
     if not isinstance(preview, int) or not 0 <= preview <= 10:
         raise ValueError(f"preview = {preview!r} must be an integer in [0, 10]")
-    return ContouringTask(
-        num_stages, draw, ctrl, tuple(tuned_gains) if tuned_gains is not None else default_tuned(ctrl),
-        decision_period=decision_period,
-        reward=make_reward(reward, {"tracking_weight": tracking_weight, "chatter_weight": chatter_weight}),
-        n_preview=preview, gain_span=gain_span, action_mode=action_mode, hold_band=hold_band,
-        target_deadband=target_deadband, preset_gains=preset_gains, program_preview=program_preview,
-        gain_line=gain_line, gain_line_levels=gain_line_levels, log_every=log_every,
-    )
+    reward_cfg = make_reward(reward, {"tracking_weight": tracking_weight, "chatter_weight": chatter_weight})
+    # the action's arguments, validated in one place (envs.action.ActionConfig)
+    action = ActionConfig.from_env_kwargs(
+        {"tuned_gains": tuned_gains, "gain_span": gain_span, "action_mode": action_mode, "hold_band": hold_band,
+         "target_deadband": target_deadband, "preset_gains": preset_gains, "gain_line": gain_line,
+         "gain_line_levels": gain_line_levels}, ctrl.kind)
+    return ContouringTask(num_stages, draw, ctrl, action, decision_period=decision_period, reward=reward_cfg,
+                          n_preview=preview, program_preview=program_preview, log_every=log_every)
 
 
 #: build_task's arguments that the envs set themselves (the stage count, the render log)

@@ -4,7 +4,7 @@ The physics lives in the kernel (simulate.Batch); this module is the dm_control-
 Task on top of it, shared by the single env (one stage) and the vector env (many), so
 both step through exactly the same code.
 """
-from typing import Callable, Dict, List, Mapping, Optional, Sequence, Union
+from typing import Callable, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -15,9 +15,9 @@ from ..kernels.observe import observe
 from ..kernels.program_features import N_PROGRAM_FEATURES, PROGRAM_FEATURE_NAMES, program_features
 from ..metrics import metrics_from_accumulators
 from ..simulate import Batch, StageSpec
-from ..validation import check_choice, check_range
-from .gain_line import GainLine
-from .gains import ACTION_MODES, DEFAULT_HOLD_BAND, DEFAULT_SPAN, GAIN_NAMES, GainMap
+from ..validation import check_range
+from .action import ActionConfig, as_action
+from .gains import GAIN_NAMES
 from .reward import RewardConfig
 from .suites import Draw, Scenario, with_feasibility
 
@@ -43,21 +43,21 @@ def _not_finite(actions) -> ValueError:
 
 
 class ContouringTask:
-    """B stages with their own scenario, gains and random streams."""
+    """B stages with their own scenario, gains and random streams.
 
-    def __init__(self, num_stages: int, draw: Union[Draw, Sequence[Draw]], controller: ControllerConfig, tuned_gains: Sequence[str],
-                 decision_period: float = 0.01, reward: RewardConfig = RewardConfig(), n_preview: int = 2,
-                 gain_span: float = DEFAULT_SPAN, action_mode: str = "target", hold_band: float = DEFAULT_HOLD_BAND,
-                 target_deadband: float = 0.0, preset_gains: bool = False, program_preview: bool = False,
-                 gain_line: Optional[Sequence[Mapping[str, float]]] = None, gain_line_levels: int = 0,
+    ``action`` is the action's parameterisation (an ActionConfig; a list of gain names is
+    ActionConfig(tuned_gains=names)); the gain map is centred on ``controller``'s gains."""
+
+    def __init__(self, num_stages: int, draw: Union[Draw, Sequence[Draw]], controller: ControllerConfig,
+                 action: Union[ActionConfig, Sequence[str]], decision_period: float = 0.01,
+                 reward: RewardConfig = RewardConfig(), n_preview: int = 2, program_preview: bool = False,
                  log_every: int = 0) -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
         self.samples_per_step = int(round(decision_period / K.TAU_S))
         if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
             raise ValueError(f"decision_period = {decision_period!r} must be a whole number of 0.1 ms samples")
-        if controller.kind != "mf-ismc" and "gamma" in tuned_gains:
-            raise ValueError(f"tuned_gains = {tuple(tuned_gains)!r} includes gamma, which controller = "
-                             f"{controller.kind!r} does not use; tune it with 'mf-ismc' only")
+        self.action = as_action(action)
+        self.action.check_controller(controller.kind)
         self.decision_period = self.samples_per_step * K.TAU_S
         self.num_stages = int(num_stages)
         # one draw for every stage, or one per stage (an evaluation suite: stage i runs case i)
@@ -67,7 +67,7 @@ class ContouringTask:
         self.controller = controller
         base = {"gamma": controller.gamma, "a": controller.a[0], "b": controller.b[0],
                 "kappa": controller.kappa[0], "mu": controller.mu[0]}
-        self.gain_map = GainMap(tuned_gains, gain_span, paper=base)
+        self.gain_map = self.action.gain_map(base)
         self.reward_config = reward
         self.n_preview = int(n_preview)
         self.log_every = int(log_every)
@@ -80,25 +80,11 @@ class ContouringTask:
         self._reward_cfg = reward.row()
         self._episode_steps = np.ones(num_stages, dtype=np.int64)
         # the gain-rate limit in action units: ln(gain) moves by log_span per unit of action
-        self._max_move = reward.gain_rate_limit / self.gain_map.log_span
-        self.action_mode = check_choice("action_mode", action_mode, ACTION_MODES)
-        self.hold_band = check_range("hold_band", hold_band, 0.0, 0.95)
-        self.target_deadband = check_range("target_deadband", target_deadband, 0.0, 1.0)
-        if not isinstance(preset_gains, bool):
-            raise ValueError(f"preset_gains = {preset_gains!r} must be True or False")
-        if preset_gains and self.action_mode != "target":
-            raise ValueError(f"preset_gains = True needs action_mode = 'target' (the first action is where the gains "
-                             f"start), not {self.action_mode!r}")
-        self.preset_gains = preset_gains
+        self._max_move = self.action.max_move(reward.gain_rate_limit)
+        # before_step's action row (kernels/env_step AC_*); the centre stays gain_map.base
+        self._action_row = self.action.packed(reward.gain_rate_limit)
         # with a gain line the action is one coordinate along it (envs.gain_line)
-        self.gain_line = None
-        if gain_line is not None:
-            if not preset_gains:
-                raise ValueError("gain_line needs preset_gains = True: the drive starts on the line, configured "
-                                 "before the program runs (preset_gains = False starts at the controller's gains)")
-            self.gain_line = GainLine(gain_line, self.gain_map, self._max_move, gain_line_levels)
-        elif gain_line_levels != 0:
-            raise ValueError(f"gain_line_levels = {gain_line_levels!r} needs a gain_line: the levels are settings on it")
+        self.gain_line = self.action.line(self.gain_map, reward.gain_rate_limit)
         self.action_size = self.gain_map.size if self.gain_line is None else self.gain_line.size
         self.line_x = np.zeros(self.num_stages)  # each stage's place on the gain line (action units of x)
         self._gain_change = np.zeros(num_stages)
@@ -185,18 +171,17 @@ class ContouringTask:
         a = self.checked_actions(actions)
         batch = self.batch
         gm = self.gain_map
-        preset = (self.steps == 0) if self.preset_gains else self._no_preset
+        preset = (self.steps == 0) if self.action.preset_gains else self._no_preset
         moving = self._all_active if active is None else active
-        deadband = self.target_deadband
         if self.gain_line is not None:
             if not np.isfinite(a).all():  # before x moves: a bad action changes nothing
                 raise _not_finite(actions)
-            # the rate limit and deadband act on x; the kernel then moves every gain exactly there
-            self.gain_line.move(self.line_x, a[:, 0], preset, moving, deadband)
-            a, deadband = self.gain_line.actions(self.line_x[:, None]), 0.0
-        if not before_step(a, moving, preset, self.last_action, batch.C, batch.A,
-                           gm.columns, gm.column_source, gm.base, gm.log_span, self._max_move,
-                           self.action_mode == "increment", self.hold_band, deadband,
+            # the rate limit and deadband act on x; the kernel (its row's deadband 0) then moves
+            # every gain exactly there
+            self.gain_line.move(self.line_x, a[:, 0], preset, moving, self.action.target_deadband)
+            a = self.gain_line.actions(self.line_x[:, None])
+        # the centre is read each step: the tuner (baselines.tune) sets gain_map.base in place
+        if not before_step(a, moving, preset, self.last_action, batch.C, batch.A, self._action_row, gm.base,
                            self._gain_change):
             raise _not_finite(actions)
         if active is not None and not active.all():
@@ -260,6 +245,23 @@ class ContouringTask:
                 self._tuned_gain_index, self.obs)
 
     # ------------------------------------------------------------------ reporting
+    # the action's settings, as the task had them before there was an ActionConfig (read only)
+    @property
+    def action_mode(self) -> str:
+        return self.action.action_mode
+
+    @property
+    def hold_band(self) -> float:
+        return self.action.hold_band
+
+    @property
+    def target_deadband(self) -> float:
+        return self.action.target_deadband
+
+    @property
+    def preset_gains(self) -> bool:
+        return self.action.preset_gains
+
     @property
     def gain_change(self) -> np.ndarray:
         """Each stage's sum of |change of ln gain| in the last decision (read only)."""

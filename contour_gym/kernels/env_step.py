@@ -2,8 +2,9 @@
 
 Python-level numpy on arrays of one or a few rows costs microseconds per operation;
 the env's step budget is about 100 us, so the action-to-gains map, the gain-rate limit
-and the reward live here. The formulas are those of envs/gains.py and envs/reward.py
-(RewardConfig, and reward_terms, its plain-Python twin).
+and the reward live here. The formulas are those of envs/gains.py, envs/action.py (ActionConfig packs the action row
+AC_*) and envs/reward.py (RewardConfig packs the reward row R_*; reward_terms is its
+plain-Python twin).
 """
 import numpy as np
 from numba import njit
@@ -26,25 +27,50 @@ R_RATE_SCALE = 10
 R_STEP_COST_MAX = 11
 NR = 12
 
+# the action row (envs/action.ActionConfig.packed): what before_step needs of the action's
+# parameterisation, packed once per task. Units: action units, ln(gain).
+AC_LOG_SPAN = 0  # ln(gain_span): ln(gain) per unit of action
+AC_MAX_MOVE = 1  # the gain-rate limit in action units per decision (gain_rate_limit / ln(gain_span))
+AC_INCREMENT = 2  # 1.0: increment mode (the action moves the gains); 0.0: target mode
+AC_HOLD_BAND = 3  # increment mode's band around 0 that holds a gain (action units)
+AC_DEADBAND = 4  # target mode's deadband (action units); 0 with a gain line, which applies it to its coordinate
+AC_N_COLUMNS = 5  # how many columns of C the tuned gains set
+AC_COLUMNS = 6  # then per column c: its column of C at AC_COLUMNS + 2 c, the action entry feeding it at + 1
+AC_FIELDS = 2  # entries per column
+
+
+def action_row_size(n_columns: int) -> int:
+    """The length of an action row that sets ``n_columns`` columns of C."""
+    return AC_COLUMNS + AC_FIELDS * n_columns
+
+
 _WINDOW = np.array(WINDOW_COLUMNS, dtype=np.int64)
 
 
 @njit(cache=True)
-def before_step(actions, active, preset, last_action, C, A, gain_cols, gain_src, gain_base, log_span, max_move,
-                increment, hold_band, target_deadband, gain_change):
-    """Clip the actions, move each active row's gains by at most ``max_move`` (action units
+def before_step(actions, active, preset, last_action, C, A, action_row, gain_base, gain_change):
+    """Clip the actions, move each active row's gains by at most max_move (action units
     per decision: the gain-rate limit over log(span)), write the gains into C, zero the
-    window accumulators. ``last_action`` holds where the gains are, in action units.
+    window accumulators. ``last_action`` holds where the gains are, in action units;
+    ``action_row`` is the task's packed action parameters (AC_*: log_span, max_move, the mode,
+    hold_band, target_deadband and the columns of C each action entry sets); ``gain_base``
+    the gains of the zero action, one per tuned gain (the gain map's centre).
 
-    Target mode (``increment`` False): the gains head for the action, unless it lies within
-    ``target_deadband`` (action units) of where they are: then they hold. Increment mode: the
-    action asks for a move; an entry within ``hold_band`` of 0 holds its gain exactly, and
-    beyond it the move grows linearly to ``max_move`` at +-1, the gains staying in the box.
+    Target mode (AC_INCREMENT 0): the gains head for the action, unless it lies within
+    target_deadband (action units) of where they are: then they hold. Increment mode: the
+    action asks for a move; an entry within hold_band of 0 holds its gain exactly, and
+    beyond it the move grows linearly to max_move at +-1, the gains staying in the box.
     gain_change[b] gets the sum over tuned gains of |change of log gain| this decision (0 for
     an inactive row). A row with ``preset[b]`` (its episode's first decision, when the env
     presets the gains) takes the clipped action as its gains at once, at no rate cost: the
     drive is configured before the program starts, at rest. Returns False if an action is not
     finite (nothing changed)."""
+    log_span = action_row[AC_LOG_SPAN]
+    max_move = action_row[AC_MAX_MOVE]
+    increment = action_row[AC_INCREMENT] != 0.0
+    hold_band = action_row[AC_HOLD_BAND]
+    target_deadband = action_row[AC_DEADBAND]
+    n_columns = int(action_row[AC_N_COLUMNS])
     B, n = actions.shape
     for b in range(B):
         for j in range(n):
@@ -75,9 +101,10 @@ def before_step(actions, active, preset, last_action, C, A, gain_cols, gain_src,
                 last_action[b, j] += step
                 moved += abs(step)
         gain_change[b] = moved * log_span
-        for c in range(gain_cols.shape[0]):
-            j = gain_src[c]
-            C[b, gain_cols[c]] = gain_base[j] * np.exp(log_span * last_action[b, j])
+        for c in range(n_columns):
+            k = AC_COLUMNS + AC_FIELDS * c
+            j = int(action_row[k + 1])
+            C[b, int(action_row[k])] = gain_base[j] * np.exp(log_span * last_action[b, j])
         for c in _WINDOW:
             A[b, c] = 0.0
     return True

@@ -222,6 +222,14 @@ class ContouringEnv(gym.Env):
     | blend_tolerance, feedrate_override | 0.01 mm, 1 | Toolpath-v0: corner blending; scale of the programmed F |
     | render_mode | None | "rgb_array" or "human" |
 
+    The eight action arguments, `tuned_gains` to `gain_line_levels`, make one
+    `contour_gym.envs.action.ActionConfig`: the env builds it from them, checks them there (a
+    bad value is a ValueError naming the argument, its value and the allowed range), and
+    `env.unwrapped.task.action` holds it. Its units: gain settings in the gains' own (gamma -,
+    a and b 1/s, kappa -, mu mm/s), `gain_span` a factor (-), `hold_band` and
+    `target_deadband` in action units (one unit moves ln(gain) by ln(gain_span)).
+    `ActionConfig.from_env_kwargs(kwargs)` and `.env_kwargs()` convert between the two.
+
     ## Vectorized environment
 
     `gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")` returns

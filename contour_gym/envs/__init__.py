@@ -1,6 +1,7 @@
 """Gymnasium environments for online gain tuning; importing this module registers the ids."""
 from gymnasium.envs.registration import register, registry
 
+from .action import ActionConfig
 from .contouring_env import ContouringEnv
 from .task import RewardConfig
 from .vector_env import ContouringVectorEnv
@@ -36,4 +37,4 @@ def register_envs() -> None:
 
 register_envs()
 
-__all__ = ["ContouringEnv", "ContouringVectorEnv", "RewardConfig", "ENV_IDS", "register_envs"]
+__all__ = ["ActionConfig", "ContouringEnv", "ContouringVectorEnv", "RewardConfig", "ENV_IDS", "register_envs"]

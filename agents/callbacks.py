@@ -59,7 +59,8 @@ def evaluation_callback(eval_env: Any, n_envs: int, eval_freq: int, out: str) ->
             if evaluating and self._episode_metrics:
                 ms = self._episode_metrics
                 means = {name: float(np.mean([m[key] for m in ms])) * scale for name, key, scale in (
-                    ("contour_error_ave_um", "contour_error_ave", 1e3), ("contour_error_max_um", "contour_error_max", 1e3),
+                    ("contour_error_ave_um", "contour_error_ave", 1e3),
+                    ("contour_error_max_um", "contour_error_max", 1e3),
                     ("contour_error_true_ave_um", "contour_error_true_ave", 1e3),
                     ("tracking_rms_um", "tracking_rms", 1e3), ("chatter_v", "chatter", 1.0),
                     ("saturation_fraction", "saturation_fraction", 1.0))}
@@ -67,7 +68,8 @@ def evaluation_callback(eval_env: Any, n_envs: int, eval_freq: int, out: str) ->
                     self.logger.record(f"eval/{name}", value)
                 self.last_metrics = means
                 print(f"Eval num_timesteps={self.num_timesteps}: eps*_ave {means['contour_error_ave_um']:.3g} um "
-                      f"(true {means['contour_error_true_ave_um']:.3g} um), eps*_max {means['contour_error_max_um']:.3g} um, "
+                      f"(true {means['contour_error_true_ave_um']:.3g} um), "
+                      f"eps*_max {means['contour_error_max_um']:.3g} um, "
                       f"tracking RMS {means['tracking_rms_um']:.3g} um, chatter {means['chatter_v']:.3g} V, "
                       f"saturation {100 * means['saturation_fraction']:.2g} %")
             return go_on

@@ -69,8 +69,8 @@ def load_checkpoint(algo: str, run_dir: str, env: Any, tb_dir: str) -> Tuple[Any
         if os.path.isfile(buffer) and hasattr(model, "load_replay_buffer"):
             model.load_replay_buffer(buffer)
         return model, wrapped, steps
-    raise ValueError(f"resume = {run_dir!r}: no checkpoint could be loaded ({'; '.join(problems) or 'none saved yet'}); "
-                     "nothing to resume")
+    raise ValueError(f"resume = {run_dir!r}: no checkpoint could be loaded "
+                     f"({'; '.join(problems) or 'none saved yet'}); nothing to resume")
 
 
 def kernel_threads() -> int:

@@ -17,6 +17,7 @@ limit). Their public names used by baselines, benchmarks and tests are re-export
 import datetime
 import json
 import os
+import shlex
 import shutil
 import socket
 import time
@@ -25,7 +26,7 @@ from typing import Any, Dict, Optional, Tuple
 import numpy as np
 
 from agents.callbacks import N_EVAL, evaluation_callback, restore_eval_history, stop_after
-from agents.configs import HYPERPARAMS_DIR, load_hyperparams
+from agents.configs import CONFIGS_DIR, HYPERPARAMS_DIR, OPTIONS, load_hyperparams, resolve_config
 from agents.models import ALGOS, build_model, check_env_id, make_vec_env, model_class
 from agents.run_folder import (
     RUN_DIRS,
@@ -41,7 +42,7 @@ from contour_gym.envs.options import SCENARIO_KWARGS
 from contour_gym.output_folder import write_file_whole
 
 __all__ = ["train", "load_agent", "make_vec_env", "load_hyperparams", "versions", "run_artefacts", "build_model",
-           "ALGOS", "HYPERPARAMS_DIR", "N_EVAL", "RUN_FILES", "RUN_DIRS"]
+           "ALGOS", "CONFIGS_DIR", "HYPERPARAMS_DIR", "N_EVAL", "RUN_FILES", "RUN_DIRS"]
 
 # the old private names (contour_gym/bench_training.py imports _build_model until it moves to agents/)
 _build_model = build_model
@@ -49,14 +50,37 @@ _model_class = model_class
 _checkpoints = checkpoints
 
 
-def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timesteps: Optional[int] = None,
-          seed: int = 0, n_envs: int = 8, out: str = "runs/ppo", config: Optional[str] = None,
-          resume: Optional[str] = None, checkpoint_freq: int = 20_000, eval_freq: int = 20_000,
+def _default_command(config_record: Optional[Dict[str, Any]], summary: Dict[str, Any], out: str) -> str:
+    """The command line that trains this run, for a run started from Python (not the command line)."""
+    s = summary
+    if config_record is None:
+        return (f"contour-gym train --algo {s['algo']} --env {s['env_id']} --timesteps {s['timesteps']} "
+                f"--seed {s['seed']} --n-envs {s['n_envs']} --out {out}")
+    words = ["contour-gym", "train", "--config", config_record["name"], "--seed", str(s["seed"])]
+    overridden = [k for k in config_record["overrides"] if not k.startswith("env_kwargs.")]
+    for key in overridden:
+        words += [OPTIONS[key], f"{s[key]:g}" if isinstance(s[key], float) else str(s[key])]
+    changed = [k.split(".", 1)[1] for k in config_record["overrides"] if k.startswith("env_kwargs.")]
+    if changed:
+        words += ["--env-kwargs", json.dumps({k: s["env_kwargs"][k] for k in changed})]
+    return shlex.join(words + ["--out", out])
+
+
+def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: Optional[int] = None,
+          seed: int = 0, n_envs: Optional[int] = None, out: str = "runs/ppo", config: Optional[str] = None,
+          resume: Optional[str] = None, checkpoint_freq: Optional[int] = None, eval_freq: Optional[int] = None,
           progress_bar: bool = True, env_kwargs: Optional[Dict] = None, max_minutes: Optional[float] = None,
           force: bool = False, command_line: Optional[str] = None) -> Dict[str, Any]:
     """Train (or resume) one agent; returns the run's configuration and status (config.json,
     status.json). ``timesteps`` defaults to 100,000 for a new run and to the saved target on a
-    resume; ``force`` replaces a run that stands in ``out``."""
+    resume; ``force`` replaces a run that stands in ``out``.
+
+    ``config``: a named training configuration (a name in agents/configs/, or a path to a TOML
+    file of that form), whose values the arguments given here (not None) override, or a
+    hyperparameter-only TOML file (agents/hyperparams/ALGO.toml's form); agents/configs.py
+    describes both. Without a file, or for what it leaves out: algo ppo on
+    contour_gym/Randomized-v1, 8 envs, checkpoints and evaluations every 20,000 steps, no time
+    limit (agents.configs.DEFAULTS). A resume takes all of these from the run's config.json."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
@@ -81,8 +105,13 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timestep
         if status.get("num_timesteps", 0) >= timesteps:  # the run has reached its target: nothing to do
             return dict(saved, timesteps=timesteps, **{k: v for k, v in status.items() if k != "timesteps"})
     else:
-        timesteps = 100_000 if timesteps is None else timesteps
-        hp = load_hyperparams(algo, config)
+        values, config_record = resolve_config(config, {
+            "algo": algo, "env_id": env_id, "env_kwargs": env_kwargs, "n_envs": n_envs, "timesteps": timesteps,
+            "max_minutes": max_minutes, "checkpoint_freq": checkpoint_freq, "eval_freq": eval_freq})
+        algo, env_id, env_kwargs, hp = values["algo"], values["env_id"], values["env_kwargs"], values["hyperparams"]
+        n_envs, max_minutes = values["n_envs"], values["max_minutes"]
+        checkpoint_freq, eval_freq = values["checkpoint_freq"], values["eval_freq"]
+        timesteps = 100_000 if values["timesteps"] is None else values["timesteps"]
         standing = run_artefacts(out)
         if standing and not force:
             raise ValueError(f"out = {out!r} already holds a run ({', '.join(standing)}): continue it with "
@@ -106,6 +135,8 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timestep
     summary = {"algo": algo, "env_id": env_id, "timesteps": timesteps, "seed": seed, "n_envs": n_envs,
                "hyperparams": hp, "env_kwargs": env_kwargs, "checkpoint_freq": checkpoint_freq,
                "eval_freq": eval_freq, "max_minutes": max_minutes}
+    if not resume and config_record is not None:
+        summary["config_file"] = config_record
     if resume:
         summary = dict(saved, timesteps=timesteps)
     else:
@@ -115,8 +146,7 @@ def train(algo: str = "ppo", env_id: str = "contour_gym/Randomized-v1", timestep
                 shutil.rmtree(path) if os.path.isdir(path) else os.remove(path)
         summary.update({
             "versions": versions(),
-            "command": command_line or (f"contour-gym train --algo {algo} --env {env_id} --timesteps {timesteps} "
-                                        f"--seed {seed} --n-envs {n_envs} --out {out}"),
+            "command": command_line or _default_command(config_record, summary, out),
             "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "host": socket.gethostname(), "git_commit": git_commit(),
             "kernel_threads": kernel_threads()})

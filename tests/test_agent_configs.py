@@ -1,0 +1,210 @@
+"""Named training configurations (agents/configs/NAME.toml) against the runs they reproduce, and
+the `train` command that trains them (agents.commands, on a fresh parser)."""
+import argparse
+import glob
+import hashlib
+import json
+import os
+import re
+import shlex
+
+import pytest
+
+from agents.configs import CONFIGS_DIR, HYPERPARAMS_DIR, config_names, load_config, load_hyperparams, resolve_config
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+RESULTS = os.path.join(ROOT, "benchmarks", "results")
+SHIPPED_CONFIG = os.path.join(ROOT, "contour_gym", "shipped", "agent", "config.json")
+#: the configurations of the reported rounds (the results' folder names without the seed)
+ROUND_CONFIGS = {"preset2_ppo", "preset_ppo", "line_sac", "line_ppo", "vc_ppo", "respre_ppo", "bpv_ppo",
+                 "resprel_ppo", "res_ppo", "res_sac", "cen_ppo", "cen_sac"}
+BUDGET = ("n_envs", "timesteps", "max_minutes", "checkpoint_freq", "eval_freq")
+#: recorded runs whose budget differs from their configuration's file by an option given with it
+#: (the file's header says so)
+BUDGET_OVERRIDES = {"probes/cen3_ppo_s1": {"max_minutes": 20.0}}
+
+
+def _json(path):
+    with open(path) as fh:
+        return json.load(fh)
+
+
+def _sha256(path):
+    with open(path, "rb") as fh:
+        return hashlib.sha256(fh.read()).hexdigest()
+
+
+def recorded_runs():
+    """(where, the name of its configuration, its recorded config) of every run summary under
+    benchmarks/results and of the shipped agent. A run names its configuration in config.json's
+    config_file (runs trained with --config NAME); the recorded rounds, trained before, by their
+    folder: the run's name without its seed suffix, probe_ before a probe's."""
+    found = []
+    for path in sorted(glob.glob(os.path.join(RESULTS, "**", "summary.json"), recursive=True)):
+        config = _json(path)["config"]
+        where = os.path.relpath(os.path.dirname(path), RESULTS).replace(os.sep, "/")
+        name = re.sub(r"_s\d+$", "", where.rsplit("/", 1)[-1])
+        if where.startswith("probes/"):
+            name = "probe_" + name
+        found.append((where, (config.get("config_file") or {}).get("name", name), config))
+    shipped = _json(SHIPPED_CONFIG)
+    found.append(("contour_gym/shipped/agent (preset2_ppo_s1)",
+                  (shipped.get("config_file") or {}).get("name", "preset2_ppo"), shipped))
+    return found
+
+
+RUNS = recorded_runs()
+
+
+def test_the_recorded_runs_are_found():
+    assert len(RUNS) > 100
+    assert ROUND_CONFIGS <= {name for _, name, _ in RUNS}
+
+
+@pytest.mark.parametrize("where, name, recorded", RUNS, ids=[r[0] for r in RUNS])
+def test_each_recorded_run_is_its_named_configuration(where, name, recorded):
+    """The independent truth is the recorded run: its named file, resolved with no option given,
+    is exactly the run's algo, env id, hyperparameters and env kwargs, and its budget."""
+    assert os.path.isfile(os.path.join(CONFIGS_DIR, f"{name}.toml")), f"{where}: no agents/configs/{name}.toml"
+    values, record = resolve_config(name, {})
+    assert record["name"] == name and record["overrides"] == []
+    for key in ("algo", "env_id", "hyperparams", "env_kwargs"):
+        assert values[key] == recorded[key], f"{where}: {key}"
+        assert json.dumps(values[key], sort_keys=True) == json.dumps(recorded[key], sort_keys=True)  # 1 != 1.0 too
+    budget = {k: recorded[k] for k in BUDGET}
+    expected = dict({k: values[k] for k in BUDGET}, **BUDGET_OVERRIDES.get(where, {}))
+    assert budget == expected, where
+
+
+def test_every_named_configuration_reproduces_some_recorded_run():
+    used = {name for _, name, _ in RUNS}
+    assert set(config_names()) == used
+    for name in config_names():
+        assert load_config(name).name == name
+
+
+def test_the_shipped_agent_is_preset2_ppo():
+    shipped = _json(SHIPPED_CONFIG)
+    values, _ = resolve_config("preset2_ppo", {})
+    assert {k: values[k] for k in ("algo", "hyperparams", "env_kwargs")} == \
+        {k: shipped[k] for k in ("algo", "hyperparams", "env_kwargs")}
+    # as its hyperparameters started: agents/hyperparams/ppo_preset.toml
+    assert values["hyperparams"] == load_hyperparams("ppo", os.path.join(HYPERPARAMS_DIR, "ppo_preset.toml"))
+
+
+def test_options_override_the_file_and_are_named():
+    values, record = resolve_config("preset2_ppo", {
+        "max_minutes": 1.0, "n_envs": 8, "algo": "ppo", "env_kwargs": {"revolutions": 0.2, "plant": "bench"}})
+    file_values, _ = resolve_config("preset2_ppo", {})
+    assert values["max_minutes"] == 1.0 and values["env_kwargs"] == dict(file_values["env_kwargs"], revolutions=0.2)
+    # the same value as the file's overrides nothing
+    assert record["overrides"] == ["max_minutes", "env_kwargs.revolutions"]
+    path = os.path.join(CONFIGS_DIR, "preset2_ppo.toml")
+    assert record["sha256"] == _sha256(path)
+    assert record["path"] == "agents/configs/preset2_ppo.toml"
+    # another algorithm than the file's runs that algorithm's defaults on the file's env
+    values, record = resolve_config("line_ppo", {"algo": "sac"})
+    assert record["overrides"] == ["algo"] and values["hyperparams"] == load_hyperparams("sac")
+    assert values["env_kwargs"] == resolve_config("line_ppo", {})[0]["env_kwargs"]
+
+
+def test_hyperparameter_only_files_keep_working():
+    path = os.path.join(HYPERPARAMS_DIR, "ppo_line.toml")
+    values, record = resolve_config(path, {"n_envs": 2})
+    assert record is None and values["hyperparams"] == load_hyperparams("ppo", path)
+    assert (values["algo"], values["env_id"], values["n_envs"], values["env_kwargs"]) == \
+        ("ppo", "contour_gym/Randomized-v1", 2, None)
+    with pytest.raises(ValueError, match="another algorithm"):
+        resolve_config(os.path.join(HYPERPARAMS_DIR, "sac.toml"), {})  # --algo defaults to ppo, as before
+    values, record = resolve_config(None, {})
+    assert record is None and values["hyperparams"] == load_hyperparams("ppo") and values["checkpoint_freq"] == 20_000
+    with pytest.raises(ValueError, match="hyperparameters only"):
+        load_config(path)
+
+
+def test_bad_configurations_get_clear_errors(tmp_path):
+    with pytest.raises(ValueError, match="neither a TOML file nor a named configuration.*preset2_ppo"):
+        resolve_config("preset3_ppo", {})
+    with pytest.raises(ValueError, match="does not exist"):
+        resolve_config(str(tmp_path / "none.toml"), {})
+    bad = tmp_path / "bad.toml"
+    bad.write_text('algo = "ppo"\nenv_id = "contour_gym/Randomized-v1"\nseeds = 3\n')
+    with pytest.raises(ValueError, match="'seeds' is not one of"):
+        resolve_config(str(bad), {})
+    bad.write_text('algo = "a2c"\n[env_kwargs]\nplant = "bench"\n')
+    with pytest.raises(ValueError, match="'a2c' is not one of"):
+        resolve_config(str(bad), {})
+    bad.write_text('algo = "ppo"\nenv_kwargs = 3\n')
+    with pytest.raises(ValueError, match="env_kwargs must be a table"):
+        resolve_config(str(bad), {})
+    bad.write_text('algo = "ppo\n')
+    with pytest.raises(ValueError, match="not valid TOML"):
+        resolve_config(str(bad), {})
+
+
+def _main(argv):
+    """`contour-gym ARGV` on a fresh parser holding only agents.commands.register's train command,
+    as contour_gym.cli.main runs a command."""
+    from agents.commands import register
+
+    parser = argparse.ArgumentParser(prog="contour-gym")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    args.command_line = "contour-gym " + shlex.join(argv)
+    args.argv = argv
+    try:
+        return args.func(args)
+    except ValueError as exc:
+        import sys
+
+        print(f"contour-gym {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+def test_train_passes_only_the_given_options(monkeypatch):
+    """Options not typed reach train() as None (so the file's values stand); typed ones as given."""
+    import agents.train
+
+    seen = {}
+    monkeypatch.setattr(agents.train, "train", lambda *a, **k: seen.update(k, algo=a[0]) or
+                        {"algo": "ppo", "env_id": "e", "num_timesteps": 0, "command": "c"})
+    assert _main(["train", "--config", "line_ppo", "--seed", "3", "--out", "d", "--eval-freq", "10"]) == 0
+    assert seen["config"] == "line_ppo" and seen["seed"] == 3 and seen["eval_freq"] == 10
+    assert all(seen[k] is None for k in ("algo", "env_id", "timesteps", "n_envs", "env_kwargs", "checkpoint_freq",
+                                         "max_minutes"))
+    assert _main(["train", "--algo", "sac", "--env-kwargs", '{"revolutions": 0.2}', "--n-envs", "2"]) == 0
+    assert (seen["algo"], seen["env_kwargs"], seen["n_envs"], seen["config"]) == ("sac", {"revolutions": 0.2}, 2, None)
+
+
+def test_train_command_trains_a_named_configuration(tmp_path, capsys):
+    """`contour-gym train --config preset2_ppo` trains the shipped agent's configuration: config.json
+    holds the file's values, its name and sha256, and the options that overrode it."""
+    out = tmp_path / "run"
+    argv = ["train", "--config", "preset2_ppo", "--seed", "1", "--out", str(out), "--timesteps", "16",
+            "--n-envs", "2", "--max-minutes", "5", "--env-kwargs", '{"revolutions": 0.2}', "--no-progress"]
+    assert _main(argv) == 0
+    config = _json(out / "config.json")
+    file_values, _ = resolve_config("preset2_ppo", {})
+    assert config["config_file"]["name"] == "preset2_ppo"
+    assert config["config_file"]["sha256"] == _sha256(os.path.join(CONFIGS_DIR, "preset2_ppo.toml"))
+    assert config["config_file"]["overrides"] == ["n_envs", "timesteps", "max_minutes", "env_kwargs.revolutions"]
+    assert config["hyperparams"] == file_values["hyperparams"] and config["algo"] == "ppo"
+    assert config["env_kwargs"] == dict(file_values["env_kwargs"], revolutions=0.2)
+    assert (config["seed"], config["n_envs"], config["timesteps"], config["max_minutes"]) == (1, 2, 16, 5.0)
+    assert (config["checkpoint_freq"], config["eval_freq"]) == (400, 400)  # the file's
+    assert config["command"] == "contour-gym " + shlex.join(argv)
+    status = _json(out / "status.json")
+    assert status["num_timesteps"] >= 16
+    capsys.readouterr()
+    assert _main(["train", "--config", "preset3_ppo", "--out", str(tmp_path / "no")]) == 2
+    assert "named configuration" in capsys.readouterr().err and not (tmp_path / "no").exists()
+
+
+def test_a_python_call_records_the_command_that_retrains_it():
+    from agents.train import _default_command
+
+    _, record = resolve_config("preset2_ppo", {"max_minutes": 2.0, "env_kwargs": {"revolutions": 0.2}})
+    summary = {"seed": 4, "max_minutes": 2.0, "env_kwargs": {"revolutions": 0.2}}
+    assert _default_command(record, summary, "runs/x") == (
+        "contour-gym train --config preset2_ppo --seed 4 --max-minutes 2 --env-kwargs '{\"revolutions\": 0.2}' "
+        "--out runs/x")

@@ -208,3 +208,10 @@ def test_a_python_call_records_the_command_that_retrains_it():
     assert _default_command(record, summary, "runs/x") == (
         "contour-gym train --config preset2_ppo --seed 4 --max-minutes 2 --env-kwargs '{\"revolutions\": 0.2}' "
         "--out runs/x")
+
+
+def test_kernel_threads_out_of_range_is_refused_before_anything_is_written(tmp_path, capsys):
+    out = tmp_path / "bad"
+    assert _main(["train", "--config", "preset2_ppo", "--out", str(out), "--kernel-threads", "0"]) == 2
+    assert "--kernel-threads = 0 must be in [1, 256]" in capsys.readouterr().err
+    assert not out.exists()

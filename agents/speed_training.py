@@ -37,11 +37,11 @@ def _env_only_rate(env, steps: int) -> float:
 
 def training_rate(algo: str, steps: int, seed: int = 0) -> Dict[str, float]:
     """{algo}_train_env_steps_per_s, {algo}_env_only_env_steps_per_s and {algo}_env_share."""
-    from agents.train import _build_model, load_hyperparams
+    from agents.train import build_model, load_hyperparams
 
     hp = load_hyperparams(algo)
     env = _wrapped_env(seed, hp.get("gamma", 0.99))
-    model = _build_model(algo, env, hp, seed, tb_dir=None)
+    model = build_model(algo, env, hp, seed, tb_dir=None)
     warmup = hp["n_steps"] * N_ENVS if algo == "ppo" else int(hp.get("learning_starts", 100)) + 8 * N_ENVS
     model.learn(total_timesteps=warmup)
     start = model.num_timesteps

@@ -1,8 +1,11 @@
-"""Trained agents against tuned fixed gains, the paper's gains, VG-CCC and ISMC, with rliable.
+"""Trained agents against tuned fixed gains, the paper's gains, VG-CCC and ISMC, with rliable:
+the comparison table the results pages show (benchmarks/results/*/comparison_SUITE.{json,md}).
 
-    python benchmarks/agents_vs_baselines.py --runs RUNS_DIR --tuned TUNED.json --out DIR
+    python -m benchmarks.studies.agents_vs_baselines --runs RUNS_DIR --tuned TUNED.json --out DIR
         [--suite test] [--seeds 3] [--reps 2000] [--results benchmarks/results] [--force]
         [--fixed NAME=GAINS.json ...]
+
+(benchmarks/studies/agents_vs_baselines.py is this module's command line.)
 
 RUNS_DIR holds `contour-gym train` folders named CONFIG_sSEED (e.g. res_sac_s0, cen_ppo_s4):
 the runs of one configuration share CONFIG. Every policy runs the suite (test: held out,
@@ -21,35 +24,41 @@ per step), whether chatter and saturation are no worse than the tuned gains' (a 
 that start from the tuned gains).
 
 --fixed adds rows for other fixed gains (a file in the tuner's shape, e.g. the centres that
-validation_centre.py writes): the same fixed-from-the-first-sample policy as the tuned gains.
+baselines.validation_centre writes): the same fixed-from-the-first-sample policy as the tuned gains.
 An agent whose box is centred on such gains is then measured against its own centre, so the
 table tells what the learning added from what the choice of centre did.
 
-Writes DIR/comparison.json, DIR/comparison.md and DIR/performance_profile.png; with
---results, each run's summary (config, status, evaluation history; not the model) under
-RESULTS/runs/NAME/ and the table and plot under RESULTS/comparison_SUITE.{json,md} and
-RESULTS/performance_profile_SUITE.png, so the table can be rebuilt without the models. A
-folder that already holds that suite's table is refused unless --force (as is an --out
-holding a comparison); every file is written whole.
+Writes the folder DIR whole: comparison.json, comparison.md, performance_profile.png and
+meta.json (baselines.study_record: the command, commit, versions, seeds and the hashes of the
+tuned gains, the --fixed files and every run's config, status and model); a standing DIR is
+refused unless --force. With --results, each run's summary (config, status, evaluation
+history; not the model) under RESULTS/runs/NAME/ and the table and plot under
+RESULTS/comparison_SUITE.{json,md}, RESULTS/performance_profile_SUITE.png and the meta.json
+as RESULTS/comparison_SUITE_meta.json, so the table can be rebuilt without the models. A
+RESULTS folder that already holds that suite's table is refused unless --force; every file
+is written whole.
 """
 import argparse
 import glob
+import inspect
 import json
 import os
 import re
 import shutil
-import sys
 from collections import defaultdict
+from typing import Optional, Sequence
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from baselines.evaluation import AGGREGATE_KEYS, SUITE_PARTS, evaluate, policy_aggregates
+from baselines.statistics import error_profiles, interval_estimates, score_matrix
+from baselines.study_record import open_record
+from contour_gym.output_folder import write_file_whole
 
-from baselines.evaluation import AGGREGATE_KEYS, SUITE_PARTS, evaluate, policy_aggregates  # noqa: E402
-from baselines.statistics import error_profiles, interval_estimates, score_matrix  # noqa: E402
-from contour_gym.output_folder import write_file_whole  # noqa: E402
-
+MODULE = "benchmarks.studies.agents_vs_baselines"
 FIXED = ("reference", "vg-ccc", "ismc")
+#: the files of a run folder the table depends on (hashed into meta.json)
+RUN_INPUTS = ("config.json", "status.json", "best_model.zip", "best_vecnormalize.pkl", "eval/evaluations.npz")
 RUN_NAME = re.compile(r"^(?P<config>[a-z0-9_]+?)_s(?P<seed>\d+)$")
 
 
@@ -171,6 +180,10 @@ def plot_profiles(scores, path, suite):
     plt.close(fig)
 
 
+def _default(function, name: str):
+    return inspect.signature(function).parameters[name].default
+
+
 def parse_fixed(parser, specs, taken):
     """{row name: gains file} of the --fixed NAME=PATH arguments, checked before anything runs."""
     from baselines.policies import load_tuned_gains
@@ -190,7 +203,7 @@ def parse_fixed(parser, specs, taken):
     return out
 
 
-def main(argv=None) -> int:
+def main(argv: Optional[Sequence[str]] = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", required=True)
     p.add_argument("--tuned", required=True)
@@ -199,14 +212,13 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--reps", type=int, default=2000)
     p.add_argument("--results", default=None, help="also keep the run summaries and the table here")
-    p.add_argument("--force", action="store_true", help="write into an --out folder that already holds a comparison")
+    p.add_argument("--force", action="store_true",
+                   help="replace a standing --out folder and a --results folder's table of the suite")
     p.add_argument("--fixed", action="append", default=[], metavar="NAME=GAINS.json",
                    help="another fixed-gain row (repeatable)")
     args = p.parse_args(argv)
     if args.seeds < 1 or args.reps < 100:
         p.error(f"--seeds {args.seeds} must be >= 1 and --reps {args.reps} >= 100")
-    if os.path.isfile(os.path.join(args.out, "comparison.json")) and not args.force:
-        p.error(f"--out {args.out!r} already holds a comparison; give another folder or --force")
     if args.results and os.path.isfile(os.path.join(args.results, f"comparison_{args.suite}.json")) and not args.force:
         p.error(f"--results {args.results!r} already holds a {args.suite} comparison; give another folder or --force")
     if not os.path.isfile(args.tuned):
@@ -216,6 +228,14 @@ def main(argv=None) -> int:
         p.error(f"--runs {args.runs!r} holds no finished run folders named CONFIG_sSEED")
     fixed_files = parse_fixed(p, args.fixed, set(groups) | {"tuned", *FIXED})
     assert args.suite in SUITE_PARTS
+    inputs = [args.tuned, *fixed_files.values()]
+    inputs += [os.path.join(d, f) for runs in groups.values() for d in runs for f in RUN_INPUTS
+               if os.path.isfile(os.path.join(d, f))]
+    record = open_record(p, args, module=MODULE, argv=argv, inputs=inputs,
+                         seeds={"evaluation_seeds": list(range(args.seeds)),
+                                "interval_bootstrap_seed": _default(interval_estimates, "seed"),
+                                "improvement_bootstrap_seed": _default(interval_estimates, "seed") + 1,
+                                "profile_bootstrap_seed": _default(error_profiles, "seed")})
     with open(args.tuned) as fh:
         tuned_info = dict(json.load(fh), path=args.tuned)
     policies = [f"agent:{d}" for runs in groups.values() for d in runs] + [f"tuned:{args.tuned}", *FIXED]
@@ -223,14 +243,14 @@ def main(argv=None) -> int:
     rows, _ = evaluate(policies, suite=args.suite, plant="bench", seeds=args.seeds, show_progress=True)
     table, scores = build_table(rows, groups, tuned_info, args.reps, args.suite, fixed_files)
     text = markdown(table, args.suite, args.seeds)
-    os.makedirs(args.out, exist_ok=True)
-    plot_profiles(scores, os.path.join(args.out, "performance_profile.png"), args.suite)
+    record.add_file("performance_profile.png", lambda path: plot_profiles(scores, path, args.suite))
     result = {"suite": args.suite, "seeds": args.seeds, "reps": args.reps, "table": table,
               "scores": {k: v.tolist() for k, v in scores.items()}, "rows": rows,
               "runs": {g: [os.path.basename(d) for d in runs] for g, runs in groups.items()},
               "tuned": {k: tuned_info[k] for k in ("gains", "trials") if k in tuned_info}}
-    for name, content in (("comparison.json", json.dumps(result, indent=1)), ("comparison.md", text + "\n")):
-        write_file_whole(os.path.join(args.out, name), content)
+    record.add_text("comparison.json", json.dumps(result, indent=1))
+    record.add_text("comparison.md", text + "\n")
+    record.write()
     if args.results:
         for runs in groups.values():
             for d in runs:
@@ -242,9 +262,7 @@ def main(argv=None) -> int:
         write_file_whole(os.path.join(args.results, f"comparison_{args.suite}.md"), text + "\n")
         shutil.copyfile(os.path.join(args.out, "performance_profile.png"),
                         os.path.join(args.results, f"performance_profile_{args.suite}.png"))
+        with open(os.path.join(args.out, "meta.json")) as fh:
+            write_file_whole(os.path.join(args.results, f"comparison_{args.suite}_meta.json"), fh.read())
     print(text)
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

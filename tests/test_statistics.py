@@ -49,14 +49,10 @@ def test_error_profile_is_the_share_of_scores_below_tau():
 
 
 def _comparison_module():
-    """benchmarks/agents_vs_baselines.py, imported as the benchmark runs it."""
-    import os
-    import sys
+    """baselines.comparison (its command line: benchmarks/studies/agents_vs_baselines.py)."""
+    import baselines.comparison
 
-    sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
-    import agents_vs_baselines
-
-    return agents_vs_baselines
+    return baselines.comparison
 
 
 def _metrics(e, chatter=0.2, sat=0.0):

@@ -1,13 +1,12 @@
-"""benchmarks/validation_centre.py against hand-computed medians, and its refusals."""
+"""baselines.validation_centre (the command line benchmarks/studies/validation_centre.py) against
+hand-computed medians, and its refusals."""
 import json
 import math
 import os
-import sys
 
 import pytest
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "benchmarks"))
-import validation_centre as vc  # noqa: E402
+import baselines.validation_centre as vc
 
 GAINS = [{"gamma": 10.0, "a": 1.0, "b": 4.0, "kappa": 1.0, "mu": 0.1},
          {"gamma": 40.0, "a": 100.0, "b": 4.0, "kappa": 2.0, "mu": 0.001},
@@ -34,11 +33,14 @@ def test_writes_the_folder_whole_and_refuses_the_test_suite_and_a_standing_folde
     tuned.write_text(json.dumps({"gains": {"gamma": 5.0, "a": 1000.0, "b": 1.0, "kappa": 8.0, "mu": 1.0}}))
     out = tmp_path / "centres"
     assert vc.main(["--headroom", _headroom(tmp_path), "--tuned", str(tuned), "--out", str(out)]) == 0
-    assert sorted(os.listdir(out)) == ["between_centre.json", "validation_centre.json"]
+    assert sorted(os.listdir(out)) == ["between_centre.json", "meta.json", "report.txt", "validation_centre.json"]
     assert json.load(open(out / "between_centre.json"))["gains"]["a"] == pytest.approx(100.0)
-    assert [p for p in os.listdir(tmp_path) if p.startswith(".centres_")] == []
+    meta = json.load(open(out / "meta.json"))
+    assert meta["inputs"] == {_headroom(tmp_path): vc_hash(_headroom(tmp_path)), str(tuned): vc_hash(str(tuned))}
+    assert meta["command"].startswith("python -m benchmarks.studies.validation_centre --headroom ")
+    assert sorted(os.listdir(tmp_path)) == ["centres", "headroom_validation.json", "tuned.json"]
     before = {p: os.path.getmtime(out / p) for p in os.listdir(out)}
-    for argv, says in ((["--headroom", _headroom(tmp_path), "--out", str(out)], "exists"),
+    for argv, says in ((["--headroom", _headroom(tmp_path), "--out", str(out)], "already exists"),
                        (["--headroom", _headroom(tmp_path, "test"), "--out", str(tmp_path / "x")], "validation suite only"),
                        (["--headroom", str(tmp_path / "none.json"), "--out", str(tmp_path / "y")], "--headroom"),
                        (["--headroom", _headroom(tmp_path), "--tuned", str(tmp_path / "none.json"),
@@ -48,3 +50,17 @@ def test_writes_the_folder_whole_and_refuses_the_test_suite_and_a_standing_folde
         assert says in capsys.readouterr().err
     assert {p: os.path.getmtime(out / p) for p in os.listdir(out)} == before
     assert not any(os.path.exists(tmp_path / d) for d in ("x", "y", "z"))
+
+
+def vc_hash(path):
+    import hashlib
+
+    return hashlib.sha256(open(path, "rb").read()).hexdigest()
+
+
+def test_the_centres_file_keeps_its_shape(tmp_path):
+    """The shipped soft end (benchmarks/results/centres/validation_centre.json) is read back unchanged."""
+    text = vc.centre_file("validation", {"gamma": 1.0}, {"headroom": "h.json", "tuned": "t.json"})
+    assert json.loads(text) == {"gains": {"gamma": 1.0}, "how": vc.HOW["validation"], "headroom": "h.json",
+                                "tuned": "t.json"}
+    assert not text.endswith("\n")

@@ -142,8 +142,8 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
         "objective": "mean cost per decision of the env reward (envs.reward.RewardConfig defaults)",
         "objective_cost_per_step": float(study.best_value),
         "first_trial_cost_per_step": _paper_trial_value(study),
-        "best": _summary(best),
-        "paper": _summary(paper),
+        "best": scenario_means(best),
+        "paper": scenario_means(paper),
         "trials": len(study.trials),
         "study_name": study_name,
         "storage": storage_label,
@@ -165,6 +165,6 @@ def _paper_trial_value(study) -> Optional[float]:
     return None
 
 
-def _summary(rows: List[Dict]) -> Dict:
+def scenario_means(rows: List[Dict]) -> Dict:
     """Mean over scenarios of each figure of FixedGainObjective.last."""
     return {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}

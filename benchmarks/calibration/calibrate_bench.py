@@ -12,8 +12,8 @@ from, and on the closed-loop circles the Newton estimate is exact to round-off a
 paper's, and a static estimate errs only with the square of the tracking lag. The factors
 are then 1e3-1e5, bounded only by round-off.
 
-    python benchmarks/calibrate_bench.py --trials 120            # search, print the best and its residuals
-    python benchmarks/calibrate_bench.py --trials 120 --write    # also write config.BENCH_CALIBRATION
+    python -m benchmarks.calibration.calibrate_bench --trials 120            # search, print the best and its residuals
+    python -m benchmarks.calibration.calibrate_bench --trials 120 --write    # also write config.BENCH_CALIBRATION
 
 Needs optuna (the `rl` extra). The other bench effects keep the values in
 config.BENCH_FIXED: they are representative of such a stage, not fitted.
@@ -124,7 +124,7 @@ def main(argv=None):
         print(f"  Fig. 12 {key}: x{f12[key]:.3g} (paper x{ps.PAPER['fig12'][key]:.0f}; not fitted, "
               f"Newton delta_max at round-off in {f12['newton_at_floor']} of {f12['rows']} runs)")
     if args.write:
-        path = os.path.join(os.path.dirname(__file__), "..", "contour_gym", "config.py")
+        path = os.path.join(os.path.dirname(__file__), "..", "..", "contour_gym", "config.py")
         write_calibration(best, os.path.abspath(path))
         print(f"wrote BENCH_CALIBRATION into {os.path.abspath(path)}")
     return 0

@@ -1,4 +1,4 @@
-"""What the bench preset's effects cost in speed: ``python benchmarks/bench_plant_effects.py [--repeats 7]``.
+"""What the bench preset's effects cost in speed: ``python -m benchmarks.speed.bench_plant_effects [--repeats 7]``.
 
 In one run, with the repeats of every case interleaved (so a machine that is busy with other
 work slows all cases alike), the jitted loop's samples/s for one stage (advance_serial) on the
@@ -9,19 +9,16 @@ plant draws. Prints medians and each preset's ratio to ideal.
 """
 import argparse
 import math
-import os
 import statistics
 import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-from contour_gym import contours  # noqa: E402
-from contour_gym.config import ControllerConfig, FeedConfig, plant_preset  # noqa: E402
-from contour_gym.kernels import layout as K  # noqa: E402
-from contour_gym.simulate import Batch, StageSpec  # noqa: E402
+from contour_gym import contours
+from contour_gym.config import ControllerConfig, FeedConfig, plant_preset
+from contour_gym.kernels import layout as K
+from contour_gym.simulate import Batch, StageSpec
 
 PRESETS = ("ideal", "lab", "bench")
 SAMPLES = 100_000  # per timed repeat, after a warm-up past the feed ramp

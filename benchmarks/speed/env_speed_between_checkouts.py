@@ -1,6 +1,6 @@
 """Randomized vector-env speed of this checkout against another revision, interleaved in one run.
 
-    python benchmarks/env_speed_between_checkouts.py --base REV [--repeats 5] [--num-envs 8] [--steps 2000]
+    python -m benchmarks.speed.env_speed_between_checkouts --base REV [--repeats 5] [--num-envs 8] [--steps 2000]
         [--actions random|zero]
 
 Checks REV out into a temporary git worktree, then alternates timed child processes of the
@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--actions", choices=["random", "zero"], default="random")
     args = p.parse_args(argv)
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the checkout's root
     with tempfile.TemporaryDirectory() as tmp:
         base = os.path.join(tmp, "base")
         subprocess.run(["git", "-C", here, "worktree", "add", "--detach", base, args.base], check=True,

@@ -1,6 +1,6 @@
 """The jitted loop's speed on one stage per contour family (bench plant, samples/s).
 
-    python benchmarks/loop_speed_by_contour.py [--samples 40000] [--repeats 5]
+    python -m benchmarks.speed.loop_speed_by_contour [--samples 40000] [--repeats 5]
 
 Median of the repeats after a warm-up, on the serial kernel. The circle's contour error is
 closed form; the other families run the exact contour error's search (and its certificate,

@@ -1,6 +1,6 @@
 """Training throughput: one `contour-gym train` alone against two started together.
 
-    python benchmarks/training_concurrency.py [--minutes 2] [--repeats 2] [--algo ppo]
+    python -m benchmarks.speed.training_concurrency [--minutes 2] [--repeats 2] [--algo ppo]
         [--env-kwargs JSON]
 
 Each repeat runs one training alone, then one alone with `--kernel-threads 1`, then two at

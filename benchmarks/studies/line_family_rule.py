@@ -1,6 +1,6 @@
 """What would a gain-line agent reach if it learned only to tell cusped programs from smooth ones?
 
-    python benchmarks/line_family_rule.py [--suite test] [--seeds 3]
+    python -m benchmarks.studies.line_family_rule --out DIR [--force] [--suite test] [--seeds 3]
         [--soft benchmarks/results/centres/validation_centre.json] [--stiff contour_gym/shipped/tuned_gains.json]
 
 Runs the env's gain line (`gain_line=[soft, stiff]`, `preset_gains`, `program_preview`, on the
@@ -13,22 +13,22 @@ sharpest curvature k, 1 where the speed vanishes at a cusp; 0.999 is a curvature
 hypocycloids and astroids cost less at the stiff end, their circles at the soft end), not off
 a suite. Prints per case each policy's eps*_ave (um), saturation share and chatter (V), and
 per policy the interquartile mean over cases and noise seeds of eps*_ave normalised by the
-stiff end's mean on that case, with the means of saturation and chatter.
+stiff end's mean on that case, with the means of saturation and chatter. Writes DIR/report.txt
+(what it prints), DIR/line_family_rule.json (the per-case and per-policy figures) and DIR/meta.json.
 
 It bounds nothing: it shows what the line's two ends give a policy that learned one bit.
 """
 import argparse
-import os
 import sys
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path[:0] = [os.path.dirname(HERE), HERE]
+from baselines.line_ends import CUSP_LEVEL, add_end_arguments, load_ends
+from baselines.statistics import iqm
+from baselines.study_record import add_out_arguments, open_record
+from contour_gym.envs.options import EVALUATION_CASES, build_task
 
-from baselines.statistics import iqm  # noqa: E402
-from contour_gym.envs.options import EVALUATION_CASES, build_task  # noqa: E402
-from line_ends import CUSP_LEVEL, add_end_arguments, load_ends  # noqa: E402,F401 (CUSP_LEVEL: the rule's flag)
+MODULE = "benchmarks.studies.line_family_rule"
 
 
 def run(task, policy, seed: int):
@@ -49,10 +49,13 @@ def main(argv=None) -> int:
     parser.add_argument("--suite", default="test", choices=tuple(EVALUATION_CASES))
     parser.add_argument("--seeds", type=int, default=3)
     add_end_arguments(parser)
+    add_out_arguments(parser)
     args = parser.parse_args(argv)
     if not 1 <= args.seeds <= 100:
         parser.error(f"--seeds = {args.seeds} must be in [1, 100]")
     ends = load_ends(parser, args)
+    record = open_record(parser, args, module=MODULE, argv=argv, seeds={"noise_seeds": list(range(args.seeds))},
+                         inputs=[args.soft, args.stiff])
     n = len(EVALUATION_CASES[args.suite]())
     task = build_task(num_stages=n, suite=args.suite, controller=ends[0], gain_line=ends, preset_gains=True,
                       program_preview=True)
@@ -64,17 +67,29 @@ def main(argv=None) -> int:
     }
     results = {name: np.stack([run(task, p, s) for s in range(args.seeds)]) for name, p in policies.items()}
     names = [s.name for s in task.scenarios]
-    print(f"suite {args.suite}, bench preset, noise seeds 0..{args.seeds - 1}; soft {args.soft}, stiff {args.stiff}")
-    print(f"{'case':24s}" + "".join(f"{k + ': eps um, sat %, chatter V':>36s}" for k in results))
+    record.print(f"suite {args.suite}, bench preset, noise seeds 0..{args.seeds - 1}; soft {args.soft}, stiff {args.stiff}")
+    record.print(f"{'case':24s}" + "".join(f"{k + ': eps um, sat %, chatter V':>36s}" for k in results))
     for i, case in enumerate(names):
         cells = "".join(f"{r[:, i, 0].mean():>16.3f} {100 * r[:, i, 1].mean():8.3f} {r[:, i, 2].mean():8.3f}  "
                         for r in results.values())
-        print(f"{case[:24]:24s}{cells}  rule x {results['cusp rule'][0, i, 3]:+.0f}")
+        record.print(f"{case[:24]:24s}{cells}  rule x {results['cusp rule'][0, i, 3]:+.0f}")
     reference = results["stiff"][:, :, 0].mean(axis=0)
     for name, r in results.items():
-        print(f"{name:10s} IQM eps*_ave / stiff {iqm((r[:, :, 0] / reference).ravel()):.3f}  "
-              f"eps*_ave {r[:, :, 0].mean():.3f} um  saturation {100 * r[:, :, 1].mean():.4f} %  "
-              f"chatter {r[:, :, 2].mean():.3f} V")
+        record.print(f"{name:10s} IQM eps*_ave / stiff {iqm((r[:, :, 0] / reference).ravel()):.3f}  "
+                     f"eps*_ave {r[:, :, 0].mean():.3f} um  saturation {100 * r[:, :, 1].mean():.4f} %  "
+                     f"chatter {r[:, :, 2].mean():.3f} V")
+    record.add_json("line_family_rule.json", {
+        "suite": args.suite, "plant": "bench", "seeds": args.seeds, "soft": args.soft, "stiff": args.stiff,
+        "cases": names,
+        "per_case": {name: {"contour_error_ave_um": r[:, :, 0].mean(axis=0).tolist(),
+                            "saturation_fraction": r[:, :, 1].mean(axis=0).tolist(),
+                            "chatter_v": r[:, :, 2].mean(axis=0).tolist()} for name, r in results.items()},
+        "rule_x": results["cusp rule"][0, :, 3].tolist(),
+        "policies": {name: {"iqm_eps_over_stiff": float(iqm((r[:, :, 0] / reference).ravel())),
+                            "contour_error_ave_um": float(r[:, :, 0].mean()),
+                            "saturation_fraction": float(r[:, :, 1].mean()), "chatter_v": float(r[:, :, 2].mean())}
+                     for name, r in results.items()}})
+    record.write()
     return 0
 
 

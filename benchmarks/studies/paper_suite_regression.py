@@ -1,17 +1,21 @@
 """Compare the paper suite's contour errors between two checkouts of the project.
 
-    python benchmarks/paper_suite_regression.py snapshot --preset ideal > new.json   # in each checkout
-    python benchmarks/paper_suite_regression.py compare old.json new.json            # worst changes first
+    python -m benchmarks.studies.paper_suite_regression snapshot --preset ideal --out DIR   # in each checkout
+    python -m benchmarks.studies.paper_suite_regression compare OLD NEW                    # worst changes first
 
 A snapshot holds eps*_ave and eps*_max (um) of every Fig. 13 and astroid run (MF-ISMC, VG-CCC,
-plain ISMC). It uses only the API both sides have (paper_suite.fig13 and .astroid).
+plain ISMC), written as DIR/snapshot.json with DIR/meta.json. It uses only the API both sides
+have (paper_suite.fig13 and .astroid). OLD and NEW are snapshot folders or JSON files (an older
+checkout's script printed its snapshot to stdout).
 """
 import argparse
 import json
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from baselines.study_record import add_out_arguments, open_record
+
+MODULE = "benchmarks.studies.paper_suite_regression"
 
 
 def snapshot(preset: str) -> dict:
@@ -26,6 +30,14 @@ def snapshot(preset: str) -> dict:
     for r in rows:
         out[f"astroid {r['controller']} {r['cee']}"] = [r["contour_error_ave_um"], r["contour_error_max_um"]]
     return out
+
+
+def read_snapshot(path: str) -> dict:
+    """A snapshot from its folder (DIR/snapshot.json) or a JSON file."""
+    if os.path.isdir(path):
+        path = os.path.join(path, "snapshot.json")
+    with open(path) as fh:
+        return json.load(fh)
 
 
 def compare(old: dict, new: dict, show: int = 10) -> float:
@@ -44,17 +56,17 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="cmd", required=True)
     s = sub.add_parser("snapshot")
     s.add_argument("--preset", default="ideal", choices=["ideal", "lab", "bench"])
+    add_out_arguments(s)
     c = sub.add_parser("compare")
-    c.add_argument("old")
-    c.add_argument("new")
+    c.add_argument("old", help="a snapshot folder or JSON file")
+    c.add_argument("new", help="a snapshot folder or JSON file")
     args = parser.parse_args(argv)
     if args.cmd == "snapshot":
-        print(json.dumps(snapshot(args.preset)))
+        record = open_record(s, args, module=MODULE, argv=argv)
+        record.add_json("snapshot.json", snapshot(args.preset))
+        print(f"wrote {record.write()}")
         return 0
-    with open(args.old) as fh:
-        old = json.load(fh)
-    with open(args.new) as fh:
-        new = json.load(fh)
+    old, new = (read_snapshot(path) for path in (args.old, args.new))
     worst = compare(old, new)
     print(f"worst change: {100 * worst:+.1f} %")
     return 0

@@ -1,8 +1,8 @@
 """How much better than the tuned fixed gains can gains chosen per case be? An upper bound
 on what a gain schedule that only recognises the case could win.
 
-    python benchmarks/per_case_headroom.py [--suite test] [--trials 80] [--seed 0]
-        [--tuned contour_gym/shipped/tuned_gains.json] [--out FILE.json]
+    python -m benchmarks.studies.per_case_headroom --out DIR [--force] [--suite test] [--trials 80] [--seed 0]
+        [--tuned contour_gym/shipped/tuned_gains.json]
 
 For every case of the suite (bench preset, evaluation noise seed 0) an Optuna TPE search of
 its own looks for the constant gains with the lowest eps*_ave (measured position) whose
@@ -13,7 +13,9 @@ worse than 1. All cases run in one batch per trial round. Prints, per case, the 
 the best eps*_ave and their ratio, both settings' cost per step under the env reward (what
 the agents minimise), and the interquartile mean of the ratios: if it is above
 0.9, no schedule that holds one gain setting per case reaches the target (10 % below tuned).
-A schedule that changes gains within a case is not bounded by this.
+A schedule that changes gains within a case is not bounded by this. Writes DIR/report.txt (what
+it prints), DIR/headroom.json (the per-case table, the shape of benchmarks/results/headroom_SUITE.json
+that validation_centre and move_economics read) and DIR/meta.json.
 """
 import argparse
 import json
@@ -22,13 +24,14 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from baselines.policies import load_tuned_gains
+from baselines.statistics import iqm
+from baselines.study_record import add_out_arguments, open_record
+from contour_gym.envs.gains import GAIN_NAMES
+from contour_gym.envs.options import EVALUATION_CASES, build_task
+from contour_gym.metrics import report_metrics
 
-from baselines.policies import load_tuned_gains  # noqa: E402
-from baselines.statistics import iqm  # noqa: E402
-from contour_gym.envs.gains import GAIN_NAMES  # noqa: E402
-from contour_gym.envs.options import EVALUATION_CASES, build_task  # noqa: E402
-from contour_gym.metrics import report_metrics  # noqa: E402
+MODULE = "benchmarks.studies.per_case_headroom"
 
 SUITES = tuple(EVALUATION_CASES)
 
@@ -56,12 +59,12 @@ def main(argv=None) -> int:
     p.add_argument("--trials", type=int, default=80)
     p.add_argument("--seed", type=int, default=0, help="the samplers' seed")
     p.add_argument("--tuned", default=os.path.join("contour_gym", "shipped", "tuned_gains.json"))
-    p.add_argument("--out", default=None, help="write the per-case table as JSON here (a new file)")
+    add_out_arguments(p)
     args = p.parse_args(argv)
     if args.trials < 1:
         p.error(f"--trials {args.trials} must be >= 1")
-    if args.out and os.path.exists(args.out):
-        p.error(f"--out {args.out} exists; choose a new file")
+    record = open_record(p, args, module=MODULE, argv=argv, inputs=[args.tuned],
+                         seeds={"noise_seed": 0, "sampler_seeds": [args.seed + i for i in range(len(EVALUATION_CASES[args.suite]()))]})
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -89,29 +92,27 @@ def main(argv=None) -> int:
             if ok and m["contour_error_ave_um"] < best[i]["contour_error_ave_um"]:
                 best[i] = dict(m, action=actions[i].tolist())
     ratios = np.array([b["contour_error_ave_um"] / r["contour_error_ave_um"] for b, r in zip(best, ref)])
-    print(f"Suite {args.suite}, bench, noise seed 0, {args.trials} trials per case; constraint: chatter and "
-          f"saturation no worse than the tuned gains'")
-    print(f"{'case':24s} {'tuned eps*_ave um':>18s} {'best':>8s} {'ratio':>6s} {'cost/step tuned':>16s} "
-          f"{'best':>7s}  best gains")
+    record.print(f"Suite {args.suite}, bench, noise seed 0, {args.trials} trials per case; constraint: chatter and "
+                 f"saturation no worse than the tuned gains'")
+    record.print(f"{'case':24s} {'tuned eps*_ave um':>18s} {'best':>8s} {'ratio':>6s} {'cost/step tuned':>16s} "
+                 f"{'best':>7s}  best gains")
     gm = task.gain_map
     rows_out = []
     for name, r, b, q in zip(names, ref, best, ratios):
         g = gm.gains(np.array(b["action"]))
         gains = {k: float(v) for k, v in zip(GAIN_NAMES, g)}
-        print(f"{name:24s} {r['contour_error_ave_um']:18.3f} {b['contour_error_ave_um']:8.3f} {q:6.3f} "
-              f"{r['cost_per_step']:16.4f} {b['cost_per_step']:7.4f}  "
+        record.print(f"{name:24s} {r['contour_error_ave_um']:18.3f} {b['contour_error_ave_um']:8.3f} {q:6.3f} "
+                     f"{r['cost_per_step']:16.4f} {b['cost_per_step']:7.4f}  "
               + ", ".join(f"{k} {v:.3g}" for k, v in gains.items()))
         rows_out.append({"case": name, "tuned_um": r["contour_error_ave_um"], "best_um": b["contour_error_ave_um"],
                          "ratio": float(q), "gains": gains, "chatter_v": b["chatter_v"],
                          "cost_per_step": b["cost_per_step"], "tuned_cost_per_step": r["cost_per_step"],
                          "tuned_chatter_v": r["chatter_v"]})
-    print(f"IQM of best / tuned over cases: {iqm(ratios):.3f}; median {np.median(ratios):.3f}; "
-          f"min {ratios.min():.3f}")
-    if args.out:
-        with open(args.out + ".part", "w") as fh:
-            json.dump({"suite": args.suite, "trials": args.trials, "cases": rows_out,
-                       "iqm_ratio": float(iqm(ratios))}, fh, indent=1)
-        os.replace(args.out + ".part", args.out)
+    record.print(f"IQM of best / tuned over cases: {iqm(ratios):.3f}; median {np.median(ratios):.3f}; "
+                 f"min {ratios.min():.3f}")
+    record.add_text("headroom.json", json.dumps({"suite": args.suite, "trials": args.trials, "cases": rows_out,
+                                                 "iqm_ratio": float(iqm(ratios))}, indent=1))
+    record.write()
     return 0
 
 

@@ -1,7 +1,7 @@
 """Policies on fresh draws of the training distribution, seeds no other script uses.
 
-    python benchmarks/policies_on_fresh_draws.py [--policy pretrained tuned ...] [--draws 96]
-        [--first-seed 90000]
+    python -m benchmarks.studies.policies_on_fresh_draws --out DIR [--force] [--policy pretrained tuned ...]
+        [--draws 96] [--first-seed 90000]
 
 A third check beside the validation and test suites: Randomized-v1 on the bench preset,
 --draws draws from --first-seed on (training used the env's own seeds, the line benchmarks
@@ -9,19 +9,20 @@ A third check beside the validation and test suites: Randomized-v1 on the bench 
 its own task (an agent's decision period, gain line and preview, as `evaluate` builds it).
 Prints per policy and per family (cusped: hypocycloids and astroids; smooth: circles) the
 mean eps*_ave (um), saturation share, chatter (V) and cost per decision, and the share of
-draws on which the policy's eps*_ave is below the first policy's.
+draws on which the policy's eps*_ave is below the first policy's. Writes DIR/report.txt (what it
+prints), DIR/policies_on_fresh_draws.json (each policy's figures per draw) and DIR/meta.json.
 """
 import argparse
-import os
 import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from baselines.evaluation import deterministic_actions, run_seeded_draws
+from baselines.policies import make_policy
+from baselines.study_record import add_out_arguments, open_record, policy_files
+from contour_gym.envs.options import build_task
 
-from baselines.evaluation import deterministic_actions, run_seeded_draws  # noqa: E402
-from baselines.policies import make_policy  # noqa: E402
-from contour_gym.envs.options import build_task  # noqa: E402
+MODULE = "benchmarks.studies.policies_on_fresh_draws"
 
 
 def run_policy(spec: str, draws: int, first_seed: int):
@@ -38,11 +39,18 @@ def main(argv=None) -> int:
     parser.add_argument("--policy", nargs="+", default=["tuned", "pretrained"])
     parser.add_argument("--draws", type=int, default=96)
     parser.add_argument("--first-seed", type=int, default=90_000)
+    add_out_arguments(parser)
     args = parser.parse_args(argv)
     if not 2 <= args.draws <= 4096:
         parser.error(f"--draws = {args.draws} must be in [2, 4096]")
     if not 0 <= args.first_seed <= 2 ** 32:
         parser.error(f"--first-seed = {args.first_seed} must be in [0, 2**32]")
+    try:
+        inputs = [path for spec in args.policy for path in policy_files(spec)]
+    except ValueError as exc:
+        parser.error(str(exc))
+    record = open_record(parser, args, module=MODULE, argv=argv,
+                         seeds={"first_seed": args.first_seed, "draws": args.draws}, inputs=inputs)
     try:
         results = {spec: run_policy(spec, args.draws, args.first_seed) for spec in args.policy}
     except ValueError as exc:
@@ -51,15 +59,22 @@ def main(argv=None) -> int:
     if any(r["family"] != first["family"] for r in results.values()):
         raise SystemExit("the policies' tasks drew different scenarios from the same seeds")
     cusped = np.array([f in ("hypocycloid", "astroid") for f in first["family"]])
-    print(f"{args.draws} fresh training-distribution draws (Randomized-v1, bench preset, seeds "
-          f"{args.first_seed}..{args.first_seed + args.draws - 1}): {cusped.sum()} cusped, {(~cusped).sum()} smooth")
+    record.print(f"{args.draws} fresh training-distribution draws (Randomized-v1, bench preset, seeds "
+                 f"{args.first_seed}..{args.first_seed + args.draws - 1}): {cusped.sum()} cusped, {(~cusped).sum()} smooth")
     for label, mask in (("all", np.ones_like(cusped)), ("cusped", cusped), ("smooth", ~cusped)):
-        print(f"{label} draws ({mask.sum()}):")
+        record.print(f"{label} draws ({mask.sum()}):")
         for spec, r in results.items():
             below = (r["eps"][mask] < first["eps"][mask]).mean()
-            print(f"  {spec:28s} eps*_ave {r['eps'][mask].mean():.3f} um  saturation {100 * r['sat'][mask].mean():.4f} %  "
-                  f"chatter {r['chatter'][mask].mean():.4f} V  cost/decision {r['cost'][mask].mean():.4f}  "
-                  f"eps below {args.policy[0]}'s on {100 * below:.0f} % of draws")
+            record.print(f"  {spec:28s} eps*_ave {r['eps'][mask].mean():.3f} um  saturation {100 * r['sat'][mask].mean():.4f} %  "
+                         f"chatter {r['chatter'][mask].mean():.4f} V  cost/decision {r['cost'][mask].mean():.4f}  "
+                         f"eps below {args.policy[0]}'s on {100 * below:.0f} % of draws")
+    record.add_json("policies_on_fresh_draws.json", {
+        "draws": args.draws, "first_seed": args.first_seed, "plant": "bench", "policies": args.policy,
+        "family": first["family"],
+        "per_draw": {spec: {"contour_error_ave_um": r["eps"].tolist(), "saturation_fraction": r["sat"].tolist(),
+                            "chatter_v": r["chatter"].tolist(), "cost_per_decision": r["cost"].tolist()}
+                     for spec, r in results.items()}})
+    record.write()
     return 0
 
 

@@ -1,7 +1,7 @@
 """The gain line's two ends as the line benchmarks take them, and the cusp flag they share.
 
 `--soft` and `--stiff` name gain files (`load_tuned_gains`): by default the validation centre
-(benchmarks/validation_centre.py) and the shipped tuned gains, the ends the line agents train on.
+(baselines.validation_centre) and the shipped tuned gains, the ends the line agents train on.
 """
 import json
 

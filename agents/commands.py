@@ -24,7 +24,7 @@ def _train_in_child_with_kernel_threads(args: argparse.Namespace) -> Optional[in
 
     numba reads the variable once, when it is imported, and this process imported it with the
     package, before the arguments were parsed (`numba.set_num_threads` at run time did not
-    help two runs side by side: benchmarks/training_concurrency.py)."""
+    help two runs side by side: benchmarks/speed/training_concurrency.py)."""
     n = args.kernel_threads
     if n is None:
         return None

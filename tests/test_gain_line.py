@@ -119,14 +119,14 @@ def test_a_gain_line_env_passes_both_checkers_and_takes_one_entry():
 
 
 def test_the_cusp_rule_of_line_family_rule_finds_exactly_the_cusped_cases():
-    """benchmarks/line_family_rule.py's rule reads one observation entry: it must mark the
+    """benchmarks/studies/line_family_rule.py's rule reads one observation entry: it must mark the
     suites' hypocycloids (cusps) and nothing else (circles, lemniscates, splines)."""
     import importlib.util
     import os
 
     from contour_gym.envs.options import EVALUATION_CASES
 
-    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "line_family_rule.py")
+    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "studies", "line_family_rule.py")
     spec = importlib.util.spec_from_file_location("line_family_rule", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

@@ -36,7 +36,7 @@ class ContouringEnv(gym.Env):
     follow the action at the reward's rate limit (see Rewards). Why 8: on the bench, the
     fixed-gain tuner's optimum under this reward lies outside v0's x[1/4, 4] box (gamma
     and a) and inside x[1/8, 8], but for kappa, which sits at the lower end (0.52), where
-    the objective is flat: kappa 16 times lower gains 0.5 % (`benchmarks/tuned_box_edges.py`),
+    the objective is flat: kappa 16 times lower gains 0.5 % (`benchmarks/studies/tuned_box_edges.py`),
     so an agent centred on the paper's gains can reach it.
 
     | entry | gain | paper value | range (span 8) |
@@ -68,7 +68,7 @@ class ContouringEnv(gym.Env):
     drive is configured then with whatever gains the job needs. Without it, a residual
     schedule that wants a case's best fixed gains must glide there at the rate limit, which
     costs 8 to 26 times what those gains win over a 2 s validation run
-    (`benchmarks/move_economics.py`), so a reward-maximising agent keeps the tuned gains.
+    (`benchmarks/studies/move_economics.py`), so a reward-maximising agent keeps the tuned gains.
 
     `gain_line` (default None; needs `preset_gains`): two gain settings `[soft, stiff]`, each
     a dict of the tuned gains inside the box above, and the action becomes `Box(-1, 1, (1,))`:
@@ -89,7 +89,7 @@ class ContouringEnv(gym.Env):
     at the rate limit. K = 2 is the choice "soft or stiff". Why: a Gaussian policy unsure
     between the ends hedges in the interior, and on a cusped program the interior can
     saturate more than either end (9 of 49 cusped training draws at the midpoint,
-    `benchmarks/line_levels.py`).
+    `benchmarks/studies/line_levels.py`).
 
     ## Observation Space
 

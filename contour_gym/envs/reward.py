@@ -21,7 +21,7 @@ left, this one included, plus one: no finishing continuation of the same start c
 return less, so crashing never pays.
 
 Why these defaults (measured on the bench preset with the paper's gains, and on the
-settings the reward must not pay for; ``benchmarks/reward_exploits.py`` prints them):
+settings the reward must not pay for; ``benchmarks/studies/reward_exploits.py`` prints them):
 
 - contour_scale 10 um: one unit of cost is 10 um of mean contour error, the scale of the
   paper's Fig. 13 errors.

@@ -201,7 +201,7 @@ def report(result: Dict, out=sys.stdout) -> None:
               file=out)
     cal = result.get("calibration")
     if cal:
-        print("\nBench calibration (benchmarks/calibrate_bench.py): fitted effects, with their documented ranges", file=out)
+        print("\nBench calibration (benchmarks/calibration/calibrate_bench.py): fitted effects, with their documented ranges", file=out)
         for name, r in cal["fitted"].items():
             print(f"  {name:22s} {_fmt_value(r['value']):22s} range {r['range']}", file=out)
         print("  fixed (representative, not fitted): " + ", ".join(

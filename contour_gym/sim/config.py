@@ -162,7 +162,7 @@ BENCH_EFFECTS = {
 
 def bench_plant(**overrides: Any) -> PlantConfig:
     """The lab plant plus the bench effects: BENCH_FIXED (representative values, not fitted)
-    and BENCH_CALIBRATION (fitted to the paper's Fig. 12-13 by benchmarks/calibrate_bench.py;
+    and BENCH_CALIBRATION (fitted to the paper's Fig. 12-13 by benchmarks/calibration/calibrate_bench.py;
     the fit and its residuals are in the README). Every value lies inside its BENCH_EFFECTS range."""
     if not overrides:
         return _bench_preset()  # frozen, so one instance serves every caller (resets draw around it)
@@ -191,7 +191,7 @@ BENCH_FIXED: Dict[str, Any] = {
     "force_ripple": (0.05, 0.05),
 }
 
-# written by benchmarks/calibrate_bench.py --write; do not edit by hand
+# written by benchmarks/calibration/calibrate_bench.py --write; do not edit by hand
 # calibration begins
 BENCH_CALIBRATION: Dict[str, Any] = {
     'friction_ripple': (0.008227447911059902, 0.008227447911059902),

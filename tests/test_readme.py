@@ -13,7 +13,8 @@ this interpreter (the one `pip install -e .` wrote), or `python -m contour_gym` 
 The budgets are the README's own (a `--quick` reproduce on one preset, 2,000 training steps,
 one evaluation seed without plots): a README command slow enough to hurt a newcomer hurts
 this test too. Also checked, fast: the README's shape issue 20 asked for (at most 200 lines,
-the first Python example by line 40) and that its development section holds .ci/run's test
+the first Python example by line 40), that its relative links point at files (GitHub shows
+the README outside mkdocs' link check) and that its development section holds .ci/run's test
 line exactly.
 """
 
@@ -128,6 +129,13 @@ def test_development_section_holds_the_ci_test_line():
     ci = ROOT / ".ci" / "run"
     if ci.exists():
         assert CI_TEST_LINE in ci.read_text().splitlines()
+
+
+def test_readme_links_point_at_files():
+    """The README is read on GitHub and PyPI, outside mkdocs' link check: its relative links must exist."""
+    for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", README.read_text()):
+        if "://" not in target:
+            assert (ROOT / target).exists(), target
 
 
 @pytest.mark.slow

@@ -10,7 +10,7 @@ development section's test line, which is this very suite). The commands run aga
 checkout: its root goes first on PYTHONPATH, and `contour-gym` is the console script beside
 this interpreter (the one `pip install -e .` wrote), or `python -m contour_gym` without one.
 
-The budgets are the README's own (a `--quick` reproduce on one preset, 2,000 training steps,
+The budgets are the README's own (a `--quick` reproduce on one preset, 128 training steps,
 one evaluation seed without plots): a README command slow enough to hurt a newcomer hurts
 this test too. Also checked, fast: the README's shape issue 20 asked for (at most 200 lines,
 the first Python example by line 40), that its relative links point at files (GitHub shows

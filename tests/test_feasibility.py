@@ -10,7 +10,7 @@ from contour_gym.sim.config import FeedConfig, PlantConfig, bench_plant, ideal_p
 from contour_gym.sim.feasibility import (feasibility, feed_schedule, feedforward, max_feasible_omega, peak_feedforward,
                                      sample_times)
 from contour_gym.kernels.layout import TAU_S
-from contour_gym.kernels.loop import feed as jitted_feed
+from contour_gym.kernels.feed_schedule import feed as jitted_feed
 
 SPLINE_POINTS = [[0, 0], [25, -5], [40, 15], [20, 30], [-5, 25], [-15, 10]]
 

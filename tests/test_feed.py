@@ -9,7 +9,7 @@ import pytest
 from contour_gym import contours as C
 from contour_gym.contours.feed import DEFAULT_ACCEL, DEFAULT_JERK, jerk_limited_time, plan_feed
 from contour_gym.kernels.geometry import PIECE_QUINTIC
-from contour_gym.kernels.loop import feed as kernel_feed
+from contour_gym.kernels.feed_schedule import feed as kernel_feed
 
 A, J = DEFAULT_ACCEL, DEFAULT_JERK
 

@@ -35,7 +35,7 @@ import numpy as np
 from ..kernels.geometry import G_KIND, G_P0, G_PERIOD, KIND_CIRCLE, KIND_HYPOCYCLOID, KIND_LEMNISCATE, KIND_SPLINE, TWO_PI
 from .base import Contour
 from .curves import Astroid, Circle, Hypocycloid, Lemniscate
-from .pieces import Toolpath, polyline
+from .toolpath import Toolpath, polyline
 from .programs import from_gcode, gcode_passes
 from .spline import Spline
 

@@ -35,7 +35,8 @@ import numpy as np
 from ..kernels import layout as K
 from ..kernels.geometry import PIECE_ARC, PIECE_QUINTIC, TWO_PI
 from .blend import join_jumps
-from .pieces import Toolpath, piece_eval
+from .pieces import piece_eval
+from .toolpath import Toolpath
 
 DEFAULT_ACCEL = 1000.0     # mm/s^2
 DEFAULT_JERK = 50_000.0    # mm/s^3

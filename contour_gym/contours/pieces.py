@@ -1,5 +1,6 @@
-"""Toolpaths: contours made of pieces, line segments and circular arcs (exact, not splined),
-with the quintic blends that round their corners (blend.py). Units mm, rad.
+"""The pieces of a toolpath: line segments and circular arcs (exact, not splined) and the quintic
+blends that round their corners (blend.py), as packed rows the kernel evaluates, and the
+programmed pieces' normalisation. The Toolpath contour built of them is toolpath.py. Units mm, rad.
 
 A toolpath is given by its programmed pieces, JSON-friendly dicts::
 
@@ -17,15 +18,12 @@ A toolpath is run once from its start to its end: it is an open contour.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import cached_property
-from typing import ClassVar, List, NamedTuple, Sequence
+from typing import List, NamedTuple, Sequence
 
 import numpy as np
 
-from ..kernels.geometry import (KIND_TOOLPATH, PIECE_ARC, PIECE_LINE, PIECE_QUINTIC, TWO_PI,
+from ..kernels.geometry import (KIND_TOOLPATH, PIECE_ARC, PIECE_LINE, TWO_PI,
                                 contour_eval_many)
-from .base import Contour, _COARSE_INTERVALS, _subdivide
 
 #: how far apart (mm) a piece's start may be from the previous piece's end, and an arc's end
 #: from its circle (the G-code reader's own tolerance, for radii that CAM output rounds)
@@ -181,101 +179,3 @@ def programmed_pieces(specs) -> List[Piece]:
             radius, a0, sweep = arc_angles(spec)
             out.append(arc_piece(spec["centre"], radius, a0, sweep, t0, t1))
     return out
-
-
-# ----------------------------------------------------------------------------- the contour
-@dataclass(frozen=True, eq=True)
-class Toolpath(Contour):
-    """A path of line and arc pieces (see the module docstring), its corners blended within
-    ``blend_tolerance`` mm of the programmed path (0: sharp corners, where a feed must stop).
-
-    ``programmed`` is the sharp path, also a Toolpath: the drawing's path, against which the
-    contour error of a blended run is measured."""
-
-    pieces: tuple
-    blend_tolerance: float = 0.01
-    name: ClassVar[str] = "toolpath"
-    closed: ClassVar[bool] = False
-
-    def __post_init__(self):
-        from .blend import blend_corners
-
-        tol = self.blend_tolerance
-        if not isinstance(tol, (int, float)) or isinstance(tol, bool) or not (0.0 <= tol <= 10.0):
-            raise ValueError(f"toolpath: blend_tolerance = {tol!r} must be a number in [0, 10] mm")
-        object.__setattr__(self, "blend_tolerance", float(tol))
-        specs = normalise_pieces(self.pieces)
-        object.__setattr__(self, "pieces", _frozen(specs))
-        sharp = programmed_pieces(specs)
-        packed = blend_corners(sharp, float(tol)) if tol > 0.0 else sharp
-        # a blended path carries its programmed path, against which the loop measures the
-        # contour error (kernels/geometry.py: metric_offset); the flag 0.0 says none follows
-        tail = [1.0, pack(sharp)] if packed is not sharp else [0.0]
-        object.__setattr__(self, "_row", np.concatenate([pack(packed)] + [np.atleast_1d(x) for x in tail]))
-        object.__setattr__(self, "_packed_pieces", tuple(packed))
-
-    @property
-    def params(self):
-        return {"pieces": [_thawed(p) for p in self.pieces], "blend_tolerance": self.blend_tolerance}
-
-    @cached_property
-    def programmed(self) -> "Toolpath":
-        """The sharp path as programmed (blend tolerance 0), with the same theta."""
-        return self if self.blend_tolerance == 0.0 else Toolpath([_thawed(p) for p in self.pieces], 0.0)
-
-    @property
-    def packed_pieces(self) -> tuple:
-        """The packed pieces (lines, arcs and blends) the reference follows."""
-        return self._packed_pieces
-
-    @property
-    def programmed_length(self) -> float:
-        """The programmed path's length (mm): 2 pi |r'| on its lines and arcs."""
-        return float(sum(piece_length(_thawed(p)) for p in self.pieces))
-
-    def feeds(self) -> List[float]:
-        """The programmed path speed of each piece (mm/s), None where none was given."""
-        return [dict(p).get("feed") for p in self.pieces]
-
-    def _breaks(self):
-        return np.array([0.0] + [p.t1 for p in self._packed_pieces[:-1]] + [TWO_PI])
-
-    def max_speed_per_rad(self):
-        top = 0.0
-        for p in self._packed_pieces:
-            if p.kind == PIECE_QUINTIC:
-                e = piece_eval(p, np.linspace(p.t0, p.t1, 257))
-                top = max(top, float(np.hypot(e[:, 2], e[:, 3]).max()))
-            else:
-                top = max(top, piece_bounds(p)[0])
-        return top
-
-    @cached_property
-    def _search_grid(self):
-        breaks = self._breaks()
-        ta = _subdivide(breaks, TWO_PI / _COARSE_INTERVALS)
-        bounds = np.array([piece_bounds(p) for p in self._packed_pieces])
-        piece = np.clip(np.searchsorted(breaks, 0.5 * (ta[:-1] + ta[1:])) - 1, 0, len(self._packed_pieces) - 1)
-        b = bounds[piece] * (1 + 1e-9)  # headroom for rounding in the bounds
-        return ta, b[:, 0].copy(), b[:, 1].copy(), b[:, 2].copy()
-
-
-def _frozen(specs) -> tuple:
-    """Piece dicts as hashable tuples of items (the dataclass is frozen and hashable)."""
-    return tuple(tuple((k, tuple(v) if isinstance(v, list) else v) for k, v in s.items()) for s in specs)
-
-
-def _thawed(piece) -> dict:
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in piece}
-
-
-def polyline(points, blend_tolerance: float = 0.01) -> Toolpath:
-    """The toolpath through ``points`` ((m, 2) mm, m >= 2) by straight lines."""
-    try:
-        p = np.array(points, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"polyline: points must be an (m, 2) array of numbers (mm), got {points!r}") from None
-    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2:
-        raise ValueError(f"polyline: points must have shape (m, 2) with m >= 2, got shape {p.shape}")
-    pieces = [{"type": "line", "start": a.tolist(), "end": b.tolist()} for a, b in zip(p[:-1], p[1:])]
-    return Toolpath(pieces, blend_tolerance)

@@ -3,7 +3,7 @@ Toolpath (pieces.py) whose corners are blended within ``blend_tolerance`` mm (bl
 from typing import List
 
 from .gcode import Arc, move_passes
-from .pieces import Toolpath
+from .toolpath import Toolpath
 
 DEFAULT_BLEND_TOLERANCE = 0.01  # mm: 10 um, a common contouring tolerance of CNC look-ahead
 

@@ -27,76 +27,11 @@ from numba import njit, prange
 from .controllers import ismc_axis
 from .certificate import NCERT, certified_contour_error_pair
 from .estimators import cee_dispatch, window_parameter
+from .feed_schedule import feed
 from .geometry import contour_eval, metric_offset
-from .jit import njit_leaf
 from .layout import *  # noqa: F403 - the column names are the vocabulary of this module
 from .plant import drive_lag, encoder_count, mode_step, ripple_wave, zoh_axis
-
-_TWO_POW_M53 = 1.0 / 9007199254740992.0
-
-
-@njit(cache=True)
-def next_u64(rng, b):
-    """splitmix64: advance rng[b] and return 64 random bits (a uint64)."""
-    z = rng[b] + np.uint64(0x9E3779B97F4A7C15)
-    rng[b] = z
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return z ^ (z >> np.uint64(31))
-
-
-@njit(cache=True)
-def normal_pair(rng, b):
-    """Two independent standard normal numbers (Box-Muller on two 53-bit uniforms)."""
-    u1 = (float(next_u64(rng, b) >> np.uint64(11)) + 1.0) * _TWO_POW_M53  # (0, 1]
-    u2 = float(next_u64(rng, b) >> np.uint64(11)) * _TWO_POW_M53
-    radius = np.sqrt(-2.0 * np.log(u1))
-    angle = 2.0 * np.pi * u2
-    return radius * np.cos(angle), radius * np.sin(angle)
-
-
-@njit_leaf
-def _profile(F, t):
-    """A planned profile's theta, theta_dot, theta_ddot at time t: binary search of its
-    constant-jerk segments (sigma is cubic in time on each), theta = theta0 + sigma / V."""
-    nseg = int(F[F_NSEG])
-    lo = 0
-    hi = nseg - 1
-    while lo < hi:
-        mid = (lo + hi + 1) // 2
-        if F[F_SEG0 + SEG_FIELDS * mid] <= t:
-            lo = mid
-        else:
-            hi = mid - 1
-    c = F_SEG0 + SEG_FIELDS * lo
-    tau = max(t - F[c], 0.0)
-    v0 = F[c + 2]
-    a0 = F[c + 3]
-    j = F[c + 4]
-    if lo == nseg - 1:  # at rest at the end
-        tau = 0.0
-    sigma = F[c + 1] + tau * (v0 + tau * (0.5 * a0 + tau * j / 6.0))
-    v = v0 + tau * (a0 + 0.5 * tau * j)
-    a = a0 + tau * j
-    k = F[F_PER_RAD]
-    return F[F_THETA0] + k * sigma, k * v, k * a
-
-
-@njit_leaf
-def feed(F, t):
-    """Reference parameter (rad), rate (rad/s) and acceleration (rad/s^2) at time t (s)."""
-    if F[F_KIND] == FEED_PROFILE:
-        return _profile(F, t)
-    omega = F[F_OMEGA]
-    ramp = F[F_RAMP]
-    if ramp > 0.0 and t < ramp:
-        x = t / ramp
-        rate = x * x * x * (10.0 + x * (-15.0 + 6.0 * x))  # quintic smoothstep of theta_dot
-        area = x * x * x * x * (2.5 + x * (-3.0 + x))  # its integral over x
-        slope = 30.0 * x * x * (1.0 - x) * (1.0 - x)
-        return F[F_THETA0] + omega * ramp * area, omega * rate, omega * slope / ramp
-    return F[F_THETA0] + omega * (t - 0.5 * ramp), omega, 0.0
-
+from .rng import normal_pair
 
 @njit(cache=True)
 def _quantize(x, lsb):

@@ -18,7 +18,7 @@ from .jit import njit_leaf
 
 from .geometry import contour_eval
 from .layout import A_WIN_COUNT, A_WIN_ESTAR_MAX, A_WIN_ESTAR_SUM, S_EPS, S_EPSD, S_M, S_PERR, S_SIGMA, S_U, TAU_S
-from .loop import feed
+from .feed_schedule import feed
 
 CONTOUR_SCALE = 0.01  # mm (10 um)
 RATE_SCALE = 1.0  # mm/s

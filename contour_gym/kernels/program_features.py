@@ -12,7 +12,7 @@ from numba import njit
 
 from .geometry import contour_eval
 from .layout import TAU_S
-from .loop import feed
+from .feed_schedule import feed
 from .observe import FEED_SCALE, OBS_BOUND, bounded_curvature
 
 ACCEL_SCALE = 1000.0  # mm/s^2

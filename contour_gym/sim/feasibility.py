@@ -88,7 +88,7 @@ def _check_limit(limit_fraction: Any) -> float:
 def feed_schedule(feed: FeedConfig, t) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """theta (rad), theta_dot (rad/s), theta_ddot (rad/s^2) at the times t (s), vectorised.
 
-    The same schedule as the jitted ``kernels.loop.feed``: for t < ramp_time, with
+    The same schedule as the jitted ``kernels.feed_schedule.feed``: for t < ramp_time, with
     x = t / ramp_time, theta_dot = omega (10 x^3 - 15 x^4 + 6 x^5) and theta its integral
     from theta0; afterwards theta_dot = omega, theta = theta0 + omega (t - ramp_time / 2)."""
     feed = _check_feed(feed)

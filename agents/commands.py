@@ -9,7 +9,6 @@ file's values, and the run's config.json records which (agents/configs.py).
 import argparse
 import json
 import os
-import shlex
 import sys
 from typing import Any, List, Optional
 
@@ -108,19 +107,13 @@ def register(subparsers: Any) -> None:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    """`python -m agents.commands train ...`: the train command on its own parser (as contour_gym.cli.main
-    runs it: the command line recorded as typed, a ValueError printed as the error it is)."""
-    argv = sys.argv[1:] if argv is None else list(argv)
+    """`python -m agents.commands train ...`: the train command on its own parser, run as
+    contour_gym.cli.main runs a command."""
+    from contour_gym.cli import run_command
+
     parser = argparse.ArgumentParser(prog="contour-gym")
     register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    args.command_line = "contour-gym " + shlex.join(argv)
-    args.argv = argv
-    try:
-        return args.func(args)
-    except ValueError as exc:
-        print(f"contour-gym {args.command}: {exc}", file=sys.stderr)
-        return 2
+    return run_command(parser, sys.argv[1:] if argv is None else list(argv))
 
 
 if __name__ == "__main__":

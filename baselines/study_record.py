@@ -220,6 +220,20 @@ def add_out_arguments(parser, default: Optional[str] = None) -> None:
     parser.add_argument("--force", action="store_true", help="replace a standing --out folder")
 
 
+def add_draw_arguments(parser, first_seed: int) -> None:
+    """--draws (how many fresh training draws, 96 by default) and --first-seed (their first seed)."""
+    parser.add_argument("--draws", type=int, default=96, help="fresh training draws, in [2, 4096]")
+    parser.add_argument("--first-seed", type=int, default=first_seed, help="the first draw's seed, in [0, 2**32]")
+
+
+def check_draw_arguments(parser, args) -> None:
+    """Refuse --draws or --first-seed outside their ranges (parser.error names the option and value)."""
+    if not 2 <= args.draws <= 4096:
+        parser.error(f"--draws = {args.draws} must be in [2, 4096]")
+    if not 0 <= args.first_seed <= 2 ** 32:
+        parser.error(f"--first-seed = {args.first_seed} must be in [0, 2**32]")
+
+
 def open_record(parser, args, *, module: str, argv: Optional[Sequence[str]] = None,
                 seeds: Optional[Dict[str, Any]] = None, inputs: Sequence[str] = ()) -> StudyRecord:
     """A StudyRecord for the parsed --out/--force, a refusal a parser error."""

@@ -162,9 +162,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Optional[List[str]] = None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser().parse_args(argv)
+def run_command(parser: argparse.ArgumentParser, argv: List[str]) -> int:
+    """Parse argv and run its command as `contour-gym` does: the command line recorded as typed
+    (``args.command_line``, ``args.argv``), a ValueError printed as the error it is (exit 2)."""
+    args = parser.parse_args(argv)
     args.command_line = "contour-gym " + shlex.join(argv)  # as typed, for the run's record
     args.argv = argv
     try:
@@ -172,6 +173,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     except ValueError as exc:
         print(f"contour-gym {args.command}: {exc}", file=sys.stderr)
         return 2
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    return run_command(build_parser(), sys.argv[1:] if argv is None else list(argv))
 
 
 if __name__ == "__main__":

@@ -1,6 +1,5 @@
 """Named training configurations (agents/configs/NAME.toml) against the runs they reproduce, and
 the `train` command that trains them (agents.commands, on a fresh parser)."""
-import argparse
 import glob
 import hashlib
 import json
@@ -10,6 +9,7 @@ import shlex
 
 import pytest
 
+from agents import commands as agents_commands
 from agents.configs import CONFIGS_DIR, HYPERPARAMS_DIR, config_names, load_config, load_hyperparams, resolve_config
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
@@ -145,20 +145,7 @@ def test_bad_configurations_get_clear_errors(tmp_path):
 def _main(argv):
     """`contour-gym ARGV` on a fresh parser holding only agents.commands.register's train command,
     as contour_gym.cli.main runs a command."""
-    from agents.commands import register
-
-    parser = argparse.ArgumentParser(prog="contour-gym")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    args.command_line = "contour-gym " + shlex.join(argv)
-    args.argv = argv
-    try:
-        return args.func(args)
-    except ValueError as exc:
-        import sys
-
-        print(f"contour-gym {args.command}: {exc}", file=sys.stderr)
-        return 2
+    return agents_commands.main(argv)
 
 
 def test_train_passes_only_the_given_options(monkeypatch):

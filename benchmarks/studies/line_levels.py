@@ -24,7 +24,7 @@ import numpy as np
 
 from baselines.evaluation import run_seeded_draws
 from baselines.line_ends import CUSP_LEVEL, add_end_arguments, load_ends
-from baselines.study_record import add_out_arguments, open_record
+from baselines.study_record import add_draw_arguments, add_out_arguments, check_draw_arguments, open_record
 from contour_gym.envs.options import build_task
 
 MODULE = "benchmarks.studies.line_levels"
@@ -40,15 +40,11 @@ def run_draws(task, x: float, first_seed: int):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--draws", type=int, default=96)
-    parser.add_argument("--first-seed", type=int, default=50_000)
+    add_draw_arguments(parser, first_seed=50_000)
     add_end_arguments(parser)
     add_out_arguments(parser)
     args = parser.parse_args(argv)
-    if not 2 <= args.draws <= 4096:
-        parser.error(f"--draws = {args.draws} must be in [2, 4096]")
-    if not 0 <= args.first_seed <= 2 ** 32:
-        parser.error(f"--first-seed = {args.first_seed} must be in [0, 2**32]")
+    check_draw_arguments(parser, args)
     ends = load_ends(parser, args)
     record = open_record(parser, args, module=MODULE, argv=argv,
                          seeds={"first_seed": args.first_seed, "draws": args.draws}, inputs=[args.soft, args.stiff])

@@ -19,7 +19,7 @@ import numpy as np
 
 from baselines.evaluation import deterministic_actions, run_seeded_draws
 from baselines.policies import make_policy
-from baselines.study_record import add_out_arguments, open_record, policy_files
+from baselines.study_record import add_draw_arguments, add_out_arguments, check_draw_arguments, open_record, policy_files
 from contour_gym.envs.options import build_task
 
 MODULE = "benchmarks.studies.policies_on_fresh_draws"
@@ -37,14 +37,10 @@ def run_policy(spec: str, draws: int, first_seed: int):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", nargs="+", default=["tuned", "pretrained"])
-    parser.add_argument("--draws", type=int, default=96)
-    parser.add_argument("--first-seed", type=int, default=90_000)
+    add_draw_arguments(parser, first_seed=90_000)
     add_out_arguments(parser)
     args = parser.parse_args(argv)
-    if not 2 <= args.draws <= 4096:
-        parser.error(f"--draws = {args.draws} must be in [2, 4096]")
-    if not 0 <= args.first_seed <= 2 ** 32:
-        parser.error(f"--first-seed = {args.first_seed} must be in [0, 2**32]")
+    check_draw_arguments(parser, args)
     try:
         inputs = [path for spec in args.policy for path in policy_files(spec)]
     except ValueError as exc:

@@ -30,7 +30,10 @@ guarantees it.
 """
 from __future__ import annotations
 
+from typing import Any, Sequence
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..kernels.geometry import G_KIND, G_P0, G_PERIOD, KIND_CIRCLE, KIND_HYPOCYCLOID, KIND_LEMNISCATE, KIND_SPLINE, TWO_PI
 from .base import Contour
@@ -67,7 +70,7 @@ _PARAMS = {
 _REQUIRED = {"circle": 1, "astroid": 1, "lemniscate": 1, "hypocycloid": 2, "spline": 1, "polyline": 1, "toolpath": 1}
 
 
-def make(name: str, **params) -> Contour:
+def make(name: str, **params: Any) -> Contour:
     """Build a contour by family name, e.g. ``make("astroid", a=40.0)`` (mm)."""
     if name not in KNOWN_CONTOURS:
         raise ValueError(f"unknown contour name {name!r}; known names: {sorted(KNOWN_CONTOURS)}")
@@ -99,18 +102,18 @@ def hypocycloid(r: float, n: int) -> Hypocycloid:
     return Hypocycloid(r, n)
 
 
-def spline(points, closed: bool = True) -> Spline:
+def spline(points: ArrayLike, closed: bool = True) -> Spline:
     """Cubic spline through the (m, 2) ``points`` (mm); see :class:`Spline`."""
     return Spline(points, closed)
 
 
-def toolpath(pieces, blend_tolerance: float = 0.01) -> Toolpath:
+def toolpath(pieces: Sequence[dict], blend_tolerance: float = 0.01) -> Toolpath:
     """Lines and arcs (piece dicts, mm; see contours.pieces), corners blended within
     ``blend_tolerance`` mm (0: sharp)."""
     return Toolpath(pieces, blend_tolerance)
 
 
-def from_packed(row) -> Contour:
+def from_packed(row: ArrayLike) -> Contour:
     """Rebuild a contour from its packed row (trailing padding ignored).
 
     ``from_packed(c.packed()).packed()`` equals ``c.packed()`` bit for bit.  The layout

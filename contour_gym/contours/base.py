@@ -7,6 +7,7 @@ from functools import cached_property
 from typing import ClassVar
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..kernels.geometry import TWO_PI, contour_eval_many
 from .distance import DIST_TOL, closest_kernel
@@ -45,19 +46,19 @@ class Contour:
         contour_eval_many(self._row, flat, out)
         return out.reshape(t.shape + (6,))
 
-    def point(self, theta):
+    def point(self, theta: ArrayLike) -> np.ndarray:
         """r(theta) in mm: scalar -> (2,), shape (k,) -> (k, 2)."""
         return self._eval(theta)[..., 0:2]
 
-    def derivative(self, theta):
+    def derivative(self, theta: ArrayLike) -> np.ndarray:
         """r'(theta) in mm/rad, shaped like :meth:`point`."""
         return self._eval(theta)[..., 2:4]
 
-    def second_derivative(self, theta):
+    def second_derivative(self, theta: ArrayLike) -> np.ndarray:
         """r''(theta) in mm/rad^2, shaped like :meth:`point`."""
         return self._eval(theta)[..., 4:6]
 
-    def curvature(self, theta):
+    def curvature(self, theta: ArrayLike) -> float | np.ndarray:
         """Signed curvature (x'y'' - y'x'')/|r'|^3 in 1/mm; +inf where r' = 0 (a cusp)."""
         e = self._eval(theta)
         num = e[..., 2] * e[..., 5] - e[..., 3] * e[..., 4]
@@ -98,7 +99,7 @@ class Contour:
         return (ta, np.full(nI, V), np.full(nI, K2), np.full(nI, K3))
 
     # -- distance
-    def closest(self, points):
+    def closest(self, points: ArrayLike) -> tuple[float, float] | tuple[np.ndarray, np.ndarray]:
         """(theta, distance) of the globally nearest curve point to each point (rad, mm).
 
         ``points``: (n, 2) or (2,) mm.  theta lies in [0, 2*pi) for a closed curve and in
@@ -107,7 +108,7 @@ class Contour:
         t, d = self._closest(p)
         return (t[0], d[0]) if single else (t, d)
 
-    def distance(self, points):
+    def distance(self, points: ArrayLike) -> float | np.ndarray:
         """Exact shortest distance (mm) from each (n, 2) point to the whole curve."""
         return self.closest(points)[1]
 

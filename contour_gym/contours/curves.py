@@ -52,10 +52,10 @@ class Circle(Contour):
         object.__setattr__(self, "_row", np.array([KIND_CIRCLE, 1.0, TWO_PI, self.radius]))
 
     @property
-    def params(self):
+    def params(self) -> dict:
         return {"radius": self.radius}
 
-    def max_speed_per_rad(self):
+    def max_speed_per_rad(self) -> float:
         return self.radius
 
     def _bounds(self):
@@ -86,13 +86,13 @@ class Hypocycloid(Contour):
             [KIND_HYPOCYCLOID, 1.0, TWO_PI, self.r, float(self.n)]))
 
     @property
-    def params(self):
+    def params(self) -> dict:
         return {"r": self.r, "n": self.n}
 
     def _breaks(self):
         return np.linspace(0.0, TWO_PI, self.n + 1)  # cusps: |r'| = 2 r (n-1) |sin(n t/2)|
 
-    def max_speed_per_rad(self):
+    def max_speed_per_rad(self) -> float:
         return 2.0 * self.r * (self.n - 1)
 
     def _bounds(self):
@@ -119,7 +119,7 @@ class Astroid(Hypocycloid):
         return f"Astroid(a={self.a!r})"
 
     @property
-    def params(self):
+    def params(self) -> dict:
         return {"a": self.a}
 
 
@@ -136,10 +136,10 @@ class Lemniscate(Contour):
         object.__setattr__(self, "_row", np.array([KIND_LEMNISCATE, 1.0, TWO_PI, self.a]))
 
     @property
-    def params(self):
+    def params(self) -> dict:
         return {"a": self.a}
 
-    def max_speed_per_rad(self):
+    def max_speed_per_rad(self) -> float:
         return self.a
 
     def _bounds(self):

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import List, Optional, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..kernels import layout as K
 from ..kernels.geometry import PIECE_ARC, PIECE_QUINTIC, TWO_PI
@@ -107,7 +108,7 @@ class FeedProfile:
         """The peak parameter rate (rad/s), for code that reads a feed's omega."""
         return self.peak_feed / self.speed_per_rad
 
-    def state(self, t) -> np.ndarray:
+    def state(self, t: ArrayLike) -> np.ndarray:
         """(k, 4) rows of sigma (mm), speed (mm/s), acceleration (mm/s^2), jerk (mm/s^3) at times t (s)."""
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
         seg = np.array(self.segments)
@@ -152,7 +153,7 @@ def _transition(segments: List, t: float, s: float, v1: float, v2: float, accel:
     return t, s
 
 
-def speed_caps(path: Toolpath, feedrate: float, override: float, accel: float, jerk: float):
+def speed_caps(path: Toolpath, feedrate: float, override: float, accel: float, jerk: float) -> List[List[float]]:
     """(sigma_a, sigma_b, cap) intervals along the path (mm, mm/s), merged where equal."""
     V = path.programmed_length / TWO_PI
     feeds = [f if f is not None else feedrate for f in path.feeds()]

@@ -18,9 +18,10 @@ A toolpath is run once from its start to its end: it is an open contour.
 from __future__ import annotations
 
 import math
-from typing import List, NamedTuple, Sequence
+from typing import Iterable, List, NamedTuple, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..kernels.geometry import (KIND_TOOLPATH, PIECE_ARC, PIECE_LINE, TWO_PI,
                                 contour_eval_many)
@@ -39,12 +40,12 @@ class Piece(NamedTuple):
     t1: float
 
 
-def line_piece(p0, p1, t0: float, t1: float) -> Piece:
+def line_piece(p0: Sequence[float], p1: Sequence[float], t0: float, t1: float) -> Piece:
     v = (np.asarray(p1, float) - np.asarray(p0, float)) / (t1 - t0)
     return Piece(PIECE_LINE, (float(p0[0]), float(p0[1]), float(v[0]), float(v[1])) + (0.0,) * 8, t0, t1)
 
 
-def arc_piece(centre, radius: float, phi0: float, sweep: float, t0: float, t1: float) -> Piece:
+def arc_piece(centre: Sequence[float], radius: float, phi0: float, sweep: float, t0: float, t1: float) -> Piece:
     w = sweep / (t1 - t0)
     return Piece(PIECE_ARC, (float(centre[0]), float(centre[1]), float(radius), float(phi0), float(w)) + (0.0,) * 7,
                  t0, t1)
@@ -58,7 +59,7 @@ def pack(pieces: Sequence[Piece]) -> np.ndarray:
     return np.concatenate([[KIND_TOOLPATH, 0.0, TWO_PI, float(len(pieces))], breaks, np.ravel(coef)])
 
 
-def piece_eval(piece: Piece, theta) -> np.ndarray:
+def piece_eval(piece: Piece, theta: ArrayLike) -> np.ndarray:
     """(k, 6) rows x, y, x', y', x'', y'' of one piece at theta (rad), through the kernel."""
     t = np.ascontiguousarray(np.atleast_1d(np.asarray(theta, dtype=np.float64)))
     row = np.concatenate([[KIND_TOOLPATH, 0.0, TWO_PI, 1.0, piece.t0, piece.t1, float(piece.kind)], piece.coef])
@@ -67,7 +68,7 @@ def piece_eval(piece: Piece, theta) -> np.ndarray:
     return out
 
 
-def piece_bounds(piece: Piece):
+def piece_bounds(piece: Piece) -> tuple[float, float, float]:
     """Upper bounds of |r'|, |r''|, |r'''| over the piece (mm/rad^k)."""
     c = piece.coef
     if piece.kind == PIECE_LINE:
@@ -95,7 +96,7 @@ def _point(spec, field, index):
     return (x, y)
 
 
-def normalise_pieces(pieces) -> tuple:
+def normalise_pieces(pieces: Iterable[dict]) -> tuple:
     """Validated, JSON-friendly piece dicts, each starting at the previous one's end (snapped
     there when within JOIN_TOLERANCE); arcs with their sweep made explicit."""
     if isinstance(pieces, (str, bytes, dict)) or not hasattr(pieces, "__iter__"):
@@ -144,7 +145,7 @@ def normalise_pieces(pieces) -> tuple:
     return tuple(out)
 
 
-def arc_angles(spec) -> tuple:
+def arc_angles(spec: dict) -> tuple:
     """(radius, start angle, signed sweep) of an arc piece dict (mm, rad); a full circle when
     its end is its start."""
     (sx, sy), (ex, ey), (cx, cy) = spec["start"], spec["end"], spec["centre"]
@@ -159,14 +160,14 @@ def arc_angles(spec) -> tuple:
     return radius, a0, turn if spec["ccw"] else -turn
 
 
-def piece_length(spec) -> float:
+def piece_length(spec: dict) -> float:
     if spec["type"] == "line":
         return math.dist(spec["start"], spec["end"])
     radius, _, sweep = arc_angles(spec)
     return radius * abs(sweep)
 
 
-def programmed_pieces(specs) -> List[Piece]:
+def programmed_pieces(specs: Sequence[dict]) -> List[Piece]:
     """The packed pieces of the programmed (sharp) path, theta in proportion to arc length."""
     lengths = np.array([piece_length(s) for s in specs])
     breaks = np.concatenate([[0.0], TWO_PI * np.cumsum(lengths) / lengths.sum()])

@@ -1,6 +1,7 @@
 """G-code programs as toolpath contours: each cutting pass of a program (gcode.py) becomes a
 Toolpath (pieces.py) whose corners are blended within ``blend_tolerance`` mm (blend.py)."""
-from typing import List
+import os
+from typing import List, Union
 
 from .gcode import Arc, move_passes
 from .toolpath import Toolpath
@@ -15,7 +16,8 @@ def _piece(move) -> dict:
     return piece
 
 
-def gcode_passes(source, blend_tolerance: float = DEFAULT_BLEND_TOLERANCE) -> List[Toolpath]:
+def gcode_passes(source: Union[str, bytes, os.PathLike],
+                 blend_tolerance: float = DEFAULT_BLEND_TOLERANCE) -> List[Toolpath]:
     """Every cutting pass of a G-code program (a path or the text) as a Toolpath (mm; each
     piece keeps its programmed feed, mm/s). Rapid moves (G0) separate passes."""
     passes = move_passes(source)
@@ -24,7 +26,8 @@ def gcode_passes(source, blend_tolerance: float = DEFAULT_BLEND_TOLERANCE) -> Li
     return [Toolpath([_piece(m) for m in p.moves], blend_tolerance) for p in passes]
 
 
-def from_gcode(source, pass_index: int = 0, blend_tolerance: float = DEFAULT_BLEND_TOLERANCE) -> Toolpath:
+def from_gcode(source: Union[str, bytes, os.PathLike], pass_index: int = 0,
+               blend_tolerance: float = DEFAULT_BLEND_TOLERANCE) -> Toolpath:
     """One cutting pass of a G-code program as a Toolpath: the blended path the reference
     follows; its ``programmed`` attribute is the sharp path the drawing asks for."""
     passes = gcode_passes(source, blend_tolerance)

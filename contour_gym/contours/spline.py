@@ -99,7 +99,7 @@ def _fit_spline(p, closed):
     return np.concatenate([head, knots, coef.ravel()])
 
 
-def tridiagonal_solve(lower, diag, upper, rhs):
+def tridiagonal_solve(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve the tridiagonal system (lower[j] x[j-1] + diag[j] x[j] + upper[j] x[j+1] =
     rhs[j]; lower[0] and upper[-1] unused) by the Thomas algorithm, for (n, k) rhs."""
     n = len(diag)
@@ -118,7 +118,7 @@ def tridiagonal_solve(lower, diag, upper, rhs):
     return d
 
 
-def cyclic_tridiagonal_solve(lower, diag, upper, rhs):
+def cyclic_tridiagonal_solve(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """The periodic tridiagonal system (lower[0] couples x[0] to x[n-1], upper[n-1] couples
     x[n-1] to x[0]) by Sherman-Morrison on the tridiagonal one."""
     n = len(diag)
@@ -189,7 +189,7 @@ class Spline(Contour):
         return _spline_parts(self._row)[1].copy()
 
     @property
-    def params(self):
+    def params(self) -> dict:
         return {"points": [list(p) for p in self.points], "closed": self.closed}
 
     def _breaks(self):
@@ -216,7 +216,7 @@ class Spline(Contour):
             v[j] = math.sqrt(max(np.polyval(s2, cand).max(), 0.0))
         return knots, v, np.maximum(d2a, d2b), k3
 
-    def max_speed_per_rad(self):
+    def max_speed_per_rad(self) -> float:
         return float(self._segment_bounds()[1].max())
 
     @cached_property

@@ -8,6 +8,7 @@ from functools import cached_property
 from typing import ClassVar, List
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..kernels.geometry import PIECE_QUINTIC, TWO_PI
 from .base import Contour, _COARSE_INTERVALS, _subdivide
@@ -45,7 +46,7 @@ class Toolpath(Contour):
         object.__setattr__(self, "_packed_pieces", tuple(packed))
 
     @property
-    def params(self):
+    def params(self) -> dict:
         return {"pieces": [_thawed(p) for p in self.pieces], "blend_tolerance": self.blend_tolerance}
 
     @cached_property
@@ -70,7 +71,7 @@ class Toolpath(Contour):
     def _breaks(self):
         return np.array([0.0] + [p.t1 for p in self._packed_pieces[:-1]] + [TWO_PI])
 
-    def max_speed_per_rad(self):
+    def max_speed_per_rad(self) -> float:
         top = 0.0
         for p in self._packed_pieces:
             if p.kind == PIECE_QUINTIC:
@@ -99,7 +100,7 @@ def _thawed(piece) -> dict:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in piece}
 
 
-def polyline(points, blend_tolerance: float = 0.01) -> Toolpath:
+def polyline(points: ArrayLike, blend_tolerance: float = 0.01) -> Toolpath:
     """The toolpath through ``points`` ((m, 2) mm, m >= 2) by straight lines."""
     try:
         p = np.array(points, dtype=np.float64)

@@ -6,6 +6,8 @@ costs no atomic incref/decref per array argument: that was about a tenth of the 
 time (perf), and removing it is bit-identical. The option (``_nrt``) is not part of numba's
 documented API, so it is used only where this numba accepts it.
 """
+from typing import Callable
+
 from numba import njit
 
 
@@ -20,7 +22,7 @@ def _nrt_switch_works() -> bool:
 NRT_OFF = _nrt_switch_works()
 
 
-def njit_leaf(func):
+def njit_leaf(func: Callable) -> Callable:
     if NRT_OFF:
         return njit(cache=True, _nrt=False)(func)
     return njit(cache=True)(func)

@@ -14,9 +14,15 @@ with the kernel bit for bit. The ``math`` functions are wrapped to return inf/na
 where IEEE arithmetic (and the jitted code) does instead of raising. Comments cite the
 spec's sections ("step 4" = "One sample", item 4). Units: mm, s, V, rad.
 """
+from __future__ import annotations
+
 import math
+from typing import TYPE_CHECKING, MutableSequence, Sequence, Tuple
 
 from . import layout as K
+
+if TYPE_CHECKING:  # for the hints only: the twin itself runs on Python floats and lists
+    import numpy as np
 
 TAU_S = K.TAU_S
 NBUF = K.MAX_DELAY + 1
@@ -108,7 +114,7 @@ def _wrap(g, th):
     return th
 
 
-def contour_eval(g, theta):
+def contour_eval(g: Sequence[float], theta: float) -> Tuple[float, float, float, float, float, float]:
     """(x, y, x', y', x'', y'') of packed row ``g`` at ``theta``; derivatives derived by hand."""
     kind = int(g[G_KIND])
     if kind == KIND_CIRCLE:
@@ -216,7 +222,7 @@ def _profile(F, t):
 
 
 # --------------------------------------------------------------------------- ripple
-def ripple_wave(p, cpm):
+def ripple_wave(p: float, cpm: float) -> float:
     """sin(2 pi p cpm) by the spec's quarter-wave reduction and degree-13 polynomial."""
     x = p * cpm
     if not math.isfinite(x):
@@ -233,7 +239,7 @@ def ripple_wave(p, cpm):
 
 
 # --------------------------------------------------------------------------- noise
-def splitmix64(s):
+def splitmix64(s: int) -> Tuple[int, int]:
     """One splitmix64 step on the Python-int state ``s``: returns (new state, output)."""
     s = (s + 0x9E3779B97F4A7C15) & MASK64
     z = s
@@ -242,7 +248,7 @@ def splitmix64(s):
     return s, z ^ (z >> 31)
 
 
-def normal_pair(s):
+def normal_pair(s: int) -> Tuple[int, float, float]:
     """Box-Muller pair from two draws (spec "Noise generator"): returns (state, z0, z1)."""
     s, a = splitmix64(s)
     u1 = float((a >> 11) + 1) * 2.0 ** -53
@@ -268,7 +274,8 @@ def _rest(p, u, dt, decay, k, tau, f_pos, f_neg, stick):
     return p, 0.0
 
 
-def zoh(p, v, u, k, tau, f_pos, f_neg, stick, dt, decay):
+def zoh(p: float, v: float, u: float, k: float, tau: float, f_pos: float, f_neg: float, stick: float, dt: float,
+        decay: float) -> Tuple[float, float]:
     """Zero-order-hold step of one axis with stick-slip friction (spec "Zero-order-hold step")."""
     if v == 0.0:
         return _rest(p, u, dt, decay, k, tau, f_pos, f_neg, stick)
@@ -289,7 +296,7 @@ def zoh(p, v, u, k, tau, f_pos, f_neg, stick, dt, decay):
 
 
 # --------------------------------------------------------------------------- CEEs
-def static_cee(kind, geo, px, py):
+def static_cee(kind: int, geo: Sequence[float], px: float, py: float) -> Tuple[float, float]:
     """Tangent / Koren / osculating CEE vector from the reference point's geometry."""
     x, y, dx, dy, ddx, ddy = geo
     sp2 = dx * dx + dy * dy
@@ -324,7 +331,7 @@ def static_cee(kind, geo, px, py):
     return cx + ox * ik / d - px, cy + oy * ik / d - py
 
 
-def newton_window(W, geo_ref):
+def newton_window(W: float, geo_ref: Sequence[float]) -> float:
     """The Newton window in parameter units for this sample (step 3): the ``win`` with
     s1*win + s2*win^2/2 = W, s1 = |r'(theta)|, s2 = |r''(theta)|, W in mm of arc length."""
     if W > 0.0:
@@ -338,7 +345,9 @@ def newton_window(W, geo_ref):
     return 0.0  # W == 0: no window (W < 0 is not in the spec; config forbids it)
 
 
-def newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state, win):
+def newton_cee(g: Sequence[float], C: Sequence[float], px: float, py: float, theta: float, theta_dot: float,
+               geo_ref: Sequence[float], th_state: float, filt_state: float,
+               win: float) -> Tuple[float, float, float, float, bool]:
     """Newton CEE (spec "CEE", Newton): returns (th, filt, eps_x, eps_y, switched)."""
     N = int(C[K.C_N])
     full = C[K.C_HESS] > 0.5
@@ -403,7 +412,9 @@ def newton_cee(g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state, wi
     return th, filt, ex, ey, switched
 
 
-def cee(kind, g, C, px, py, theta, theta_dot, geo_ref, th_state, filt_state, win):
+def cee(kind: int, g: Sequence[float], C: Sequence[float], px: float, py: float, theta: float, theta_dot: float,
+        geo_ref: Sequence[float], th_state: float, filt_state: float,
+        win: float) -> Tuple[float, float, float, float, bool]:
     """Dispatch on the CEE kind: returns (th, filt, eps_x, eps_y, switched); only the Newton
     kind can switch."""
     if kind == K.CEE_NEWTON:
@@ -454,7 +465,8 @@ def _foot(g, px, py, th):
     return th, _sqrt(J)
 
 
-def exact(g, leaves, px, py, th_prev, theta, th_hint):
+def exact(g: Sequence[float], leaves: Sequence[float], px: float, py: float, th_prev: float, theta: float,
+          th_hint: float) -> Tuple[float, float]:
     """(distance, parameter) of the exact contour error."""
     if int(g[G_KIND]) == KIND_CIRCLE:
         return abs(_sqrt(px * px + py * py) - g[G_P0]), theta
@@ -488,7 +500,8 @@ def _home(g, th):
     return _wrap(g, th)
 
 
-def exact_pair(g, leaves, p, q, th_prev, theta, th_hint):
+def exact_pair(g: Sequence[float], leaves: Sequence[float], p: Sequence[float], q: Sequence[float], th_prev: float,
+               theta: float, th_hint: float) -> Tuple[float, float, float, float]:
     """(d_p, th_p, d_q, th_q): spec "exact_pair", the true position q riding along p's search."""
     px, py = p
     qx, qy = q
@@ -527,7 +540,9 @@ def exact_pair(g, leaves, p, q, th_prev, theta, th_hint):
     return best_d, best_th, q_d, q_th
 
 
-def certified_pair(g, leaves, p, q, th_prev, theta, th_hint, cert):
+def certified_pair(g: Sequence[float], leaves: Sequence[float], p: Sequence[float], q: Sequence[float],
+                   th_prev: float, theta: float, th_hint: float,
+                   cert: MutableSequence[float]) -> Tuple[float, float, float, float]:
     """exact_pair through the certificate ``cert`` = [cx, cy, LB, ta, tb] (a view, updated
     in place): spec "certified_pair"."""
     px, py = p
@@ -826,7 +841,8 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             break
 
 
-def advance_twin(n, G, GL, F, P, C, S, A, rng, L, log_every):
+def advance_twin(n: int, G: np.ndarray, GL: np.ndarray, F: np.ndarray, P: np.ndarray, C: np.ndarray, S: np.ndarray,
+                 A: np.ndarray, rng: np.ndarray, L: np.ndarray, log_every: int) -> None:
     """Advance every stage of the batch by ``n`` samples in place (spec ``advance_serial``).
 
     ``S``, ``A`` (float64, one row per stage), ``rng`` (uint64, one state per stage) and

@@ -11,6 +11,7 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
+from ..contours import Contour
 from .bounds import leaf_table
 from .config import ControllerConfig, FeedConfig, PlantConfig, plant_preset
 from ..kernels import layout as K
@@ -58,7 +59,7 @@ def _put_row(arr: np.ndarray, index: int, row: np.ndarray) -> np.ndarray:
     return arr
 
 
-def metric_contour(contour):
+def metric_contour(contour: Contour) -> Contour:
     """The path the loop measures the contour error against: a blended toolpath's programmed
     path (what the drawing asks for), the contour itself otherwise."""
     return getattr(contour, "programmed", contour)
@@ -67,7 +68,7 @@ def metric_contour(contour):
 _LEAF_CACHE: Dict[bytes, np.ndarray] = {}
 
 
-def leaf_table_cached(contour) -> np.ndarray:
+def leaf_table_cached(contour: Contour) -> np.ndarray:
     """leaf_table of a contour, remembered by its packed row (resets often redraw the same ones)."""
     key = contour.packed().tobytes()
     table = _LEAF_CACHE.get(key)
@@ -81,7 +82,7 @@ def leaf_table_cached(contour) -> np.ndarray:
 _SCALE_CACHE: Dict[bytes, float] = {}
 
 
-def speed_scale_cached(contour) -> float:
+def speed_scale_cached(contour: Contour) -> float:
     """contour.speed_scale() (mm/rad), remembered by the packed row like leaf_table_cached."""
     key = contour.packed().tobytes()
     scale = _SCALE_CACHE.get(key)
@@ -174,7 +175,7 @@ class Batch:
             advance_serial(*args)
         return log if log_every > 0 else None
 
-    def run(self, log_every: int = 0):
+    def run(self, log_every: int = 0) -> Optional[np.ndarray]:
         """Run every stage to the end of its feed; with log_every > 0 returns the log (B, rows, NL)."""
         n_each = np.array([s.feed.n_samples for s in self.specs], dtype=float)
         self.S[:, K.S_M_END] = n_each  # a shorter run stops at its own end

@@ -10,12 +10,14 @@ Row layout: [n_leaves, then per leaf theta_a, theta_b, cx, cy, radius].
 """
 import numpy as np
 
+from ..contours import Contour
+
 LEAF_FIELDS = 5
 DEFAULT_LEAVES = 64
 _SAMPLES_PER_LEAF = 65
 
 
-def leaf_table(contour, n_leaves: int = DEFAULT_LEAVES) -> np.ndarray:
+def leaf_table(contour: Contour, n_leaves: int = DEFAULT_LEAVES) -> np.ndarray:
     """The bounding-circle row of a contour (see the module docstring)."""
     period = contour.period
     edges = np.linspace(0.0, period, n_leaves + 1)

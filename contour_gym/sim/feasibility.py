@@ -85,7 +85,7 @@ def _check_limit(limit_fraction: Any) -> float:
 
 
 # ----------------------------------------------------------------------------- the reference
-def feed_schedule(feed: FeedConfig, t) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+def feed_schedule(feed: FeedConfig, t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """theta (rad), theta_dot (rad/s), theta_ddot (rad/s^2) at the times t (s), vectorised.
 
     The same schedule as the jitted ``kernels.feed_schedule.feed``: for t < ramp_time, with
@@ -126,7 +126,7 @@ def sample_times(feed: FeedConfig, oversample: int = 1, stride: int = 1) -> np.n
     return index * (TAU_S / oversample)
 
 
-def feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, str], t=None,
+def feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, str], t: Optional[np.ndarray] = None,
                 oversample: int = 1) -> Tuple[np.ndarray, np.ndarray]:
     """(t, u_ff): the times (s, shape (n,)) and the worst-case drive voltage (V, shape (n, 2))
     the true plant needs to follow the reference exactly (module docstring).

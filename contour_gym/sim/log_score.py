@@ -17,6 +17,8 @@ from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..contours import Contour
+
 TIME_NAMES = ("t", "time", "time_s", "t_s", "timestamp")
 X_NAMES = ("x", "x_mm", "pos_x", "x_pos")
 Y_NAMES = ("y", "y_mm", "pos_y", "y_pos")
@@ -71,7 +73,7 @@ def parse_log(text: str, label: str, columns: Optional[Sequence[str]] = None) ->
     return t, np.column_stack([x, y])
 
 
-def register_rigid(contour, xy: np.ndarray, iterations: int = 200) -> Dict[str, float]:
+def register_rigid(contour: Contour, xy: np.ndarray, iterations: int = 200) -> Dict[str, float]:
     """The rigid motion (rotation about the origin, then offset; mm, rad) that brings the log
     onto the path: ICP with the exact closest points (module docstring)."""
     R = np.eye(2)

@@ -23,6 +23,7 @@ from typing import Dict
 
 import numpy as np
 
+from ..contours import Contour
 from ..kernels import layout as K
 
 #: a delta below this (um) is float64 round-off: about 100 times the spacing of doubles near
@@ -69,7 +70,7 @@ def report_metrics(m: Dict[str, float]) -> Dict[str, float]:
     }
 
 
-def trajectory_metrics(contour, t: np.ndarray, xy: np.ndarray, exclude_before: float = 0.0) -> Dict[str, float]:
+def trajectory_metrics(contour: Contour, t: np.ndarray, xy: np.ndarray, exclude_before: float = 0.0) -> Dict[str, float]:
     """eps*_max and eps*_ave (mm) of a recorded trajectory (t in s, xy (n, 2) in mm) by exact distance."""
     keep = t >= exclude_before
     if not np.any(keep):

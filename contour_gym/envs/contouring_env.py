@@ -1,5 +1,5 @@
 """The single-stage Gymnasium environment."""
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -272,7 +272,7 @@ class ContouringEnv(gym.Env):
         self._renderer = Renderer(self.task) if render_mode else None
         self._needs_reset = True
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[Dict] = None):
+    def reset(self, *, seed: Optional[int] = None, options: Optional[Dict] = None) -> Tuple[np.ndarray, Dict[str, Any]]:
         super().reset(seed=seed)
         if seed is None and self.task.draw_rngs[0] is None:
             seed = int(self.np_random.integers(2 ** 63))
@@ -282,7 +282,7 @@ class ContouringEnv(gym.Env):
             self.render()
         return self.task.obs[0].copy(), info
 
-    def step(self, action):
+    def step(self, action: np.ndarray) -> Tuple[np.ndarray, float, bool, bool, Dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("call reset() before step(): the episode has ended or not begun")
         task = self.task
@@ -302,7 +302,7 @@ class ContouringEnv(gym.Env):
             self.render()
         return task.obs[0].copy(), float(reward[0]), term, trunc, info
 
-    def render(self):
+    def render(self) -> Optional[np.ndarray]:
         if self.render_mode is None:
             gym.logger.warn("render() without render_mode: make the env with render_mode='rgb_array'")
             return None

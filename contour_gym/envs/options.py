@@ -25,7 +25,8 @@ DEFAULT_SIZES = {"circle": {"radius": 10.0}, "astroid": {"a": 40.0}, "lemniscate
                  "hypocycloid": {"r": 8.0, "n": 5}}
 
 
-def make_contour(contour: Union[str, contours.Contour], contour_kwargs: Optional[Mapping], radius: Optional[float]):
+def make_contour(contour: Union[str, contours.Contour], contour_kwargs: Optional[Mapping],
+                 radius: Optional[float]) -> contours.Contour:
     if isinstance(contour, contours.Contour):
         if contour_kwargs or radius is not None:
             raise ValueError("contour_kwargs and radius apply only when contour is a name, not a contour object")
@@ -45,7 +46,7 @@ def make_contour(contour: Union[str, contours.Contour], contour_kwargs: Optional
     return contours.make(contour, **params)
 
 
-def make_feed(contour, feedrate: Optional[float], omega: Optional[float], revolutions: float) -> FeedConfig:
+def make_feed(contour: contours.Contour, feedrate: Optional[float], omega: Optional[float], revolutions: float) -> FeedConfig:
     """The feed: feedrate (mm/s) is the contour's top speed (a circle's constant speed, (33))."""
     if feedrate is not None and omega is not None:
         raise ValueError(f"feedrate = {feedrate!r} and omega = {omega!r}: give one of them")

@@ -1,7 +1,9 @@
 """Policies in the environments' action space, with stable-baselines3's predict() signature."""
-from typing import Any, Optional, Tuple
+from typing import Any, Optional, Tuple, Union
 
+import gymnasium as gym
 import numpy as np
+from gymnasium.vector import VectorEnv
 
 
 class ConstantPolicy:
@@ -25,6 +27,6 @@ class ReferencePolicy(ConstantPolicy):
         super().__init__(np.zeros(int(action_size), dtype=np.float32))
 
     @classmethod
-    def for_env(cls, env) -> "ReferencePolicy":
+    def for_env(cls, env: Union[gym.Env, VectorEnv]) -> "ReferencePolicy":
         space = getattr(env, "single_action_space", None) or env.action_space
         return cls(space.shape[-1])

@@ -46,7 +46,7 @@ settings the reward must not pay for; ``benchmarks/studies/reward_exploits.py`` 
   well above any run that finishes), and a crash is charged 20 per step left.
 """
 from dataclasses import dataclass, fields
-from typing import Dict
+from typing import Dict, Tuple
 
 import numpy as np
 
@@ -90,7 +90,7 @@ class RewardConfig:
             check_range(name, getattr(self, name), 0.0, 1e6)
 
     @classmethod
-    def field_names(cls):
+    def field_names(cls) -> Tuple[str, ...]:
         return tuple(f.name for f in fields(cls))
 
     def row(self) -> np.ndarray:

@@ -4,7 +4,7 @@ The physics lives in the kernel (simulate.Batch); this module is the dm_control-
 Task on top of it, shared by the single env (one stage) and the vector env (many), so
 both step through exactly the same code.
 """
-from typing import Callable, Dict, List, Optional, Sequence, Union
+from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -164,7 +164,8 @@ class ContouringTask:
                 "kappa": float(C[K.C_KAPPA]), "mu": float(C[K.C_MU])}
 
     # ------------------------------------------------------------------ step
-    def step(self, actions: np.ndarray, active: Optional[np.ndarray] = None):
+    def step(self, actions: np.ndarray,
+             active: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Apply actions (B, n_tuned), advance the active stages one decision period.
 
         Returns (reward, terminated, truncated) arrays; the observation is in self.obs."""
@@ -216,7 +217,7 @@ class ContouringTask:
             done |= terminated | truncated
         return cost
 
-    def checked_actions(self, actions) -> np.ndarray:
+    def checked_actions(self, actions: np.ndarray) -> np.ndarray:
         """The actions as a (B, n) float64 array: real numbers shaped (B, n), or (n,) or (1, n)
         for one stage; anything else is a ValueError naming the shape or the type."""
         n, B = self.action_size, self.num_stages

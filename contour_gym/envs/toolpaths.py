@@ -10,7 +10,7 @@ a case; each runs on its jerk-limited feed profile (contours.feed) at the progra
 """
 import os
 from functools import lru_cache
-from typing import Any, List, Optional, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -58,18 +58,21 @@ def program_cases(source: str, label: str, blend_tolerance: float = DEFAULT_BLEN
     return [(f"{label} pass {i}" if len(passes) > 1 else label, path, feed) for i, (path, feed) in enumerate(passes)]
 
 
-def shipped_cases(names, blend_tolerance: float = DEFAULT_BLEND_TOLERANCE, feedrate_override: float = 1.0):
+def shipped_cases(names: Sequence[str], blend_tolerance: float = DEFAULT_BLEND_TOLERANCE,
+                  feedrate_override: float = 1.0) -> List[Tuple[str, Any, Any]]:
     out = []
     for name in names:
         out += program_cases(program_path(name), name, blend_tolerance, feedrate_override)
     return out
 
 
-def training_toolpath_cases(blend_tolerance: float = DEFAULT_BLEND_TOLERANCE, feedrate_override: float = 1.0):
+def training_toolpath_cases(blend_tolerance: float = DEFAULT_BLEND_TOLERANCE,
+                            feedrate_override: float = 1.0) -> List[Tuple[str, Any, Any]]:
     """Every pass of the training programs."""
     return shipped_cases(TRAINING_PROGRAMS, blend_tolerance, feedrate_override)
 
 
-def heldout_toolpath_cases(blend_tolerance: float = DEFAULT_BLEND_TOLERANCE, feedrate_override: float = 1.0):
+def heldout_toolpath_cases(blend_tolerance: float = DEFAULT_BLEND_TOLERANCE,
+                           feedrate_override: float = 1.0) -> List[Tuple[str, Any, Any]]:
     """Every pass of the held-out programs: the "toolpath-test" evaluation suite."""
     return shipped_cases(HELDOUT_PROGRAMS, blend_tolerance, feedrate_override)

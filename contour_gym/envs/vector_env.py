@@ -1,5 +1,5 @@
 """The native batched environment: every stage steps in one call of the jitted loop."""
-from typing import Any, Dict, Optional, Sequence, Union
+from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from gymnasium import spaces
@@ -51,7 +51,8 @@ class ContouringVectorEnv(VectorEnv):
         self._prev_done = np.zeros(self.num_envs, dtype=bool)
         self._started = False
 
-    def reset(self, *, seed: Union[int, Sequence[Optional[int]], None] = None, options: Optional[Dict] = None):
+    def reset(self, *, seed: Union[int, Sequence[Optional[int]], None] = None,
+              options: Optional[Dict] = None) -> Tuple[np.ndarray, Dict[str, Any]]:
         listed = seed is not None and not isinstance(seed, (int, np.integer))
         super().reset(seed=(seed[0] if listed else seed))
         if seed is None:
@@ -67,7 +68,7 @@ class ContouringVectorEnv(VectorEnv):
         self._started = True
         return self.task.obs.copy(), self._stack(infos)
 
-    def step(self, actions):
+    def step(self, actions: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Dict[str, Any]]:
         if not self._started:
             raise RuntimeError("call reset() before step()")
         task = self.task
@@ -113,7 +114,7 @@ class ContouringVectorEnv(VectorEnv):
             info["_metrics"] = done.copy()
         return info
 
-    def render(self):
+    def render(self) -> Optional[Tuple[np.ndarray, ...]]:
         if self.render_mode is None:
             return None
         return tuple(self._renderer.frame(i) for i in range(self.num_envs))

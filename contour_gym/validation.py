@@ -1,6 +1,6 @@
 """Checks that raise a ValueError naming the field, the value and the allowed range."""
 import math
-from typing import Any, Iterable
+from typing import Any, Iterable, Tuple
 
 
 def check_finite(field: str, value: Any) -> float:
@@ -46,7 +46,8 @@ def check_choice(field: str, value: Any, choices: Iterable[str]) -> str:
     return value
 
 
-def check_pair(field: str, value: Any, low: float = -math.inf, high: float = math.inf, low_open: bool = False):
+def check_pair(field: str, value: Any, low: float = -math.inf, high: float = math.inf,
+               low_open: bool = False) -> Tuple[float, float]:
     """A per-axis pair: a scalar is used for both axes. Returns a tuple of two floats."""
     if isinstance(value, (int, float)):
         value = (value, value)

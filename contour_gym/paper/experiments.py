@@ -227,7 +227,8 @@ def _arc_table(curve, n: int = 200_001):
     return theta, s
 
 
-def lagged_trajectory(curve, omega: float, lag_mm: float, offset_mm: float = SWEEP_OFFSET_MM):
+def lagged_trajectory(curve: contours.Contour, omega: float, lag_mm: float,
+                      offset_mm: float = SWEEP_OFFSET_MM) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Positions that trail the reference point by lag_mm of arc length and sit off the
     contour by offset_mm sin(3 theta) along the normal, for one pass at rate omega."""
     n = int(round(2.0 * math.pi / omega / K.TAU_S))

@@ -8,13 +8,14 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, NullFormatter
 
+from ..contours import Contour
 from ..kernels import layout as K
 from ..viz.style import (FLOOR_COLOUR, FLOOR_UM, STYLES, floor_handles, floor_line, floor_ylim,
     integer_ticks, log_ticks_plain, needs_floor, new_figure, percent_text, plot_series, preset_colour,
     preset_emphasis, preset_handles, presets_in, save_png, side_offsets, style_handles)
 
 
-def plot_estimation_error_time(path_png: str, contour, log: np.ndarray, title: str,
+def plot_estimation_error_time(path_png: str, contour: Contour, log: np.ndarray, title: str,
                                labels: Sequence[str] = ("Newton CEE", "static CEE (monitor)")) -> None:
     """Fig. 16: delta = |CEE - eps*| of the controller's CEE and of the monitor CEE against time,
     one panel each on the same axes (so neither hides the other). Values under the round-off

@@ -7,7 +7,7 @@ import json
 import os
 import sys
 import time
-from typing import Callable, Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence, TextIO
 
 from .. import contours
 from . import experiments as ps
@@ -47,7 +47,7 @@ def _fmt(x) -> str:
     return str(x)
 
 
-def print_table(title: str, rows: List[Dict], columns: Sequence[str], out=sys.stdout) -> None:
+def print_table(title: str, rows: List[Dict], columns: Sequence[str], out: TextIO = sys.stdout) -> None:
     flat = [_flatten(r) for r in rows]
     cells = [[_fmt(r.get(c, "")) for c in columns] for r in flat]
     widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
@@ -63,7 +63,8 @@ Comparison = Callable[[int], Dict]
 
 
 def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("ideal", "lab", "bench"),
-              show_progress: bool = True, out=sys.stdout, comparison: Optional[Comparison] = None) -> Dict:
+              show_progress: bool = True, out: TextIO = sys.stdout,
+              comparison: Optional[Comparison] = None) -> Dict:
     """Run every experiment; return the dict written to out_dir/reproduce.json. With
     ``comparison``, its result on the held-out suite (1 seed per case with ``quick``, else 3) is
     the JSON's ``heldout_comparison``."""
@@ -159,7 +160,7 @@ def summarize(result: Dict, presets: Sequence[str]) -> Dict:
     return summary
 
 
-def report(result: Dict, out=sys.stdout) -> None:
+def report(result: Dict, out: TextIO = sys.stdout) -> None:
     print_table("Fig. 11 (paper: " + ps.PAPER["fig11"] + ")", result["fig11"],
                 ["preset", "iterations", "delta_max_um", "delta_ave_um"], out)
     print_table("Fig. 12 (same run: Newton CEE in the loop, static CEE as monitor)", result["fig12"],

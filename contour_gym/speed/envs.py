@@ -19,7 +19,7 @@ import statistics
 import subprocess
 import sys
 import time
-from typing import Dict
+from typing import Dict, List, Optional
 
 import numpy as np
 
@@ -186,7 +186,7 @@ TARGETS = {
 }
 
 
-def main(argv=None) -> int:
+def main(argv: Optional[List[str]] = None) -> int:
     import argparse
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

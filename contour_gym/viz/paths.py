@@ -6,6 +6,7 @@ from typing import Dict
 import numpy as np
 from matplotlib.lines import Line2D
 
+from ..contours import Contour
 from ..kernels import layout as K
 from .style import (new_figure, save_png)
 
@@ -24,19 +25,19 @@ def nice_125(value: float, mode: str = "nearest") -> float:
     return min(candidates, key=lambda c: abs(math.log(c / value)))
 
 
-def contour_size(contour) -> float:
+def contour_size(contour: Contour) -> float:
     """The larger side of the contour's bounding box (mm)."""
     return float(np.ptp(contour.point(np.linspace(0, contour.period, 400)), axis=0).max())
 
 
-def magnification(contour, max_error_mm: float, target_fraction: float = 0.06) -> float:
+def magnification(contour: Contour, max_error_mm: float, target_fraction: float = 0.06) -> float:
     """A factor of the 1-2-5 sequence that draws max_error_mm as about target_fraction of the
     contour's size (the nearest such factor, so the drawn error lies within x[0.63, 1.6] of it)."""
     factor = target_fraction * contour_size(contour) / max(float(max_error_mm), 1e-12)
     return nice_125(max(factor, 1e-12))
 
 
-def error_magnification(contour, dist_mm: np.ndarray) -> float:
+def error_magnification(contour: Contour, dist_mm: np.ndarray) -> float:
     """The drawing factor for errors ``dist_mm`` about ``contour``: from the 95th percentile,
     so one spike at a cusp does not flatten the rest of a smooth path; from the largest error
     on a toolpath, whose corners (a blend's rounding, the stage's lag) are the errors that
@@ -62,7 +63,7 @@ def _nearest(contour, log: np.ndarray):
     return xy, contour.point(theta), dist
 
 
-def plot_paths(path_png: str, contour, logs: Dict[str, np.ndarray], title: str) -> None:
+def plot_paths(path_png: str, contour: Contour, logs: Dict[str, np.ndarray], title: str) -> None:
     """Contour and actual paths, one panel per run, the error magnified about the nearest contour
     points by a 1-2-5 factor chosen for that panel, with a scale bar of a round length in um."""
     near = {label: _nearest(contour, log) for label, log in logs.items()}

@@ -13,10 +13,12 @@ Conventions shared by every figure:
 * paths: the error is magnified about the nearest contour point by a factor of the 1-2-5
   sequence chosen per panel, with a scale bar of a round length in micrometres.
 """
-from typing import Dict, List, Sequence, Tuple
+from typing import Any, Dict, List, Sequence, Tuple, Union
 
 import matplotlib.pyplot as plt  # matplotlib picks a headless backend itself where there is no display
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
 
@@ -37,7 +39,7 @@ STYLES = (("o", "-"), ("s", "--"), ("^", ":"), ("D", "-."), ("v", (0, (5, 1.5, 1
 
 
 # ------------------------------------------------------------------------------ helpers
-def save_png(fig, path_png: str, title: str = None) -> None:
+def save_png(fig: Figure, path_png: str, title: str = None) -> None:
     """Title, layout (the figure's constrained layout, which leaves room for the title), PNG, close."""
     if fig.get_layout_engine() is None:
         fig.set_layout_engine("constrained")
@@ -48,7 +50,7 @@ def save_png(fig, path_png: str, title: str = None) -> None:
     plt.close(fig)
 
 
-def new_figure(*args, **kwargs):
+def new_figure(*args: Any, **kwargs: Any) -> Tuple[Figure, Any]:
     return plt.subplots(*args, layout="constrained", **kwargs)
 
 
@@ -104,8 +106,9 @@ def sci_text(value: float) -> str:
     return f"{mant}e{int(exp)}"
 
 
-def plot_series(ax, x, y, colour, marker, ls, floor: float = None, dx: float = 0.0, dx_floor: float = None,
-            logx: bool = False, lw: float = 1.3, z: float = 3.0, ms: float = 5.5) -> None:
+def plot_series(ax: Axes, x: Sequence[float], y: Sequence[float], colour: str, marker: str, ls: Union[str, tuple],
+                floor: float = None, dx: float = 0.0, dx_floor: float = None, logx: bool = False, lw: float = 1.3,
+                z: float = 3.0, ms: float = 5.5) -> None:
     """One curve: filled markers on measured values, hollow markers where the value is below the
     floor (drawn at the floor). dx shifts the curve sideways, dx_floor (default dx) its points at
     the floor (in decades when logx)."""
@@ -128,7 +131,7 @@ def needs_floor(values: Sequence[float], floor: float = None) -> bool:
     return bool(len(v)) and bool(np.nanmin(v) < 100.0 * floor)
 
 
-def floor_line(ax, floor: float = None, text: bool = True) -> None:
+def floor_line(ax: Axes, floor: float = None, text: bool = True) -> None:
     floor = FLOOR_UM if floor is None else floor
     ax.axhline(floor, color=FLOOR_COLOUR, ls=(0, (5, 3)), lw=1.1, zorder=1.5)
     if text:  # under the line, where no curve is drawn
@@ -143,7 +146,8 @@ def floor_handles(floor: float = None) -> List[Line2D]:
                    label=f"hollow: below {sci_text(floor)} um, drawn at the floor")]
 
 
-def style_handles(names: Sequence[str], styles: Dict[str, Tuple[str, object]], colour: str = "0.15"):
+def style_handles(names: Sequence[str], styles: Dict[str, Tuple[str, object]],
+                  colour: str = "0.15") -> List[Line2D]:
     return [Line2D([], [], color=colour, marker=styles[n][0], ls=styles[n][1], lw=1.3, label=n) for n in names]
 
 
@@ -152,7 +156,7 @@ def preset_handles(presets: Sequence[str]) -> List[Line2D]:
             for p in presets]
 
 
-def integer_ticks(ax, values: Sequence[float]) -> None:
+def integer_ticks(ax: Axes, values: Sequence[float]) -> None:
     values = sorted(set(float(v) for v in values))
     if len(values) <= 10:
         ax.set_xticks(values)
@@ -162,7 +166,7 @@ def integer_ticks(ax, values: Sequence[float]) -> None:
     ax.set_xlim(values[0] - 0.6, values[-1] + 0.6)
 
 
-def log_ticks_plain(ax, axis: str = "y") -> None:
+def log_ticks_plain(ax: Axes, axis: str = "y") -> None:
     """Log axis ticks at 1, 2, 5 x 10^k with plain labels (for axes spanning a decade or two)."""
     a = ax.yaxis if axis == "y" else ax.xaxis
     a.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
@@ -170,7 +174,7 @@ def log_ticks_plain(ax, axis: str = "y") -> None:
     a.set_minor_formatter(NullFormatter())
 
 
-def floor_ylim(ax, floor: float = None) -> None:
+def floor_ylim(ax: Axes, floor: float = None) -> None:
     """Room under the floor line for the hollow markers on it and the floor's label."""
     floor = FLOOR_UM if floor is None else floor
     low, high = ax.get_ylim()

@@ -7,10 +7,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
+from ..contours import Contour  # noqa: E402
 from .paths import error_magnification, scale_bar_um  # noqa: E402
 
 
-def plot_toolpath_error(path_png: str, programmed, xy: np.ndarray, title: str) -> None:
+def plot_toolpath_error(path_png: str, programmed: Contour, xy: np.ndarray, title: str) -> None:
     """The programmed path (black) and the stage's path (mm), its error about the nearest
     programmed point magnified by a 1-2-5 factor and coloured by the contour error (um).
 

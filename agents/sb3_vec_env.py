@@ -6,10 +6,11 @@ already the next episode's first one and the last one goes in
 step after; this adapter performs that reset step itself, right away, so the
 trajectories are the same and SB3 sees its own convention.
 """
-from typing import Any, List, Optional, Sequence
+from typing import Any, List, Optional, Sequence, Type
 
+import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 
 def _unstack(info: dict, index: int, n: int) -> dict:
@@ -48,7 +49,7 @@ class SB3VecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
 
-    def step_wait(self):
+    def step_wait(self) -> VecEnvStepReturn:
         n = self.num_envs
         obs, reward, terminated, truncated, info = self.venv.step(self._actions)
         done = terminated | truncated
@@ -78,18 +79,19 @@ class SB3VecEnv(VecEnv):
     def close(self) -> None:
         self.venv.close()
 
-    def get_attr(self, attr_name: str, indices=None) -> List[Any]:
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> List[Any]:
         value = getattr(self.venv, attr_name)
         return [value for _ in self._get_indices(indices)]
 
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         setattr(self.venv, attr_name, value)
 
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> List[Any]:
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None,
+                   **method_kwargs: Any) -> List[Any]:
         result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
         return [result for _ in self._get_indices(indices)]
 
-    def env_is_wrapped(self, wrapper_class, indices=None) -> List[bool]:
+    def env_is_wrapped(self, wrapper_class: Type[gym.Wrapper], indices: VecEnvIndices = None) -> List[bool]:
         return [False for _ in self._get_indices(indices)]
 
     def get_images(self) -> Sequence[Optional[np.ndarray]]:

@@ -46,7 +46,8 @@ def make_contour(contour: Union[str, contours.Contour], contour_kwargs: Optional
     return contours.make(contour, **params)
 
 
-def make_feed(contour: contours.Contour, feedrate: Optional[float], omega: Optional[float], revolutions: float) -> FeedConfig:
+def make_feed(contour: contours.Contour, feedrate: Optional[float], omega: Optional[float],
+              revolutions: float) -> FeedConfig:
     """The feed: feedrate (mm/s) is the contour's top speed (a circle's constant speed, (33))."""
     if feedrate is not None and omega is not None:
         raise ValueError(f"feedrate = {feedrate!r} and omega = {omega!r}: give one of them")

@@ -70,7 +70,8 @@ def report_metrics(m: Dict[str, float]) -> Dict[str, float]:
     }
 
 
-def trajectory_metrics(contour: Contour, t: np.ndarray, xy: np.ndarray, exclude_before: float = 0.0) -> Dict[str, float]:
+def trajectory_metrics(contour: Contour, t: np.ndarray, xy: np.ndarray,
+                       exclude_before: float = 0.0) -> Dict[str, float]:
     """eps*_max and eps*_ave (mm) of a recorded trajectory (t in s, xy (n, 2) in mm) by exact distance."""
     keep = t >= exclude_before
     if not np.any(keep):

@@ -46,7 +46,7 @@ import os
 import re
 import shutil
 from collections import defaultdict
-from typing import Optional, Sequence
+from typing import Any, Collection, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -62,7 +62,7 @@ RUN_INPUTS = ("config.json", "status.json", "best_model.zip", "best_vecnormalize
 RUN_NAME = re.compile(r"^(?P<config>[a-z0-9_]+?)_s(?P<seed>\d+)$")
 
 
-def find_runs(runs_dir: str):
+def find_runs(runs_dir: str) -> Dict[str, List[str]]:
     """{config: [run folder, ...]} of the finished runs (a status.json) named CONFIG_sSEED."""
     groups = defaultdict(list)
     for d in sorted(glob.glob(os.path.join(runs_dir, "*"))):
@@ -72,7 +72,7 @@ def find_runs(runs_dir: str):
     return dict(groups)
 
 
-def run_summary(run_dir: str):
+def run_summary(run_dir: str) -> Dict[str, Any]:
     """config, status and the evaluation history of a run (what rebuilds the table)."""
     out = {}
     for name in ("config", "status"):
@@ -86,7 +86,8 @@ def run_summary(run_dir: str):
     return out
 
 
-def build_table(rows, groups, tuned_info, reps, suite, fixed_files=None):
+def build_table(rows: List[Dict], groups: Dict[str, List[str]], tuned_info: Dict[str, Any], reps: int, suite: str,
+                fixed_files: Optional[Dict[str, str]] = None) -> Tuple[List[Dict], Dict[str, np.ndarray]]:
     """The comparison entries and the score matrices behind them; ``fixed_files`` {row name:
     gains file} adds fixed-gain rows beside the tuned gains."""
     policy_of = {g: [f"agent:{d}" for d in runs] for g, runs in groups.items()}
@@ -125,7 +126,7 @@ def build_table(rows, groups, tuned_info, reps, suite, fixed_files=None):
     return sorted(table, key=lambda t: t["iqm"]), scores
 
 
-def markdown(table, suite, seeds):
+def markdown(table: List[Dict], suite: str, seeds: int) -> str:
     lines = [f"Suite: {suite}, bench preset, evaluation seeds 0..{seeds - 1}. IQM of eps*_ave / tuned gains' per "
              "case, 95 % stratified-bootstrap interval; P(better) = probability that a run's eps*_ave on a case is "
              "below the tuned gains'.", "",
@@ -151,7 +152,7 @@ def markdown(table, suite, seeds):
     return "\n".join(lines)
 
 
-def plot_profiles(scores, path, suite):
+def plot_profiles(scores: Dict[str, np.ndarray], path: str, suite: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -184,7 +185,7 @@ def _default(function, name: str):
     return inspect.signature(function).parameters[name].default
 
 
-def parse_fixed(parser, specs, taken):
+def parse_fixed(parser: argparse.ArgumentParser, specs: Sequence[str], taken: Collection[str]) -> Dict[str, str]:
     """{row name: gains file} of the --fixed NAME=PATH arguments, checked before anything runs."""
     from baselines.policies import load_tuned_gains
 

@@ -12,13 +12,14 @@ import csv
 import json
 import os
 import sys
-from typing import Dict, List, Sequence
+from typing import Callable, Dict, List, Sequence, Tuple
 
 import numpy as np
 
 from contour_gym.envs.options import build_task
 from contour_gym.envs.options import EVALUATION_CASES
 from contour_gym.envs.suites import paper_cases
+from contour_gym.envs.task import ContouringTask
 from contour_gym.sim.metrics import report_metrics
 from contour_gym.progress import Progress
 from contour_gym.sim.batch import metric_contour
@@ -36,12 +37,13 @@ SUITE_LABELS = {"paper-cases": "paper", "test": "test", "heldout": "test", "vali
 PLANTS = ("ideal", "lab", "bench")
 
 
-def deterministic_actions(named: NamedPolicy, n: int):
+def deterministic_actions(named: NamedPolicy, n: int) -> Callable[[np.ndarray], np.ndarray]:
     """``act(obs)`` for ContouringTask.run_to_end: the policy's deterministic (n, entries) actions."""
     return lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0], dtype=np.float64).reshape(n, -1)
 
 
-def run_seeded_draws(task, act, first_seed: int) -> Dict[str, np.ndarray]:
+def run_seeded_draws(task: ContouringTask, act: Callable[[np.ndarray], np.ndarray],
+                     first_seed: int) -> Dict[str, np.ndarray]:
     """Each stage i of ``task`` from seed first_seed + i run to its end under ``act``: per draw
     eps*_ave (um), saturation share, chatter (V) and cost per decision (the reward, negated)."""
     n = task.num_stages
@@ -57,7 +59,8 @@ def run_seeded_draws(task, act, first_seed: int) -> Dict[str, np.ndarray]:
 
 
 
-def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[int], record: bool = False):
+def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[int],
+              record: bool = False) -> Tuple[List[Dict], List[Dict]]:
     """Rows {policy, suite, plant, contour, seed, metrics} and, with record, per-stage traces."""
     n_cases = len(EVALUATION_CASES[suite_part]() if suite_part in EVALUATION_CASES else paper_cases())
     n = n_cases * len(seeds)
@@ -113,7 +116,7 @@ def infeasible_warnings(rows: List[Dict]) -> List[str]:
 
 
 def evaluate(policies: Sequence[str], suite: str = "test", plant: str = "bench", seeds: int = 3,
-             record: bool = False, show_progress: bool = False):
+             record: bool = False, show_progress: bool = False) -> Tuple[List[Dict], Dict[Tuple[str, str, int], Dict]]:
     """Every policy over every contour of the suite and seeds 0..seeds-1, on a plant preset
     ("bench" by default, "lab" or "ideal"). Prints a warning line (stderr) per infeasible case,
     and with show_progress a progress bar (stderr)."""

@@ -3,6 +3,7 @@
 `--soft` and `--stiff` name gain files (`load_tuned_gains`): by default the validation centre
 (baselines.validation_centre) and the shipped tuned gains, the ends the line agents train on.
 """
+import argparse
 import json
 
 from baselines.policies import load_tuned_gains
@@ -13,12 +14,12 @@ from baselines.policies import load_tuned_gains
 CUSP_LEVEL = 0.999
 
 
-def add_end_arguments(parser) -> None:
+def add_end_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--soft", default="benchmarks/results/centres/validation_centre.json")
     parser.add_argument("--stiff", default="contour_gym/shipped/tuned_gains.json")
 
 
-def load_ends(parser, args) -> list:
+def load_ends(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list:
     """[soft, stiff] gain dicts; an unreadable file is a parser error naming the option."""
     ends = []
     for option, path in (("--soft", args.soft), ("--stiff", args.stiff)):

@@ -1,7 +1,7 @@
 """Evaluation figures: the paths side by side, the contour error against time, the gains chosen."""
 import os
 import re
-from typing import Dict, List, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -63,7 +63,8 @@ def plot_error(path_png: str, picks: Dict, styles: Dict[str, Dict], title: str) 
     plt.close(fig)
 
 
-def gain_steps(gains: np.ndarray, decision_period: float, log=None):
+def gain_steps(gains: np.ndarray, decision_period: float,
+               log: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
     """(time s, values) of one gain's staircase: each decision's gain is in force from the start
     of its period to the next one, and the last to the run's end where the log shows it ended
     sooner (a 10 s decision on a 2.5 s run is drawn to 2.5 s)."""

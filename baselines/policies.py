@@ -12,7 +12,7 @@ A policy spec is a string:
 import json
 import os
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any, Optional, Tuple
 
 import numpy as np
 
@@ -57,8 +57,8 @@ class AgentPolicy:
 
         self.model, self.normalizer, self.config = load_agent(run_dir)
 
-    def predict(self, observation: np.ndarray, state: Optional[Any] = None, episode_start=None,
-                deterministic: bool = True):
+    def predict(self, observation: np.ndarray, state: Optional[Any] = None, episode_start: Optional[Any] = None,
+                deterministic: bool = True) -> Tuple[np.ndarray, Optional[Any]]:
         obs = np.asarray(observation, dtype=np.float32)
         if self.normalizer is not None:
             obs = self.normalizer.normalize_obs(obs)

@@ -8,7 +8,7 @@ written into a temporary folder beside DIR and moved into place whole.
 import csv
 import json
 import os
-from typing import Dict, Optional
+from typing import TYPE_CHECKING, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -16,12 +16,16 @@ from contour_gym.kernels import layout as K
 from contour_gym.sim.metrics import report_metrics
 from contour_gym.output_folder import check_out_dir, write_whole
 
+if TYPE_CHECKING:  # for the hints only: the task and the feed come from calls that import them when run
+    from contour_gym.contours.feed import FeedProfile
+    from contour_gym.envs.task import ContouringTask
+
 LOG_EVERY = 10  # samples between trajectory rows: 1 kHz
 TRAJECTORY_COLUMNS = ("t_s", "x_ref_mm", "y_ref_mm", "x_mm", "y_mm", "x_true_mm", "y_true_mm",
                       "contour_error_um", "contour_error_true_um", "u_x_v", "u_y_v", "path_length_mm")
 
 
-def profile_peaks(profile, dt: float = K.TAU_S) -> Dict[str, float]:
+def profile_peaks(profile: "FeedProfile", dt: float = K.TAU_S) -> Dict[str, float]:
     """The planned feed's peak path speed, acceleration and jerk (mm/s, mm/s^2, mm/s^3)."""
     state = profile.state(np.arange(0.0, profile.duration + dt, dt))
     return {"peak_speed_mm_s": float(np.abs(state[:, 1]).max()), "peak_accel_mm_s2": float(np.abs(state[:, 2]).max()),
@@ -31,7 +35,7 @@ def profile_peaks(profile, dt: float = K.TAU_S) -> Dict[str, float]:
 
 def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench", pass_index: int = 0,
                      blend_tolerance: float = 0.01, feedrate_override: float = 1.0, seed: int = 0,
-                     log_every: int = LOG_EVERY):
+                     log_every: int = LOG_EVERY) -> Tuple[Dict, np.ndarray, "ContouringTask"]:
     """Run one pass of a program under a named policy; returns (result dict, trajectory rows, task)."""
     from baselines.policies import make_policy
     from contour_gym.envs.options import build_task
@@ -65,7 +69,7 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
     return result, trajectory_rows(log, scenario.feed), task
 
 
-def trajectory_rows(log: np.ndarray, profile) -> np.ndarray:
+def trajectory_rows(log: np.ndarray, profile: "FeedProfile") -> np.ndarray:
     """The trajectory table (TRAJECTORY_COLUMNS) from the loop's log rows."""
     return np.column_stack([
         log[:, K.LOG_T], log[:, K.LOG_XR], log[:, K.LOG_YR], log[:, K.LOG_X], log[:, K.LOG_Y],
@@ -81,7 +85,7 @@ def write_csv(path: str, rows: np.ndarray) -> None:
         w.writerows(np.round(rows, 9).tolist())
 
 
-def plot_error_and_feed_of_run(png: str, rows: np.ndarray, profile, title: str) -> None:
+def plot_error_and_feed_of_run(png: str, rows: np.ndarray, profile: "FeedProfile", title: str) -> None:
     """error_and_feed.png of a run: eps* and the planned and measured feed against the reference's path length."""
     from contour_gym.viz.toolpath import plot_error_and_feed, speed_from_positions
 

@@ -75,7 +75,8 @@ def interval_estimates(score_dict: Dict[str, np.ndarray], reference: str, reps: 
     return out
 
 
-def error_profiles(score_dict: Dict[str, np.ndarray], taus: np.ndarray, reps: int = 2000, seed: int = 0):
+def error_profiles(score_dict: Dict[str, np.ndarray], taus: np.ndarray, reps: int = 2000,
+                   seed: int = 0) -> Dict[str, Tuple[np.ndarray, Tuple[np.ndarray, np.ndarray]]]:
     """Share of (run, case) scores below tau, with 95 % bands: {name: (profile, (low, high))}."""
     from rliable import library
 

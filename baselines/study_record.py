@@ -15,6 +15,7 @@ with ``--force``, which replaces the standing folder), the git commit of the cod
 whether its tracked files differed from that commit, the versions of python and the packages,
 the seeds, and the sha256 of every input file.
 """
+import argparse
 import datetime
 import hashlib
 import importlib.metadata
@@ -212,7 +213,7 @@ def _utc(t: float) -> str:
     return datetime.datetime.fromtimestamp(t, datetime.timezone.utc).isoformat(timespec="seconds")
 
 
-def add_out_arguments(parser, default: Optional[str] = None) -> None:
+def add_out_arguments(parser: argparse.ArgumentParser, default: Optional[str] = None) -> None:
     """The --out folder (required unless a default is given) and --force of a study."""
     parser.add_argument("--out", required=default is None, default=default,
                         help="the results folder to write (a new folder" +
@@ -220,8 +221,9 @@ def add_out_arguments(parser, default: Optional[str] = None) -> None:
     parser.add_argument("--force", action="store_true", help="replace a standing --out folder")
 
 
-def open_record(parser, args, *, module: str, argv: Optional[Sequence[str]] = None,
-                seeds: Optional[Dict[str, Any]] = None, inputs: Sequence[str] = ()) -> StudyRecord:
+def open_record(parser: argparse.ArgumentParser, args: argparse.Namespace, *, module: str,
+                argv: Optional[Sequence[str]] = None, seeds: Optional[Dict[str, Any]] = None,
+                inputs: Sequence[str] = ()) -> StudyRecord:
     """A StudyRecord for the parsed --out/--force, a refusal a parser error."""
     try:
         return StudyRecord(args.out, module=module, argv=argv, force=args.force, seeds=seeds, inputs=inputs)

@@ -20,9 +20,12 @@ import socket
 import time
 import warnings
 import zlib
-from typing import Dict, Optional
+from typing import TYPE_CHECKING, Dict, Optional
 
 import numpy as np
+
+if TYPE_CHECKING:  # for the hints only: Optuna is imported where it is used (the tuner's extra)
+    import optuna
 
 #: the default study file in --out
 JOURNAL = "tune.journal"
@@ -34,7 +37,7 @@ GRACE_S = 180
 OPEN_ATTEMPTS = 6
 
 
-def local_storage(out_dir: str):
+def local_storage(out_dir: str) -> "optuna.storages.JournalStorage":
     """The default storage: the journal file out_dir/tune.journal."""
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -42,7 +45,7 @@ def local_storage(out_dir: str):
     return JournalStorage(JournalFileBackend(os.path.join(out_dir, JOURNAL)))
 
 
-def open_database(url: str):
+def open_database(url: str) -> "optuna.storages.RDBStorage":
     """Optuna's RDBStorage of ``url``, retried while concurrent workers create its tables; a
     ValueError naming the URL if it cannot be opened."""
     import optuna
@@ -74,7 +77,8 @@ def worker_seed(seed: int) -> int:
     return int(np.random.SeedSequence([int(seed), host, os.getpid()]).generate_state(1)[0])
 
 
-def join_study(storage, study_name: str, sampler, first_trial: Dict[str, float]):
+def join_study(storage: "optuna.storages.BaseStorage", study_name: str, sampler: "optuna.samplers.BaseSampler",
+               first_trial: Dict[str, float]) -> "optuna.Study":
     """The study, created if it is new; the worker that creates it enqueues ``first_trial``."""
     import optuna
 
@@ -86,7 +90,7 @@ def join_study(storage, study_name: str, sampler, first_trial: Dict[str, float])
     return study
 
 
-def read_study(storage, study_name: str):
+def read_study(storage: "optuna.storages.BaseStorage", study_name: str) -> "optuna.Study":
     """An existing study with at least one finished trial, else a ValueError naming it."""
     import optuna
 

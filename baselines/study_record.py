@@ -15,6 +15,7 @@ with ``--force``, which replaces the standing folder), the git commit of the cod
 whether its tracked files differed from that commit, the versions of python and the packages,
 the seeds, and the sha256 of every input file.
 """
+import argparse
 import datetime
 import hashlib
 import importlib.metadata
@@ -212,7 +213,7 @@ def _utc(t: float) -> str:
     return datetime.datetime.fromtimestamp(t, datetime.timezone.utc).isoformat(timespec="seconds")
 
 
-def add_out_arguments(parser, default: Optional[str] = None) -> None:
+def add_out_arguments(parser: argparse.ArgumentParser, default: Optional[str] = None) -> None:
     """The --out folder (required unless a default is given) and --force of a study."""
     parser.add_argument("--out", required=default is None, default=default,
                         help="the results folder to write (a new folder" +
@@ -220,13 +221,13 @@ def add_out_arguments(parser, default: Optional[str] = None) -> None:
     parser.add_argument("--force", action="store_true", help="replace a standing --out folder")
 
 
-def add_draw_arguments(parser, first_seed: int) -> None:
+def add_draw_arguments(parser: argparse.ArgumentParser, first_seed: int) -> None:
     """--draws (how many fresh training draws, 96 by default) and --first-seed (their first seed)."""
     parser.add_argument("--draws", type=int, default=96, help="fresh training draws, in [2, 4096]")
     parser.add_argument("--first-seed", type=int, default=first_seed, help="the first draw's seed, in [0, 2**32]")
 
 
-def check_draw_arguments(parser, args) -> None:
+def check_draw_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Refuse --draws or --first-seed outside their ranges (parser.error names the option and value)."""
     if not 2 <= args.draws <= 4096:
         parser.error(f"--draws = {args.draws} must be in [2, 4096]")
@@ -234,8 +235,9 @@ def check_draw_arguments(parser, args) -> None:
         parser.error(f"--first-seed = {args.first_seed} must be in [0, 2**32]")
 
 
-def open_record(parser, args, *, module: str, argv: Optional[Sequence[str]] = None,
-                seeds: Optional[Dict[str, Any]] = None, inputs: Sequence[str] = ()) -> StudyRecord:
+def open_record(parser: argparse.ArgumentParser, args: argparse.Namespace, *, module: str,
+                argv: Optional[Sequence[str]] = None, seeds: Optional[Dict[str, Any]] = None,
+                inputs: Sequence[str] = ()) -> StudyRecord:
     """A StudyRecord for the parsed --out/--force, a refusal a parser error."""
     try:
         return StudyRecord(args.out, module=module, argv=argv, force=args.force, seeds=seeds, inputs=inputs)

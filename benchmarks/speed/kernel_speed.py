@@ -1,4 +1,4 @@
-"""Benchmark the closed-loop kernel from a checkout's root: ``python -m benchmarks.speed.bench_core [--json] [--quick]``.
+"""Benchmark the closed-loop kernel from a checkout's root: ``python -m benchmarks.speed.kernel_speed [--json] [--quick]``.
 
 A thin wrapper around :func:`contour_gym.speed.kernel.main` (the same as ``contour-gym bench``);
 see benchmarks/README.md.

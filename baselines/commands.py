@@ -7,14 +7,17 @@ import json
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduction import reproduce
 
-    reproduce(args.out, quick=args.quick, presets=args.presets, show_progress=not args.no_progress)
+    reproduce(args.out, quick=args.quick, presets=args.presets, show_progress=not args.no_progress, force=args.force)
     return 0
 
 
 def register_reproduce(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("reproduce", help="run the paper's experiments and write tables and plots")
     p.add_argument("--quick", action="store_true", help="fewer points per experiment (under a minute)")
-    p.add_argument("--out", default="reproduce_out", help="output folder (default: reproduce_out)")
+    p.add_argument("--out", default="reproduce_out",
+                   help="a new output folder (refused if it exists, unless --force)")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out if it exists and contour-gym wrote it (whole: no stale files stay)")
     p.add_argument("--presets", nargs="+", default=["ideal", "lab", "bench"], choices=["ideal", "lab", "bench"],
                    help="the plant presets to run the experiments on")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -22,15 +25,17 @@ def register_reproduce(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from contour_gym.output_folder import check_out_dir
+    from contour_gym.output_folder import claimed_out_dir
 
     from .evaluation import evaluate, print_summary, write_outputs
+    from .policies import policy_inputs
 
-    check_out_dir(args.out, args.force)  # before the evaluation runs, not after
-    rows, traces = evaluate(args.policy, suite=args.suite, plant=args.plant, seeds=args.seeds,
-                            record=not args.no_plots, show_progress=not args.no_progress)
-    print_summary(rows)
-    write_outputs(args.out, rows, traces)
+    # checked, and locked against a second writer, before the evaluation runs, not after
+    with claimed_out_dir(args.out, args.force, "evaluate", inputs=policy_inputs(args.policy)):
+        rows, traces = evaluate(args.policy, suite=args.suite, plant=args.plant, seeds=args.seeds,
+                                record=not args.no_plots, show_progress=not args.no_progress)
+        print_summary(rows)
+        write_outputs(args.out, rows, traces)
     print(f"wrote {args.out}/evaluate.json, evaluate.csv" + ("" if args.no_plots else " and PNG plots"))
     return 0
 
@@ -46,7 +51,8 @@ def register_evaluate(sub: argparse._SubParsersAction) -> None:
                    help="bench (the calibrated bench preset), lab or ideal")
     p.add_argument("--seeds", type=int, default=3, help="evaluation seeds per case (0 .. seeds - 1)")
     p.add_argument("--out", default="evaluate_out", help="a new folder (refused if it exists, unless --force)")
-    p.add_argument("--force", action="store_true", help="replace --out if it exists (whole: no stale files stay)")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out if it exists and contour-gym wrote it (whole: no stale files stay)")
     p.add_argument("--no-plots", action="store_true", help="write the tables only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_evaluate)
@@ -101,7 +107,7 @@ def register_run(sub: argparse._SubParsersAction) -> None:
                    help="reference, tuned, pretrained, agent:PATH, tuned:PATH, vg-ccc or ismc")
     p.add_argument("--plant", default="bench", help="bench (default), lab or ideal")
     p.add_argument("--out", required=True, help="a new folder for run.json, trajectory.csv and the plots")
-    p.add_argument("--force", action="store_true", help="replace --out if it exists")
+    p.add_argument("--force", action="store_true", help="replace --out if it exists and contour-gym wrote it")
     p.add_argument("--pass-index", type=int, default=0, help="which cutting pass (rapid moves separate passes)")
     p.add_argument("--blend-tolerance", type=float, default=0.01, help="corner blending tolerance (mm; 0 = stop)")
     p.add_argument("--feedrate-override", type=float, default=1.0, help="scale of the programmed F")

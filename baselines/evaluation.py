@@ -204,7 +204,7 @@ def write_outputs(out_dir: str, rows: List[Dict], traces: Dict) -> None:
     an earlier evaluation stays beside the new ones)."""
     from contour_gym.output_folder import whole_folder
 
-    with whole_folder(out_dir) as tmp:
+    with whole_folder(out_dir, "evaluate") as tmp:
         _write_outputs(tmp, rows, traces)
 
 

@@ -12,7 +12,7 @@ A policy spec is a string:
 import json
 import os
 from dataclasses import dataclass, field
-from typing import Any, Optional, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -97,3 +97,14 @@ def make_policy(spec: str) -> NamedPolicy:
                        if k not in SCENARIO_KWARGS and k not in ("controller", "tuned_gains")}
         return NamedPolicy(spec, controller, tuple(env_kwargs.get("tuned_gains", mf)), agent, task_kwargs)
     raise ValueError(f"policy = {spec!r} is not one of {', '.join(POLICY_NAMES)}")
+
+
+def policy_inputs(specs: Sequence[str]) -> List[str]:
+    """The files and folders the policies named by ``specs`` read (tuned:PATH, agent:PATH), so a
+    command's output folder can be kept off them."""
+    paths = []
+    for spec in specs:
+        for prefix in ("tuned:", "agent:"):
+            if isinstance(spec, str) and spec.startswith(prefix) and spec[len(prefix):]:
+                paths.append(spec[len(prefix):])
+    return paths

@@ -98,7 +98,19 @@ def run_program(gcode: str, out: str, policy: str = "reference", plant: str = "b
                 blend_tolerance: float = 0.01, feedrate_override: float = 1.0, seed: int = 0, force: bool = False,
                 command: Optional[str] = None, log_every: int = LOG_EVERY) -> Dict:
     """Simulate and write DIR/run.json, DIR/trajectory.csv, DIR/path_error.png and
-    DIR/error_and_feed.png (see the module docstring)."""
+    DIR/error_and_feed.png (see the module docstring); the folder is checked and locked against a
+    second writer before the simulation runs (contour_gym.output_folder)."""
+    from contour_gym.output_folder import claimed_out_dir
+
+    from .policies import policy_inputs
+
+    with claimed_out_dir(out, force, "run", inputs=(gcode, *policy_inputs([policy]))):
+        return _run_program(gcode, out, policy, plant, pass_index, blend_tolerance, feedrate_override, seed, force,
+                            command, log_every)
+
+
+def _run_program(gcode: str, out: str, policy: str, plant: str, pass_index: int, blend_tolerance: float,
+                 feedrate_override: float, seed: int, force: bool, command: Optional[str], log_every: int) -> Dict:
     out = check_out_dir(out, force)
     result, rows, task = simulate_program(gcode, policy, plant, pass_index, blend_tolerance, feedrate_override, seed,
                                           log_every)
@@ -114,7 +126,7 @@ def run_program(gcode: str, out: str, policy: str = "reference", plant: str = "b
         with open(path, "w") as fh:
             json.dump(result, fh, indent=1)
 
-    write_whole(out, {
+    write_whole(out, command="run", files={
         "run.json": write_json,
         "trajectory.csv": lambda p: write_csv(p, rows),
         "path_error.png": lambda p: plot_toolpath_error(p, programmed, rows[:, 3:5], title),

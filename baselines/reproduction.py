@@ -31,8 +31,8 @@ def heldout_comparison(seeds: int = 3) -> Dict:
 
 
 def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("ideal", "lab", "bench"),
-              show_progress: bool = True, out: TextIO = sys.stdout) -> Dict:
+              show_progress: bool = True, out: TextIO = sys.stdout, force: bool = False) -> Dict:
     """The paper's experiments and the shipped policies' held-out comparison; returns the dict
     written to out_dir/reproduce.json (see contour_gym.paper.reproduce.reproduce)."""
     return paper_reproduce.reproduce(out_dir, quick=quick, presets=presets, show_progress=show_progress, out=out,
-                                     comparison=heldout_comparison)
+                                     comparison=heldout_comparison, force=force)

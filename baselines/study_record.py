@@ -28,7 +28,7 @@ import sys
 import time
 from typing import Any, Callable, Dict, List, Optional, Sequence
 
-from contour_gym.output_folder import check_out_dir, write_whole
+from contour_gym.output_folder import check_out_dir, claimed_out_dir, write_whole
 
 #: always recorded (distribution name -> import name)
 CORE_PACKAGES = {"contour-gym": "contour_gym", "numpy": "numpy", "numba": "numba", "gymnasium": "gymnasium"}
@@ -125,7 +125,8 @@ class StudyRecord:
 
     def __init__(self, out: str, *, module: str, argv: Optional[Sequence[str]] = None, force: bool = False,
                  seeds: Optional[Dict[str, Any]] = None, inputs: Sequence[str] = (), option: str = "--out"):
-        self.out = check_out_dir(out, force, option)
+        self.out = check_out_dir(out, force, option, inputs)
+        self.force, self.option, self.module = force, option, module
         self.argv = list(sys.argv[1:] if argv is None else argv)
         self.command = command_as_typed(self.argv, module)
         self.seeds = dict(seeds or {})
@@ -200,7 +201,9 @@ class StudyRecord:
                 hashes[name] = sha256_of(os.path.join(folder, name))
             _write_text(path, json.dumps(dict(meta, outputs=hashes), indent=1) + "\n")
 
-        write_whole(self.out, {**files, META_NAME: write_meta})
+        # locked against a second writer, and checked again under the lock (one may have finished)
+        with claimed_out_dir(self.out, self.force, f"study {self.module}", self.option, list(self.inputs)):
+            write_whole(self.out, {**files, META_NAME: write_meta}, command=f"study {self.module}")
         return self.out
 
 
@@ -218,7 +221,7 @@ def add_out_arguments(parser: argparse.ArgumentParser, default: Optional[str] = 
     parser.add_argument("--out", required=default is None, default=default,
                         help="the results folder to write (a new folder" +
                              (f"; default {default})" if default else ")"))
-    parser.add_argument("--force", action="store_true", help="replace a standing --out folder")
+    parser.add_argument("--force", action="store_true", help="replace a standing --out folder that contour-gym wrote")
 
 
 def add_draw_arguments(parser: argparse.ArgumentParser, first_seed: int) -> None:

@@ -50,13 +50,22 @@ def _score_target(args: argparse.Namespace):
 
 
 def _cmd_score(args: argparse.Namespace) -> int:
+    if not args.out:
+        return _score(args)
+    from .output_folder import claimed_out_dir
+
+    with claimed_out_dir(args.out, args.force, "score", inputs=(args.log, args.gcode, args.points)):
+        return _score(args)
+
+
+def _score(args: argparse.Namespace) -> int:
     from .sim.log_score import apply_rigid, parse_log, read_text, register_rigid
     from .sim.metrics import trajectory_metrics
     from .output_folder import check_out_dir
 
     target, default_exclude, described = _score_target(args)
     columns = args.columns.split(",") if args.columns else None
-    out = check_out_dir(args.out, args.force) if args.out else None
+    out = check_out_dir(args.out, args.force, inputs=(args.log, args.gcode, args.points)) if args.out else None
     text, label = read_text(args.log)
     t, xy = parse_log(text, label, columns)
     exclude = default_exclude if args.exclude_before is None else args.exclude_before
@@ -102,7 +111,7 @@ def _write_score(out: str, m, target, t, xy, exclude, title) -> None:
         with open(p, "w") as fh:
             json.dump(m, fh, indent=1)
 
-    write_whole(out, {"score.json": write_json,
+    write_whole(out, command="score", files={"score.json": write_json,
                       "path_error.png": lambda p: plot_toolpath_error(p, target, xy, title),
                       "error_and_feed.png": lambda p: plot_error_and_feed(
                           p, s, 1e3 * dist, None, speed, title, xlabel="distance travelled by the stage (mm)")})
@@ -141,7 +150,7 @@ def _add_score(sub: argparse._SubParsersAction) -> None:
                    help="ignore samples before this time (s); default as the envs' metrics: 0 for a program, "
                         "the 0.25 s start ramp for a named contour")
     p.add_argument("--out", help="a new folder for score.json and the plots")
-    p.add_argument("--force", action="store_true", help="replace --out if it exists")
+    p.add_argument("--force", action="store_true", help="replace --out if it exists and contour-gym wrote it")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object instead of a table")
     p.set_defaults(func=_cmd_score)
 
@@ -162,9 +171,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def os_error_message(exc: OSError) -> str:
+    """An OS error as a line naming the file(s): 'No space left on device: /path'."""
+    what = exc.strerror or str(exc)
+    files = [f for f in (exc.filename, getattr(exc, "filename2", None)) if f]
+    return what + (": " + " -> ".join(os.fsdecode(f) for f in files) if files else "")
+
+
 def run_command(parser: argparse.ArgumentParser, argv: List[str]) -> int:
     """Parse argv and run its command as `contour-gym` does: the command line recorded as typed
-    (``args.command_line``, ``args.argv``), a ValueError printed as the error it is (exit 2)."""
+    (``args.command_line``, ``args.argv``); every failure a line ``contour-gym CMD: ...``: bad
+    input (ValueError) exits 2, a file or disk error (OSError, naming the file) 1, running out of
+    memory 1, an interrupt 130."""
     args = parser.parse_args(argv)
     args.command_line = "contour-gym " + shlex.join(argv)  # as typed, for the run's record
     args.argv = argv
@@ -173,6 +191,16 @@ def run_command(parser: argparse.ArgumentParser, argv: List[str]) -> int:
     except ValueError as exc:
         print(f"contour-gym {args.command}: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"contour-gym {args.command}: {os_error_message(exc)}", file=sys.stderr)
+        return 1
+    except MemoryError:
+        print(f"contour-gym {args.command}: out of memory (a smaller run, or fewer stages, needs less)",
+              file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"contour-gym {args.command}: interrupted; nothing half-written was left", file=sys.stderr)
+        return 130
 
 
 def main(argv: Optional[List[str]] = None) -> int:

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from contour_gym.cli import main
+from contour_gym.output_folder import MARKER, write_marker
 
 
 def test_score_a_circle_trajectory_with_a_known_radial_error(tmp_path, capsys):
@@ -103,7 +104,7 @@ def test_run_simulates_a_program_and_writes_its_files_whole(tmp_path, capsys):
     assert main(["run", SLOT, "--policy", "reference", "--plant", "bench", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "contour error eps* ave / max (measured position)" in printed and "{" not in printed
-    assert sorted(os.listdir(out)) == ["error_and_feed.png", "path_error.png", "run.json", "trajectory.csv"]
+    assert sorted(os.listdir(out)) == [MARKER, "error_and_feed.png", "path_error.png", "run.json", "trajectory.csv"]
     run = json.loads((out / "run.json").read_text())
     # the same run through the env: Toolpath-v0 on the program, the zero action, the same noise seed
     env = gym.make("contour_gym/Toolpath-v0", gcode=SLOT, plant="bench")
@@ -166,7 +167,7 @@ def test_score_of_a_run_trajectory_gives_the_runs_metrics_from_a_file_and_from_s
     assert main(["score", log, "--gcode", SLOT, "--out", str(tmp_path / "score")]) == 0
     printed = capsys.readouterr().out
     assert "contour error eps* ave" in printed and "{" not in printed
-    assert sorted(os.listdir(tmp_path / "score")) == ["error_and_feed.png", "path_error.png", "score.json"]
+    assert sorted(os.listdir(tmp_path / "score")) == [MARKER, "error_and_feed.png", "path_error.png", "score.json"]
 
 
 def test_score_registers_a_shifted_and_turned_log(tmp_path, capsys):
@@ -241,9 +242,15 @@ def test_evaluate_refuses_a_standing_output_before_running_and_replaces_it_whole
                  "--no-progress", "--out", str(out)]) == 2
     assert "already exists" in capsys.readouterr().err and not ran
     assert os.listdir(out) == ["paired_differences.csv"]
+    # --force replaces only a folder contour-gym wrote: this one is the user's, and stays
+    assert main(["evaluate", "--policy", "reference", "--suite", "toolpath", "--seeds", "1", "--no-plots",
+                 "--no-progress", "--out", str(out), "--force"]) == 2
+    assert "not written by contour-gym" in capsys.readouterr().err and not ran
+    assert os.listdir(out) == ["paired_differences.csv"]
+    write_marker(str(out), "evaluate")  # as an earlier evaluation left it
     assert main(["evaluate", "--policy", "reference", "--suite", "toolpath", "--seeds", "1", "--no-plots",
                  "--no-progress", "--out", str(out), "--force"]) == 0
-    assert ran and sorted(os.listdir(out)) == ["evaluate.csv", "evaluate.json"]  # the stale file is gone
+    assert ran and sorted(os.listdir(out)) == [MARKER, "evaluate.csv", "evaluate.json"]  # the stale file is gone
     assert sorted(os.listdir(tmp_path)) == ["eval", "results.json"]
 
 

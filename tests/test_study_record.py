@@ -6,6 +6,8 @@ import sys
 
 import pytest
 
+from contour_gym.output_folder import MARKER, write_marker
+
 from baselines.study_record import StudyRecord, command_as_typed, git_state, package_versions, policy_files
 
 
@@ -26,7 +28,7 @@ def test_meta_json_holds_the_command_commit_versions_seeds_and_input_hashes(tmp_
     assert not out.exists()  # nothing is written before write()
     assert record.write() == str(out)
     assert capsys.readouterr().out == "line one 2\nline two\n"
-    assert sorted(os.listdir(out)) == ["figures.json", "meta.json", "report.txt"]
+    assert sorted(os.listdir(out)) == [MARKER, "figures.json", "meta.json", "report.txt"]
     assert (out / "report.txt").read_text() == "line one 2\nline two\n"
     meta = json.loads((out / "meta.json").read_text())
     # called from Python (not the command line): the module's command with the argv it was given
@@ -62,10 +64,14 @@ def test_a_standing_folder_is_refused_unless_forced_and_then_replaced_whole(tmp_
     assert (out / "old.txt").read_text() == "old"
     with pytest.raises(ValueError, match="parent folder"):
         StudyRecord(str(tmp_path / "no" / "study"), module="m", argv=[])
+    with pytest.raises(ValueError, match="not written by contour-gym"):  # --force spares a user's folder
+        StudyRecord(str(out), module="m", argv=[], force=True)
+    assert (out / "old.txt").read_text() == "old"
+    write_marker(str(out), "study m")  # as an earlier run of the study left it
     record = StudyRecord(str(out), module="m", argv=[], force=True)
     record.add_text("new.txt", "new")
     record.write()
-    assert sorted(os.listdir(out)) == ["meta.json", "new.txt"]
+    assert sorted(os.listdir(out)) == [MARKER, "meta.json", "new.txt"]
     assert sorted(os.listdir(tmp_path)) == ["study"]
 
 
@@ -84,11 +90,12 @@ def test_an_exception_while_writing_leaves_no_half_folder(tmp_path):
     # and over a standing folder (forced), the old one is kept
     out.mkdir()
     (out / "old.txt").write_text("old")
+    write_marker(str(out), "study m")
     record = StudyRecord(str(out), module="m", argv=[], force=True)
     record.add_file("second.png", fails)
     with pytest.raises(RuntimeError):
         record.write()
-    assert sorted(os.listdir(tmp_path)) == ["study"] and os.listdir(out) == ["old.txt"]
+    assert sorted(os.listdir(tmp_path)) == ["study"] and sorted(os.listdir(out)) == [MARKER, "old.txt"]
 
 
 def test_names_are_plain_and_given_once(tmp_path):

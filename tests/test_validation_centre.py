@@ -33,7 +33,8 @@ def test_writes_the_folder_whole_and_refuses_the_test_suite_and_a_standing_folde
     tuned.write_text(json.dumps({"gains": {"gamma": 5.0, "a": 1000.0, "b": 1.0, "kappa": 8.0, "mu": 1.0}}))
     out = tmp_path / "centres"
     assert vc.main(["--headroom", _headroom(tmp_path), "--tuned", str(tuned), "--out", str(out)]) == 0
-    assert sorted(os.listdir(out)) == ["between_centre.json", "meta.json", "report.txt", "validation_centre.json"]
+    assert sorted(os.listdir(out)) == [".contour-gym.json", "between_centre.json", "meta.json", "report.txt",
+                                    "validation_centre.json"]
     assert json.load(open(out / "between_centre.json"))["gains"]["a"] == pytest.approx(100.0)
     meta = json.load(open(out / "meta.json"))
     assert meta["inputs"] == {_headroom(tmp_path): vc_hash(_headroom(tmp_path)), str(tuned): vc_hash(str(tuned))}

@@ -13,6 +13,7 @@ from .. import contours
 from . import experiments as ps
 from . import figures
 from ..viz import paths
+from ..output_folder import claimed_out_dir, whole_folder
 from ..progress import Progress
 
 
@@ -64,11 +65,18 @@ Comparison = Callable[[int], Dict]
 
 def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("ideal", "lab", "bench"),
               show_progress: bool = True, out: TextIO = sys.stdout,
-              comparison: Optional[Comparison] = None) -> Dict:
+              comparison: Optional[Comparison] = None, force: bool = False) -> Dict:
     """Run every experiment; return the dict written to out_dir/reproduce.json. With
     ``comparison``, its result on the held-out suite (1 seed per case with ``quick``, else 3) is
-    the JSON's ``heldout_comparison``."""
-    os.makedirs(out_dir, exist_ok=True)
+    the JSON's ``heldout_comparison``. ``out_dir`` is a new folder (a standing one is replaced
+    only with ``force``, and only if contour-gym wrote it), checked before any experiment runs
+    and written whole (contour_gym.output_folder)."""
+    with claimed_out_dir(out_dir, force, "reproduce", option="out_dir"):
+        return _reproduce(out_dir, quick, presets, show_progress, out, comparison)
+
+
+def _reproduce(out_dir: str, quick: bool, presets: Sequence[str], show_progress: bool, out: TextIO,
+               comparison: Optional[Comparison]) -> Dict:
     iterations = [1, 2, 3, 5, 10, 20] if quick else list(range(1, 21))
     sweep_ks = [1, 4, 8] if quick else None
     sweep_lags = (0.1, 1.0, 5.0) if quick else (0.1, 0.5, 1.0, 2.0, 5.0)
@@ -108,11 +116,12 @@ def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("idea
     result["feasibility"] = feasibility_report(presets)
     result["calibration"] = calibration_report()
     bar.step("files and plots")
-    _write_files(out_dir, result, traces, presets)
-    bar.close()
-    result["elapsed_s"] = time.perf_counter() - started
-    with open(os.path.join(out_dir, "reproduce.json"), "w") as fh:
-        json.dump(result, fh, indent=1)
+    with whole_folder(out_dir, "reproduce") as tmp:
+        _write_files(tmp, result, traces, presets)
+        bar.close()
+        result["elapsed_s"] = time.perf_counter() - started
+        with open(os.path.join(tmp, "reproduce.json"), "w") as fh:
+            json.dump(result, fh, indent=1)
     report(result, out)
     print(f"\nwrote {out_dir}/reproduce.json, CSV files and PNG plots in {result['elapsed_s']:.1f} s", file=out)
     return result

@@ -32,8 +32,11 @@ def read_text(source: str) -> Tuple[str, str]:
         raise ValueError(f"log {source!r} is a folder, not a CSV file")
     if not os.path.isfile(source):
         raise ValueError(f"log {source!r} does not exist")
-    with open(source) as fh:
-        return fh.read(), source
+    try:
+        with open(source) as fh:
+            return fh.read(), source
+    except OSError as exc:  # a failed read names no file: name it
+        raise OSError(exc.errno, exc.strerror, source) from exc
 
 
 def _pick(header, wanted: Sequence[str], what: str, label: str) -> int:

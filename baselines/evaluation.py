@@ -25,7 +25,7 @@ from contour_gym.progress import Progress
 from contour_gym.sim.batch import metric_contour
 from contour_gym.validation import check_choice
 
-from .policies import NamedPolicy, make_policy
+from .policies import POLICY_NAMES, NamedPolicy, make_policy
 
 #: evaluate's suites and the task suites each runs; "heldout" is another name for "test" (the
 #: held-out suite, reported), "validation" is the suite that chooses models
@@ -124,6 +124,13 @@ def evaluate(policies: Sequence[str], suite: str = "test", plant: str = "bench",
     check_choice("plant", plant, PLANTS)
     if not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"seeds = {seeds!r} must be an integer >= 1")
+    policies = list(policies)
+    if not policies:
+        raise ValueError("policies: give at least one policy (" + ", ".join(POLICY_NAMES) + ")")
+    repeated = sorted({p for p in policies if policies.count(p) > 1}, key=policies.index)
+    if repeated:  # each policy's rows are keyed by its name: a repeat would count its seeds twice
+        raise ValueError(f"policy {repeated[0]!r} is given {policies.count(repeated[0])} times in --policy "
+                         f"{' '.join(map(str, policies))}: name each policy once")
     named = [make_policy(p) for p in policies]
     rows, traces = [], {}
     bar = Progress(len(named) * len(SUITE_PARTS[suite]), "evaluate", enabled=show_progress)

@@ -19,7 +19,9 @@ Families (``make(name, **params)`` or the module-level functions of the same nam
                                 lines and arcs (pieces.py), corners blended (blend.py)
 
 G-code: ``from_gcode(source, pass_index=0, blend_tolerance=0.01)`` gives one cutting pass
-of a program (a path or its text) as a toolpath, ``gcode_passes(source)`` all of them.
+of a program as a toolpath, ``gcode_passes(source)`` all of them. The program is ``path=`` a
+file or ``text=`` its text (``from_gcode_file``, ``from_gcode_text``), or the positional
+``source``, a path or the text by the rule of ``gcode.program_source``.
 
 A closed spline may not repeat its first point at the end; an exact duplicate closing
 point is accepted and dropped.
@@ -39,13 +41,13 @@ from ..kernels.geometry import G_KIND, G_P0, G_PERIOD, KIND_CIRCLE, KIND_HYPOCYC
 from .base import Contour
 from .curves import Astroid, Circle, Hypocycloid, Lemniscate
 from .toolpath import Toolpath, polyline
-from .programs import from_gcode, gcode_passes
+from .programs import from_gcode, from_gcode_file, from_gcode_text, gcode_passes
 from .spline import Spline
 
 __all__ = [
     "Contour", "Circle", "Astroid", "Lemniscate", "Hypocycloid", "Spline", "Toolpath",
     "make", "from_packed", "circle", "astroid", "lemniscate", "hypocycloid", "spline", "polyline", "toolpath",
-    "from_gcode", "gcode_passes", "KNOWN_CONTOURS",
+    "from_gcode", "from_gcode_file", "from_gcode_text", "gcode_passes", "KNOWN_CONTOURS",
 ]
 
 

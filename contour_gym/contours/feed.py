@@ -36,12 +36,15 @@ from numpy.typing import ArrayLike
 from ..kernels import layout as K
 from ..kernels.geometry import PIECE_ARC, PIECE_QUINTIC, TWO_PI
 from .blend import join_jumps
+from .gcode import MAX_FEED_MM_S, MIN_FEED_MM_S
 from .pieces import piece_eval
 from .toolpath import Toolpath
 
 DEFAULT_ACCEL = 1000.0     # mm/s^2
 DEFAULT_JERK = 50_000.0    # mm/s^3
 DEFAULT_FEEDRATE = 10.0    # mm/s, for pieces the program gave no F (600 mm/min)
+# feeds (a piece's F, ``feedrate``, and either times ``feedrate_override``) must lie in
+# [MIN_FEED_MM_S, MAX_FEED_MM_S] = [0.01, 10,000] mm/s, the programs' range (gcode.py)
 _BISECTIONS = 60
 
 
@@ -190,6 +193,20 @@ def speed_caps(path: Toolpath, feedrate: float, override: float, accel: float, j
     return caps
 
 
+def check_override(path: Toolpath, feedrate: float, override: float) -> None:
+    """Refuse an override that takes a piece's feed (its F x override, mm/s) out of the
+    programs' range [MIN_FEED_MM_S, MAX_FEED_MM_S] = [0.01, 10,000] mm/s (gcode.py): below it a
+    pass would run for hours (and its run be refused by its length only after planning)."""
+    feeds = [f if f is not None else feedrate for f in path.feeds()]
+    slow, fast = min(feeds), max(feeds)
+    low, high = MIN_FEED_MM_S / slow, MAX_FEED_MM_S / fast
+    if not low <= override <= high:
+        worst = slow if override < low else fast
+        raise ValueError(f"feedrate_override = {override!r} takes the programmed feed {worst:.4g} mm/s to "
+                         f"{worst * override:.4g} mm/s, outside the allowed [{MIN_FEED_MM_S:g}, {MAX_FEED_MM_S:g}] "
+                         f"mm/s: for this program feedrate_override must be in [{low:.4g}, {min(high, 10.0):.4g}]")
+
+
 def plan_feed(path: Toolpath, feedrate: float = DEFAULT_FEEDRATE, feedrate_override: float = 1.0,
               accel: float = DEFAULT_ACCEL, jerk: float = DEFAULT_JERK) -> FeedProfile:
     """The jerk-limited feed profile of a toolpath (see the module docstring)."""
@@ -197,10 +214,11 @@ def plan_feed(path: Toolpath, feedrate: float = DEFAULT_FEEDRATE, feedrate_overr
 
     if not isinstance(path, Toolpath):
         raise ValueError(f"plan_feed needs a Toolpath (contours.toolpath, polyline or from_gcode), got {path!r}")
-    feedrate = check_range("feedrate", feedrate, 0.0, 1e4, low_open=True)
+    feedrate = check_range("feedrate", feedrate, MIN_FEED_MM_S, MAX_FEED_MM_S)
     override = check_range("feedrate_override", feedrate_override, 0.0, 10.0, low_open=True)
     accel = check_range("accel", accel, 0.0, 1e7, low_open=True)
     jerk = check_range("jerk", jerk, 0.0, 1e10, low_open=True)
+    check_override(path, feedrate, override)
     caps = speed_caps(path, feedrate, override, accel, jerk)
     n = len(caps)
     lengths = [b - a for a, b, _ in caps]

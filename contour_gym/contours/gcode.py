@@ -6,14 +6,32 @@ to the module that consumes these moves): this module only tokenises and interpr
 
 Public API::
 
-    read_program(source) -> str          program text from a path or from the text itself
-    cutting_moves(source)  -> list         every cutting move (Line / Arc), in program order
-    move_passes(source) -> list[Pass]   the cutting moves split into contiguous passes
+    read_program(source | path= | text=) -> str         the program text
+    program_source(source | path= | text=) -> (text, file)   the text and the file it came from (or None)
+    cutting_moves(source | path= | text=)  -> list      every cutting move (Line / Arc), in program order
+    move_passes(source | path= | text=) -> list[Pass]   the cutting moves split into contiguous passes
 
-``source`` is a path (``str`` or ``os.PathLike``) to an existing file, or the program text
-itself: a ``str`` that contains a newline, or that names no existing file, is text. ``bytes``
-are program text, decoded as UTF-8 (a leading byte-order mark is dropped); files are read the
-same way. Text that is not UTF-8 raises ``ValueError``.
+Paths are paths, text is text: give exactly one of
+* ``path=`` a file (``str`` or ``os.PathLike``), always read as a file, whatever its name holds
+  (a newline included); a missing file or a folder is a ``ValueError`` naming it;
+* ``text=`` the program text (``str``, or ``bytes`` decoded as UTF-8), never taken for a path;
+* ``source`` (positional, the older form, kept for existing callers): an ``os.PathLike`` is a
+  path and ``bytes`` are text; a ``str`` that names an existing file is that file, else a
+  ``str`` containing a newline is text, else a one-line ``str`` is a one-line program unless
+  it looks like a path (it ends in a G-code file suffix such as ``.nc``, or holds ``/`` or
+  ``\\`` and no comment, which G-code words cannot hold), which is refused as ambiguous: a
+  missing file, or text to pass as ``text=``.
+Files are read as bytes and decoded as UTF-8 (a leading byte-order mark is dropped). Text
+that is not UTF-8 raises ``ValueError``. Errors in a file's program name the file:
+``G-code file 'part.nc': line N: ...``; errors in text start with ``line N: ...``.
+
+Limits (a servo XY stage; every one a ``ValueError`` naming the line, the word and the range)
+---------------------------------------------------------------------------------------------
+* Feed: ``F`` must give a path speed in [MIN_FEED_MM_S, MAX_FEED_MM_S] = [0.01, 10,000] mm/s
+  (0.6 mm/min to 600 m/min): below 0.01 mm/s a 10 mm move would take over 1000 s, longer
+  than any episode may run (envs.toolpaths.MAX_RUN_S); above 10 m/s no stage's axis follows.
+* Move length: a cutting move (line or arc) is at most MAX_MOVE_MM = 2000 mm, the travel of
+  a large XY servo stage; a longer move is a wrong coordinate or unit (G20 for G21).
 
 Supported words (letters are case-insensitive; a letter is followed directly by its number)
 -------------------------------------------------------------------------------------------
@@ -81,7 +99,9 @@ import re
 from dataclasses import dataclass, field
 from typing import Union
 
-__all__ = ["Line", "Arc", "Pass", "Move", "read_program", "cutting_moves", "move_passes"]
+__all__ = ["Line", "Arc", "Pass", "Move", "read_program", "program_source", "cutting_moves", "move_passes",
+           "passes_of_text",
+           "MIN_FEED_MM_S", "MAX_FEED_MM_S", "MAX_MOVE_MM"]
 
 MM_PER_INCH = 25.4
 S_PER_MIN = 60.0
@@ -89,6 +109,11 @@ RADIUS_TOL_MM = 1e-3        # absolute part of the arc-radius tolerance
 RADIUS_TOL_REL = 1e-6       # relative part (x radius)
 FULL_CIRCLE_SNAP_MM = 1e-6  # an arc end this close to its start closes a full circle
 TWO_PI = 2.0 * math.pi
+MIN_FEED_MM_S = 0.01        # mm/s (0.6 mm/min): the slowest programmed path speed accepted
+MAX_FEED_MM_S = 1e4         # mm/s (600 m/min): the fastest
+MAX_MOVE_MM = 2000.0        # mm: the longest cutting move (line or arc), a large stage's travel
+#: file name endings that G-code text cannot hold, which mark a one-line str as a path
+PATH_SUFFIXES = (".nc", ".ngc", ".gcode", ".gc", ".tap", ".cnc", ".txt", ".iso", ".mpf", ".eia")
 
 Point = tuple[float, float]
 
@@ -172,24 +197,69 @@ def _decode(data: bytes, what: str) -> str:
         raise ValueError(f"{what} is not valid UTF-8: {exc}") from None
 
 
-def read_program(source: Union[str, bytes, os.PathLike]) -> str:
-    """Return the program text of ``source``: a path to an existing file, or the text itself.
+def _read_file(path) -> str:
+    name = os.fspath(path)
+    if isinstance(name, bytes):
+        name = os.fsdecode(name)
+    if os.path.isdir(name):
+        raise ValueError(f"G-code file {name!r} is a folder, not a program")
+    if not os.path.isfile(name):
+        raise ValueError(f"G-code file {name!r} does not exist")
+    try:
+        with open(name, "rb") as fh:
+            return _decode(fh.read(), f"G-code file {name!r}")
+    except OSError as exc:
+        raise ValueError(f"G-code file {name!r} cannot be read: {exc.strerror or exc}") from None
 
-    A ``str`` containing a newline, or not naming an existing file, is the text. ``bytes``
-    are the text, decoded as UTF-8; a file is read as bytes and decoded the same way.
-    """
+
+def _looks_like_path(source: str) -> bool:
+    if source.strip().lower().endswith(PATH_SUFFIXES):
+        return True
+    # a separator outside a comment: G-code words cannot hold one, a comment ( or ; may
+    return ("/" in source or "\\" in source) and "(" not in source and ";" not in source
+
+
+def program_source(source: Union[str, bytes, os.PathLike, None] = None, *,
+                   path: Union[str, os.PathLike, None] = None,
+                   text: Union[str, bytes, None] = None) -> tuple[str, Union[str, None]]:
+    """(program text, the file it was read from or None for text): see the module docstring
+    for ``path=``, ``text=`` and the positional ``source``."""
+    given = [name for name, value in (("source", source), ("path", path), ("text", text)) if value is not None]
+    if len(given) != 1:
+        raise ValueError(f"give the G-code program one way: a path= (a file), text= (the program text) or "
+                         f"the positional source; got {', '.join(given) if given else 'none'}")
+    if path is not None:
+        if not isinstance(path, (str, os.PathLike)):
+            raise ValueError(f"G-code path = {path!r} must be a str or os.PathLike naming a file, "
+                             f"not {type(path).__name__} (program text goes in text=)")
+        return _read_file(path), os.fspath(path)
+    if text is not None:
+        if isinstance(text, (bytes, bytearray)):
+            return _decode(bytes(text), "G-code bytes"), None
+        if not isinstance(text, str):
+            raise ValueError(f"G-code text = {text!r} must be a str or bytes, not {type(text).__name__}")
+        return text, None
     if isinstance(source, (bytes, bytearray)):
-        return _decode(bytes(source), "G-code bytes")
+        return _decode(bytes(source), "G-code bytes"), None
     if isinstance(source, os.PathLike):
-        path = os.fspath(source)
-        with open(path, "rb") as fh:  # a missing path is the caller's error: let it raise
-            return _decode(fh.read(), f"G-code file {path!r}")
-    if isinstance(source, str):
-        if "\n" in source or not os.path.isfile(source):
-            return source
-        with open(source, "rb") as fh:
-            return _decode(fh.read(), f"G-code file {source!r}")
-    raise TypeError(f"G-code source must be a path, str or bytes, not {type(source).__name__}")
+        return _read_file(source), os.fspath(source)
+    if not isinstance(source, str):
+        raise TypeError(f"G-code source must be a path, str or bytes, not {type(source).__name__}")
+    if os.path.isfile(source):  # a file, whatever its name holds (a newline too)
+        return _read_file(source), source
+    if "\n" in source or "\r" in source:
+        return source, None
+    if _looks_like_path(source):
+        raise ValueError(f"G-code source {source!r} names no file (it is a path, by its '/', '\\' or "
+                         f"suffix, and no such file exists); if it is program text, pass text={source!r}")
+    return source, None
+
+
+def read_program(source: Union[str, bytes, os.PathLike, None] = None, *,
+                 path: Union[str, os.PathLike, None] = None, text: Union[str, bytes, None] = None) -> str:
+    """Return the program text: of ``path=`` (a file), of ``text=`` (the text itself), or of the
+    positional ``source`` (a path or the text, by the rule of the module docstring)."""
+    return program_source(source, path=path, text=text)[0]
 
 
 # ---------------------------------------------------------------------------------------
@@ -426,7 +496,7 @@ def _move(state: _State, motion: str, values: dict[str, _Word], line: int) -> No
     elif motion == "G1":
         feed = _cut_feed(state, motion, line)
         if end != start:  # a Z-only plunge/retract is not an XY move
-            state.events.append(Line(start, end, feed, line))
+            state.events.append(_checked_length(Line(start, end, feed, line), motion))
     elif end != start:  # G0 in XY: a new pass begins
         state.events.append(_Rapid(line))
     state.xy, state.z = end, z
@@ -448,8 +518,17 @@ def _arc(state: _State, motion: str, values: dict[str, _Word], start: Point, end
         centre = _arc_by_r(start, end, values["R"], scale, ccw, line)
     else:
         centre, end = _arc_by_ij(start, end, values, scale, motion, line)
-    state.events.append(Arc(start, end, centre, ccw, feed, line))
+    state.events.append(_checked_length(Arc(start, end, centre, ccw, feed, line), motion))
     return end
+
+
+def _checked_length(move, motion: str):
+    """The move, if it is at most MAX_MOVE_MM long."""
+    if not move.length <= MAX_MOVE_MM:
+        raise _fail(move.line, f"{motion} moves {move.length:.6g} mm; a cutting move must be at most "
+                               f"{MAX_MOVE_MM:g} mm (the travel of a large servo stage): check its coordinates "
+                               "and the units (G20 inch, G21 mm)")
+    return move
 
 
 _AXES = set("XYZIJR")
@@ -466,7 +545,15 @@ def _interpret_line(state: _State, words: list[_Word], line: int) -> bool:
         state.incremental = groups["distance"].code == "G91"
     if "F" in values:
         scale = MM_PER_INCH if state.inch else 1.0
-        state.feed = values["F"].value * scale / S_PER_MIN
+        feed = values["F"].value * scale / S_PER_MIN
+        if not MIN_FEED_MM_S <= feed <= MAX_FEED_MM_S:
+            per_min = 1.0 / scale * S_PER_MIN
+            unit = "in/min" if state.inch else "mm/min"
+            raise _fail(line, f"{values['F'].text} is a path speed of {feed:.4g} mm/s; F must give "
+                              f"[{MIN_FEED_MM_S:g}, {MAX_FEED_MM_S:g}] mm/s (F{MIN_FEED_MM_S * per_min:.4g} "
+                              f"to F{MAX_FEED_MM_S * per_min:.6g} in {unit}): "
+                              + ("raise F" if feed < MIN_FEED_MM_S else "lower F"))
+        state.feed = feed
     explicit = "motion" in groups
     if explicit:
         state.motion = groups["motion"].code
@@ -483,9 +570,22 @@ def _interpret_line(state: _State, words: list[_Word], line: int) -> bool:
     return not any(w.code in _M_END for w in words)
 
 
-def _events(source: Union[str, bytes, os.PathLike]) -> list:
+def _events(source: Union[str, bytes, os.PathLike, None] = None, *, path=None, text=None) -> list:
     """Moves and rapid markers of the whole program, in order."""
-    text = read_program(source)
+    return _events_of(*program_source(source, path=path, text=text))
+
+
+def _events_of(text: str, file: Union[str, None]) -> list:
+    """Moves and rapid markers of a program's text; a file's errors name the file."""
+    if file is None:
+        return _interpret(text)
+    try:
+        return _interpret(text)
+    except ValueError as exc:
+        raise ValueError(f"G-code file {file!r}: {exc}") from None
+
+
+def _interpret(text: str) -> list:
     state = _State()
     for number, raw in enumerate(re.split(r"\r\n|\r|\n", text), start=1):
         code = _strip_comments(raw, number)
@@ -497,9 +597,9 @@ def _events(source: Union[str, bytes, os.PathLike]) -> list:
     return state.events
 
 
-def cutting_moves(source: Union[str, bytes, os.PathLike]) -> list:
+def cutting_moves(source: Union[str, bytes, os.PathLike, None] = None, *, path=None, text=None) -> list:
     """Every cutting move (``Line`` / ``Arc``) of the program, in order; mm, mm/s."""
-    return [e for e in _events(source) if not isinstance(e, _Rapid)]
+    return [e for e in _events(source, path=path, text=text) if not isinstance(e, _Rapid)]
 
 
 def _close(current: list, passes: list[Pass]) -> None:
@@ -508,12 +608,17 @@ def _close(current: list, passes: list[Pass]) -> None:
         current.clear()
 
 
-def move_passes(source: Union[str, bytes, os.PathLike]) -> list[Pass]:
+def move_passes(source: Union[str, bytes, os.PathLike, None] = None, *, path=None, text=None) -> list[Pass]:
     """Cutting moves split into passes: a G0 that changes X/Y, or any break of contiguity,
     starts a new pass."""
+    return passes_of_text(*program_source(source, path=path, text=text))
+
+
+def passes_of_text(text: str, file: Union[str, None] = None) -> list[Pass]:
+    """move_passes of a program's text already read (``file``, if given, named in errors)."""
     passes: list[Pass] = []
     current: list = []
-    for e in _events(source):
+    for e in _events_of(text, file):
         if isinstance(e, _Rapid) or (current and e.start != current[-1].end):
             _close(current, passes)
         if not isinstance(e, _Rapid):

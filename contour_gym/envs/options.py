@@ -10,7 +10,7 @@ from .action import default_tuned as action_default_tuned
 from .gains import DEFAULT_HOLD_BAND, DEFAULT_SPAN
 from .suites import CaseDraw, FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases, validation_cases
 from .task import ContouringTask, RewardConfig
-from .toolpaths import check_toolpath_args, heldout_toolpath_cases, program_cases, training_toolpath_cases
+from .toolpaths import MAX_RUN_S, check_toolpath_args, heldout_toolpath_cases, program_cases, training_toolpath_cases
 
 SUITES = ("fixed", "paper", "randomized", "validation", "test", "heldout", "paper-cases", "toolpath", "toolpath-test")
 #: the evaluation suites' cases ("heldout" is another name for "test"; "toolpath-test" holds the
@@ -19,8 +19,6 @@ EVALUATION_CASES = {"validation": validation_cases, "test": heldout_cases, "held
                     "toolpath-test": heldout_toolpath_cases}
 #: Toolpath-v0's arguments, which no other suite takes
 TOOLPATH_KWARGS = ("gcode", "pass_index", "blend_tolerance", "feedrate_override")
-#: the longest run (s) a fixed contour's feed may ask for: 36,000 decisions of 10 ms
-MAX_RUN_S = 360.0
 DEFAULT_SIZES = {"circle": {"radius": 10.0}, "astroid": {"a": 40.0}, "lemniscate": {"a": 30.0},
                  "hypocycloid": {"r": 8.0, "n": 5}}
 

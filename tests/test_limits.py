@@ -1,0 +1,122 @@
+"""Issue 21: programs whose run length, feed or move length is out of range are refused with a
+message before any large allocation (checked under a 2 GiB address-space limit in a child
+process); paths are paths and text is text; a repeated policy is refused; registration
+converges and says whether it did; the env kwargs a validation env takes."""
+import os
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from contour_gym import contours
+from contour_gym.contours.gcode import MAX_MOVE_MM, MIN_FEED_MM_S, cutting_moves, program_source, read_program
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SLOT = os.path.join(ROOT, "contour_gym", "shipped", "toolpaths", "slot.nc")
+
+CHILD = textwrap.dedent("""
+    import resource, sys
+    resource.setrlimit(resource.RLIMIT_AS, (2 << 30, 2 << 30))  # 2 GiB: no run-length array fits
+    from baselines.program_run import simulate_program
+    try:
+        simulate_program(sys.argv[1], feedrate_override=float(sys.argv[2]))
+    except ValueError as exc:
+        print(exc)
+        sys.exit(3)
+    sys.exit(0)
+""")
+
+
+def _refused(program: str, override: float = 1.0) -> str:
+    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", CHILD, program, repr(override)], capture_output=True, text=True,
+                          cwd=ROOT, env=env, timeout=240)
+    assert done.returncode == 3, done.stdout + done.stderr  # a ValueError, not a MemoryError
+    assert time.perf_counter() - start < 120
+    return done.stdout
+
+
+@pytest.mark.parametrize("case", ["slow feed", "override", "long move", "long run"])
+def test_programs_out_of_range_are_refused_quickly_with_bounded_memory(tmp_path, case):
+    if case == "override":
+        message = _refused(SLOT, 1e-6)
+        assert "slot.nc" in message and "feedrate_override = 1e-06" in message and "[0.0004, 10]" in message
+        return
+    text = {"slow feed": "G1 X0 Y0 F600\nG1 X10 F0.0001\n",  # 298 GiB on main
+            "long move": "G1 X0 Y0 F600\nG1 X100000000\n",  # 1e8 mm
+            "long run": "G1 X0 Y0 F600\nG1 X1900 F30\nG1 Y1900\n"}[case]  # 3800 mm at 0.5 mm/s: 7600 s
+    program = tmp_path / "part.nc"
+    program.write_text(text)
+    message = _refused(str(program))
+    assert str(program) in message
+    if case == "slow feed":
+        assert "line 2: F0.0001" in message and "[0.01, 10000] mm/s" in message and "raise F" in message
+    elif case == "long move":
+        assert "line 2: G1 moves 1e+08 mm" in message and f"at most {MAX_MOVE_MM:g} mm" in message
+    else:
+        assert "7600 s" in message and "at most 360 s" in message and "feedrate_override" in message
+
+
+def test_a_feed_at_the_limits_is_accepted():
+    assert cutting_moves(text="G1 X1 F0.6")[0].feed == pytest.approx(MIN_FEED_MM_S)
+    with pytest.raises(ValueError, match=r"line 1: F0.5 is a path speed of 0.008333 mm/s"):
+        cutting_moves(text="G1 X1 F0.5")
+    with pytest.raises(ValueError, match=r"in/min"):
+        cutting_moves(text="G20 G1 X1 F0.01")
+    assert cutting_moves(text=f"G1 X{MAX_MOVE_MM:g} F600")[0].length == MAX_MOVE_MM
+
+
+# ----------------------------------------------------------------------------- paths are paths
+PROGRAM = "G1 X10 F600\nG1 Y5\n"
+
+
+def test_a_path_holding_a_newline_is_read_as_a_file(tmp_path):
+    folder = tmp_path / "odd\nname"
+    folder.mkdir()
+    f = folder / "part.nc"
+    f.write_text(PROGRAM)
+    for source in (str(f), f):
+        assert program_source(source) == (PROGRAM, str(f))
+    assert read_program(path=str(f)) == PROGRAM
+    assert contours.from_gcode_file(str(f)).pieces == contours.from_gcode_text(PROGRAM).pieces
+
+
+def test_text_is_text_and_a_missing_path_is_named(tmp_path):
+    f = tmp_path / "G1 X1 F600"  # a file whose name is a program: text= is still text
+    f.write_text(PROGRAM)
+    assert read_program(text="G1 X1 F600") == "G1 X1 F600"
+    assert read_program(str(f)) == PROGRAM
+    with pytest.raises(ValueError, match=r"G-code file '.*missing.nc' does not exist"):
+        read_program(path=str(tmp_path / "missing.nc"))
+    with pytest.raises(ValueError, match=r"names no file .* pass text="):  # ambiguous: refused
+        read_program("missing.nc")
+    with pytest.raises(ValueError, match=r"names no file"):
+        contours.from_gcode("parts/square")
+    with pytest.raises(ValueError, match=r"is a folder"):
+        read_program(path=str(tmp_path))
+    with pytest.raises(ValueError, match=r"give the G-code program one way: .* got source, text"):
+        read_program("G1 X1 F600", text="G1 X1 F600")
+    # the older positional forms keep working: one-line text, text with a newline, a comment with '/'
+    assert len(cutting_moves("G1 X1 F600 (1/2 inch)")) == 1
+    assert len(contours.gcode_passes(PROGRAM)) == 1
+
+
+def test_errors_in_a_file_name_the_file(tmp_path):
+    f = tmp_path / "bad.nc"
+    f.write_text("G1 X1 F600\nG18\n")
+    with pytest.raises(ValueError, match=r"^G-code file '.*bad.nc': line 2: G18"):
+        contours.from_gcode(str(f))
+    with pytest.raises(ValueError, match=r"^line 2: G18"):
+        contours.from_gcode(text="G1 X1 F600\nG18\n")
+
+
+# ----------------------------------------------------------------------------- evaluate
+def test_evaluate_refuses_a_repeated_policy_before_running():
+    from baselines.evaluation import evaluate
+
+    with pytest.raises(ValueError, match=r"policy 'reference' is given 2 times .*name each policy once"):
+        evaluate(["reference", "tuned", "reference"], seeds=1)

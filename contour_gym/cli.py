@@ -43,14 +43,15 @@ def _score_target(args: argparse.Namespace):
     if args.gcode is not None:
         if not os.path.isfile(args.gcode):
             raise ValueError(f"--gcode {args.gcode!r} is not a file")
-        path = contours.from_gcode(args.gcode, pass_index=args.pass_index, blend_tolerance=0.0)
+        path = contours.from_gcode(path=args.gcode, pass_index=args.pass_index, blend_tolerance=0.0)
         return path, 0.0, f"{args.gcode} pass {args.pass_index} (programmed path)"
     contour = _contour_from_args(args)
     return contour, FeedConfig().ramp_time, str(contour.describe())
 
 
 def _cmd_score(args: argparse.Namespace) -> int:
-    from .sim.log_score import apply_rigid, parse_log, read_text, register_rigid
+    from .sim.log_score import apply_rigid, parse_log, read_text, register_rigid, registration_record, \
+        registration_warning
     from .sim.metrics import trajectory_metrics
     from .output_folder import check_out_dir
 
@@ -64,6 +65,8 @@ def _cmd_score(args: argparse.Namespace) -> int:
     if args.register:
         fit = register_rigid(target, xy[t >= exclude] if np.any(t >= exclude) else xy)
         xy = apply_rigid(fit, xy)
+        if not fit["converged"]:  # on stderr, also under --json, and in score.json
+            print(f"contour-gym score: warning: {registration_warning(fit)}", file=sys.stderr)
     m = trajectory_metrics(target, t, xy, exclude_before=exclude)
     m["contour_error_max_um"] = m["contour_error_max"] * 1e3
     m["contour_error_ave_um"] = m["contour_error_ave"] * 1e3
@@ -71,7 +74,7 @@ def _cmd_score(args: argparse.Namespace) -> int:
     m["contour"] = target.describe() if args.gcode is None else {"gcode": os.path.abspath(args.gcode),
                                                                   "pass_index": args.pass_index}
     if fit is not None:
-        m["registration"] = {k: fit[k] for k in ("rotation_rad", "offset_x_mm", "offset_y_mm")}
+        m["registration"] = registration_record(fit)
     if out:
         _write_score(out, m, target, t, xy, exclude, f"{label} against {described}")
     if args.json:
@@ -80,7 +83,10 @@ def _cmd_score(args: argparse.Namespace) -> int:
     print(f"{label}: {int(m['samples'])} samples from t = {exclude:g} s against {described}")
     if fit is not None:
         print(f"  registered: rotation {math.degrees(fit['rotation_rad']):.6g} deg, offset "
-              f"({fit['offset_x_mm']:.6g}, {fit['offset_y_mm']:.6g}) mm")
+              f"({fit['offset_x_mm']:.6g}, {fit['offset_y_mm']:.6g}) mm; "
+              + (f"converged in {fit['iterations']} iterations (last step {fit['final_step_mm']:.3g} mm)"
+                 if fit["converged"] else f"NOT converged after {fit['iterations']} iterations (last step "
+                                          f"{fit['final_step_mm']:.3g} mm): see the warning"))
     print(f"  {'contour error eps* ave':<28s} {m['contour_error_ave_um']:.4f} um")
     print(f"  {'contour error eps* max':<28s} {m['contour_error_max_um']:.4f} um")
     if out:

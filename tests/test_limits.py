@@ -120,3 +120,59 @@ def test_evaluate_refuses_a_repeated_policy_before_running():
 
     with pytest.raises(ValueError, match=r"policy 'reference' is given 2 times .*name each policy once"):
         evaluate(["reference", "tuned", "reference"], seeds=1)
+
+
+# ----------------------------------------------------------------------------- registration
+def _turned_log(path, angle=-0.0100, offset=(0.5, -0.3), n=3000, noise=0.0):
+    """Points of ``path`` moved by the inverse of (rotation ``angle`` about the origin, then
+    ``offset``): the fit must find (angle, offset)."""
+    xy = path.point(np.linspace(0.0, 2 * np.pi, n, endpoint=False))
+    xy = xy + noise * np.random.default_rng(0).standard_normal(xy.shape)
+    c, s = np.cos(angle), np.sin(angle)
+    return (xy - np.asarray(offset)) @ np.array([[c, -s], [s, c]])
+
+
+@pytest.mark.parametrize("name", ["pocket", "star", "gear"])
+def test_registration_recovers_a_known_rigid_motion_and_says_it_converged(name):
+    from contour_gym.envs.toolpaths import program_path
+    from contour_gym.sim.log_score import register_rigid
+
+    path = contours.from_gcode(path=program_path(name), blend_tolerance=0.0)
+    fit = register_rigid(path, _turned_log(path))
+    assert fit["rotation_rad"] == pytest.approx(-0.0100, abs=1e-6)
+    assert (fit["offset_x_mm"], fit["offset_y_mm"]) == pytest.approx((0.5, -0.3), abs=1e-6)
+    assert fit["converged"] and fit["iterations"] < 20 and fit["final_step_mm"] <= 1e-9
+
+
+def test_registration_of_a_noisy_log_converges():
+    from contour_gym.sim.log_score import register_rigid
+
+    path = contours.make("lemniscate", a=30.0)
+    fit = register_rigid(path, _turned_log(path, noise=0.002))  # 2 um of noise
+    assert fit["converged"] and fit["iterations"] < 50
+    assert fit["rotation_rad"] == pytest.approx(-0.0100, abs=1e-4)
+
+
+def test_score_reports_the_registration_and_warns_when_it_stops_unconverged(tmp_path, capsys, monkeypatch):
+    import json
+
+    from contour_gym import cli
+    from contour_gym.envs.toolpaths import program_path
+    from contour_gym.sim import log_score
+
+    pocket = program_path("pocket")
+    path = contours.from_gcode(path=pocket, blend_tolerance=0.0)
+    moved = _turned_log(path)
+    log = tmp_path / "machine.csv"
+    np.savetxt(log, np.column_stack([np.linspace(0, 3, len(moved)), moved]), delimiter=",",
+               header="time_s,x_mm,y_mm", comments="")
+    assert cli.main(["score", str(log), "--gcode", pocket, "--register"]) == 0
+    printed = capsys.readouterr()
+    assert "converged in" in printed.out and "warning" not in printed.err
+    monkeypatch.setattr(log_score, "MAX_ITERATIONS", 1)
+    assert cli.main(["score", str(log), "--gcode", pocket, "--register", "--json", "--out", str(tmp_path / "s")]) == 0
+    printed = capsys.readouterr()
+    assert "warning: the registration stopped unconverged after 1 iterations" in printed.err
+    for record in (json.loads(printed.out)["registration"],
+                   json.load(open(tmp_path / "s" / "score.json"))["registration"]):
+        assert record["converged"] is False and record["iterations"] == 1 and "unconverged" in record["warning"]

@@ -17,7 +17,7 @@ from typing import Any, Optional, Tuple
 import numpy as np
 
 from contour_gym.envs.gains import GAIN_NAMES
-from contour_gym.envs.options import SCENARIO_KWARGS
+from contour_gym.envs.options import split_env_kwargs
 from contour_gym.envs.policies import ConstantPolicy
 
 SHIPPED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "contour_gym", "shipped")
@@ -65,6 +65,15 @@ class AgentPolicy:
         return self.model.predict(obs, deterministic=deterministic)
 
 
+def agent_task_kwargs(env_kwargs: dict) -> dict:
+    """The task kwargs an agent was trained with (envs.options.split_env_kwargs), but its
+    controller and tuned gains (NamedPolicy's own fields): everything of its task but the
+    scenario, so its actions mean what they meant. The scenario kwargs (a program, its
+    blend_tolerance and feedrate_override, toolpath_share, a contour, the plant) are dropped:
+    the suite or the program it is run on chooses them."""
+    return {k: v for k, v in split_env_kwargs(env_kwargs)[1].items() if k not in ("controller", "tuned_gains")}
+
+
 def make_policy(spec: str) -> NamedPolicy:
     """A NamedPolicy from a spec string (see the module docstring)."""
     if not isinstance(spec, str) or not spec:
@@ -92,8 +101,6 @@ def make_policy(spec: str) -> NamedPolicy:
         # the controller the agent was trained on: its gains are what the zero action means
         env_kwargs = agent.config.get("env_kwargs") or {}
         controller = env_kwargs.get("controller", "mf-ismc")
-        # and everything else of its task but the scenario, so its actions mean what they meant
-        task_kwargs = {k: v for k, v in env_kwargs.items()
-                       if k not in SCENARIO_KWARGS and k not in ("controller", "tuned_gains")}
-        return NamedPolicy(spec, controller, tuple(env_kwargs.get("tuned_gains", mf)), agent, task_kwargs)
+        return NamedPolicy(spec, controller, tuple(env_kwargs.get("tuned_gains", mf)), agent,
+                           agent_task_kwargs(env_kwargs))
     raise ValueError(f"policy = {spec!r} is not one of {', '.join(POLICY_NAMES)}")

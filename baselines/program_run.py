@@ -1,6 +1,13 @@
 """`contour-gym run`: simulate a G-code program on the stage under a policy and write its
 metrics, trajectory and plots (mm, s, V; errors in um).
 
+Precedence: ``run``'s own program and feed arguments (RUN_ARGUMENTS: the program, its
+pass, blend tolerance, feedrate override and plant) always take precedence over those an
+agent was trained with; of the agent's recorded env kwargs only the task kwargs
+(envs.options.task_kwarg_names: controller, gains, action, reward, decision period,
+observation) are kept, so its actions mean what they meant, and any of run's own names among
+them is dropped (policy_task_kwargs).
+
 Everything is validated (the program parsed and planned, the policy loaded, the plant
 known, the output folder new or ``force``) before anything is written; the outputs are
 written into a temporary folder beside DIR and moved into place whole.
@@ -33,6 +40,16 @@ def profile_peaks(profile: "FeedProfile", dt: float = K.TAU_S) -> Dict[str, floa
             "length_mm": float(profile.length), "accel_limit_mm_s2": profile.accel, "jerk_limit_mm_s3": profile.jerk}
 
 
+#: the task arguments run sets itself: a policy's recorded value of any of them is dropped
+RUN_ARGUMENTS = ("num_stages", "suite", "gcode", "pass_index", "blend_tolerance", "feedrate_override", "plant",
+                 "controller", "tuned_gains", "log_every")
+
+
+def policy_task_kwargs(task_kwargs: Dict) -> Dict:
+    """A policy's task kwargs without run's own arguments (RUN_ARGUMENTS take precedence)."""
+    return {k: v for k, v in (task_kwargs or {}).items() if k not in RUN_ARGUMENTS}
+
+
 def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench", pass_index: int = 0,
                      blend_tolerance: float = 0.01, feedrate_override: float = 1.0, seed: int = 0,
                      log_every: int = LOG_EVERY) -> Tuple[Dict, np.ndarray, "ContouringTask"]:
@@ -44,13 +61,14 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
     check_choice("plant", plant, ("ideal", "lab", "bench"))
     if isinstance(log_every, bool) or not isinstance(log_every, int) or not 1 <= log_every <= 1000:
         raise ValueError(f"log_every = {log_every!r} must be an integer in [1, 1000] (samples per row)")
-    if not isinstance(gcode, str) or not os.path.isfile(gcode):
+    if not isinstance(gcode, (str, os.PathLike)) or not os.path.isfile(gcode):
         raise ValueError(f"program {gcode!r} is not a file")
+    gcode = os.fspath(gcode)  # a path, read as one (a str naming a file is that file, contours.gcode)
     named = make_policy(policy)
     task = build_task(num_stages=1, suite="toolpath", gcode=gcode, pass_index=pass_index,
                       blend_tolerance=blend_tolerance, feedrate_override=feedrate_override, plant=plant,
                       controller=named.controller, tuned_gains=named.tuned_gains, log_every=log_every,
-                      **named.task_kwargs)
+                      **policy_task_kwargs(named.task_kwargs))
     info = task.reset_stage(0, seed)
     task.run_to_end(lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0],
                                            dtype=np.float64).reshape(1, -1))

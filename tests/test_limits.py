@@ -176,3 +176,53 @@ def test_score_reports_the_registration_and_warns_when_it_stops_unconverged(tmp_
     for record in (json.loads(printed.out)["registration"],
                    json.load(open(tmp_path / "s" / "score.json"))["registration"]):
         assert record["converged"] is False and record["iterations"] == 1 and "unconverged" in record["warning"]
+
+
+# ----------------------------------------------------------------------------- train on what the envs take
+TRAINING = [
+    ("Toolpath-v0 with a program", {"suite": "toolpath", "gcode": SLOT, "pass_index": 1, "blend_tolerance": 0.02,
+                                    "feedrate_override": 0.8}),
+    ("Toolpath-v0, shipped programs", {"suite": "toolpath", "blend_tolerance": 0.0, "feedrate_override": 1.2}),
+    ("Randomized with programs", {"suite": "randomized", "toolpath_share": 0.5}),
+]
+
+
+@pytest.mark.parametrize("label, scenario", TRAINING, ids=[t[0] for t in TRAINING])
+def test_a_validation_env_is_built_from_any_training_env(label, scenario):
+    from contour_gym.envs.options import build_task, split_env_kwargs, validation_env_kwargs
+
+    task = {"decision_period": 0.02, "program_preview": True, "tracking_weight": 2.0, "action_mode": "target"}
+    kwargs = dict(scenario, **task)
+    assert split_env_kwargs(kwargs) == (scenario, task)
+    build_task(num_stages=2, **kwargs)  # the training env
+    evaluation = validation_env_kwargs(kwargs)
+    assert evaluation == dict(task, suite="validation", plant="bench")
+    validation = build_task(num_stages=3, **evaluation)  # the validation env: its own cases, the same task
+    assert validation.decision_period == 0.02 and validation.program_preview
+    assert validation_env_kwargs(kwargs, suite="toolpath-test")["suite"] == "toolpath-test"
+    with pytest.raises(ValueError, match=r"env argument 'gcodes' is not one of"):
+        split_env_kwargs({"gcodes": SLOT})
+    with pytest.raises(ValueError, match=r"suite"):
+        validation_env_kwargs(kwargs, suite="toolpath")
+
+
+def test_an_agents_program_arguments_yield_to_runs(monkeypatch):
+    """An agent trained on a program with its own blend and override: run's arguments win, its
+    task (here a decision period and a reward weight) is kept, and nothing collides."""
+    import baselines.policies as P
+    from baselines.program_run import RUN_ARGUMENTS, policy_task_kwargs, simulate_program
+
+    recorded = {"suite": "toolpath", "gcode": "elsewhere.nc", "blend_tolerance": 0.05, "feedrate_override": 0.5,
+                "plant": "lab", "controller": "mf-ismc", "decision_period": 0.02, "tracking_weight": 2.0}
+    kwargs = P.agent_task_kwargs(recorded)
+    assert kwargs == {"decision_period": 0.02, "tracking_weight": 2.0}
+    assert policy_task_kwargs({"blend_tolerance": 0.05, "preview": 3}) == {"preview": 3}
+    assert "blend_tolerance" in RUN_ARGUMENTS and "feedrate_override" in RUN_ARGUMENTS
+    reference = P.make_policy("reference")
+    agent = P.NamedPolicy("agent:fake", "mf-ismc", reference.tuned_gains, reference.policy,
+                          dict(kwargs, blend_tolerance=0.05, feedrate_override=0.5))  # an older record's form
+    monkeypatch.setattr(P, "make_policy", lambda spec: agent)
+    result, rows, task = simulate_program(SLOT, policy="agent:fake", pass_index=1, blend_tolerance=0.0,
+                                          feedrate_override=2.0)
+    assert result["blend_tolerance_mm"] == 0.0 and result["feedrate_override"] == 2.0
+    assert task.decision_period == 0.02 and len(rows) > 10

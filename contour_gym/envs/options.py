@@ -1,6 +1,6 @@
 """Keyword arguments of the environments, validated, turned into a ContouringTask."""
 import math
-from typing import Any, Dict, Mapping, Optional, Sequence, Union
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple, Union
 
 from .. import contours
 from ..sim.config import CEES, CONTROLLERS, ControllerConfig, FeedConfig, PlantConfig, plant_preset
@@ -97,9 +97,14 @@ def make_reward(reward: Union[None, RewardConfig, Mapping], weights: Dict[str, A
     return RewardConfig(**base)
 
 
-#: env kwargs that choose the scenario; the rest (controller, gains, action, reward, decision
-#: period) define the task, which evaluation keeps when it swaps the scenario for a suite
-SCENARIO_KWARGS = ("suite", "contour", "contour_kwargs", "radius", "feedrate", "omega", "revolutions", "plant")
+#: env kwargs that choose the scenario, what the episodes run: the suite, a fixed contour and
+#: its feed, the plant, a G-code program (gcode, pass_index) and how it is blended and fed
+#: (blend_tolerance, feedrate_override), the randomized suite's share of programs
+#: (toolpath_share). The rest, TASK_KWARGS (controller, gains, action, reward, decision period,
+#: observation), define the task, which an evaluation keeps when it swaps the scenario for a
+#: suite (validation_env_kwargs): a policy's actions and observations mean what they meant.
+SCENARIO_KWARGS = ("suite", "contour", "contour_kwargs", "radius", "feedrate", "omega", "revolutions", "plant",
+                   "gcode", "pass_index", "blend_tolerance", "feedrate_override", "toolpath_share")
 
 
 def default_tuned(controller: ControllerConfig) -> Sequence[str]:
@@ -161,8 +166,13 @@ def build_task(
         plant_cfg = plant_preset("bench" if plant is None else plant)
         if gcode is not None:  # one pass of the user's program
             if not isinstance(gcode, str) or not gcode:
-                raise ValueError(f"gcode = {gcode!r} must be a G-code program's path or its text")
-            name, curve, feed = program_cases(gcode, "program", blend_tolerance, feedrate_override, pass_index)[0]
+                raise ValueError(f"gcode = {gcode!r} must be a G-code program's path or its text (a str naming a "
+                                 "file is that file; see contour_gym.contours.gcode)")
+            try:
+                name, curve, feed = program_cases(gcode, "program", blend_tolerance, feedrate_override,
+                                                  pass_index)[0]
+            except ValueError as exc:  # a file's errors name the file; the text's, the argument
+                raise ValueError(str(exc) if str(exc).startswith("G-code file") else f"gcode (text): {exc}") from None
             draw = FixedDraw(name, curve, feed, plant_cfg)
         else:  # a pass of the shipped training programs per reset
             draw = CaseDraw(training_toolpath_cases(blend_tolerance, feedrate_override), plant_cfg)
@@ -215,3 +225,36 @@ def task_for_env(num_stages: int, render: bool, kwargs: Mapping[str, Any]) -> Co
     if unknown:
         raise ValueError(f"env argument {unknown[0]!r} is not one of: {', '.join(allowed)}")
     return build_task(num_stages=num_stages, log_every=10 if render else 0, **kwargs)
+
+
+def task_kwarg_names() -> Sequence[str]:
+    """The env kwargs that define the task (every env kwarg but SCENARIO_KWARGS)."""
+    return tuple(n for n in env_kwarg_names() if n not in SCENARIO_KWARGS)
+
+
+def split_env_kwargs(env_kwargs: Optional[Mapping[str, Any]]) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    """(scenario kwargs, task kwargs) of an env's kwargs; a name the envs do not take is a
+    ValueError naming it."""
+    env_kwargs = dict(env_kwargs or {})
+    allowed = env_kwarg_names()
+    unknown = sorted(k for k in env_kwargs if k not in allowed)
+    if unknown:
+        raise ValueError(f"env argument {unknown[0]!r} is not one of: {', '.join(allowed)}")
+    return ({k: v for k, v in env_kwargs.items() if k in SCENARIO_KWARGS},
+            {k: v for k, v in env_kwargs.items() if k not in SCENARIO_KWARGS})
+
+
+#: the suites an evaluation env may run (stage i runs case i % n)
+EVALUATION_SUITES = tuple(EVALUATION_CASES) + ("paper-cases",)
+
+
+def validation_env_kwargs(env_kwargs: Optional[Mapping[str, Any]], suite: str = "validation",
+                          plant: str = "bench") -> Dict[str, Any]:
+    """The kwargs of an evaluation env (by default the validation suite on the bench plant)
+    for a training env's kwargs: the training's task kwargs (task_kwarg_names), with ``suite``
+    and ``plant``. Its scenario kwargs (SCENARIO_KWARGS: a contour, a program and its blend
+    and feed override, toolpath_share, the plant) stay with the training env: the suite's
+    cases are its own, each with its own contour, feed and plant."""
+    check_choice("suite", suite, EVALUATION_SUITES)
+    _, task = split_env_kwargs(env_kwargs)
+    return dict(task, suite=suite, plant=plant)

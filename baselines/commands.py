@@ -3,6 +3,11 @@ pyproject.toml): reproduce, evaluate, tune-gains, run."""
 import argparse
 import json
 
+#: what every --help that takes an agent says of agent:PATH and agent-pickle:PATH
+AGENT_HELP = ("agent:PATH loads a run folder's safe files (no pickle, so a folder from someone else runs none of "
+              "its code); agent-pickle:PATH loads its .zip/.pkl pickles, which can run code when loaded: only for "
+              "your own runs (`contour-gym convert-agent RUN` writes an older run's safe files, unpickling it once)")
+
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduction import reproduce
@@ -38,7 +43,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def register_evaluate(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="run policies over a suite of contours and seeds")
     p.add_argument("--policy", nargs="+", default=["reference"],
-                   help="reference, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH or pretrained (several allowed)")
+                   help="reference, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH, agent-pickle:PATH or pretrained "
+                        "(several allowed). " + AGENT_HELP)
     p.add_argument("--suite", default="test", help="test (held out; heldout is another name for it), validation "
                    "(the suite that chooses models), toolpath (the held-out G-code programs), paper, or all "
                    "(paper and test)")
@@ -98,7 +104,8 @@ def register_run(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="simulate a G-code program (one cutting pass) under a policy")
     p.add_argument("program", help="a G-code file (G0-G3, G17, G20/G21, G90/G91, F)")
     p.add_argument("--policy", default="reference",
-                   help="reference, tuned, pretrained, agent:PATH, tuned:PATH, vg-ccc or ismc")
+                   help="reference, tuned, pretrained, agent:PATH, agent-pickle:PATH, tuned:PATH, vg-ccc or ismc. "
+                        + AGENT_HELP)
     p.add_argument("--plant", default="bench", help="bench (default), lab or ideal")
     p.add_argument("--out", required=True, help="a new folder for run.json, trajectory.csv and the plots")
     p.add_argument("--force", action="store_true", help="replace --out if it exists")

@@ -6,8 +6,12 @@ A policy spec is a string:
     vg-ccc          variable-gain cross-coupling control with the paper's gains
     tuned:PATH      fixed gains found by `contour-gym tune-gains` (a JSON file)
     tuned           the tuned gains shipped with the package
-    agent:PATH      a stable-baselines3 agent trained by `contour-gym train` (its output folder)
-    pretrained      the agent shipped with the package
+    agent:PATH      a stable-baselines3 agent trained by `contour-gym train` (its output folder), loaded
+                    from its safe files (no pickle: agents/safe_agent.py), so someone else's folder runs
+                    none of its code
+    agent-pickle:PATH  the same from its pickle files (model.zip, .pkl): they run any code planted in
+                    them, so only for your own runs (older runs: `contour-gym convert-agent RUN` once)
+    pretrained      the agent shipped with the package (its safe files)
 """
 import json
 import os
@@ -21,7 +25,7 @@ from contour_gym.envs.options import SCENARIO_KWARGS
 from contour_gym.envs.policies import ConstantPolicy
 
 SHIPPED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "contour_gym", "shipped")
-POLICY_NAMES = ("reference", "ismc", "vg-ccc", "tuned", "tuned:PATH", "agent:PATH", "pretrained")
+POLICY_NAMES = ("reference", "ismc", "vg-ccc", "tuned", "tuned:PATH", "agent:PATH", "agent-pickle:PATH", "pretrained")
 
 
 @dataclass
@@ -50,12 +54,13 @@ def load_tuned_gains(path: str) -> dict:
 
 
 class AgentPolicy:
-    """A trained SB3 model with its observation normalisation (VecNormalize statistics)."""
+    """A trained SB3 model with its observation normalisation (VecNormalize statistics), from the
+    folder's safe files, or from its pickles with ``allow_pickle`` (only for your own runs)."""
 
-    def __init__(self, run_dir: str) -> None:
+    def __init__(self, run_dir: str, allow_pickle: bool = False) -> None:
         from agents.train import load_agent
 
-        self.model, self.normalizer, self.config = load_agent(run_dir)
+        self.model, self.normalizer, self.config = load_agent(run_dir, allow_pickle=allow_pickle)
 
     def predict(self, observation: np.ndarray, state: Optional[Any] = None, episode_start: Optional[Any] = None,
                 deterministic: bool = True) -> Tuple[np.ndarray, Optional[Any]]:
@@ -81,14 +86,15 @@ def make_policy(spec: str) -> NamedPolicy:
                              "run `contour-gym tune-gains` and use tuned:PATH")
         # fixed from the first sample: the zero action of an env centred on the tuned gains
         return NamedPolicy(spec, load_tuned_gains(path), mf, ConstantPolicy(np.zeros(5)))
-    if spec == "pretrained" or spec.startswith("agent:"):
-        path = spec[len("agent:"):] if spec.startswith("agent:") else os.path.join(SHIPPED_DIR, "agent")
+    if spec == "pretrained" or spec.startswith("agent:") or spec.startswith("agent-pickle:"):
+        allow_pickle = spec.startswith("agent-pickle:")
+        path = spec.split(":", 1)[1] if ":" in spec else os.path.join(SHIPPED_DIR, "agent")
         if not os.path.exists(path):
             if spec == "pretrained":
                 raise ValueError("policy = 'pretrained': no agent is shipped with this version yet; "
                                  "train one with `contour-gym train` and use agent:PATH")
             raise ValueError(f"agent folder {path!r} does not exist")
-        agent = AgentPolicy(path)
+        agent = AgentPolicy(path, allow_pickle=allow_pickle)
         # the controller the agent was trained on: its gains are what the zero action means
         env_kwargs = agent.config.get("env_kwargs") or {}
         controller = env_kwargs.get("controller", "mf-ismc")

@@ -27,10 +27,11 @@ def test_short_training_saves_loads_and_resumes(tmp_path, algo):
     first = train(algo, **kwargs)
     assert first["num_timesteps"] >= 300
     assert json.load(open(os.path.join(out, "config.json")))["versions"]["stable_baselines3"]
-    model, normalizer, _ = load_agent(out, which="final")
+    # the pickles (this run's own); the safe files' actions: tests/test_safe_agent.py
+    model, normalizer, _ = load_agent(out, which="final", allow_pickle=True)
     obs = np.random.default_rng(0).uniform(-2, 2, (5, model.observation_space.shape[0])).astype(np.float32)
     a1, _ = model.predict(normalizer.normalize_obs(obs), deterministic=True)
-    again, normalizer2, _ = load_agent(out, which="final")
+    again, normalizer2, _ = load_agent(out, which="final", allow_pickle=True)
     a2, _ = again.predict(normalizer2.normalize_obs(obs), deterministic=True)
     assert np.array_equal(a1, a2)
     # resume from the newest checkpoint: the step count goes on from there
@@ -278,10 +279,10 @@ def test_an_agent_without_its_normaliser_is_refused(tmp_path):
 
     agent = tmp_path / "agent"
     shutil.copytree(os.path.join(SHIPPED_DIR, "agent"), agent)
-    load_agent(str(agent))  # whole: loads
+    load_agent(str(agent), allow_pickle=True)  # whole: loads
     os.remove(agent / "best_vecnormalize.pkl")
     with pytest.raises(ValueError, match="best_vecnormalize.pkl"):
-        load_agent(str(agent))
+        load_agent(str(agent), allow_pickle=True)  # the safe files' own: tests/test_safe_agent.py
 
 
 def test_training_logs_episode_returns_and_contour_metrics_to_tensorboard(tmp_path):

@@ -34,6 +34,8 @@ def save_best_statistics(out: str) -> Any:
             vecnorm = self.model.get_vec_normalize_env()
             if vecnorm is not None:
                 vecnorm.save(os.path.join(out, "best_vecnormalize.pkl"))
+                from agents.safe_agent import save_safe_agent
+                save_safe_agent(out, self.model, vecnorm, which="best")
             return True
 
     return SaveStatistics()

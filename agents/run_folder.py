@@ -26,7 +26,10 @@ import numpy as np
 from agents.models import model_class
 
 RUN_FILES = ("config.json", "status.json", "model.zip", "vecnormalize.pkl", "best_model.zip",
-             "best_vecnormalize.pkl")
+             "best_vecnormalize.pkl",
+             # the same models without pickle (agents/safe_agent.py), what agent:PATH loads
+             "policy.json", "policy.pt", "vecnormalize.npz", "best_policy.json", "best_policy.pt",
+             "best_vecnormalize.npz")
 RUN_DIRS = ("checkpoints", "eval", "tb")
 
 

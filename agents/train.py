@@ -179,6 +179,8 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
                 reset_num_timesteps=not resume, tb_log_name=algo)
     model.save(os.path.join(out, "model"))
     env.save(os.path.join(out, "vecnormalize.pkl"))
+    from agents.safe_agent import save_safe_agent
+    save_safe_agent(out, model, model.get_vec_normalize_env(), which="final")
     best = evaluation.best_mean_reward
     status = {"num_timesteps": int(model.num_timesteps), "timesteps_target": int(timesteps),
               "resumed_from_steps": int(done_steps), "last_evaluation": evaluation.last_metrics,

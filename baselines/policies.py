@@ -113,11 +113,12 @@ def make_policy(spec: str) -> NamedPolicy:
 
 
 def policy_inputs(specs: Sequence[str]) -> List[str]:
-    """The files and folders the policies named by ``specs`` read (tuned:PATH, agent:PATH), so a
+    """The files and folders the policies named by ``specs`` read (tuned:PATH, agent:PATH,
+    agent-pickle:PATH), so a
     command's output folder can be kept off them."""
     paths = []
     for spec in specs:
-        for prefix in ("tuned:", "agent:"):
+        for prefix in ("tuned:", "agent:", "agent-pickle:"):
             if isinstance(spec, str) and spec.startswith(prefix) and spec[len(prefix):]:
                 paths.append(spec[len(prefix):])
     return paths

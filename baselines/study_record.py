@@ -100,8 +100,8 @@ def policy_files(spec: str) -> List[str]:
 
     if spec == "tuned" or spec.startswith("tuned:"):
         paths = [spec[len("tuned:"):] if spec.startswith("tuned:") else os.path.join(SHIPPED_DIR, "tuned_gains.json")]
-    elif spec == "pretrained" or spec.startswith("agent:"):
-        folder = spec[len("agent:"):] if spec.startswith("agent:") else os.path.join(SHIPPED_DIR, "agent")
+    elif spec == "pretrained" or spec.startswith(("agent:", "agent-pickle:")):
+        folder = spec.split(":", 1)[1] if ":" in spec else os.path.join(SHIPPED_DIR, "agent")
         if not os.path.isdir(folder):
             raise ValueError(f"agent folder {folder!r} does not exist")
         paths = [os.path.join(folder, f) for f in sorted(os.listdir(folder)) if os.path.isfile(os.path.join(folder, f))]

@@ -114,8 +114,7 @@ def make_policy(spec: str) -> NamedPolicy:
 
 def policy_inputs(specs: Sequence[str]) -> List[str]:
     """The files and folders the policies named by ``specs`` read (tuned:PATH, agent:PATH,
-    agent-pickle:PATH), so a
-    command's output folder can be kept off them."""
+    agent-pickle:PATH), so a command's output folder can be kept off them."""
     paths = []
     for spec in specs:
         for prefix in ("tuned:", "agent:", "agent-pickle:"):

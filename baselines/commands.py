@@ -57,9 +57,18 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
     if args.suite != "train":
         raise ValueError(f"suite = {args.suite!r}: the tuner searches on the training scenarios ('train') only")
-    result = tune(args.trials, storage=args.storage, study_name=args.study, out_dir=args.out,
-                  n_scenarios=args.scenarios, seed=args.seed, show_progress=not args.no_progress,
-                  plant=args.plant)
+    from .tune_storage import url_password, scrub
+
+    try:
+        result = tune(args.trials, storage=args.storage, study_name=args.study, out_dir=args.out,
+                      n_scenarios=args.scenarios, seed=args.seed, show_progress=not args.no_progress,
+                      plant=args.plant)
+    except Exception as exc:  # a storage password is never printed, whatever raised (a traceback included)
+        import traceback
+
+        if url_password(args.storage) and url_password(args.storage) in "".join(traceback.format_exception(exc)):
+            raise ValueError(scrub(f"{type(exc).__name__}: {exc}", args.storage)) from None
+        raise
     print(json.dumps(result, indent=1))
     return 0
 
@@ -71,13 +80,16 @@ def register_tune_gains(sub: argparse._SubParsersAction) -> None:
                    "into --out/tuned_gains.json without running any")
     p.add_argument("--storage", default=None, help="an Optuna storage URL, e.g. postgresql://user@host/db for workers on several "
                    "machines (default: the journal file tune.journal in --out, safe for several processes here)")
-    p.add_argument("--study", default="contour-gym-fixed-gains", help="the Optuna study's name")
-    p.add_argument("--scenarios", type=int, default=16, help="fixed training draws each trial simulates")
+    p.add_argument("--study", default="contour-gym-fixed-gains",
+                   help="the Optuna study's name (letters, digits, . _ -; up to 100); its result is --out/tuned_gains.json "
+                        "for the default name, --out/tuned_gains_STUDY.json for any other")
+    p.add_argument("--scenarios", type=int, default=16, help="fixed training draws each trial simulates, 1 to 1000 "
+                   "(a study records it with --plant: workers and readers of the study must give the same)")
     p.add_argument("--plant", default="bench",
                    help="the training scenarios' plant: bench (default), lab, ideal, or randomized "
                         "(Randomized-v1's own plant draws around the bench preset)")
     p.add_argument("--seed", type=int, default=0, help="the sampler's seed (mixed with the host and process id, so workers differ)")
-    p.add_argument("--out", default="tune_out", help="folder of tuned_gains.json (and of the default journal study)")
+    p.add_argument("--out", default="tune_out", help="folder of the study's result tuned_gains[_STUDY].json (and of the default journal study, tune.journal)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_tune)
 

@@ -21,6 +21,7 @@ agent trained for T steps of 10 ms gets T / 100 s. ``trials_for_budget`` convert
 """
 import json
 import os
+import re
 from typing import Dict, List, Optional
 
 import numpy as np
@@ -33,7 +34,8 @@ from contour_gym.sim.config import ControllerConfig, plant_preset
 from contour_gym.output_folder import write_file_whole
 from contour_gym.validation import check_choice
 
-from .tune_storage import JOURNAL, join_study, local_storage, open_database, read_study, worker_seed
+from .tune_storage import (JOURNAL, WORKER_ATTR, fail_dead_trials, join_study, local_storage, open_database, read_study,
+                           redact, worker_identity, worker_seed)
 
 DEFAULT_SCENARIOS = 16
 SPAN = DEFAULT_SPAN
@@ -87,13 +89,72 @@ def trials_for_budget(agent_timesteps: int, trial_seconds: float, decision_perio
     return max(1, int(agent_timesteps * decision_period // trial_seconds))
 
 
-def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-gym-fixed-gains",
+#: the study name whose result is tuned_gains.json; any other study's is tuned_gains_<study>.json
+DEFAULT_STUDY = "contour-gym-fixed-gains"
+STUDY_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+#: the seeds of the objective: the training scenarios' draw and the stages' noise
+SCENARIO_SEED = 2024
+NOISE_SEED = 0
+
+
+def result_file(study_name: str) -> str:
+    """The result's file name in --out: tuned_gains.json for the default study, else
+    tuned_gains_<study>.json, so one folder holds several studies' results side by side."""
+    return "tuned_gains.json" if study_name == DEFAULT_STUDY else f"tuned_gains_{study_name}.json"
+
+
+def objective_record(plant: str, n_scenarios: int) -> Dict:
+    """What a study's trials measure, recorded in the study when it is created: two workers
+    whose records differ are not running one study (tune_storage.check_objective)."""
+    from dataclasses import asdict
+
+    from contour_gym import __version__
+
+    record = {
+        "objective": "mean cost per decision of the env reward, MF-ISMC with the gains fixed from the first sample",
+        "plant": plant,
+        "scenarios": n_scenarios,
+        "scenario_seed": SCENARIO_SEED,
+        "noise_seed": NOISE_SEED,
+        "version": __version__,
+        "reward": asdict(RewardConfig()),
+        "search_box": {"gains": list(GAIN_NAMES), "span": SPAN, "centre": dict(PAPER_GAINS), "action": [-1.0, 1.0]},
+    }
+    return json.loads(json.dumps(record))  # as the storage gives it back (lists, floats)
+
+
+def _storage_kind(label: str) -> str:
+    return "journal" if label.startswith("journal:") else label
+
+
+def _check_result_file(path: str, study_name: str, storage_label: str) -> None:
+    """Refuse to write over a result file of another study (another name, or the same name in
+    another storage); a journal label is the --out folder's own journal, wherever it moved."""
+    if not os.path.exists(path):
+        return
+    try:
+        with open(path) as fh:
+            old = json.load(fh)
+        old_study, old_storage = old["study_name"], str(old["storage"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"{path} exists and is not a tune-gains result ({type(exc).__name__}: {exc}); move it "
+                         f"aside or give another --out") from None
+    if old_study != study_name or _storage_kind(old_storage) != _storage_kind(storage_label):
+        raise ValueError(f"{path} holds the result of study {old_study!r} in {old_storage}, not of study "
+                         f"{study_name!r} in {storage_label}: another study's result is never replaced; give "
+                         f"another --out (or --study)")
+
+
+def tune(trials: int, storage: Optional[str] = None, study_name: str = DEFAULT_STUDY,
          out_dir: str = "tune_out", n_scenarios: int = DEFAULT_SCENARIOS, seed: int = 0,
          show_progress: bool = False, plant: str = "bench") -> Dict:
-    """Run (or continue) the study for ``trials`` more trials; write out_dir/tuned_gains.json.
+    """Run (or continue) the study for ``trials`` more trials; write its result in out_dir
+    (``result_file``: tuned_gains.json for the default study name).
 
     ``plant``: the training scenarios' plant, "bench" (default), "lab", "ideal" or
-    "randomized" (see the module docstring). A resumed study should keep its plant."""
+    "randomized" (see the module docstring). A study records its objective (plant, scenarios,
+    seeds, version, reward, search box) when it is created; a worker or reader with another
+    is refused, the differing fields named."""
     import optuna
 
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 0:
@@ -101,29 +162,40 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
     if isinstance(n_scenarios, bool) or not isinstance(n_scenarios, int) or not 1 <= n_scenarios <= 1000:
         raise ValueError(f"scenarios = {n_scenarios!r} must be an integer in [1, 1000]")
     check_choice("plant", plant, TUNE_PLANTS)
+    if not isinstance(study_name, str) or not STUDY_NAME.match(study_name):
+        raise ValueError(f"study = {study_name!r} must be 1 to 100 characters of letters, digits, '.', '_' and '-', "
+                         f"starting with a letter or digit (it names the result file {result_file('NAME')})")
     if storage is None and trials == 0 and not os.path.exists(os.path.join(out_dir, JOURNAL)):
         raise ValueError(f"trials = 0 reads a study back, but {os.path.join(out_dir, JOURNAL)} does not exist: "
                          "give the study's --out or --storage")
+    if os.path.exists(out_dir) and not os.path.isdir(out_dir):
+        raise ValueError(f"out = {out_dir!r} is a file; name a folder")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     if storage is not None:  # the database opened (and a study to read back found) before anything is written
-        backend, storage_label = open_database(storage), storage
+        backend, storage_label = open_database(storage), redact(storage)
     else:
         backend, storage_label = None, f"journal:{os.path.join(os.path.abspath(out_dir), JOURNAL)}"
-    study = read_study(backend, study_name) if trials == 0 and backend is not None else None
-    os.makedirs(out_dir, exist_ok=True)
-    if backend is None:
+    out_path = os.path.join(out_dir, result_file(study_name))
+    _check_result_file(out_path, study_name, storage_label)
+    record = objective_record(plant, n_scenarios)
+    if backend is None:  # the journal lives in --out; a torn last line is repaired, with a message
+        os.makedirs(out_dir, exist_ok=True)
         backend = local_storage(out_dir)
     # constant liar: a worker's running trials count as bad guesses for the others, so workers
     # sharing one study spread out instead of all sampling near the same best
     sampler = optuna.samplers.TPESampler(seed=worker_seed(seed), constant_liar=True)
     if trials == 0:
-        study = study or read_study(backend, study_name)
-    else:
-        study = join_study(backend, study_name, sampler, {g: 0.0 for g in GAIN_NAMES})  # the paper's gains first
-    objective = FixedGainObjective(training_scenarios(n_scenarios, plant=plant))
+        study = read_study(backend, study_name, record)
+    else:  # the paper's gains first; another objective refused, dead workers' trials failed
+        study = join_study(backend, study_name, sampler, {g: 0.0 for g in GAIN_NAMES}, record)
+    os.makedirs(out_dir, exist_ok=True)  # a database study: --out made only once the study is joined
+    objective = FixedGainObjective(training_scenarios(n_scenarios, seed=SCENARIO_SEED, plant=plant), seed=NOISE_SEED)
     box = GainMap(GAIN_NAMES, SPAN, paper=PAPER_GAINS)
+    me = worker_identity()
 
     def run(trial) -> float:
+        trial.set_user_attr(WORKER_ATTR, me)  # so that a worker finding it RUNNING after this one died fails it
+        fail_dead_trials(study)
         action = np.array([trial.suggest_float(g, -1.0, 1.0) for g in GAIN_NAMES])
         return objective(box.gains(action))
 
@@ -145,15 +217,18 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = "contour-
         "best": scenario_means(best),
         "paper": scenario_means(paper),
         "trials": len(study.trials),
+        "trials_complete": sum(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials),
         "study_name": study_name,
         "storage": storage_label,
         "scenarios": n_scenarios,
         "plant": plant,
+        "study_objective": record,
         "simulated_seconds_per_trial": objective.trial_seconds,
         "simulated_seconds_total": objective.trial_seconds * len(study.trials),
     }
+    _check_result_file(out_path, study_name, storage_label)  # again: another study may have written it meanwhile
     # written whole (a temporary file, then renamed): workers sharing --out never leave half a file
-    write_file_whole(os.path.join(out_dir, "tuned_gains.json"), json.dumps(result, indent=1))
+    write_file_whole(out_path, json.dumps(result, indent=1))
     return result
 
 

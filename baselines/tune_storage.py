@@ -178,7 +178,7 @@ def repair_journal(path: str) -> Optional[str]:
         if not aside:
             return None
         where = _set_aside(path, aside)
-        if len(kept) == len(lines):  # only the tail was torn: cut it off
+        if len(aside) == (1 if tail else 0):  # only the tail was torn: cut it off
             os.truncate(path, len(data) - len(tail))
         else:
             tmp = f"{path}.{os.getpid()}.part"
@@ -219,7 +219,24 @@ def _set_aside_torn_tail(path: str) -> None:
         f"set aside in {where}, the whole entries before it kept")
 
 
+class JournalWriteError(ValueError):
+    """A journal write that failed (a full disk): the journal was cut back to its whole entries."""
+
+
+def _no_traceback_for_journal_writes(record) -> bool:
+    """A logging filter: Optuna's warning of a trial failed by a JournalWriteError keeps its
+    one line, without the traceback (the error itself follows as the command's message)."""
+    if record.exc_info and isinstance(record.exc_info[1], JournalWriteError):
+        record.exc_info, record.exc_text = None, None
+    return True
+
+
 def _journal_backend_class():
+    import logging
+
+    optimize_log = logging.getLogger("optuna.study._optimize")
+    if _no_traceback_for_journal_writes not in optimize_log.filters:
+        optimize_log.addFilter(_no_traceback_for_journal_writes)
     from optuna.storages.journal import JournalFileBackend
     from optuna.storages.journal._file import get_lock_file
 
@@ -243,7 +260,7 @@ def _journal_backend_class():
                         os.truncate(self._file_path, size)
                     except OSError:
                         pass
-                    raise ValueError(f"cannot write to the journal {self._file_path} ({exc.strerror or exc}): "
+                    raise JournalWriteError(f"cannot write to the journal {self._file_path} ({exc.strerror or exc}): "
                                      f"the running trial is lost, the completed ones are kept; free some space "
                                      f"and run again") from None
 

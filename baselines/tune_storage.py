@@ -78,14 +78,30 @@ def say(message: str) -> None:
 
 # --- passwords --------------------------------------------------------------------------
 
-_PASSWORD = re.compile(r"^([A-Za-z][A-Za-z0-9+.-]*://[^:/@?#]*:)([^@]*)@")
+_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*://")
+_QUERY_PASSWORD = re.compile(r"([?&](?:password|passwd|pwd)=)([^&#]*)", re.IGNORECASE)
+
+
+def _userinfo_password(url: str):
+    """(start, end) of the password in ``scheme://user:password@host...``, None if none. The
+    password runs to the URL's last '@' (an unencoded '@' or '/' in it stays hidden; at worst
+    more than the password is hidden, never less)."""
+    m = _SCHEME.match(url)
+    if not m:
+        return None
+    at = url.rfind("@", m.end())
+    colon = url.find(":", m.end(), at) if at >= 0 else -1
+    return (colon + 1, at) if colon >= 0 and at > colon + 1 else None
 
 
 def url_password(url: Any) -> Optional[str]:
-    """The password of a storage URL, None if it has none."""
+    """The password of a storage URL (in its user part, else a password= query field), None if none."""
     if not isinstance(url, str):
         return None
-    m = _PASSWORD.match(url)
+    span = _userinfo_password(url)
+    if span:
+        return url[span[0]:span[1]]
+    m = _QUERY_PASSWORD.search(url)
     return m.group(2) if m and m.group(2) else None
 
 
@@ -93,19 +109,25 @@ def redact(url: Any) -> str:
     """The URL with its password (if any) shown as ***; anything else as repr would show it."""
     if not isinstance(url, str):
         return repr(url)
-    return _PASSWORD.sub(lambda m: m.group(1) + ("***" if m.group(2) else "") + "@", url, count=1)
+    span = _userinfo_password(url)
+    if span:
+        url = url[:span[0]] + "***" + url[span[1]:]
+    return _QUERY_PASSWORD.sub(lambda m: m.group(1) + "***", url)
 
 
 def scrub(text: str, url: Any) -> str:
-    """``text`` with the URL's password (as typed and URL-decoded) replaced by ***."""
+    """``text`` with the URL's passwords (as typed and URL-decoded) replaced by ***."""
     from urllib.parse import unquote
 
-    secret = url_password(url)
-    if not secret:
-        return text
-    for form in sorted({secret, unquote(secret)}, key=len, reverse=True):
-        if form:
-            text = text.replace(form, "***")
+    secrets = set()
+    if isinstance(url, str):
+        span = _userinfo_password(url)
+        if span:
+            secrets.add(url[span[0]:span[1]])
+        secrets.update(m.group(2) for m in _QUERY_PASSWORD.finditer(url) if m.group(2))
+    for secret in sorted(secrets | {unquote(s) for s in secrets}, key=len, reverse=True):
+        if secret:
+            text = text.replace(secret, "***")
     return text
 
 

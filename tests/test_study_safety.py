@@ -25,7 +25,7 @@ optuna = pytest.importorskip("optuna")
 
 from baselines import tune_storage  # noqa: E402
 from baselines.tune import DEFAULT_STUDY, result_file, tune  # noqa: E402
-from baselines.tune_storage import JOURNAL, local_storage, redact, scrub, worker_gone  # noqa: E402
+from baselines.tune_storage import JOURNAL, local_storage, redact, scrub, url_password, worker_gone  # noqa: E402
 
 GAINS = ("gamma", "a", "b", "kappa", "mu")
 COMPLETE = optuna.trial.TrialState.COMPLETE
@@ -278,16 +278,24 @@ def test_redact_hides_only_the_password():
     assert redact("postgresql://user@host/db") == "postgresql://user@host/db"
     assert redact("sqlite:///tune.db") == "sqlite:///tune.db"
     assert scrub("failed for p@ss:w and p%40ss:w", "postgresql://u:p%40ss:w@h/db") == "failed for *** and ***"
+    assert redact("postgresql://u:p@ss/wd@h:5432/db") == "postgresql://u:***@h:5432/db"  # unencoded @ and /
+    assert redact("postgresql://u@h/db?sslmode=require&password=hunter2") == \
+        "postgresql://u@h/db?sslmode=require&password=***"
+    assert url_password("postgresql://u@h/db?password=hunter2") == "hunter2"
+    assert url_password("postgresql://u:@h/db") is None and url_password(None) is None
 
 
-@pytest.mark.parametrize("trials", ["1", "0"])
-def test_a_storage_password_is_never_printed_or_written(tmp_path, trials):
-    url = "postgresql://user:secret@127.0.0.1:1/db"  # nothing listens on port 1
+@pytest.mark.parametrize("trials, url, shown", [  # nothing listens on port 1
+    ("1", "postgresql://user:secret@127.0.0.1:1/db", "postgresql://user:***@127.0.0.1:1/db"),
+    ("0", "postgresql://user:secret@127.0.0.1:1/db", "postgresql://user:***@127.0.0.1:1/db"),
+    ("1", "postgresql://user@127.0.0.1:1/db?password=secret", "postgresql://user@127.0.0.1:1/db?password=***"),
+])
+def test_a_storage_password_is_never_printed_or_written(tmp_path, trials, url, shown):
     out = tmp_path / "t"
     result = _cli("--storage", url, "--trials", trials, "--scenarios", "1", "--out", str(out))
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "secret" not in result.stdout + result.stderr
-    assert "postgresql://user:***@127.0.0.1:1/db" in result.stderr
+    assert shown in result.stderr
     assert not out.exists()
 
 

@@ -31,7 +31,7 @@ What keeps a study whole (issue 21):
   kept, the torn bytes set aside). Anything else unreadable is refused, naming the file and
   line: nothing completed is lost.
 - **a dead worker's trial is failed on a journal too.** Each trial records its worker (host,
-  boot, pid, the process's start time) as the trial's user attribute ``worker``; a worker
+  boot, pid namespace, pid, the process's start time) as the trial's user attribute ``worker``; a worker
   that joins, and every worker before each trial, marks failed the RUNNING trials whose
   worker on this host is gone (the database's heartbeat does it across machines after
   GRACE_S; Optuna's journal has no heartbeat). An enqueued trial (the paper's gains) that
@@ -461,18 +461,27 @@ def _process_state(pid: int) -> Optional[str]:
         return None
 
 
+def _pid_namespace() -> Optional[str]:
+    try:
+        return os.readlink("/proc/self/ns/pid")  # containers on one machine share the boot id, not this
+    except OSError:
+        return None
+
+
 def worker_identity() -> Dict[str, Any]:
-    """What names this process across machines and reboots: host, boot, pid, start time."""
+    """What names this process across machines, containers and reboots: host, boot, pid
+    namespace, pid, start time."""
     pid = os.getpid()
-    return {"host": socket.gethostname(), "boot_id": _boot_id(), "pid": pid, "start": _process_start(pid)}
+    return {"host": socket.gethostname(), "boot_id": _boot_id(), "pid_ns": _pid_namespace(), "pid": pid,
+            "start": _process_start(pid)}
 
 
 def worker_gone(worker: Dict[str, Any]) -> bool:
     """Whether the worker a trial records is known to be dead: it ran on this host since its
     last boot and its pid is gone, a zombie, or another process's (started at another time)."""
     me = worker_identity()
-    if not isinstance(worker, dict) or worker.get("host") != me["host"] or worker.get("boot_id") != me["boot_id"]:
-        return False  # another machine's (or an earlier boot's, whose pids say nothing): not ours to judge
+    if not isinstance(worker, dict) or any(worker.get(k) != me[k] for k in ("host", "boot_id", "pid_ns")):
+        return False  # another machine's, container's or boot's, whose pids say nothing here: not ours to judge
     pid = worker.get("pid")
     if isinstance(pid, bool) or not isinstance(pid, int) or pid <= 0:
         return False

@@ -131,6 +131,14 @@ def test_a_result_file_of_the_same_name_from_another_storage_is_refused(tmp_path
     assert not (out / JOURNAL).exists()  # refused before the study was touched
 
 
+def test_an_out_that_is_a_file_is_refused(tmp_path):
+    out = tmp_path / "t"
+    out.write_text("mine")
+    with pytest.raises(ValueError, match=r"out = .* is a file; name a folder"):
+        tune(1, out_dir=str(out), n_scenarios=1)
+    assert out.read_text() == "mine"
+
+
 @pytest.mark.parametrize("name", ["", "a/b", "../x", ".hidden", "x" * 101, "with space"])
 def test_a_study_name_that_cannot_name_a_file_is_refused(tmp_path, name):
     with pytest.raises(ValueError, match=r"study = .* must be 1 to 100 characters of letters, digits"):
@@ -177,6 +185,20 @@ def test_a_torn_last_line_is_set_aside_and_the_next_worker_and_a_reader_lose_not
     assert set(done) <= set(_complete(study)) and len(_complete(study)) == 5
     assert all(line and json.loads(line) for line in journal.read_bytes().split(b"\n")[:-1])
     assert len([p for p in os.listdir(out) if p.startswith(JOURNAL + ".torn-")]) == 2
+
+
+def test_two_workers_started_together_on_a_torn_journal_repair_it_once(tmp_path):
+    out = tmp_path / "t"
+    tune(2, out_dir=str(out), n_scenarios=1)
+    torn = _tear(out / JOURNAL)
+    procs = [_start("--trials", "2", "--scenarios", "1", "--out", str(out)) for _ in range(2)]
+    results = [p.communicate(timeout=600) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [err[-1500:] for _, err in results]
+    assert sum("torn line" in err for _, err in results) == 1
+    aside = [p for p in os.listdir(out) if p.startswith(JOURNAL + ".torn-")]
+    assert len(aside) == 1 and (out / aside[0]).read_bytes() == torn + b"\n"
+    study = _study(out)
+    assert len(_complete(study)) == len(study.trials) == 6
 
 
 def test_a_torn_line_with_an_entry_glued_on_keeps_the_entry(tmp_path):
@@ -353,6 +375,7 @@ def test_worker_gone_knows_the_living_the_dead_and_other_hosts():
     zombie.wait()
     assert not worker_gone({**me, "host": me["host"] + "-elsewhere", "pid": dead.pid})
     assert not worker_gone({**me, "boot_id": "another-boot", "pid": dead.pid})
+    assert not worker_gone({**me, "pid_ns": "pid:[1]", "pid": dead.pid})  # another container's
     assert not worker_gone(None) and not worker_gone({"host": me["host"]})
     parent = os.getppid()
     assert worker_gone({**me, "pid": parent, "start": -1})  # a live pid started at another time: reused

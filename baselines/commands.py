@@ -77,7 +77,7 @@ def register_tune_gains(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("tune-gains", help="search constant gains with Optuna on the training scenarios")
     p.add_argument("--suite", default="train", help="the scenarios searched on: train (the training draws) only")
     p.add_argument("--trials", type=int, default=50, help="more trials to run (a study of the same name resumes); 0 reads the study's best back "
-                   "into --out/tuned_gains.json without running any")
+                   "into --out/tuned_gains.json (tuned_gains_STUDY.json for another --study) without running any")
     p.add_argument("--storage", default=None, help="an Optuna storage URL, e.g. postgresql://user@host/db for workers on several "
                    "machines (default: the journal file tune.journal in --out, safe for several processes here)")
     p.add_argument("--study", default="contour-gym-fixed-gains",

@@ -91,7 +91,7 @@ def trials_for_budget(agent_timesteps: int, trial_seconds: float, decision_perio
 
 #: the study name whose result is tuned_gains.json; any other study's is tuned_gains_<study>.json
 DEFAULT_STUDY = "contour-gym-fixed-gains"
-STUDY_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+STUDY_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 #: the seeds of the objective: the training scenarios' draw and the stages' noise
 SCENARIO_SEED = 2024
 NOISE_SEED = 0
@@ -135,7 +135,7 @@ def _check_result_file(path: str, study_name: str, storage_label: str) -> None:
     try:
         with open(path) as fh:
             old = json.load(fh)
-        old_study, old_storage = old["study_name"], str(old["storage"])
+        old_study, old_storage = old["study_name"], redact(str(old["storage"]))  # an earlier version wrote it whole
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ValueError(f"{path} exists and is not a tune-gains result ({type(exc).__name__}: {exc}); move it "
                          f"aside or give another --out") from None
@@ -162,7 +162,7 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = DEFAULT_S
     if isinstance(n_scenarios, bool) or not isinstance(n_scenarios, int) or not 1 <= n_scenarios <= 1000:
         raise ValueError(f"scenarios = {n_scenarios!r} must be an integer in [1, 1000]")
     check_choice("plant", plant, TUNE_PLANTS)
-    if not isinstance(study_name, str) or not STUDY_NAME.match(study_name):
+    if not isinstance(study_name, str) or not STUDY_NAME.fullmatch(study_name):
         raise ValueError(f"study = {study_name!r} must be 1 to 100 characters of letters, digits, '.', '_' and '-', "
                          f"starting with a letter or digit (it names the result file {result_file('NAME')})")
     if storage is None and trials == 0 and not os.path.exists(os.path.join(out_dir, JOURNAL)):

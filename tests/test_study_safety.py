@@ -139,7 +139,17 @@ def test_an_out_that_is_a_file_is_refused(tmp_path):
     assert out.read_text() == "mine"
 
 
-@pytest.mark.parametrize("name", ["", "a/b", "../x", ".hidden", "x" * 101, "with space"])
+def test_an_earlier_versions_result_with_a_password_is_refused_without_printing_it(tmp_path):
+    out = tmp_path / "t"
+    out.mkdir()
+    (out / "tuned_gains.json").write_text(json.dumps({"study_name": DEFAULT_STUDY,
+                                                      "storage": "postgresql://u:secret@db.example.org/x"}))
+    with pytest.raises(ValueError) as refused:
+        tune(1, out_dir=str(out), n_scenarios=1)
+    assert "postgresql://u:***@db.example.org/x" in str(refused.value) and "secret" not in str(refused.value)
+
+
+@pytest.mark.parametrize("name", ["", "a/b", "../x", ".hidden", "x" * 101, "with space", "name\n"])
 def test_a_study_name_that_cannot_name_a_file_is_refused(tmp_path, name):
     with pytest.raises(ValueError, match=r"study = .* must be 1 to 100 characters of letters, digits"):
         tune(1, out_dir=str(tmp_path / "t"), n_scenarios=1, study_name=name)

@@ -2,7 +2,8 @@
 control engineer reads), the observation statistics saved with each new best model, the
 evaluation history carried over a resume, and the wall-clock limit."""
 import os
-from typing import Any, Dict
+import time
+from typing import Any, Callable, Dict, List, Tuple
 
 import numpy as np
 
@@ -12,31 +13,63 @@ from contour_gym.envs.suites import validation_cases
 N_EVAL = len(validation_cases())
 
 
-def restore_eval_history(callback: Any, run_dir: str, status: Dict[str, Any]) -> None:
+EVAL_FILE = os.path.join("eval", "evaluations.npz")
+
+
+def _history_of_status(status: Dict[str, Any]) -> Tuple[List[int], List[List[float]], List[List[int]]]:
+    saved = status.get("evaluations") or {}
+    return ([int(x) for x in saved.get("timesteps", [])], [list(map(float, r)) for r in saved.get("results", [])],
+            [list(map(int, r)) for r in saved.get("ep_lengths", [])])
+
+
+def restore_eval_history(callback: Any, run_dir: str, status: Dict[str, Any]) -> List[str]:
     """Give a new EvalCallback the run's earlier evaluations and best reward, so a resume neither
-    forgets them (evaluations.npz is rewritten whole) nor saves a worse model as the best."""
-    path = os.path.join(run_dir, "eval", "evaluations.npz")
+    forgets them (evaluations.npz is rewritten whole) nor saves a worse model as the best.
+
+    The history and the best reward come from eval/evaluations.npz (written at every evaluation,
+    so it is current after any interruption), and the best is at least status.json's. A damaged
+    evaluations.npz (a write cut short by an older version) is set aside beside itself and the
+    history is rebuilt from the copy status.json keeps. Returns the messages to print."""
+    notes = []
+    path = os.path.join(run_dir, EVAL_FILE)
+    history = _history_of_status(status)
     if os.path.isfile(path):
-        data = np.load(path)
-        callback.evaluations_timesteps = [int(x) for x in data["timesteps"]]
-        callback.evaluations_results = [list(r) for r in data["results"]]
-        callback.evaluations_length = [list(r) for r in data["ep_lengths"]]
+        try:
+            with np.load(path) as data:
+                loaded = ([int(x) for x in data["timesteps"]], [list(map(float, r)) for r in data["results"]],
+                          [list(map(int, r)) for r in data["ep_lengths"]])
+            if not len(loaded[0]) == len(loaded[1]) == len(loaded[2]):
+                raise ValueError("its arrays differ in length")
+            history = loaded
+        except Exception as exc:  # BadZipFile, a truncated member, a missing array, ...
+            aside = f"{path}.damaged-{int(time.time())}"
+            os.replace(path, aside)
+            notes.append(f"{path} cannot be read ({type(exc).__name__}: {exc}); set aside as "
+                         f"{os.path.basename(aside)}, the evaluation history rebuilt from status.json "
+                         f"({len(history[0])} evaluations)")
+    callback.evaluations_timesteps, callback.evaluations_results, callback.evaluations_length = (
+        list(history[0]), list(history[1]), list(history[2]))
+    best = max((float(np.mean(r)) for r in history[1] if len(r)), default=-np.inf)
     if status.get("best_mean_reward") is not None:
-        callback.best_mean_reward = float(status["best_mean_reward"])
+        best = max(best, float(status["best_mean_reward"]))
+    callback.best_mean_reward = best
+    return notes
 
 
-def save_best_statistics(out: str) -> Any:
-    """A callback for EvalCallback's new best: the observation statistics that go with best_model.zip."""
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class SaveStatistics(BaseCallback):
-        def _on_step(self) -> bool:
-            vecnorm = self.model.get_vec_normalize_env()
-            if vecnorm is not None:
-                vecnorm.save(os.path.join(out, "best_vecnormalize.pkl"))
-            return True
-
-    return SaveStatistics()
+def _replace_whole(write: Callable[[str], None], path: str) -> None:
+    """Write ``path`` by ``write`` (given a temporary path beside it), flushed to disk, then renamed
+    over it: an interruption leaves the old file or the new one, whole."""
+    stem, ext = os.path.splitext(path)
+    tmp = f"{stem}.{os.getpid()}.part{ext}"
+    try:
+        write(tmp)
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
 
 
 def evaluation_callback(eval_env: Any, n_envs: int, eval_freq: int, out: str) -> Any:
@@ -55,7 +88,19 @@ def evaluation_callback(eval_env: Any, n_envs: int, eval_freq: int, out: str) ->
         def _on_step(self) -> bool:
             evaluating = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
             self._episode_metrics = []
+            best_before = self.best_mean_reward
             go_on = super()._on_step()
+            if evaluating:
+                # SB3 wrote the history to a temporary file: it replaces the old one whole
+                with open(self.log_path + ".npz", "rb+") as fh:
+                    os.fsync(fh.fileno())
+                os.replace(self.log_path + ".npz", os.path.join(out, EVAL_FILE))
+            if evaluating and self.best_mean_reward > best_before:
+                # the best model and its observation statistics, each replaced whole
+                _replace_whole(self.model.save, os.path.join(out, "best_model.zip"))
+                vecnorm = self.model.get_vec_normalize_env()
+                if vecnorm is not None:
+                    _replace_whole(vecnorm.save, os.path.join(out, "best_vecnormalize.pkl"))
             if evaluating and self._episode_metrics:
                 ms = self._episode_metrics
                 means = {name: float(np.mean([m[key] for m in ms])) * scale for name, key, scale in (
@@ -75,8 +120,8 @@ def evaluation_callback(eval_env: Any, n_envs: int, eval_freq: int, out: str) ->
             return go_on
 
     callback = ContourEvalCallback(eval_env, n_eval_episodes=N_EVAL, eval_freq=max(eval_freq // n_envs, 1),
-                                   best_model_save_path=out, log_path=os.path.join(out, "eval"), deterministic=True,
-                                   callback_on_new_best=save_best_statistics(out))
+                                   best_model_save_path=None, log_path=os.path.join(out, "eval"), deterministic=True)
+    callback.log_path = os.path.join(out, "eval", f"evaluations.{os.getpid()}.part")  # np.savez adds .npz
     callback._episode_metrics = []
     callback.last_metrics = None
     return callback
@@ -96,3 +141,29 @@ def stop_after(minutes: float) -> Any:
             return time.monotonic() < self.deadline
 
     return StopAfter()
+
+
+def stop_on_request(requested: List[int]) -> Any:
+    """A callback that ends training at the next step once ``requested`` holds a signal (SIGINT or
+    SIGTERM caught by `train`), so the run stops between steps and saves as at a normal end."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class StopOnRequest(BaseCallback):
+        def _on_step(self) -> bool:
+            return not requested
+
+    return StopOnRequest()
+
+
+def status_callback(write_status: Callable[[], None], every: List[int]) -> Any:
+    """A callback that writes status.json (``write_status``) after every step that ran an
+    evaluation or a checkpoint (``every``: their periods in calls), placed after them."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class WriteStatus(BaseCallback):
+        def _on_step(self) -> bool:
+            if any(n > 0 and self.n_calls % n == 0 for n in every):
+                write_status()
+            return True
+
+    return WriteStatus()

@@ -36,12 +36,36 @@ def _train_in_child_with_kernel_threads(args: argparse.Namespace) -> Optional[in
     if numba.config.NUMBA_NUM_THREADS == n:
         return None
 
+    import signal
+
     env = dict(os.environ, NUMBA_NUM_THREADS=str(n))
-    child = subprocess.Popen([sys.executable, "-m", "contour_gym", *args.argv], env=env)
+    # the child has its own process group, so a Ctrl-C at the terminal reaches this process only,
+    # which passes it on once (the child stops after its step with a checkpoint; a second Ctrl-C
+    # stops it at once); it gets SIGTERM should this process die without passing anything on
+    child = subprocess.Popen([sys.executable, "-m", "contour_gym", *args.argv], env=env, process_group=0,
+                             preexec_fn=_terminate_with_parent)
+
+    def forward(signum: int, frame: Any) -> None:
+        child.send_signal(signum)
+
+    old = {sig: signal.signal(sig, forward) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return child.wait()
-    except KeyboardInterrupt:  # the child got it too (same process group): let it save and stop
-        return child.wait()
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _terminate_with_parent() -> None:
+    """In the child, before it runs: SIGTERM when the parent dies (Linux prctl PR_SET_PDEATHSIG)."""
+    import signal
+
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
@@ -54,13 +78,24 @@ def _cmd_train(args: argparse.Namespace) -> int:
         return code
     env_kwargs = getattr(args, "env_kwargs", None)
     env_kwargs = json.loads(env_kwargs) if env_kwargs else None
+    out = getattr(args, "out", None)
+    if out is None and not args.resume:
+        out = "runs/agent"
     summary = train(getattr(args, "algo", None), env_id=getattr(args, "env", None),
-                    timesteps=getattr(args, "timesteps", None), seed=args.seed, n_envs=getattr(args, "n_envs", None),
-                    env_kwargs=env_kwargs, out=args.out, config=args.config, resume=args.resume,
+                    timesteps=getattr(args, "timesteps", None), seed=getattr(args, "seed", None),
+                    n_envs=getattr(args, "n_envs", None), env_kwargs=env_kwargs, out=out, config=args.config,
+                    resume=args.resume,
                     checkpoint_freq=getattr(args, "checkpoint_freq", None), eval_freq=getattr(args, "eval_freq", None),
                     progress_bar=not args.no_progress, max_minutes=getattr(args, "max_minutes", None),
                     force=args.force, command_line=getattr(args, "command_line", None))
     print(json.dumps({k: summary[k] for k in ("algo", "env_id", "num_timesteps", "command")}, indent=1))
+    stopped_by = summary.get("stopped_by")
+    if stopped_by in ("SIGINT", "SIGTERM"):  # stopped cleanly, but short of its target: the shell's code
+        import signal
+
+        print(f"contour-gym train: stopped by {stopped_by} at {summary['num_timesteps']} steps, with a checkpoint; "
+              f"continue with --resume {args.resume or out}", file=sys.stderr)
+        return 128 + int(getattr(signal, stopped_by))
     return 0
 
 
@@ -84,12 +119,18 @@ def register(subparsers: Any) -> None:
     p.add_argument("--timesteps", type=int, default=unset,
                    help="environment steps in all (default: the configuration's, else 100,000; on --resume, the "
                         "run's own target)")
-    p.add_argument("--seed", type=int, default=0, help="the training seed (model, env draws)")
+    p.add_argument("--seed", type=int, default=unset, help="the training seed (model, env draws; default 0)")
     p.add_argument("--n-envs", type=int, default=unset,
                    help="stages of the native vector env (default: the configuration's, else 8)")
-    p.add_argument("--out", default="runs/agent", help="the run folder (refused if it holds a run; see --force)")
-    p.add_argument("--resume", default=None, help="a run folder to continue from its newest checkpoint")
-    p.add_argument("--force", action="store_true", help="replace a run that already stands in --out")
+    p.add_argument("--out", default=unset,
+                   help="the run folder, new (default runs/agent): refused if it stands, unless --force")
+    p.add_argument("--resume", default=None,
+                   help="a run folder to continue from its newest checkpoint, with its own configuration: "
+                        "--timesteps (a new target) and --max-minutes (this session's limit) may be given, an "
+                        "option that would change the run (--config, --algo, --env, --env-kwargs, --n-envs, --seed, "
+                        "--checkpoint-freq, --eval-freq, another --out) is refused")
+    p.add_argument("--force", action="store_true",
+                   help="replace the run in --out; only a folder contour-gym wrote (it holds .contour-gym.json)")
     p.add_argument("--checkpoint-freq", type=int, default=unset,
                    help="env steps between checkpoints (default: the configuration's, else 20,000)")
     p.add_argument("--eval-freq", type=int, default=unset,

@@ -163,7 +163,8 @@ def resolve_config(config: Optional[str], given: Dict[str, Any]) -> Tuple[Dict[s
     keys among OPTIONS. ``values``: algo, env_id, hyperparams, env_kwargs and the budget keys,
     each from ``given``, else the configuration file, else DEFAULTS. ``record``: what config.json
     keeps of a named configuration (name, path, sha256, overrides: the options that changed a
-    value of the file), or None without one (no file, or one of the hyperparameter-only form,
+    value of the file), or None without one; ``values`` also names the file the hyperparameters
+    came from (``hyperparams_file``) and the configuration file read (``config_path``, or None) (no file, or one of the hyperparameter-only form,
     which sets the hyperparameters only)."""
     unknown = sorted(set(given) - set(OPTIONS))
     if unknown:
@@ -179,6 +180,8 @@ def resolve_config(config: Optional[str], given: Dict[str, Any]) -> Tuple[Dict[s
         values.update({k: v for k, v in given.items() if k != "env_kwargs"})
         values["env_kwargs"] = given.get("env_kwargs")
         values["hyperparams"] = load_hyperparams(values["algo"], config)
+        values["hyperparams_file"] = config or os.path.join(HYPERPARAMS_DIR, f"{values['algo']}.toml")
+        values["config_path"] = config and path
         return values, None
 
     from_file = dict(DEFAULTS, algo=named.algo, **named.settings)
@@ -193,11 +196,15 @@ def resolve_config(config: Optional[str], given: Dict[str, Any]) -> Tuple[Dict[s
         if value != from_file[key]:
             overrides.append(key)
         values[key] = value
+    own_file = os.path.join(HYPERPARAMS_DIR, f"{values['algo']}.toml")
     if values["algo"] == named.algo:
         values["hyperparams"] = (dict(named.hyperparams) if named.hyperparams is not None
                                  else load_hyperparams(named.algo))
+        values["hyperparams_file"] = named.path if named.hyperparams is not None else own_file
     else:  # another algorithm than the file's: its own defaults, not the file's hyperparameters
         values["hyperparams"] = load_hyperparams(values["algo"])
+        values["hyperparams_file"] = own_file
+    values["config_path"] = named.path
     env_kwargs = dict(named.env_kwargs) if named.env_kwargs is not None else None
     if "env_kwargs" in given:
         if not isinstance(given["env_kwargs"], dict):

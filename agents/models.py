@@ -1,6 +1,6 @@
 """The stable-baselines3 side of training: the algorithms' classes, building a model, and the SB3
 view of the native vector env it trains on."""
-from typing import Any, Dict, Optional, Type
+from typing import Any, Dict, Mapping, Optional, Tuple, Type
 
 import numpy as np
 
@@ -15,9 +15,50 @@ def model_class(algo: str) -> Type:
     return {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
 
 
-def build_model(algo: str, env: Any, hp: Dict[str, Any], seed: int, tb_dir: Optional[str]) -> Any:
+#: the SB3 constructor's arguments that `train` sets itself, never a hyperparameter file
+SET_BY_TRAIN = ("policy", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model")
+
+
+def hyperparam_names(algo: str) -> Tuple[str, ...]:
+    """The hyperparameters ``algo`` takes from a file: its SB3 constructor's arguments but those
+    `train` sets (TD3 takes ``action_noise_std`` for its Gaussian action noise instead of ``action_noise``)."""
+    import inspect
+
+    names = [n for n in inspect.signature(model_class(algo).__init__).parameters
+             if n not in SET_BY_TRAIN and n != "self"]
+    if algo == "td3":
+        names = [n for n in names if n != "action_noise"] + ["action_noise_std"]
+    return tuple(names)
+
+
+def build_model(algo: str, env: Any, hp: Dict[str, Any], seed: int, tb_dir: Optional[str],
+                source: Optional[str] = None) -> Any:
     """A new SB3 model of ``algo`` on ``env`` with hyperparameters ``hp`` (TD3's
-    ``action_noise_std`` becomes Gaussian action noise of that standard deviation)."""
+    ``action_noise_std`` becomes Gaussian action noise of that standard deviation). Building
+    writes nothing (SB3 makes ``tb_dir`` when learning starts), so `train` builds the model before
+    it touches the disk. A hyperparameter the algorithm does not take, or a value it refuses, is a
+    ValueError naming ``source`` (the file the hyperparameters came from), the key and, for an
+    unknown key, what the algorithm takes."""
+    where = f"hyperparameters of {source}" if source else "hyperparameters"
+    allowed = hyperparam_names(algo)
+    unknown = [k for k in hp if k not in allowed]
+    if unknown:
+        raise ValueError(f"{where}: {unknown[0]!r} is not a hyperparameter of {algo} (it takes "
+                         f"{', '.join(allowed)})")
+    try:
+        return _build(algo, env, hp, seed, tb_dir)
+    except Exception as exc:  # a value the algorithm refuses: find the key by building without it
+        reason = f"{type(exc).__name__}: {exc}"
+        for key in hp:
+            try:
+                _build(algo, env, {k: v for k, v in hp.items() if k != key}, seed, None)
+            except Exception:
+                continue
+            raise ValueError(f"{where}: {key} = {hp[key]!r} is refused by {algo} ({reason})") from None
+        raise ValueError(f"{where}: {algo} cannot be built from them ({reason})") from None
+
+
+def _build(algo: str, env: Any, hp: Dict[str, Any], seed: int, tb_dir: Optional[str]) -> Any:
     hp = dict(hp)
     if algo == "td3":
         from stable_baselines3.common.noise import NormalActionNoise
@@ -51,6 +92,30 @@ def check_env_id(env_id: str) -> None:
 
     import contour_gym  # noqa: F401  (registers the ids)
 
-    known = sorted(k for k in gym.registry if k.startswith("contour_gym/"))
-    if env_id not in gym.registry:
-        raise ValueError(f"env = {env_id!r} is not a registered environment; the project's are {', '.join(known)}")
+    from contour_gym.envs import ENV_IDS
+
+    # only the project's envs: SB3VecEnv wraps a native ContouringVectorEnv, and the evaluation
+    # runs the validation suite of contours, which another env (CartPole-v1, ...) has no use for
+    if env_id not in ENV_IDS:
+        what = "not one of the project's environments" if env_id in gym.registry else "not a registered environment"
+        raise ValueError(f"env = {env_id!r} is {what}; the project's are {', '.join(sorted(ENV_IDS))}")
+
+
+#: env kwargs that choose the training scenario beside envs.options.SCENARIO_KWARGS: the G-code
+#: program and its pass, how it is blended and fed (Toolpath-v0), and the share of program passes
+#: among the randomized draws (Randomized-v2)
+SCENARIO_EXTRA = ("gcode", "pass_index", "blend_tolerance", "feedrate_override", "toolpath_share")
+
+
+def validation_env_kwargs(env_kwargs: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
+    """The validation env's kwargs from the training env's: everything that defines the task
+    (controller, gains, action, reward, decision period, observation) is kept, everything that
+    chooses the scenario is dropped (the validation suite brings its own contours and feeds), and
+    the plant is the calibrated bench preset. The one place this rule lives in agents/ (the rule
+    may move to contour_gym.envs.options)."""
+    from contour_gym.envs.options import SCENARIO_KWARGS
+
+    dropped = set(SCENARIO_KWARGS) | set(SCENARIO_EXTRA)
+    kwargs = {k: v for k, v in (env_kwargs or {}).items() if k not in dropped}
+    kwargs["plant"] = "bench"
+    return kwargs

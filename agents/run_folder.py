@@ -2,10 +2,16 @@
 and what config.json records of the machine (package versions, git commit, kernel threads).
 
 A run folder holds:
+    .contour-gym.json     the marker of a folder contour-gym wrote (contour_gym.output_folder): only
+                          a folder holding it is replaced by --force; runs of earlier versions lack
+                          it and still resume (a resume adds it)
     config.json           the whole configuration, hyperparameters, package versions, the command
                           line as typed, the date, the host, the git commit and the numba
                           threads of the simulation kernel (written once)
-    status.json           the steps done, where a resume started, the best evaluation reward
+    status.json           the steps done, where a resume started, the best evaluation reward, the
+                          evaluation history and the training minutes, rewritten whole at every
+                          evaluation and checkpoint and at the end (``finished``, or ``interrupted``
+                          naming the signal)
     checkpoints/          model (and replay buffer, VecNormalize statistics) every checkpoint_freq steps
     best_model.zip        the best model on the validation suite (EvalCallback; the test suite stays unseen)
     best_vecnormalize.pkl its observation statistics
@@ -48,6 +54,31 @@ def run_artefacts(run_dir: str) -> List[str]:
     """The files and folders of a training run that already stand in run_dir."""
     names = RUN_FILES + RUN_DIRS
     return [n for n in names if os.path.exists(os.path.join(run_dir, n))]
+
+
+def checkpoint_paths(run_dir: str, steps: int) -> Dict[str, str]:
+    """The files of the checkpoint at ``steps`` (SB3 CheckpointCallback's names)."""
+    stem = os.path.join(run_dir, "checkpoints", "rl_model_")
+    return {"model": f"{stem}{steps}_steps.zip", "vecnormalize": f"{stem}vecnormalize_{steps}_steps.pkl",
+            "replay_buffer": f"{stem}replay_buffer_{steps}_steps.pkl"}
+
+
+def save_checkpoint(model: Any, run_dir: str) -> int:
+    """A checkpoint of ``model`` now (as CheckpointCallback writes them: the model, then the
+    replay buffer, then the observation statistics, so a checkpoint with its statistics is
+    whole), unless one of these steps stands; returns its steps."""
+    steps = int(model.num_timesteps)
+    paths = checkpoint_paths(run_dir, steps)
+    if os.path.isfile(paths["model"]) and os.path.isfile(paths["vecnormalize"]):
+        return steps
+    os.makedirs(os.path.dirname(paths["model"]), exist_ok=True)
+    model.save(paths["model"])
+    if hasattr(model, "save_replay_buffer") and getattr(model, "replay_buffer", None) is not None:
+        model.save_replay_buffer(paths["replay_buffer"])
+    vecnorm = model.get_vec_normalize_env()
+    if vecnorm is not None:
+        vecnorm.save(paths["vecnormalize"])
+    return steps
 
 
 def load_checkpoint(algo: str, run_dir: str, env: Any, tb_dir: str) -> Tuple[Any, Any, int]:

@@ -14,20 +14,29 @@ agents/models.py (the SB3 algorithms and the env they train on), agents/run_fold
 files, checkpoints and record), agents/callbacks.py (evaluation, best-model statistics, time
 limit). Their public names used by baselines, benchmarks and tests are re-exported here.
 """
+import contextlib
 import datetime
 import json
 import os
 import shlex
 import shutil
 import socket
+import sys
 import time
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from agents.callbacks import N_EVAL, evaluation_callback, restore_eval_history, stop_after
+from agents.callbacks import (
+    N_EVAL,
+    evaluation_callback,
+    restore_eval_history,
+    status_callback,
+    stop_after,
+    stop_on_request,
+)
 from agents.configs import CONFIGS_DIR, HYPERPARAMS_DIR, OPTIONS, load_hyperparams, resolve_config
-from agents.models import ALGOS, build_model, check_env_id, make_vec_env, model_class
+from agents.models import ALGOS, build_model, check_env_id, make_vec_env, model_class, validation_env_kwargs
 from agents.run_folder import (
     RUN_DIRS,
     RUN_FILES,
@@ -36,10 +45,17 @@ from agents.run_folder import (
     kernel_threads,
     load_checkpoint,
     run_artefacts,
+    save_checkpoint,
     versions,
 )
-from contour_gym.envs.options import SCENARIO_KWARGS
-from contour_gym.output_folder import write_file_whole
+from contour_gym.output_folder import (
+    check_out_dir,
+    claimed_out_dir,
+    marker_of,
+    out_dir_lock,
+    write_file_whole,
+    write_marker,
+)
 
 __all__ = ["train", "load_agent", "make_vec_env", "load_hyperparams", "versions", "run_artefacts", "build_model",
            "ALGOS", "CONFIGS_DIR", "HYPERPARAMS_DIR", "N_EVAL", "RUN_FILES", "RUN_DIRS"]
@@ -66,93 +82,194 @@ def _default_command(config_record: Optional[Dict[str, Any]], summary: Dict[str,
     return shlex.join(words + ["--out", out])
 
 
+#: what a resume keeps from config.json: the option of each, refused when it would change the run
+#: (checkpoint_freq and eval_freq too: config.json records them once, and the resumed callbacks run them)
+RESUME_FIXED = {"algo": "--algo", "env_id": "--env", "n_envs": "--n-envs", "env_kwargs": "--env-kwargs",
+                "seed": "--seed", "checkpoint_freq": "--checkpoint-freq", "eval_freq": "--eval-freq"}
+
+
+def _set_aside(path: str, exc: Exception) -> str:
+    """Rename a damaged file beside itself; the message saying so."""
+    aside = f"{path}.damaged-{int(time.time())}"
+    os.replace(path, aside)
+    return f"{path} cannot be read ({type(exc).__name__}: {exc}); set aside as {os.path.basename(aside)}"
+
+
+def _check_resume(resume: str, given: Dict[str, Any], out: Optional[str], config: Optional[str],
+                  force: bool) -> Dict[str, Any]:
+    """The saved configuration of the run to resume, after refusing what would change it."""
+    if force:
+        raise ValueError(f"--resume {resume} continues a run and --force replaces one: give one of them")
+    if config is not None:
+        raise ValueError(f"--resume {resume}: --config cannot be given; a resume runs the run's own configuration "
+                         "(its config.json)")
+    if out is not None and os.path.realpath(out) != os.path.realpath(resume):
+        raise ValueError(f"--resume {resume}: --out {out} is another folder; a resume writes into the run it continues")
+    cfg_path = os.path.join(resume, "config.json")
+    if not os.path.isfile(cfg_path):
+        raise ValueError(f"resume = {resume!r} holds no config.json: not a `contour-gym train` run folder")
+    try:
+        with open(cfg_path) as fh:
+            saved = json.load(fh)
+        [saved[k] for k in ("algo", "env_id", "seed", "n_envs", "hyperparams", "timesteps", "checkpoint_freq",
+                            "eval_freq")]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"resume = {resume!r}: {cfg_path} is not a run's configuration ({type(exc).__name__}: "
+                         f"{exc})") from None
+    changed = []
+    for key, option in RESUME_FIXED.items():
+        value = given.get(key)
+        if value is None:
+            continue
+        ours = json.loads(json.dumps(value)) if key == "env_kwargs" else value
+        if key == "env_kwargs" and not ours and not saved.get(key):
+            continue
+        if ours != saved.get(key):
+            changed.append(f"{option} {json.dumps(value) if key == 'env_kwargs' else value} "
+                           f"(the run's: {json.dumps(saved.get(key))})")
+    if changed:
+        raise ValueError(f"--resume {resume}: {'; '.join(changed)} would change the run, whose configuration "
+                         "config.json keeps; a resume takes --timesteps (a new step target) and --max-minutes "
+                         "(this session's time limit) only; start another run for another configuration")
+    if not checkpoints(resume):
+        raise ValueError(f"resume = {resume!r}: the run has no checkpoint yet, so there is nothing to resume; "
+                         "start it anew with --force")
+    if not os.access(resume, os.W_OK | os.X_OK):
+        raise ValueError(f"--resume {resume}: the run folder cannot be written")
+    return saved
+
+
+def _check_new_out(out: str, force: bool, inputs: Sequence[Optional[str]]) -> str:
+    """The new run's folder, checked as the output-folder contract says (contour_gym.output_folder)."""
+    standing = run_artefacts(out) if os.path.isdir(out) else []
+    if standing and not force:
+        raise ValueError(f"out = {out!r} already holds a run ({', '.join(standing)}): continue it with "
+                         f"--resume {out}, or replace it with --force")
+    try:
+        return check_out_dir(out, force, "--out", inputs)
+    except ValueError as exc:
+        if force and "config.json" in standing and marker_of(out) is None:
+            raise ValueError(f"{exc} (a run of an earlier version: --resume {out} continues it)") from None
+        raise
+
+
+def _probe_lock(out: str, command: str, option: str) -> None:
+    """Refuse at once, naming it, when another process writes the folder (before anything is built)."""
+    if os.path.isdir(out):
+        with out_dir_lock(out, command, option):
+            pass
+
+
+@contextlib.contextmanager
+def _stop_on_signals(requested: List[int]) -> Iterator[None]:
+    """SIGINT and SIGTERM ask the run to stop at the next step (with a checkpoint and status.json,
+    as at a normal end); a second one stops at once."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def ask(signum: int, frame: Any) -> None:
+        if requested:
+            raise KeyboardInterrupt
+        requested.append(signum)
+        print(f"contour-gym train: {signal.Signals(signum).name}: stopping after this step, with a checkpoint and "
+              "status.json (again to stop at once)", file=sys.stderr, flush=True)
+
+    old = {sig: signal.signal(sig, ask) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
 def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: Optional[int] = None,
-          seed: int = 0, n_envs: Optional[int] = None, out: str = "runs/ppo", config: Optional[str] = None,
-          resume: Optional[str] = None, checkpoint_freq: Optional[int] = None, eval_freq: Optional[int] = None,
-          progress_bar: bool = True, env_kwargs: Optional[Dict] = None, max_minutes: Optional[float] = None,
-          force: bool = False, command_line: Optional[str] = None) -> Dict[str, Any]:
+          seed: Optional[int] = None, n_envs: Optional[int] = None, out: Optional[str] = None,
+          config: Optional[str] = None, resume: Optional[str] = None, checkpoint_freq: Optional[int] = None,
+          eval_freq: Optional[int] = None, progress_bar: bool = True, env_kwargs: Optional[Dict] = None,
+          max_minutes: Optional[float] = None, force: bool = False,
+          command_line: Optional[str] = None) -> Dict[str, Any]:
     """Train (or resume) one agent; returns the run's configuration and status (config.json,
     status.json). ``timesteps`` defaults to 100,000 for a new run and to the saved target on a
-    resume; ``force`` replaces a run that stands in ``out``.
+    resume; ``seed`` to 0; ``out`` to runs/ppo; ``force`` replaces a run that contour-gym wrote in
+    ``out`` (one holding its marker file).
 
     ``config``: a named training configuration (a name in agents/configs/, or a path to a TOML
     file of that form), whose values the arguments given here (not None) override, or a
     hyperparameter-only TOML file (agents/hyperparams/ALGO.toml's form); agents/configs.py
     describes both. Without a file, or for what it leaves out: algo ppo on
     contour_gym/Randomized-v1, 8 envs, checkpoints and evaluations every 20,000 steps, no time
-    limit (agents.configs.DEFAULTS). A resume takes all of these from the run's config.json."""
+    limit (agents.configs.DEFAULTS). A resume takes all of these from the run's config.json and
+    refuses an argument that would change them (``algo``, ``env_id``, ``n_envs``, ``env_kwargs``,
+    ``seed``, ``checkpoint_freq``, ``eval_freq`` other than the saved, ``config``, another ``out``);
+    it takes ``timesteps`` (a new target) and ``max_minutes`` (this session's limit).
+
+    Everything that can fail (the arguments, the folder's checks, the env, the validation env, the
+    model or the checkpoint) is done before the disk is touched; then the folder is locked against
+    other writers for the whole run. SIGINT and SIGTERM stop the run after the current step with
+    a checkpoint and status.json (``stopped_by`` names the signal)."""
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     status: Dict[str, Any] = {}
+    notes: List[str] = []
+    config_record = None
     if resume:
-        cfg_path = os.path.join(resume, "config.json")
-        if not os.path.isfile(cfg_path):
-            raise ValueError(f"resume = {resume!r} holds no config.json: not a `contour-gym train` run folder")
-        with open(cfg_path) as fh:
-            saved = json.load(fh)
-        if not checkpoints(resume):
-            raise ValueError(f"resume = {resume!r}: the run has no checkpoint yet, so there is nothing to resume; "
-                             "start it anew with --force")
+        saved = _check_resume(resume, {"algo": algo, "env_id": env_id, "n_envs": n_envs, "env_kwargs": env_kwargs,
+                                       "seed": seed, "checkpoint_freq": checkpoint_freq, "eval_freq": eval_freq},
+                              out, config, force)
+        out = os.path.abspath(resume)
+        _probe_lock(out, "train --resume", "--resume")
         algo, env_id, seed, n_envs = saved["algo"], saved["env_id"], saved["seed"], saved["n_envs"]
-        hp, env_kwargs, out = saved["hyperparams"], saved.get("env_kwargs"), resume
+        hp, env_kwargs = saved["hyperparams"], saved.get("env_kwargs")
+        hp_source = os.path.join(out, "config.json")
         timesteps = saved["timesteps"] if timesteps is None else timesteps
         checkpoint_freq, eval_freq = saved["checkpoint_freq"], saved["eval_freq"]
-        status_path = os.path.join(resume, "status.json")
+        status_path = os.path.join(out, "status.json")
         if os.path.isfile(status_path):
-            with open(status_path) as fh:
-                status = json.load(fh)
-        if status.get("num_timesteps", 0) >= timesteps:  # the run has reached its target: nothing to do
+            try:
+                with open(status_path) as fh:
+                    status = json.load(fh)
+                if not isinstance(status, dict):
+                    raise ValueError("not a JSON object")
+            except ValueError as exc:
+                status = {}
+                notes.append(_set_aside(status_path, exc))
+        if status.get("finished") and status.get("num_timesteps", 0) >= timesteps:  # the target reached
             return dict(saved, timesteps=timesteps, **{k: v for k, v in status.items() if k != "timesteps"})
     else:
         values, config_record = resolve_config(config, {
             "algo": algo, "env_id": env_id, "env_kwargs": env_kwargs, "n_envs": n_envs, "timesteps": timesteps,
             "max_minutes": max_minutes, "checkpoint_freq": checkpoint_freq, "eval_freq": eval_freq})
         algo, env_id, env_kwargs, hp = values["algo"], values["env_id"], values["env_kwargs"], values["hyperparams"]
+        hp_source = values["hyperparams_file"]
         n_envs, max_minutes = values["n_envs"], values["max_minutes"]
         checkpoint_freq, eval_freq = values["checkpoint_freq"], values["eval_freq"]
         timesteps = 100_000 if values["timesteps"] is None else values["timesteps"]
-        standing = run_artefacts(out)
-        if standing and not force:
-            raise ValueError(f"out = {out!r} already holds a run ({', '.join(standing)}): continue it with "
-                             f"--resume {out}, or replace it with --force")
+        seed = 0 if seed is None else seed
+        out = "runs/ppo" if out is None else out
+        gcode = (env_kwargs or {}).get("gcode")
+        inputs = [values["config_path"], gcode if isinstance(gcode, str) and os.path.exists(gcode) else None]
+        out = _check_new_out(out, force, inputs)
+        _probe_lock(out, "train", "--out")
     for name, value in (("timesteps", timesteps), ("n_envs", n_envs), ("checkpoint_freq", checkpoint_freq),
-                        ("eval_freq", eval_freq)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name} = {value!r} must be an integer >= 1")
+                        ("eval_freq", eval_freq), ("seed", seed)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < (0 if name == "seed" else 1):
+            raise ValueError(f"{name} = {value!r} must be an integer >= {0 if name == 'seed' else 1}")
     if max_minutes is not None and not (isinstance(max_minutes, (int, float)) and 0 < max_minutes < 1e6):
         raise ValueError(f"max_minutes = {max_minutes!r} must be a number in (0, 1e6)")
     check_env_id(env_id)
-    # build the envs before writing anything: a bad env kwarg fails here, with the folder untouched
+    # build everything that can fail before writing anything: the envs (a bad env kwarg), the
+    # model (a bad hyperparameter) or the checkpoint; the folder is untouched until all stand
     env = make_vec_env(env_id, n_envs, seed, env_kwargs)
     # the evaluation runs the training's controller, gains, reward and decision period (everything
-    # but the scenario), so its best model is the best by the objective trained on
-    eval_kwargs = {k: v for k, v in (env_kwargs or {}).items() if k not in SCENARIO_KWARGS}
-    eval_kwargs["plant"] = "bench"
-    # the validation suite chooses the best model; the test suite (heldout) stays unseen until evaluate
-    eval_env = make_vec_env("contour_gym/Contouring-v1", N_EVAL, 10_000 + seed, eval_kwargs, suite="validation")
-
-    summary = {"algo": algo, "env_id": env_id, "timesteps": timesteps, "seed": seed, "n_envs": n_envs,
-               "hyperparams": hp, "env_kwargs": env_kwargs, "checkpoint_freq": checkpoint_freq,
-               "eval_freq": eval_freq, "max_minutes": max_minutes}
-    if not resume and config_record is not None:
-        summary["config_file"] = config_record
-    if resume:
-        summary = dict(saved, timesteps=timesteps)
-    else:
-        if force:
-            for name in run_artefacts(out):
-                path = os.path.join(out, name)
-                shutil.rmtree(path) if os.path.isdir(path) else os.remove(path)
-        summary.update({
-            "versions": versions(),
-            "command": command_line or _default_command(config_record, summary, out),
-            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "host": socket.gethostname(), "git_commit": git_commit(),
-            "kernel_threads": kernel_threads()})
-        os.makedirs(os.path.join(out, "checkpoints"), exist_ok=True)
-        write_file_whole(os.path.join(out, "config.json"), json.dumps(summary, indent=1))
-
+    # but the scenario), so its best model is the best by the objective trained on; the validation
+    # suite chooses the best model, the test suite (heldout) stays unseen until evaluate
+    eval_env = make_vec_env("contour_gym/Contouring-v1", N_EVAL, 10_000 + seed, validation_env_kwargs(env_kwargs),
+                            suite="validation")
     # episode returns and lengths for TensorBoard (rollout/ep_rew_mean) and the evaluation
     env = VecMonitor(env)
     eval_env = VecMonitor(eval_env)
@@ -162,33 +279,82 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
         model, env, done_steps = load_checkpoint(algo, out, env, tb_dir)
     else:
         env = VecNormalize(env, norm_obs=True, norm_reward=True, gamma=hp.get("gamma", 0.99))
-        model = build_model(algo, env, hp, seed, tb_dir)
+        model = build_model(algo, env, hp, seed, tb_dir, source=hp_source)
     eval_env = VecNormalize(eval_env, training=False, norm_obs=True, norm_reward=False)
-    extra = [stop_after(max_minutes)] if max_minutes else []
-    evaluation = evaluation_callback(eval_env, n_envs, eval_freq, out)
-    if resume:
-        restore_eval_history(evaluation, out, status)
-    callbacks = CallbackList(extra + [
-        CheckpointCallback(save_freq=max(checkpoint_freq // n_envs, 1), save_path=os.path.join(out, "checkpoints"),
-                           save_replay_buffer=algo != "ppo", save_vecnormalize=True),
-        evaluation,
-    ])
-    remaining = max(timesteps - model.num_timesteps, 0)
-    started = time.perf_counter()
-    model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=progress_bar,
-                reset_num_timesteps=not resume, tb_log_name=algo)
-    model.save(os.path.join(out, "model"))
-    env.save(os.path.join(out, "vecnormalize.pkl"))
-    best = evaluation.best_mean_reward
-    status = {"num_timesteps": int(model.num_timesteps), "timesteps_target": int(timesteps),
-              "resumed_from_steps": int(done_steps), "last_evaluation": evaluation.last_metrics,
-              "best_mean_reward": None if not np.isfinite(best) else float(best),
-              # wall time of learn() over this run and the runs it resumed (the training budget)
-              "train_minutes": float((status or {}).get("train_minutes", 0.0)) + (time.perf_counter() - started) / 60.0,
-              "finished": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
-    write_file_whole(os.path.join(out, "status.json"), json.dumps(status, indent=1))
+
+    summary = {"algo": algo, "env_id": env_id, "timesteps": timesteps, "seed": seed, "n_envs": n_envs,
+               "hyperparams": hp, "env_kwargs": env_kwargs, "checkpoint_freq": checkpoint_freq,
+               "eval_freq": eval_freq, "max_minutes": max_minutes}
+    if config_record is not None:
+        summary["config_file"] = config_record
+    requested: List[int] = []
+    claim = (out_dir_lock(out, "train --resume", "--resume") if resume
+             else claimed_out_dir(out, force, "train", "--out", inputs))
+    with claim, _stop_on_signals(requested):
+        if resume:
+            summary = dict(saved, timesteps=timesteps)
+            if marker_of(out) is None:  # a run of an earlier version: now marked as contour-gym's
+                write_marker(out, "train")
+        else:
+            if os.path.exists(out):  # --force over a folder contour-gym wrote (checked under the lock)
+                shutil.rmtree(out)
+            summary.update({
+                "versions": versions(),
+                "command": command_line or _default_command(config_record, summary, out),
+                "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                "host": socket.gethostname(), "git_commit": git_commit(),
+                "kernel_threads": kernel_threads()})
+            os.makedirs(os.path.join(out, "checkpoints"))
+            write_marker(out, "train")
+            write_file_whole(os.path.join(out, "config.json"), json.dumps(summary, indent=1))
+
+        extra = [stop_after(max_minutes)] if max_minutes else []
+        evaluation = evaluation_callback(eval_env, n_envs, eval_freq, out)
+        if resume:
+            notes += restore_eval_history(evaluation, out, status)
+            evaluation.last_metrics = status.get("last_evaluation")
+        for note in notes:
+            print(f"contour-gym train: {note}", file=sys.stderr)
+        prior_minutes = float(status.get("train_minutes") or 0.0)
+        started = time.perf_counter()
+
+        def write_status(**end: Any) -> Dict[str, Any]:
+            best = evaluation.best_mean_reward
+            now = {"num_timesteps": int(model.num_timesteps), "timesteps_target": int(timesteps),
+                   "resumed_from_steps": int(done_steps), "last_evaluation": evaluation.last_metrics,
+                   "best_mean_reward": None if not np.isfinite(best) else float(best),
+                   # wall time of learn() over this run and the runs it resumed (the training budget)
+                   "train_minutes": prior_minutes + (time.perf_counter() - started) / 60.0,
+                   "finished": None, "stopped_by": None,
+                   "evaluations": {"timesteps": [int(t) for t in evaluation.evaluations_timesteps],
+                                   "results": [[float(x) for x in r] for r in evaluation.evaluations_results],
+                                   "ep_lengths": [[int(x) for x in r] for r in evaluation.evaluations_length]}}
+            now.update(end)
+            write_file_whole(os.path.join(out, "status.json"), json.dumps(now, indent=1))
+            return now
+
+        save_every = max(checkpoint_freq // n_envs, 1)
+        callbacks = CallbackList([stop_on_request(requested)] + extra + [
+            CheckpointCallback(save_freq=save_every, save_path=os.path.join(out, "checkpoints"),
+                               save_replay_buffer=algo != "ppo", save_vecnormalize=True),
+            evaluation,
+            status_callback(write_status, [save_every, evaluation.eval_freq]),
+        ])
+        remaining = max(timesteps - model.num_timesteps, 0)
+        model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=progress_bar,
+                    reset_num_timesteps=not resume, tb_log_name=algo)
+        save_checkpoint(model, out)  # where a resume goes on from, whatever stopped the run
+        model.save(os.path.join(out, "model"))
+        env.save(os.path.join(out, "vecnormalize.pkl"))
+        import signal
+
+        stopped_by = (signal.Signals(requested[0]).name if requested
+                      else "target" if model.num_timesteps >= timesteps else "max_minutes")
+        status = write_status(finished=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                              stopped_by=stopped_by)
     env.close()
     eval_env.close()
+    del status["evaluations"]  # in status.json and eval/evaluations.npz; the summary stays short
     return dict(summary, **status)
 
 

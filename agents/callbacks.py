@@ -89,12 +89,18 @@ def evaluation_callback(eval_env: Any, n_envs: int, eval_freq: int, out: str) ->
             evaluating = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
             self._episode_metrics = []
             best_before = self.best_mean_reward
-            go_on = super()._on_step()
-            if evaluating:
-                # SB3 wrote the history to a temporary file: it replaces the old one whole
-                with open(self.log_path + ".npz", "rb+") as fh:
-                    os.fsync(fh.fileno())
-                os.replace(self.log_path + ".npz", os.path.join(out, EVAL_FILE))
+            partial = self.log_path + ".npz"
+            try:
+                go_on = super()._on_step()
+                if evaluating:
+                    # SB3 wrote the history to a temporary file: it replaces the old one whole
+                    with open(partial, "rb+") as fh:
+                        os.fsync(fh.fileno())
+                    os.replace(partial, os.path.join(out, EVAL_FILE))
+            except BaseException:  # a full disk, an interrupt: the old history stands, no partial file
+                if os.path.exists(partial):
+                    os.remove(partial)
+                raise
             if evaluating and self.best_mean_reward > best_before:
                 # the best model and its observation statistics, each replaced whole
                 _replace_whole(self.model.save, os.path.join(out, "best_model.zip"))

@@ -142,7 +142,8 @@ def _check_resume(resume: str, given: Dict[str, Any], out: Optional[str], config
 def _check_new_out(out: str, force: bool, inputs: Sequence[Optional[str]]) -> str:
     """The new run's folder, checked as the output-folder contract says (contour_gym.output_folder)."""
     standing = run_artefacts(out) if os.path.isdir(out) else []
-    if standing and not force:
+    a_run = marker_of(out) is not None or {"config.json", "checkpoints"} <= set(standing)
+    if a_run and not force:
         raise ValueError(f"out = {out!r} already holds a run ({', '.join(standing)}): continue it with "
                          f"--resume {out}, or replace it with --force")
     try:

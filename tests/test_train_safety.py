@@ -296,3 +296,28 @@ def test_training_on_a_program_or_program_share_trains_and_evaluates(tmp_path, t
     summary = train("ppo", out=out, **dict(tiny, env_id=env_id, env_kwargs=env_kwargs))
     assert summary["env_kwargs"] == env_kwargs and summary["best_mean_reward"] is not None
     assert len(summary["last_evaluation"]) and summary["stopped_by"] == "target"
+
+
+def test_a_full_disk_leaves_a_run_that_resumes(tmp_path, tiny):
+    """Finding 3 (a full disk): the run stops with an OSError; status.json and the evaluation
+    history stand whole, no temporary file is left, and with room again the run resumes."""
+    from agents.train import train
+
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(disk)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (not root)")
+    try:
+        out = str(disk / "run")
+        with pytest.raises(OSError):
+            train("ppo", out=out, **dict(tiny, timesteps=100_000))
+        status = json.load(open(os.path.join(out, "status.json")))
+        assert status["num_timesteps"] > 0 and status["finished"] is None
+        assert not glob.glob(os.path.join(out, "**", "*.part*"), recursive=True)
+        with np.load(os.path.join(out, "eval", "evaluations.npz")) as data:
+            assert len(data["timesteps"]) == len(status["evaluations"]["timesteps"])
+        subprocess.run(["mount", "-o", "remount,size=64m", str(disk)], check=True)
+        resumed = train(resume=out, timesteps=status["num_timesteps"] + 64, progress_bar=False)
+        assert resumed["stopped_by"] == "target" and resumed["best_mean_reward"] >= status["best_mean_reward"]
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], capture_output=True)

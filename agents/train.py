@@ -362,36 +362,50 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
     return dict(summary, **status)
 
 
-def load_agent(run_dir: str, which: str = "best") -> Tuple[Any, Any, Dict[str, Any]]:
-    """(model, VecNormalize statistics or None, config) of a run folder; ``which`` best or final."""
-    from stable_baselines3.common.vec_env import VecNormalize
+def load_agent(run_dir: str, which: str = "best", allow_pickle: bool = False) -> Tuple[Any, Any, Dict[str, Any]]:
+    """(model, observation normaliser, config) of a run folder; ``which`` best or final (the
+    final model when the best was never saved).
 
+    By default from the safe files (agents/safe_agent.py: the policy's weights through
+    torch.load(weights_only=True), its classes from an allow-list, the statistics through
+    np.load(allow_pickle=False)), so loading someone else's folder runs none of its code; the
+    model is then the rebuilt SB3 policy (its ``predict`` is the model's). ``allow_pickle``: SB3's
+    model.zip and VecNormalize's .pkl instead, pickles that run any code planted in them: only
+    for your own runs."""
+    from agents import safe_agent
+
+    if which not in ("best", "final"):
+        raise ValueError(f"which = {which!r} must be best or final")
     cfg_path = os.path.join(run_dir, "config.json")
     if not os.path.isfile(cfg_path):
         raise ValueError(f"agent folder {run_dir!r} has no config.json (not a `contour-gym train` run)")
-    with open(cfg_path) as fh:
-        config = json.load(fh)
-    model_path = os.path.join(run_dir, "best_model.zip" if which == "best" else "model.zip")
-    if not os.path.isfile(model_path):
-        model_path = os.path.join(run_dir, "model.zip")
-    if not os.path.isfile(model_path):
-        raise ValueError(f"agent folder {run_dir!r} holds no model.zip")
-    model = model_class(config["algo"]).load(model_path, device="cpu")
-    stats = os.path.join(run_dir, "best_vecnormalize.pkl" if model_path.endswith("best_model.zip")
-                         else "vecnormalize.pkl")
-    # every run trains behind VecNormalize: without its statistics the policy would see raw observations
-    if not os.path.isfile(stats):
-        raise ValueError(f"agent folder {run_dir!r} has {os.path.basename(model_path)} but not "
-                         f"{os.path.basename(stats)}, the observation statistics it was trained with")
-    import pickle
-
     try:
-        with open(stats, "rb") as fh:
-            normalizer = pickle.load(fh)  # a pickle can run code: load only your own runs
-    except Exception as exc:
-        raise ValueError(f"agent folder {run_dir!r}: {os.path.basename(stats)} cannot be read ({exc})") from None
-    if not isinstance(normalizer, VecNormalize):
-        raise ValueError(f"agent folder {run_dir!r}: {os.path.basename(stats)} holds no VecNormalize statistics")
-    normalizer.training = False
-    normalizer.norm_reward = False
+        with open(cfg_path) as fh:
+            config = json.load(fh)
+    except ValueError as exc:
+        raise ValueError(f"{cfg_path}: not readable JSON ({exc})") from None
+    if not isinstance(config, dict) or config.get("algo") not in ALGOS:
+        raise ValueError(f"{cfg_path}: algo must be one of {', '.join(ALGOS)}")
+    if not allow_pickle:
+        chosen = which
+        if which == "best" and not safe_agent.safe_files_present(run_dir, "best"):
+            chosen = "final"  # no best model saved (no evaluation ran): the final one, as the pickle path does
+        if not safe_agent.safe_files_present(run_dir, chosen):
+            pickles = [n for w in ("best", "final") for n in safe_agent.PICKLE_FILES[w]
+                       if os.path.isfile(os.path.join(run_dir, n))]
+            if pickles:
+                raise ValueError(safe_agent.pickle_only_message(run_dir))
+            raise ValueError(f"agent folder {run_dir!r} holds no agent: none of "
+                             f"{', '.join(safe_agent.SAFE_FILES['best'] + safe_agent.SAFE_FILES['final'])}")
+        policy, normalizer = safe_agent.load_safe_agent(run_dir, chosen)
+        return policy, normalizer, config
+    chosen = "best" if which == "best" and os.path.isfile(os.path.join(run_dir, "best_model.zip")) else "final"
+    model_name, stats_name = safe_agent.PICKLE_FILES[chosen]
+    if not os.path.isfile(os.path.join(run_dir, model_name)):
+        raise ValueError(f"agent folder {run_dir!r} holds no model.zip")
+    # every run trains behind VecNormalize: without its statistics the policy would see raw observations
+    if not os.path.isfile(os.path.join(run_dir, stats_name)):
+        raise ValueError(f"agent folder {run_dir!r} has {model_name} but not "
+                         f"{stats_name}, the observation statistics it was trained with")
+    model, normalizer = safe_agent.load_pickled(run_dir, chosen, config["algo"])
     return model, normalizer, config

@@ -5,8 +5,8 @@ folder follows (docs/architecture.md, "Output folders").
    file, not the current folder or one holding it, not an input of the command nor a folder
    holding one; its parent exists and can be written; its name leaves room for the temporary
    sibling. A standing folder is refused unless ``force``, and ``force`` replaces only a folder
-   this project wrote (it holds the marker file :data:`MARKER`, which names the command), never
-   arbitrary user files.
+   this project wrote (it holds the marker file :data:`MARKER`, which names the command) or an
+   empty one, never arbitrary user files.
 2. While a command writes, it holds an exclusive lock (:func:`claimed_out_dir`): a second
    writer is refused at once, with a message naming the first (its command, process and host).
 3. The folder is written into a temporary sibling and renamed into place (:func:`whole_folder`):
@@ -65,7 +65,8 @@ def check_out_dir(out: str, force: bool, option: str = "--out", inputs: Sequence
     if os.path.exists(out):
         if not force:
             raise ValueError(f"{option} {out} already exists; choose a new folder or pass --force to replace it")
-        if not os.path.isdir(out) or marker_of(out) is None:
+        empty = os.path.isdir(out) and not os.listdir(out)  # holds nothing to lose
+        if not empty and (not os.path.isdir(out) or marker_of(out) is None):
             raise ValueError(f"{option} {out} was not written by contour-gym (it has no {MARKER}), so --force "
                              "does not replace it; remove it yourself or choose a new folder")
     parent = os.path.dirname(out)

@@ -57,6 +57,17 @@ def test_every_refusal_names_the_folder_and_touches_nothing(tmp_path, monkeypatc
     assert sorted(os.listdir(tmp_path)) == before and (run / "config.json").read_text() == "{}"
 
 
+def test_force_takes_an_empty_folder_but_not_a_users_files(tmp_path):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(ValueError, match="already exists"):
+        check_out_dir(str(empty), False)
+    assert check_out_dir(str(empty), True) == str(empty)
+    (empty / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match="not written by contour-gym"):
+        check_out_dir(str(empty), True)
+
+
 def test_force_replaces_only_a_marked_folder_and_whole(tmp_path):
     out = tmp_path / "result"
     write_whole(str(out), {"a.txt": lambda p: open(p, "w").write("one")}, command="test")

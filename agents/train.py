@@ -147,7 +147,7 @@ def _check_new_out(out: str, force: bool, inputs: Sequence[Optional[str]]) -> st
         raise ValueError(f"out = {out!r} already holds a run ({', '.join(standing)}): continue it with "
                          f"--resume {out}, or replace it with --force")
     try:
-        return check_out_dir(out, force, "--out", inputs)
+        return check_out_dir(out, force, "--out", inputs, make_parents=True)
     except ValueError as exc:
         if force and "config.json" in standing and marker_of(out) is None:
             raise ValueError(f"{exc} (a run of an earlier version: --resume {out} continues it)") from None
@@ -290,7 +290,7 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
         summary["config_file"] = config_record
     requested: List[int] = []
     claim = (out_dir_lock(out, "train --resume", "--resume") if resume
-             else claimed_out_dir(out, force, "train", "--out", inputs))
+             else claimed_out_dir(out, force, "train", "--out", inputs, make_parents=True))
     with claim, _stop_on_signals(requested):
         if resume:
             summary = dict(saved, timesteps=timesteps)

@@ -43,10 +43,13 @@ def marker_of(folder: str) -> Optional[Dict]:
     return data if isinstance(data, dict) and "command" in data else None
 
 
-def check_out_dir(out: str, force: bool, option: str = "--out", inputs: Sequence[Optional[str]] = ()) -> str:
+def check_out_dir(out: str, force: bool, option: str = "--out", inputs: Sequence[Optional[str]] = (),
+                  make_parents: bool = False) -> str:
     """The output folder as an absolute path, after every check that can be made before writing
     (the module's rule 1); ``inputs`` are the files and folders the command reads (None entries
-    are skipped). Raises ValueError naming the option, the folder and what to do."""
+    are skipped); with ``make_parents`` a missing parent is fine where its nearest standing
+    ancestor is a folder that can be written (claimed_out_dir makes it, as `mkdir -p`, once every
+    check has passed). Raises ValueError naming the option, the folder and what to do."""
     if not isinstance(out, str) or not out or "\0" in out:
         raise ValueError(f"{option} {out!r} must name a folder")
     out = os.path.abspath(out)
@@ -70,6 +73,11 @@ def check_out_dir(out: str, force: bool, option: str = "--out", inputs: Sequence
             raise ValueError(f"{option} {out} was not written by contour-gym (it has no {MARKER}), so --force "
                              "does not replace it; remove it yourself or choose a new folder")
     parent = os.path.dirname(out)
+    if not os.path.isdir(parent) and make_parents:
+        while not os.path.exists(parent):  # the nearest standing ancestor is the one to write in
+            parent = os.path.dirname(parent)
+        if not os.path.isdir(parent):
+            raise ValueError(f"{option} {out}: {parent} is a file, so no folder can be made under it")
     if not os.path.isdir(parent):
         raise ValueError(f"{option} {out}: its parent folder {parent} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
@@ -132,11 +140,14 @@ def out_dir_lock(out: str, command: str, option: str = "--out") -> Iterator[None
 
 @contextlib.contextmanager
 def claimed_out_dir(out: str, force: bool, command: str, option: str = "--out",
-                    inputs: Sequence[Optional[str]] = ()) -> Iterator[str]:
+                    inputs: Sequence[Optional[str]] = (), make_parents: bool = False) -> Iterator[str]:
     """Check ``out`` (:func:`check_out_dir`), then hold its lock while the body works and writes;
-    the checks run again under the lock, as another writer may have finished in between."""
-    check_out_dir(out, force, option, inputs)
+    the checks run again under the lock, as another writer may have finished in between. With
+    ``make_parents`` its missing parent folders are made once the first checks pass."""
+    check_out_dir(out, force, option, inputs, make_parents)
     path = os.path.abspath(out)
+    if make_parents:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
     with out_dir_lock(path, command, option):
         path = check_out_dir(out, force, option, inputs)
         _remove_stale_siblings(path)

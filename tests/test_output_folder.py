@@ -57,6 +57,18 @@ def test_every_refusal_names_the_folder_and_touches_nothing(tmp_path, monkeypatc
     assert sorted(os.listdir(tmp_path)) == before and (run / "config.json").read_text() == "{}"
 
 
+def test_missing_parents_are_made_only_when_asked_and_only_after_the_checks(tmp_path):
+    out = tmp_path / "runs" / "deep" / "first"
+    with pytest.raises(ValueError, match="parent folder"):
+        check_out_dir(str(out), False)
+    assert check_out_dir(str(out), False, make_parents=True) == str(out) and not (tmp_path / "runs").exists()
+    (tmp_path / "a_file").write_text("mine")
+    with pytest.raises(ValueError, match="is a file"):
+        check_out_dir(str(tmp_path / "a_file" / "x" / "y"), False, make_parents=True)
+    with claimed_out_dir(str(out), False, "train", make_parents=True):
+        assert (tmp_path / "runs" / "deep").is_dir() and not out.exists()
+
+
 def test_force_takes_an_empty_folder_but_not_a_users_files(tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()

@@ -597,7 +597,8 @@ def _interpret(text: str) -> list:
     return state.events
 
 
-def cutting_moves(source: Union[str, bytes, os.PathLike, None] = None, *, path=None, text=None) -> list:
+def cutting_moves(source: Union[str, bytes, os.PathLike, None] = None, *,
+                  path: Union[str, os.PathLike, None] = None, text: Union[str, bytes, None] = None) -> list:
     """Every cutting move (``Line`` / ``Arc``) of the program, in order; mm, mm/s."""
     return [e for e in _events(source, path=path, text=text) if not isinstance(e, _Rapid)]
 
@@ -608,7 +609,8 @@ def _close(current: list, passes: list[Pass]) -> None:
         current.clear()
 
 
-def move_passes(source: Union[str, bytes, os.PathLike, None] = None, *, path=None, text=None) -> list[Pass]:
+def move_passes(source: Union[str, bytes, os.PathLike, None] = None, *,
+                path: Union[str, os.PathLike, None] = None, text: Union[str, bytes, None] = None) -> list[Pass]:
     """Cutting moves split into passes: a G0 that changes X/Y, or any break of contiguity,
     starts a new pass."""
     return passes_of_text(*program_source(source, path=path, text=text))

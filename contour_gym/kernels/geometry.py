@@ -137,14 +137,24 @@ def metric_offset(g):
 
 @njit_leaf
 def contour_eval(g, theta):
-    """Return (x, y, x', y', x'', y'') of the packed contour ``g`` at ``theta`` (mm, mm/rad, mm/rad^2)."""
-    kind = int(g[G_KIND])
-    if kind == KIND_CIRCLE:
+    """Return (x, y, x', y', x'', y'') of the packed contour ``g`` at ``theta`` (mm, mm/rad, mm/rad^2).
+
+    The circle is evaluated here and every other kind in _contour_eval_other: kept this small,
+    the function is inlined where it is called (the Newton iterations, the loop's reference),
+    which a circle's sample spends most of its time in; the arithmetic is the same either way."""
+    if int(g[G_KIND]) == KIND_CIRCLE:
         R = g[G_P0]
         c = np.cos(theta)
         s = np.sin(theta)
         return R * c, R * s, -R * s, R * c, -R * c, -R * s
-    elif kind == KIND_HYPOCYCLOID:
+    return _contour_eval_other(g, theta)
+
+
+@njit_leaf
+def _contour_eval_other(g, theta):
+    """contour_eval of every kind but the circle."""
+    kind = int(g[G_KIND])
+    if kind == KIND_HYPOCYCLOID:
         r = g[G_P0]
         m = g[G_P0 + 1] - 1.0
         c1 = np.cos(theta)

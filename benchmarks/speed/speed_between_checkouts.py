@@ -96,6 +96,7 @@ def measure(root: str, kernel_samples: int, env_steps: int, clock: str = "perf_c
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--base", required=True, help="a git revision to compare with (e.g. HEAD~1 or the last release)")
+    p.add_argument("--this", default=None, help="a git revision to measure instead of this checkout's working tree")
     p.add_argument("--repeats", type=int, default=5, help="interleaved child processes per checkout")
     p.add_argument("--kernel-samples", type=int, default=200_000, help="samples per timed kernel run")
     p.add_argument("--env-steps", type=int, default=2000, help="steps per timed env run")
@@ -110,17 +111,23 @@ def main(argv=None) -> int:
         base = os.path.join(tmp, "base")
         subprocess.run(["git", "-C", here, "worktree", "add", "--detach", base, args.base], check=True,
                        capture_output=True)
+        this = here
+        if args.this is not None:
+            this = os.path.join(tmp, "this")
+            subprocess.run(["git", "-C", here, "worktree", "add", "--detach", this, args.this], check=True,
+                           capture_output=True)
         try:
             runs = {"base": [], "this": []}
             for r in range(args.repeats):
-                for name, root in (("base", base), ("this", here)):
+                for name, root in (("base", base), ("this", this)):
                     runs[name].append(measure(root, args.kernel_samples, args.env_steps,
                                              "perf_counter" if args.clock == "wall" else "thread_time"))
                     x = runs[name][-1]
                     print(f"repeat {r + 1}: {name:4s} kernel {x['kernel_samples_per_s']:,.0f} samples/s, "
                           f"env {x['env_steps_per_s']:,.0f} steps/s", file=sys.stderr, flush=True)
         finally:
-            subprocess.run(["git", "-C", here, "worktree", "remove", "--force", base], check=True)
+            for root in {base, this} - {here}:
+                subprocess.run(["git", "-C", here, "worktree", "remove", "--force", root], check=True)
     print(f"{args.repeats} interleaved repeats, {args.clock} clock, load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end")
     failed = False
     for key, unit in FIGURES.items():
@@ -128,7 +135,7 @@ def main(argv=None) -> int:
         ratio = med["this"] / med["base"]
         ok = ratio >= 1.0 - args.max_drop
         failed |= not ok
-        print(f"  {key}: {args.base} {med['base']:,.0f} {unit}, this checkout {med['this']:,.0f} {unit}, "
+        print(f"  {key}: {args.base} {med['base']:,.0f} {unit}, {args.this or 'this checkout'} {med['this']:,.0f} {unit}, "
               f"ratio {ratio:.3f}{'' if ok else f'  (more than {args.max_drop:.0%} below)'}")
     return 1 if failed else 0
 

@@ -4,6 +4,7 @@ The physics lives in the kernel (simulate.Batch); this module is the dm_control-
 Task on top of it, shared by the single env (one stage) and the vector env (many), so
 both step through exactly the same code.
 """
+import math
 from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -159,9 +160,8 @@ class ContouringTask:
         return -(-self.scenarios[index].feed.n_samples // self.samples_per_step)
 
     def gains_in_force(self, index: int) -> Dict[str, float]:
-        C = self.batch.C[index]
-        return {"gamma": float(C[K.C_GAMMA]), "a": float(C[K.C_A]), "b": float(C[K.C_B]),
-                "kappa": float(C[K.C_KAPPA]), "mu": float(C[K.C_MU])}
+        C = self.batch.C[index].tolist()
+        return {"gamma": C[K.C_GAMMA], "a": C[K.C_A], "b": C[K.C_B], "kappa": C[K.C_KAPPA], "mu": C[K.C_MU]}
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray,
@@ -287,8 +287,25 @@ class ContouringTask:
         }
 
     def window_info(self, index: int) -> Dict[str, float]:
-        """Stage ``index``'s figures of the last window (window_arrays), as floats."""
-        return {k: float(v[index]) for k, v in self.window_arrays().items()}
+        """Stage ``index``'s figures of the last window (window_arrays), as floats.
+
+        The same IEEE operations as window_arrays on the one row, in Python floats: the single
+        env calls it every step, and ten numpy operations on whole columns cost more than the
+        rest of its Python step (math.sqrt and numpy's sqrt are both correctly rounded)."""
+        row = self.batch.A[index].tolist()
+        count = max(row[K.A_WIN_COUNT], 1.0)
+        trk = row[K.A_WIN_TRK_SQ]
+        return {
+            "window_contour_error_ave": row[K.A_WIN_ESTAR_SUM] / count,
+            "window_contour_error_max": row[K.A_WIN_ESTAR_MAX],
+            "window_estimation_error_max": row[K.A_WIN_DELTA_MAX],
+            "window_tracking_rms": math.sqrt(trk / (2.0 * count)),
+            "window_effort": row[K.A_WIN_ABSU_SUM] / (2.0 * count),
+            "window_chatter": row[K.A_WIN_TV_U] / (2.0 * count),
+            "window_saturation_fraction": row[K.A_WIN_SAT] / (2.0 * count),
+            "window_lag_rms": math.sqrt(trk / count),
+            "gain_change": float(self._gain_change[index]),
+        }
 
     def run_metrics(self, index: int) -> Dict[str, float]:
         """The whole run's metrics (mm, V), as the core computes them (metrics.py)."""

@@ -42,3 +42,28 @@ def ismc_axis(p_e, v_e, r_d, r_dd, q, d_hat, k, tau, a, b, kappa, mu, c, d_bar):
     elif d_next < -d_bar:
         d_next = -d_bar
     return u, sigma, q_next, d_next
+
+
+@njit(cache=True)
+def ismc_coefficients(k, tau, a, b, kappa, mu, c):
+    """The products and quotients of ismc_axis that depend on the gains alone, formed once per
+    call of the loop (the gains hold over it): (((a + b) tau - 1) / k, a b tau / k, tau / k,
+    kappa mu, tau_s c), each grouped exactly as ismc_axis groups it."""
+    return ((a + b) * tau - 1.0) / k, a * b * tau / k, tau / k, kappa * mu, TAU_S * c
+
+
+@njit(cache=True)
+def ismc_axis_pre(p_e, v_e, r_d, r_dd, q, d_hat, k, a, b, mu, d_bar, c_ve, c_pe, c_rdd, kappa_mu, tau_c):
+    """ismc_axis with the coefficients of ismc_coefficients: the same operations in the same
+    order, so bit for bit the same (u, sigma, q_next, d_hat_next)."""
+    sigma = v_e + a * p_e + b * q
+    s = sat(sigma / mu)
+    u = c_ve * v_e + c_pe * p_e + c_rdd * r_dd + r_d / k
+    u += kappa_mu * s - d_hat
+    q_next = q + TAU_S * (-b * q + mu * s)
+    d_next = d_hat - tau_c * sigma
+    if d_next > d_bar:
+        d_next = d_bar
+    elif d_next < -d_bar:
+        d_next = -d_bar
+    return u, sigma, q_next, d_next

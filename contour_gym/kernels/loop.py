@@ -24,7 +24,7 @@ step-by-step specification is docs/kernel.md):
 import numpy as np
 from numba import njit, prange
 
-from .controllers import ismc_axis
+from .controllers import ismc_axis_pre, ismc_coefficients
 from .certificate import NCERT, certified_contour_error_pair
 from .estimators import cee_dispatch, window_parameter
 from .feed_schedule import feed
@@ -67,6 +67,36 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     gamma = C[C_GAMMA] if kind == CTRL_ISMC else 0.0
     umax = P[P_UMAX]
     n_log = L.shape[0]
+    # the rows' numbers, read once: the loop's stores into S, A and L could alias P, C and F as
+    # far as the compiler knows, so it would read them again at every sample, and the quotients
+    # of the gains below would be divided out again at every sample
+    noise = P[P_NOISE]
+    enc_lsb = P[P_ENC_LSB]
+    filtered_velocity = P[P_VEL_W] > 0.0
+    dac_lsb = P[P_DAC_LSB]
+    window_mm = C[C_WINDOW]
+    gcp = C[C_GCP]
+    gcd = C[C_GCD]
+    dbar = C[C_DBAR]
+    err_limit = C[C_ERR_LIMIT]
+    ramp = F[F_RAMP]
+    k_nom = np.empty(2)
+    a_g = np.empty(2)
+    b_g = np.empty(2)
+    mu_g = np.empty(2)
+    c_ve = np.empty(2)
+    c_pe = np.empty(2)
+    c_rdd = np.empty(2)
+    kappa_mu = np.empty(2)
+    tau_c = np.empty(2)
+    for ax in range(2):
+        k_nom[ax] = C[C_KNOM + ax]
+        a_g[ax] = C[C_A + ax]
+        b_g[ax] = C[C_B + ax]
+        mu_g[ax] = C[C_MU + ax]
+        c_ve[ax], c_pe[ax], c_rdd[ax], kappa_mu[ax], tau_c[ax] = ismc_coefficients(
+            C[C_KNOM + ax], C[C_TAUNOM + ax], C[C_A + ax], C[C_B + ax], C[C_KAPPA + ax], C[C_MU + ax], C[C_C + ax]
+        )
     pe = np.empty(2)
     ve = np.empty(2)
     epsd = np.empty(2)
@@ -98,25 +128,25 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         # 2. measurement
         nx = 0.0
         ny = 0.0
-        if P[P_NOISE] > 0.0:
+        if noise > 0.0:
             zx, zy = normal_pair(rng, b)
-            nx = P[P_NOISE] * zx
-            ny = P[P_NOISE] * zy
-        px = encoder_count(S[S_POS] + nx, P[P_ENC_LSB])  # the encoder is on the motor
-        py = encoder_count(S[S_POS + 1] + ny, P[P_ENC_LSB])
+            nx = noise * zx
+            ny = noise * zy
+        px = encoder_count(S[S_POS] + nx, enc_lsb)  # the encoder is on the motor
+        py = encoder_count(S[S_POS + 1] + ny, enc_lsb)
         if m == 0:
             S[S_PMEAS_PREV] = px
             S[S_PMEAS_PREV + 1] = py
         vfx = S[S_VFILT] + alpha_v * ((px - S[S_PMEAS_PREV]) / TAU_S - S[S_VFILT])
         vfy = S[S_VFILT + 1] + alpha_v * ((py - S[S_PMEAS_PREV + 1]) / TAU_S - S[S_VFILT + 1])
-        if P[P_VEL_W] > 0.0:
+        if filtered_velocity:
             vx = vfx
             vy = vfy
         else:
             vx = S[S_VEL]
             vy = S[S_VEL + 1]
         # 3. estimates
-        win = window_parameter(C[C_WINDOW], d1x, d1y, d2x, d2y)
+        win = window_parameter(window_mm, d1x, d1y, d2x, d2y)
         th_hat, filt, ex, ey, switched = cee_dispatch(
             cee_kind, g, C, px, py, S[S_THETA_HAT], S[S_NEWTON_FILT], theta, theta_dot, rx, ry, win
         )
@@ -164,18 +194,17 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         for ax in range(2):
             r_d = rdx if ax == 0 else rdy
             r_dd = rddx if ax == 0 else rddy
-            u, sigma, q_next, d_next = ismc_axis(
-                pe[ax], ve[ax], r_d, r_dd, S[S_Q + ax], S[S_DHAT + ax],
-                C[C_KNOM + ax], C[C_TAUNOM + ax], C[C_A + ax], C[C_B + ax],
-                C[C_KAPPA + ax], C[C_MU + ax], C[C_C + ax], C[C_DBAR],
+            u, sigma, q_next, d_next = ismc_axis_pre(
+                pe[ax], ve[ax], r_d, r_dd, S[S_Q + ax], S[S_DHAT + ax], k_nom[ax], a_g[ax], b_g[ax], mu_g[ax], dbar,
+                c_ve[ax], c_pe[ax], c_rdd[ax], kappa_mu[ax], tau_c[ax],
             )
             if kind == CTRL_VG:
-                u += C[C_GCP] * epsc[ax] + C[C_GCD] * epsdc[ax]
+                u += gcp * epsc[ax] + gcd * epsdc[ax]
             if u > umax:
                 u = umax
             elif u < -umax:
                 u = -umax
-            u = _quantize(u, P[P_DAC_LSB])
+            u = _quantize(u, dac_lsb)
             if u > umax:  # a quantization level just past the rail
                 u = umax
             elif u < -umax:
@@ -238,7 +267,7 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             A[A_WIN_SAT] += sat
             # the run: after the ramp, and the sample a stage diverges at, even in the ramp, so
             # a run that diverges early never reads as error-free
-            if t >= F[F_RAMP] or estar > C[C_ERR_LIMIT]:
+            if t >= ramp or estar > err_limit:
                 A[A_COUNT] += 1.0
                 A[A_ESTAR_SUM] += estar
                 A[A_ESTAR_MAX] = max(A[A_ESTAR_MAX], estar)
@@ -318,7 +347,7 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         S[S_PMEAS] = px
         S[S_PMEAS + 1] = py
         S[S_M] = m + 1
-        if estar > C[C_ERR_LIMIT]:
+        if estar > err_limit:
             S[S_STATUS] = STATUS_DIVERGED
             break
 

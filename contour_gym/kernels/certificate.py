@@ -68,6 +68,13 @@ def certified_contour_error_pair(g, leaves, px, py, tx, ty, theta_star_prev, the
         rp = abs(np.sqrt(px * px + py * py) - g[G_P0])
         rt = abs(np.sqrt(tx * tx + ty * ty) - g[G_P0])
         return rp, theta_ref, rt, theta_ref
+    # the rest out of line, so that the circle's closed form above is inlined into the loop
+    return _certified_search(g, leaves, px, py, tx, ty, theta_star_prev, theta_ref, theta_hint, cert)
+
+
+@njit_leaf
+def _certified_search(g, leaves, px, py, tx, ty, theta_star_prev, theta_ref, theta_hint, cert):
+    """certified_contour_error_pair of every kind but the circle."""
     lb = cert[CERT_LB]
     if lb > 0.0:
         period = g[G_PERIOD]

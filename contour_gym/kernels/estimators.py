@@ -385,9 +385,16 @@ def _leaf_search(g, leaves, px, py, best_t, best_d):
 def cee_dispatch(kind, g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry, window):
     """Any CEE by kind; returns (theta_hat, filter_state, eps_x, eps_y, switched) (static kinds
     pass theta_ref and never switch)."""
+    if kind == CEE_NONE:  # (the order of the tests changes nothing: the kinds are distinct)
+        return theta_ref, 0.0, 0.0, 0.0, False
+    return _cee_other(kind, g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry, window)
+
+
+@njit_leaf
+def _cee_other(kind, g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry, window):
+    """cee_dispatch of every kind but none, out of line: cee_dispatch stays small enough to be
+    inlined, so a monitor CEE of kind none (the default) costs the loop no call."""
     if kind == CEE_NEWTON:
         return newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry, window)
-    if kind == CEE_NONE:
-        return theta_ref, 0.0, 0.0, 0.0, False
     ex, ey = static_cee(kind, g, px, py, theta_ref)
     return theta_ref, 0.0, ex, ey, False

@@ -16,12 +16,10 @@ d_hat advance by forward Euler over one sample, after u is formed.
 """
 from numba import njit
 
-from .jit import KERNEL_JIT
-
 from .layout import TAU_S
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def sat(x):
     if x > 1.0:
         return 1.0
@@ -30,7 +28,7 @@ def sat(x):
     return x
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def ismc_axis(p_e, v_e, r_d, r_dd, q, d_hat, k, tau, a, b, kappa, mu, c, d_bar):
     """One sample of ISMC for one axis; returns (u, sigma, q_next, d_hat_next) in V, mm/s, mm, V."""
     sigma = v_e + a * p_e + b * q
@@ -46,7 +44,7 @@ def ismc_axis(p_e, v_e, r_d, r_dd, q, d_hat, k, tau, a, b, kappa, mu, c, d_bar):
     return u, sigma, q_next, d_next
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def ismc_coefficients(k, tau, a, b, kappa, mu, c):
     """The products and quotients of ismc_axis that depend on the gains alone, formed once per
     call of the loop (the gains hold over it): (((a + b) tau - 1) / k, a b tau / k, tau / k,
@@ -54,7 +52,7 @@ def ismc_coefficients(k, tau, a, b, kappa, mu, c):
     return ((a + b) * tau - 1.0) / k, a * b * tau / k, tau / k, kappa * mu, TAU_S * c
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def ismc_axis_pre(p_e, v_e, r_d, r_dd, q, d_hat, k, a, b, mu, d_bar, c_ve, c_pe, c_rdd, kappa_mu, tau_c):
     """ismc_axis with the coefficients of ismc_coefficients: the same operations in the same
     order, so bit for bit the same (u, sigma, q_next, d_hat_next)."""

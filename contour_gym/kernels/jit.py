@@ -21,17 +21,8 @@ def _nrt_switch_works() -> bool:
 
 NRT_OFF = _nrt_switch_works()
 
-#: numba's options for the loop and its helpers. ``error_model="numpy"``: a float division by
-#: zero gives numpy's (IEEE) inf or nan instead of raising ZeroDivisionError, as the twin's
-#: division does (twin.py ``_div``). Every divisor in the loop is nonzero by validation or by a
-#: guard before it (h floors, the window's denominator, |r'|, mu, k, tau, the encoder and DAC
-#: steps, the ramp), so the raise was dead code, but the test and branch before every division
-#: ran at every sample (perf: the most frequent branches of the loop); without them each
-#: quotient is the same IEEE division, so results are bit for bit the same.
-KERNEL_JIT = {"cache": True, "error_model": "numpy"}
-
 
 def njit_leaf(func: Callable) -> Callable:
     if NRT_OFF:
-        return njit(_nrt=False, **KERNEL_JIT)(func)
-    return njit(**KERNEL_JIT)(func)
+        return njit(cache=True, _nrt=False)(func)
+    return njit(cache=True)(func)

@@ -29,24 +29,23 @@ from .certificate import NCERT, certified_contour_error_pair
 from .estimators import cee_dispatch, window_parameter
 from .feed_schedule import feed
 from .geometry import contour_eval, metric_offset
-from .jit import KERNEL_JIT
 from .layout import *  # noqa: F403 - the column names are the vocabulary of this module
 from .plant import drive_lag, encoder_count, mode_step, ripple_wave, zoh_axis
 from .rng import normal_pair
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def _quantize(x, lsb):
     if lsb > 0.0:
         return np.floor(x / lsb + 0.5) * lsb
     return x
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def _is_finite(x):
     return x - x == 0.0
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     """Advance stage b (rows g, leaves, F, P, C, S, A, L of the batch) by n samples in place."""
     # the contour error is measured against the programmed path of a blended toolpath (the
@@ -353,14 +352,14 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             break
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def advance_serial(n, G, GL, F, P, C, S, A, rng, L, log_every):
     """Advance every stage of the batch by n samples on the calling thread."""
     for b in range(G.shape[0]):
         advance_stage(n, G[b], GL[b], F[b], P[b], C[b], S[b], A[b], rng, b, L[b], log_every)
 
 
-@njit(parallel=True, **KERNEL_JIT)
+@njit(cache=True, parallel=True)
 def advance_parallel(n, G, GL, F, P, C, S, A, rng, L, log_every):
     """Advance every stage of the batch by n samples, stages spread over the cores."""
     for b in prange(G.shape[0]):

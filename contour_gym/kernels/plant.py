@@ -14,10 +14,10 @@ way when the input is beyond the opposite level), never oscillating across zero.
 import numpy as np
 from numba import njit
 
-from .jit import KERNEL_JIT, njit_leaf
+from .jit import njit_leaf
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def _free_response(p, v, v_ss, tau, dt, decay):
     """Exact linear response over dt toward the steady velocity v_ss (mm, mm/s); decay = exp(-dt/tau)."""
     p_new = p + v_ss * dt + tau * (v - v_ss) * (1.0 - decay)
@@ -25,7 +25,7 @@ def _free_response(p, v, v_ss, tau, dt, decay):
     return p_new, v_new
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def _from_rest(p, u, k, tau, f_pos, f_neg, stick, dt, decay):
     """Response over dt of an axis that starts at rest with drive input u (V); it breaks away
     past the friction level times (1 + stick) (stiction above the sliding level) and then slides."""
@@ -36,7 +36,7 @@ def _from_rest(p, u, k, tau, f_pos, f_neg, stick, dt, decay):
     return p, 0.0
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def zoh_axis(p, v, u, k, tau, f_pos, f_neg, stick, dt, decay):
     """Advance one axis by dt (s) with the drive input u (V) held; returns (p, v) in mm, mm/s.
 
@@ -66,7 +66,7 @@ def zoh_axis(p, v, u, k, tau, f_pos, f_neg, stick, dt, decay):
     return _from_rest(p_stop, u, k, tau, f_pos, f_neg, stick, rest, np.exp(-rest / tau))
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def encoder_count(x, lsb):
     """What an incremental encoder of step lsb (mm) reads at x (mm): the count, truncated
     (floor: the counter changes only when a line is crossed), times lsb; lsb = 0 reads x."""
@@ -75,7 +75,7 @@ def encoder_count(x, lsb):
     return x
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def drive_lag(u_drive, u_cmd, decay, mean_gain):
     """The drive's current loop over one sample as a first-order lag (V).
 
@@ -110,7 +110,7 @@ _S11 = -1.0 / 39916800.0
 _S13 = 1.0 / 6227020800.0
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def ripple_wave(p, cycles_per_mm):
     """sin(2 pi p cycles_per_mm) to 1e-9, with no call into libm (a fifth of its cost in the loop).
 

@@ -3,12 +3,10 @@ place, and standard normal pairs from it (the encoder's interpolation noise)."""
 import numpy as np
 from numba import njit
 
-from .jit import KERNEL_JIT
-
 _TWO_POW_M53 = 1.0 / 9007199254740992.0
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def next_u64(rng, b):
     """splitmix64: advance rng[b] and return 64 random bits (a uint64)."""
     z = rng[b] + np.uint64(0x9E3779B97F4A7C15)
@@ -18,7 +16,7 @@ def next_u64(rng, b):
     return z ^ (z >> np.uint64(31))
 
 
-@njit(**KERNEL_JIT)
+@njit(cache=True)
 def normal_pair(rng, b):
     """Two independent standard normal numbers (Box-Muller on two 53-bit uniforms)."""
     u1 = (float(next_u64(rng, b) >> np.uint64(11)) + 1.0) * _TWO_POW_M53  # (0, 1]

@@ -13,8 +13,8 @@ REV is checked out into a temporary git worktree; then timed child processes of 
 alternate (base, this, base, this, ...), each importing its own package through PYTHONPATH and
 printing both figures (each the median of 3 timed runs inside the child; `--clock cpu` times the
 stepping thread's CPU time instead of wall time, for a machine other work keeps busy). Prints every repeat,
-each checkout's medians, the ratios this / base, and the load average; exits 1 when a ratio is
-below 1 - max_drop. Wall time: other work on the machine slows both checkouts alike, since the
+each checkout's medians, the ratios this / base (and of the best repeats: other work only ever
+slows a repeat down), and the load average; exits 1 when a ratio of the medians is below 1 - max_drop. Wall time: other work on the machine slows both checkouts alike, since the
 repeats interleave, but a busy machine widens the spread; read the per-repeat figures too.
 """
 import argparse
@@ -132,11 +132,13 @@ def main(argv=None) -> int:
     failed = False
     for key, unit in FIGURES.items():
         med = {k: statistics.median(x[key] for x in v) for k, v in runs.items()}
+        best = {k: max(x[key] for x in v) for k, v in runs.items()}
         ratio = med["this"] / med["base"]
         ok = ratio >= 1.0 - args.max_drop
         failed |= not ok
         print(f"  {key}: {args.base} {med['base']:,.0f} {unit}, {args.this or 'this checkout'} {med['this']:,.0f} {unit}, "
-              f"ratio {ratio:.3f}{'' if ok else f'  (more than {args.max_drop:.0%} below)'}")
+              f"ratio {ratio:.3f}{'' if ok else f'  (more than {args.max_drop:.0%} below)'}; best repeats "
+              f"{best['base']:,.0f} and {best['this']:,.0f}, ratio {best['this'] / best['base']:.3f}")
     return 1 if failed else 0
 
 

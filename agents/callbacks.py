@@ -8,6 +8,7 @@ from typing import Any, Callable, Dict, List, Tuple
 import numpy as np
 
 from contour_gym.envs.suites import validation_cases
+from contour_gym.output_folder import replace_file_whole
 
 #: one evaluation episode per case of the validation suite
 N_EVAL = len(validation_cases())
@@ -56,22 +57,6 @@ def restore_eval_history(callback: Any, run_dir: str, status: Dict[str, Any]) ->
     return notes
 
 
-def _replace_whole(write: Callable[[str], None], path: str) -> None:
-    """Write ``path`` by ``write`` (given a temporary path beside it), flushed to disk, then renamed
-    over it: an interruption leaves the old file or the new one, whole."""
-    stem, ext = os.path.splitext(path)
-    tmp = f"{stem}.{os.getpid()}.part{ext}"
-    try:
-        write(tmp)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-
-
 def evaluation_callback(eval_env: Any, n_envs: int, eval_freq: int, out: str) -> Any:
     """SB3's EvalCallback that also records what a control engineer reads: eps*_ave and eps*_max in
     um (measured and true position), the tracking RMS, chatter and saturation of each evaluation,
@@ -103,10 +88,10 @@ def evaluation_callback(eval_env: Any, n_envs: int, eval_freq: int, out: str) ->
                 raise
             if evaluating and self.best_mean_reward > best_before:
                 # the best model and its observation statistics, each replaced whole
-                _replace_whole(self.model.save, os.path.join(out, "best_model.zip"))
+                replace_file_whole(os.path.join(out, "best_model.zip"), self.model.save)
                 vecnorm = self.model.get_vec_normalize_env()
                 if vecnorm is not None:
-                    _replace_whole(vecnorm.save, os.path.join(out, "best_vecnormalize.pkl"))
+                    replace_file_whole(os.path.join(out, "best_vecnormalize.pkl"), vecnorm.save)
                     # the same best model without pickle, what agent:PATH loads (agents/safe_agent.py)
                     from agents.safe_agent import save_safe_agent
 

@@ -35,6 +35,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from contour_gym.output_folder import write_file_whole
+
 FORMAT = "contour-gym-safe-agent"
 VERSION = 1
 
@@ -324,21 +326,6 @@ def _sha256(path: str) -> str:
     return h.hexdigest()
 
 
-def _write_bytes_whole(path: str, data: bytes) -> None:
-    """One file whole: a temporary beside it, then renamed over ``path``."""
-    tmp = f"{path}.{os.getpid()}.part"
-    try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-
-
 # ---------------------------------------------------------------------------------------------
 # save and load
 
@@ -374,9 +361,9 @@ def save_safe_agent(out: str, model: Any, vecnormalize: Any, which: str = "best"
                      "statistics": stats_name, "statistics_sha256": hashlib.sha256(statistics).hexdigest()}
     text = json.dumps(spec, indent=1, allow_nan=False)
     paths = [os.path.join(out, n) for n in (weights_name, stats_name, json_name)]
-    _write_bytes_whole(paths[0], weights)
-    _write_bytes_whole(paths[1], statistics)
-    _write_bytes_whole(paths[2], text.encode())
+    write_file_whole(paths[0], weights)
+    write_file_whole(paths[1], statistics)
+    write_file_whole(paths[2], text.encode())
     return paths
 
 

@@ -53,6 +53,8 @@ from typing import TYPE_CHECKING, Any, Dict, Iterator, List, Optional
 
 import numpy as np
 
+from contour_gym.output_folder import write_file_whole
+
 if TYPE_CHECKING:  # for the hints only: Optuna is imported where it is used (the tuner's extra)
     import optuna
 
@@ -203,12 +205,7 @@ def repair_journal(path: str) -> Optional[str]:
         if len(aside) == (1 if tail else 0):  # only the tail was torn: cut it off
             os.truncate(path, len(data) - len(tail))
         else:
-            tmp = f"{path}.{os.getpid()}.part"
-            with open(tmp, "wb") as fh:
-                fh.write(b"".join(line + b"\n" for line in kept))
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
+            write_file_whole(path, b"".join(line + b"\n" for line in kept))
     return (f"the journal {path} had {len(aside)} torn line(s) (a write cut short: a full disk or a killed "
             f"worker); set aside in {where}, the {len(kept)} whole entries kept")
 

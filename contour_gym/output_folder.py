@@ -20,7 +20,7 @@ import os
 import shutil
 import socket
 import tempfile
-from typing import Callable, Dict, Iterator, Optional, Sequence
+from typing import Callable, Dict, Iterator, Optional, Sequence, Union
 
 #: the file in every folder a contour-gym command wrote: JSON naming the command, the version and when
 MARKER = ".contour-gym.json"
@@ -230,17 +230,31 @@ def write_whole(out: str, files: Dict[str, Callable[[str], None]], command: str 
             writer(os.path.join(tmp, name))
 
 
-def write_file_whole(path: str, text: str) -> None:
-    """Write one text file whole: into a temporary beside it (named by this process, so workers
-    sharing a folder never write the same one), flushed to disk, then renamed over ``path``."""
-    tmp = f"{path}.{os.getpid()}.part"
+def replace_file_whole(path: str, write: Callable[[str], None]) -> None:
+    """Write one file whole: ``write`` fills a temporary beside it (named by this process, so
+    workers sharing a folder never write the same one; it keeps the extension, which some
+    writers add when it is missing), which is flushed to disk and renamed over ``path``, so an
+    interruption leaves the old file or the new one."""
+    stem, ext = os.path.splitext(path)
+    tmp = f"{stem}.{os.getpid()}.part{ext}"
     try:
-        with open(tmp, "w") as fh:
-            fh.write(text)
-            fh.flush()
+        write(tmp)
+        with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.remove(tmp)
         raise
+
+
+def _write_to(data: Union[str, bytes]) -> Callable[[str], None]:
+    def write(tmp: str) -> None:
+        with open(tmp, "wb" if isinstance(data, bytes) else "w") as fh:
+            fh.write(data)
+    return write
+
+
+def write_file_whole(path: str, data: Union[str, bytes]) -> None:
+    """Write one text (or bytes) file whole (:func:`replace_file_whole`)."""
+    replace_file_whole(path, _write_to(data))

@@ -35,7 +35,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from contour_gym.output_folder import write_file_whole
+from contour_gym.output_folder import sha256_of, write_file_whole
 
 FORMAT = "contour-gym-safe-agent"
 VERSION = 1
@@ -318,14 +318,6 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0][:300]
 
 
-def _sha256(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 # ---------------------------------------------------------------------------------------------
 # save and load
 
@@ -396,7 +388,7 @@ def load_safe_agent(run_dir: str, which: str = "best") -> Tuple[Any, SafeNormali
     if not isinstance(files, dict) or files.get("weights") != weights_name or files.get("statistics") != stats_name:
         raise ValueError(f"{json_path}: 'files' must name {weights_name} and {stats_name} with their sha256")
     for key, name in (("weights_sha256", weights_name), ("statistics_sha256", stats_name)):
-        if _sha256(os.path.join(run_dir, name)) != files.get(key):
+        if sha256_of(os.path.join(run_dir, name)) != files.get(key):
             raise ValueError(f"{os.path.join(run_dir, name)} is not the file {json_name} was saved with "
                              f"(its sha256 differs): the two come from different saves, or one was cut short")
     weights_path = os.path.join(run_dir, weights_name)

@@ -21,7 +21,7 @@ import numpy as np
 
 from contour_gym.kernels import layout as K
 from contour_gym.sim.metrics import report_metrics
-from contour_gym.output_folder import check_out_dir, write_whole
+from contour_gym.output_folder import write_whole
 
 if TYPE_CHECKING:  # for the hints only: the task and the feed come from calls that import them when run
     from contour_gym.contours.feed import FeedProfile
@@ -129,7 +129,7 @@ def run_program(gcode: str, out: str, policy: str = "reference", plant: str = "b
 
 def _run_program(gcode: str, out: str, policy: str, plant: str, pass_index: int, blend_tolerance: float,
                  feedrate_override: float, seed: int, force: bool, command: Optional[str], log_every: int) -> Dict:
-    out = check_out_dir(out, force)
+    out = os.path.abspath(out)  # checked and locked by run_program
     result, rows, task = simulate_program(gcode, policy, plant, pass_index, blend_tolerance, feedrate_override, seed,
                                           log_every)
     if command:

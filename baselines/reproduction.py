@@ -2,8 +2,7 @@
 plus the shipped tuned gains, agent and baselines on the held-out suite (errors in um)."""
 import importlib.util
 import os
-import sys
-from typing import Dict, List, Sequence, TextIO
+from typing import Dict, List, Optional, Sequence, TextIO
 
 from contour_gym.paper import reproduce as paper_reproduce
 
@@ -31,7 +30,7 @@ def heldout_comparison(seeds: int = 3) -> Dict:
 
 
 def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("ideal", "lab", "bench"),
-              show_progress: bool = True, out: TextIO = sys.stdout, force: bool = False) -> Dict:
+              show_progress: bool = True, out: Optional[TextIO] = None, force: bool = False) -> Dict:
     """The paper's experiments and the shipped policies' held-out comparison; returns the dict
     written to out_dir/reproduce.json (see contour_gym.paper.reproduce.reproduce)."""
     return paper_reproduce.reproduce(out_dir, quick=quick, presets=presets, show_progress=show_progress, out=out,

@@ -17,7 +17,6 @@ the seeds, and the sha256 of every input file.
 """
 import argparse
 import datetime
-import hashlib
 import importlib.metadata
 import json
 import os
@@ -28,7 +27,7 @@ import sys
 import time
 from typing import Any, Callable, Dict, List, Optional, Sequence
 
-from contour_gym.output_folder import check_out_dir, claimed_out_dir, write_whole
+from contour_gym.output_folder import check_out_dir, claimed_out_dir, sha256_of, write_whole
 
 #: always recorded (distribution name -> import name)
 CORE_PACKAGES = {"contour-gym": "contour_gym", "numpy": "numpy", "numba": "numba", "gymnasium": "gymnasium"}
@@ -38,15 +37,6 @@ OPTIONAL_PACKAGES = {"stable-baselines3": "stable_baselines3", "torch": "torch",
 
 META_NAME = "meta.json"
 REPORT_NAME = "report.txt"
-
-
-def sha256_of(path: str) -> str:
-    """The sha256 of a file's bytes, in hex."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def code_root() -> str:

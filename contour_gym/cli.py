@@ -62,11 +62,10 @@ def _score(args: argparse.Namespace) -> int:
     from .sim.log_score import apply_rigid, parse_log, read_text, register_rigid, registration_record, \
         registration_warning
     from .sim.metrics import trajectory_metrics
-    from .output_folder import check_out_dir
 
     target, default_exclude, described = _score_target(args)
     columns = args.columns.split(",") if args.columns else None
-    out = check_out_dir(args.out, args.force, inputs=(args.log, args.gcode, args.points)) if args.out else None
+    out = os.path.abspath(args.out) if args.out else None  # checked and locked by _cmd_score
     text, label = read_text(args.log)
     t, xy = parse_log(text, label, columns)
     exclude = default_exclude if args.exclude_before is None else args.exclude_before

@@ -15,6 +15,7 @@ folder follows (docs/architecture.md, "Output folders").
 import contextlib
 import datetime
 import errno
+import hashlib
 import json
 import os
 import shutil
@@ -31,6 +32,15 @@ _SIBLING_ROOM = 24
 def _inside(path: str, folder: str) -> bool:
     """Whether ``path`` is ``folder`` or lies inside it (both real, absolute paths)."""
     return path == folder or path.startswith(folder.rstrip(os.sep) + os.sep)
+
+
+def sha256_of(path: str) -> str:
+    """The sha256 of a file's bytes, in hex (read in 1 MiB blocks)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def marker_of(folder: str) -> Optional[Dict]:

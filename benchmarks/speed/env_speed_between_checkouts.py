@@ -17,7 +17,8 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
+
+from benchmarks.speed.checkouts import checkouts
 
 CHILD = r"""
 import json, time, numpy as np, gymnasium as gym, contour_gym
@@ -51,19 +52,12 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--actions", choices=["random", "zero"], default="random")
     args = p.parse_args(argv)
-    here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the checkout's root
-    with tempfile.TemporaryDirectory() as tmp:
-        base = os.path.join(tmp, "base")
-        subprocess.run(["git", "-C", here, "worktree", "add", "--detach", base, args.base], check=True,
-                       capture_output=True)
-        try:
-            times = {"base": [], "this": []}
-            for r in range(args.repeats):
-                for name, root in (("base", base), ("this", here)):
-                    times[name].append(measure(root, args.num_envs, args.steps, args.actions))
-                    print(f"repeat {r + 1}: {name} {times[name][-1]:,.0f} env-steps/s", file=sys.stderr)
-        finally:
-            subprocess.run(["git", "-C", here, "worktree", "remove", "--force", base], check=True)
+    with checkouts({"base": args.base, "this": None}) as roots:
+        times = {"base": [], "this": []}
+        for r in range(args.repeats):
+            for name in ("base", "this"):
+                times[name].append(measure(roots[name], args.num_envs, args.steps, args.actions))
+                print(f"repeat {r + 1}: {name} {times[name][-1]:,.0f} env-steps/s", file=sys.stderr)
     med = {k: statistics.median(v) for k, v in times.items()}
     print(f"{args.num_envs} stages, {args.actions} actions, {args.repeats} interleaved repeats, load average at the end "
           f"{os.getloadavg()[0]:.2f}")

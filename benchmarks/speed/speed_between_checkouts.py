@@ -23,7 +23,8 @@ import os
 import statistics
 import subprocess
 import sys
-import tempfile
+
+from benchmarks.speed.checkouts import checkouts
 
 CHILD = r"""
 import json, math, statistics, time
@@ -105,29 +106,16 @@ def main(argv=None) -> int:
                         "of the stepping thread, which a busy machine distorts less (both figures run on one thread)")
     p.add_argument("--max-drop", type=float, default=0.10, help="exit 1 when a ratio is below 1 - this")
     args = p.parse_args(argv)
-    here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # the checkout's root
     load0 = os.getloadavg()[0]
-    with tempfile.TemporaryDirectory() as tmp:
-        base = os.path.join(tmp, "base")
-        subprocess.run(["git", "-C", here, "worktree", "add", "--detach", base, args.base], check=True,
-                       capture_output=True)
-        this = here
-        if args.this is not None:
-            this = os.path.join(tmp, "this")
-            subprocess.run(["git", "-C", here, "worktree", "add", "--detach", this, args.this], check=True,
-                           capture_output=True)
-        try:
-            runs = {"base": [], "this": []}
-            for r in range(args.repeats):
-                for name, root in (("base", base), ("this", this)):
-                    runs[name].append(measure(root, args.kernel_samples, args.env_steps,
-                                             "perf_counter" if args.clock == "wall" else "thread_time"))
-                    x = runs[name][-1]
-                    print(f"repeat {r + 1}: {name:4s} kernel {x['kernel_samples_per_s']:,.0f} samples/s, "
-                          f"env {x['env_steps_per_s']:,.0f} steps/s", file=sys.stderr, flush=True)
-        finally:
-            for root in {base, this} - {here}:
-                subprocess.run(["git", "-C", here, "worktree", "remove", "--force", root], check=True)
+    with checkouts({"base": args.base, "this": args.this}) as roots:
+        runs = {"base": [], "this": []}
+        for r in range(args.repeats):
+            for name in ("base", "this"):
+                runs[name].append(measure(roots[name], args.kernel_samples, args.env_steps,
+                                          "perf_counter" if args.clock == "wall" else "thread_time"))
+                x = runs[name][-1]
+                print(f"repeat {r + 1}: {name:4s} kernel {x['kernel_samples_per_s']:,.0f} samples/s, "
+                      f"env {x['env_steps_per_s']:,.0f} steps/s", file=sys.stderr, flush=True)
     print(f"{args.repeats} interleaved repeats, {args.clock} clock, load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end")
     failed = False
     for key, unit in FIGURES.items():

@@ -48,7 +48,8 @@ def _fmt(x) -> str:
     return str(x)
 
 
-def print_table(title: str, rows: List[Dict], columns: Sequence[str], out: TextIO = sys.stdout) -> None:
+def print_table(title: str, rows: List[Dict], columns: Sequence[str], out: Optional[TextIO] = None) -> None:
+    out = sys.stdout if out is None else out  # read at the call: a test may have replaced it
     flat = [_flatten(r) for r in rows]
     cells = [[_fmt(r.get(c, "")) for c in columns] for r in flat]
     widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
@@ -64,7 +65,7 @@ Comparison = Callable[[int], Dict]
 
 
 def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("ideal", "lab", "bench"),
-              show_progress: bool = True, out: TextIO = sys.stdout,
+              show_progress: bool = True, out: Optional[TextIO] = None,
               comparison: Optional[Comparison] = None, force: bool = False) -> Dict:
     """Run every experiment; return the dict written to out_dir/reproduce.json. With
     ``comparison``, its result on the held-out suite (1 seed per case with ``quick``, else 3) is
@@ -72,7 +73,7 @@ def reproduce(out_dir: str, quick: bool = False, presets: Sequence[str] = ("idea
     only with ``force``, and only if contour-gym wrote it), checked before any experiment runs
     and written whole (contour_gym.output_folder)."""
     with claimed_out_dir(out_dir, force, "reproduce", option="out_dir"):
-        return _reproduce(out_dir, quick, presets, show_progress, out, comparison)
+        return _reproduce(out_dir, quick, presets, show_progress, sys.stdout if out is None else out, comparison)
 
 
 def _reproduce(out_dir: str, quick: bool, presets: Sequence[str], show_progress: bool, out: TextIO,
@@ -169,7 +170,8 @@ def summarize(result: Dict, presets: Sequence[str]) -> Dict:
     return summary
 
 
-def report(result: Dict, out: TextIO = sys.stdout) -> None:
+def report(result: Dict, out: Optional[TextIO] = None) -> None:
+    out = sys.stdout if out is None else out
     print_table("Fig. 11 (paper: " + ps.PAPER["fig11"] + ")", result["fig11"],
                 ["preset", "iterations", "delta_max_um", "delta_ave_um"], out)
     print_table("Fig. 12 (same run: Newton CEE in the loop, static CEE as monitor)", result["fig12"],

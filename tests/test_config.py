@@ -28,7 +28,7 @@ from contour_gym.kernels import layout as K
     (lambda v: PlantConfig(delay_samples=v), "delay_samples", K.MAX_DELAY + 1),
     (lambda v: PlantConfig(encoder_noise_counts=v), "encoder_noise_counts", -1e-3),
     (lambda v: PlantConfig(encoder_noise_counts=v), "encoder_noise_counts", 0.6),
-    (lambda v: PlantConfig(cee_delay_samples=v), "cee_delay_samples", 5),
+    (lambda v: PlantConfig(cee_delay_samples=v), "cee_delay_samples", K.MAX_DELAY + 1),
     (lambda v: PlantConfig(mode_damping=v), "mode_damping", 0.0),
     (lambda v: PlantConfig(drive_bandwidth=v), "drive_bandwidth", -1.0),
     (lambda v: NewtonConfig(window_mm=v), "window_mm", -0.1),

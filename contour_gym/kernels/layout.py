@@ -17,7 +17,7 @@ The arrays:
 """
 
 TAU_S = 1e-4  # sample period (s): the paper's 10 kHz
-MAX_DELAY = 4  # longest computation delay the command buffer holds (samples)
+MAX_DELAY = 8  # longest computation or CEE delay the ring buffers hold (samples of 0.1 ms)
 
 # ---- feed F: theta_dot ramps from 0 to omega_c by a quintic smoothstep over F_RAMP
 # (FEED_RATE), or follows a planned profile along the path (FEED_PROFILE, contours/feed.py)

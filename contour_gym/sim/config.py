@@ -144,16 +144,18 @@ def lab_plant(**overrides: Any) -> PlantConfig:
 #: What a real bench has and the ideal model lacks: for each effect, the reason and the range a
 #: motion-control engineer would call plausible for a stage of this size (units of the field).
 BENCH_EFFECTS = {
-    "drive_bandwidth": ("current loop of a PWM servo drive, 100 Hz to 2 kHz", (628.0, 12566.0)),
+    "drive_bandwidth": ("current loop of a PWM servo drive, typically 1-3 kHz", (6283.0, 18850.0)),
     "mode_frequency": ("first axial mode of a ball-screw table (screw, coupling, nut), 40-400 Hz",
                        (40.0, 400.0)),
     "mode_damping": ("that mode is lightly damped", (0.01, 0.1)),
-    "cee_delay_samples": ("the CEE runs on a second board (Fig. 6): read, compute, write back", (0, 4)),
+    "cee_delay_samples": ("the CEE runs on a second board linked through an Ethernet hub (Fig. 6): read, "
+                          "compute and write back take up to 0.8 ms", (0, 8)),
     "friction_ripple": ("friction varies along travel (screw preload, way waviness), fraction of the level",
                         (0.0, 0.3)),
     "friction_ripple_period": ("its period: a screw lead or a waviness wavelength (mm)", (2.0, 20.0)),
     "force_ripple": ("motor cogging and commutation ripple, V at the drive input", (0.0, 0.3)),
-    "force_ripple_period": ("its period in table travel (mm)", (0.5, 30.0)),
+    "force_ripple_period": ("its period in table travel (mm): a harmonic of the motor's turn on the screw",
+                            (0.1, 30.0)),
     "encoder_noise_counts": ("interpolation noise of the encoder, std in counts", (0.0, 0.3)),
     "stiction_excess": ("break-away (static) friction above the sliding level; the paper's levels (28)-(29) "
                         "average stiction and Coulomb friction", (0.0, 0.5)),
@@ -162,8 +164,10 @@ BENCH_EFFECTS = {
 
 def bench_plant(**overrides: Any) -> PlantConfig:
     """The lab plant plus the bench effects: BENCH_FIXED (representative values, not fitted)
-    and BENCH_CALIBRATION (fitted to the paper's Fig. 12-13 by benchmarks/calibration/calibrate_bench.py;
-    the fit and its residuals are in the README). Every value lies inside its BENCH_EFFECTS range."""
+    and BENCH_CALIBRATION (the two effects Fig. 13 identifies, fitted by
+    benchmarks/calibration/calibrate_bench.py under the constraint that no closed loop of the
+    paper's, VG-CCC's or the tuned gains sings; the fit, its frontier and the loss profiles are
+    in docs/bench.md). Every value lies inside its BENCH_EFFECTS range."""
     if not overrides:
         return _bench_preset()  # frozen, so one instance serves every caller (resets draw around it)
     base = dict(_bench_preset().as_dict())
@@ -179,16 +183,19 @@ def _bench_preset() -> "PlantConfig":
     return PlantConfig(**base)
 
 
-#: bench effects at representative values of such a stage (documented in BENCH_EFFECTS), not fitted
+#: the effects the calibration fits: Fig. 13 moves with them (the others' loss profiles are flat)
+BENCH_FITTED = ("cee_delay_samples", "drive_bandwidth")
+
+#: bench effects at representative values of such a stage (documented in BENCH_EFFECTS), not
+#: fitted: Fig. 13 cannot tell their values apart (calibrate_bench.py prints their loss profiles)
 BENCH_FIXED: Dict[str, Any] = {
-    "friction_ripple": (0.1, 0.1),
+    "friction_ripple": (0.1, 0.1),  # 10 % of the friction level along travel
     "friction_ripple_period": (5.0, 5.0),  # a 5 mm screw lead
-    "force_ripple_period": (2.0, 2.0),
+    "force_ripple": (0.05, 0.05),  # V: half a percent of the rail
+    "force_ripple_period": (5.0 / 6.0, 5.0 / 6.0),  # a three-phase motor's sixth harmonic per turn of the 5 mm screw
+    "stiction_excess": (0.2, 0.2),  # break-away 20 % above sliding, typical of lubricated ways
     "mode_frequency": (300.0, 375.0),
     "mode_damping": (0.05, 0.05),
-    "drive_bandwidth": 6283.0,
-    "cee_delay_samples": 1,
-    "force_ripple": (0.05, 0.05),
 }
 
 # written by benchmarks/calibration/calibrate_bench.py --write; do not edit by hand

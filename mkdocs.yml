@@ -43,6 +43,7 @@ nav:
   - Environments: environments.md
   - Toolpaths: toolpaths.md
   - The model: model.md
+  - The bench: bench.md
   - The kernel: kernel.md
   - Reproduction: reproduction.md
   - Training: training.md

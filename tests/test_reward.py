@@ -182,7 +182,7 @@ def test_rail_to_rail_gains_do_not_out_score_the_papers_on_the_astroid(plant):
     assert rail_return < paper_return
 
 
-@pytest.mark.parametrize("plant, corner", [("lab", (1, 1, -1, 1, 1)), ("bench", (0, -1, -1, 1, 0))])
+@pytest.mark.parametrize("plant, corner", [("lab", (1, 1, -1, 1, 1)), ("bench", (1, -1, 0, 1, 0))])
 def test_a_diverging_constant_policy_returns_less_than_the_papers_gains_on_the_7_cusp_hypocycloid(plant, corner):
     """Fixed gains at a corner of the box (the latest-diverging corner of a search over the
     3^5 grid {-1, 0, 1}) crash part-way; under v0 such runs out-scored the paper's gains."""

@@ -201,11 +201,8 @@ BENCH_FIXED: Dict[str, Any] = {
 # written by benchmarks/calibration/calibrate_bench.py --write; do not edit by hand
 # calibration begins
 BENCH_CALIBRATION: Dict[str, Any] = {
-    'friction_ripple': (0.008227447911059902, 0.008227447911059902),
-    'drive_bandwidth': 2739.465405767448,
-    'cee_delay_samples': 4,
-    'force_ripple': (0.17370294252834348, 0.17370294252834348),
-    'stiction_excess': (0.02403930005530485, 0.02403930005530485),
+    'cee_delay_samples': 0,
+    'drive_bandwidth': 17200.827082490025,
 }
 # calibration ends
 

@@ -21,9 +21,9 @@ PAD = 8
 MIN_SAMPLES = 256
 
 
-def command_line(u: np.ndarray, dt: float, band_hz: Tuple[float, float] = BAND_HZ) -> Tuple[float, float]:
-    """The largest line of one command signal u (V, one value per sample of dt s) in band_hz:
-    returns (amplitude in V, the sine's peak; frequency in Hz)."""
+def amplitude_spectrum(u: np.ndarray, dt: float) -> Tuple[np.ndarray, np.ndarray]:
+    """(frequencies in Hz, sine amplitudes in V) of one command signal u (V, one value per
+    sample of dt s): Hann window on the mean- and trend-removed signal, padded PAD-fold."""
     u = np.asarray(u, dtype=float)
     if u.ndim != 1 or u.size < MIN_SAMPLES:
         raise ValueError(f"u must be a 1-D command of at least {MIN_SAMPLES} samples, got shape {u.shape}")
@@ -31,20 +31,26 @@ def command_line(u: np.ndarray, dt: float, band_hz: Tuple[float, float] = BAND_H
         raise ValueError("u must be finite (a diverged run has no spectrum)")
     if not dt > 0.0:
         raise ValueError(f"dt = {dt!r} is outside the allowed range (0, inf) s")
-    lo, hi = float(band_hz[0]), float(band_hz[1])
-    nyquist = 0.5 / dt
-    if not 0.0 <= lo < hi <= nyquist:
-        raise ValueError(f"band_hz = {band_hz!r} is outside the allowed range 0 <= low < high <= {nyquist:g} Hz")
     n = u.size
     t = np.arange(n)
     detrended = u - np.polyval(np.polyfit(t, u, 1), t)
     window = np.hanning(n)
     size = 1 << int(np.ceil(np.log2(PAD * n)))
     spectrum = np.abs(np.fft.rfft(detrended * window, size)) * (2.0 / window.sum())
-    freqs = np.fft.rfftfreq(size, dt)
+    return np.fft.rfftfreq(size, dt), spectrum
+
+
+def command_line(u: np.ndarray, dt: float, band_hz: Tuple[float, float] = BAND_HZ) -> Tuple[float, float]:
+    """The largest line of one command signal u (V, one value per sample of dt s) in band_hz:
+    returns (amplitude in V, the sine's peak; frequency in Hz)."""
+    freqs, spectrum = amplitude_spectrum(u, dt)
+    lo, hi = float(band_hz[0]), float(band_hz[1])
+    nyquist = 0.5 / dt
+    if not 0.0 <= lo < hi <= nyquist:
+        raise ValueError(f"band_hz = {band_hz!r} is outside the allowed range 0 <= low < high <= {nyquist:g} Hz")
     inside = (freqs >= lo) & (freqs <= hi)
     if not np.any(inside):
-        raise ValueError(f"band_hz = {band_hz!r} holds no frequency of a {n}-sample spectrum")
+        raise ValueError(f"band_hz = {band_hz!r} holds no frequency of a {len(u)}-sample spectrum")
     k = int(np.argmax(np.where(inside, spectrum, -1.0)))
     return float(spectrum[k]), float(freqs[k])
 

@@ -46,11 +46,21 @@ def test_reproduce_quick_writes_the_json_contract(tmp_path):
     assert main(["reproduce", "--quick", "--out", str(out), "--no-progress"]) == 0
     data = json.loads((out / "reproduce.json").read_text())
     f11 = data["fig11"][0]
-    assert set(f11) >= {"preset", "iterations", "delta_max_um", "delta_ave_um"}
+    assert set(f11) >= {"preset", "reading", "iterations", "delta_max_um", "delta_ave_um"}
     f12 = data["fig12"][0]
-    assert set(f12) >= {"preset", "K", "static", "newton"} and set(f12["static"]) == {"delta_max_um", "delta_ave_um"}
+    assert set(f12) >= {"preset", "reading", "K", "static", "newton"} and set(f12["static"]) == {"delta_max_um", "delta_ave_um"}
     f13 = data["fig13"][0]
     assert f13["set"] in ("R_pi", "R_2pi")
+    # each figure says which reading of the CEE it uses, and the rows carry that reading's name
+    readings = data["readings"]
+    assert set(readings) == {"fig11", "fig12", "fig13", "astroid"}
+    for fig in readings:
+        assert {r["reading"] for r in data[fig]} == {readings[fig]["name"]}, fig
+        assert set(readings[fig]) >= {"warm_start", "step_fraction", "static_cee", "guards", "why"}
+    assert {r["static_cee"] for r in data["fig12"]} == {readings["fig12"]["static_cee"]}
+    assert set(data["summary"]["bench"]) >= {"fig11_shape", "fig12", "fig12_verdict"}
+    header = (out / "fig11.csv").read_text().splitlines()[0].split(",")
+    assert "reading" in header
     for ctrl in ("mf", "vg", "ismc"):
         assert {"contour_error_max_um", "contour_error_ave_um", "contour_error_true_max_um",
                 "contour_error_true_ave_um", "tracking_rms_um", "chatter_v", "saturation_fraction",

@@ -16,6 +16,8 @@ from contour_gym.kernels import layout as K
     (lambda v: NewtonConfig(step_fraction=v), "step_fraction", 0.0),
     (lambda v: NewtonConfig(step_fraction=v), "step_fraction", 1.5),
     (lambda v: NewtonConfig(hessian=v), "hessian", "exact"),
+    (lambda v: NewtonConfig(warm_start=v), "warm_start", "reference"),
+    (lambda v: ControllerConfig(monitor_cee=v), "monitor_cee", "chord"),
     (lambda v: ControllerConfig(kind=v), "controller", "pid"),
     (lambda v: ControllerConfig(cee=v), "cee", "magic"),
     (lambda v: ControllerConfig(gamma=v), "gamma", -1.0),
@@ -56,6 +58,14 @@ def test_range_is_named_in_the_message():
         NewtonConfig(step_fraction=1.5)
     with pytest.raises(ValueError, match=r"iterations = 0 must be an integer in \[1, 1000\]"):
         NewtonConfig(iterations=0)
+
+
+def test_warm_start_choices_are_named_and_pack_the_share_of_the_advance():
+    with pytest.raises(ValueError, match=r"warm_start = 'reference' is not one of 'advance', 'previous'"):
+        NewtonConfig(warm_start="reference")
+    row = ControllerConfig(newton=NewtonConfig(warm_start="previous", step_fraction=0.4)).pack(1.0)
+    assert row[K.C_WARM_ADVANCE] == 0.0 and row[K.C_BETA] == 0.4
+    assert ControllerConfig().pack(1.0)[K.C_WARM_ADVANCE] == 1.0  # the default: theta_hat(m-1) + theta_dot tau_s
 
 
 def test_presets_and_overrides():

@@ -191,3 +191,82 @@ def test_pair_search_gives_both_points_their_global_distance(name, params):
         got_q.append(dq)
     np.testing.assert_allclose(got_p, curve.distance(p), atol=1e-9)
     np.testing.assert_allclose(got_q, curve.distance(q), atol=1e-9)
+
+
+# ------------------------------------------------------------------ Remark 1's tangent line, the damped step, the warm start
+def test_tangent_line_estimate_is_the_distance_to_the_tangent_at_the_reference_point_on_a_circle():
+    """Remark 1's tangent-line estimate against its closed form: on a circle of radius R the tangent
+    at r(phi) = R u (u = (cos phi, sin phi)) is the line {x : x.u = R}, so the foot of p on it is
+    p - (p.u - R) u and the estimate is the vector -(p.u - R) u, of length |p.u - R|."""
+    R = 7.5
+    g = contours.make("circle", radius=R).packed()
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        phi = rng.uniform(-math.pi, 3 * math.pi)
+        p = rng.uniform(-2.0 * R, 2.0 * R, 2)
+        u = np.array([math.cos(phi), math.sin(phi)])
+        want = -(p @ u - R) * u
+        ex, ey = static_cee(K.CEE_TANGENT, g, p[0], p[1], phi)
+        np.testing.assert_allclose([ex, ey], want, rtol=0, atol=1e-12 * (1.0 + np.abs(p).max()))
+        assert abs(math.hypot(ex, ey) - abs(p @ u - R)) < 1e-11
+    # and the controller's "tangent" choice (a CEE or Fig. 12's monitor) is that estimate
+    row = ControllerConfig(cee="tangent", monitor_cee="tangent").pack(1.0)
+    assert row[K.C_CEE] == K.CEE_TANGENT and row[K.C_MON_CEE] == K.CEE_TANGENT
+
+
+def _damped_newton_on_circle(R, p, theta, beta, n, full):
+    """A plain damped Newton on J = |r(theta) - p|^2 / 2 for r = R (cos, sin), from the closed forms
+    r' = R (-sin, cos), r'' = -r: theta <- theta - beta g / h, g = e.r', h = |r'|^2 (+ e.r'')."""
+    out = []
+    for _ in range(n):
+        c, s = math.cos(theta), math.sin(theta)
+        e = (R * c - p[0], R * s - p[1])
+        grad = e[0] * (-R * s) + e[1] * (R * c)
+        h = R * R + ((e[0] * (-R * c) + e[1] * (-R * s)) if full else 0.0)
+        theta = theta - beta * grad / h
+        out.append(theta)
+    return out
+
+
+@pytest.mark.parametrize("full", [False, True], ids=["approx", "full"])
+@pytest.mark.parametrize("beta", [0.2, 0.45, 0.8])
+def test_step_fraction_damps_each_newton_iteration_by_one_minus_beta(beta, full):
+    """The kernel's iterations equal a plain-Python damped Newton step by step, and near the root
+    the parameter error shrinks per iteration by (1 - beta) with the full Hessian (10) (there
+    g / h = tan(theta - phi) on a circle) and by (1 - beta rho / R) with (11) (g / h =
+    (rho / R) sin(theta - phi)), rho = |p|, phi its angle."""
+    R, rho, phi = 10.0, 10.3, 0.8
+    p = (rho * math.cos(phi), rho * math.sin(phi))
+    g = contours.make("circle", radius=R).packed()
+    start = phi + 2e-3
+    ref = _damped_newton_on_circle(R, p, start, beta, 8, full)
+    got = [newton_iterate(g, p[0], p[1], start, start, n, full, beta, 1e-12, 0.1, 0.0)[0] for n in range(1, 9)]
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14)  # newton_iterate(n) ends at the n-th iterate
+    errors = [start - phi] + [t - phi for t in ref]
+    factor = (1.0 - beta) if full else (1.0 - beta * rho / R)
+    for a, b in zip(errors[3:], errors[4:]):
+        assert abs(b / a - factor) < 1e-5, (b / a, factor)
+
+
+@pytest.mark.parametrize("warm_start", ["advance", "previous"])
+def test_newton_cee_warm_start_option_starts_where_it_says(warm_start):
+    """One sample of newton_cee with a packed NewtonConfig: its N damped steps start from
+    theta_hat(m-1) + theta_dot tau_s ("advance") or theta_hat(m-1) (Remark 3, "previous")."""
+    from contour_gym.kernels.estimators import newton_cee
+
+    R, beta, n = 10.0, 0.45, 3
+    curve = contours.make("circle", radius=R)
+    g = curve.packed()
+    cfg = ControllerConfig(newton=NewtonConfig(iterations=n, step_fraction=beta, warm_start=warm_start,
+                                               window_mm=0.0, dual_start=False))
+    C = cfg.pack(curve.speed_scale())
+    theta_prev, theta_dot = 1.0, 40.0  # a large advance (4 mrad a sample) so the two starts differ clearly
+    p = (10.1 * math.cos(1.01), 10.1 * math.sin(1.01))
+    ref_theta = 1.005
+    r = curve.point(ref_theta)
+    th, _, ex, ey, _ = newton_cee(g, C, p[0], p[1], theta_prev, 0.0, ref_theta, theta_dot, r[0], r[1], 0.0)
+    start = theta_prev + (theta_dot * K.TAU_S if warm_start == "advance" else 0.0)
+    want = _damped_newton_on_circle(R, p, start, beta, n, False)[-1]
+    assert abs(th - want) < 1e-14
+    other = theta_prev + (0.0 if warm_start == "advance" else theta_dot * K.TAU_S)
+    assert abs(th - _damped_newton_on_circle(R, p, other, beta, n, False)[-1]) > 1e-5

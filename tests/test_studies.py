@@ -46,3 +46,21 @@ def test_paper_suite_regression_snapshot_takes_an_out_folder(capsys):
     with pytest.raises(SystemExit):
         module.main(["snapshot", "--help"])
     assert "--out" in capsys.readouterr().out
+
+
+def test_cee_reading_study_chooses_beta_by_its_written_rule():
+    """benchmarks/studies/cee_reading.py: of the betas passing Fig. 11's shape and Fig. 12 within x10,
+    the one whose factors are nearest the paper's; none passing, none chosen; the grid is checked."""
+    study = _load(os.path.join(ROOT, "benchmarks", "studies", "cee_reading.py"))
+
+    def row(beta, shape, within, dist):
+        return {"reading": {"step_fraction": beta}, "fig11_shape": {"holds": shape},
+                "fig12_verdict": {"holds": within, "log10_distance": dist}}
+
+    rows = [row(0.3, True, False, 1.2), row(0.4, True, True, 0.6), row(0.45, True, True, 0.3),
+            row(0.5, False, True, 0.1), row(0.55, True, True, 0.3)]
+    assert study.choose(rows)["reading"]["step_fraction"] == 0.45  # 0.5 is nearer but fails Fig. 11; a tie keeps 0.45
+    assert study.choose([row(0.3, True, False, 1.2), row(0.5, False, True, 0.1)]) is None
+    assert study.parse_grid("0.1:0.3:0.1") == [0.1, 0.2, 0.3]
+    with pytest.raises(ValueError, match=r"outside the allowed range \(0, 1\]"):
+        study.parse_grid("0.5,1.5")

@@ -322,3 +322,30 @@ def test_twin_matches_kernel_on_a_toolpath_with_a_planned_feed():
         arrays = _arrays(path, bench_plant(), CONTROLLERS[controller](), feed=profile)
         assert arrays[2][0, K.F_KIND] == K.FEED_PROFILE
         _compare(arrays, f"toolpath/{controller}")
+
+
+# the Newton CEE's options of the paper's reading (contour_gym.paper.cee_reading): Remark 3's warm start,
+# a damped step, and no guards, or the guards kept; the monitor is Remark 1's tangent line
+NEWTON_READINGS = {
+    "previous-damped-plain": NewtonConfig(warm_start="previous", step_fraction=0.45, window_mm=0.0, dual_start=False),
+    "previous-damped-guarded": NewtonConfig(warm_start="previous", step_fraction=0.3, iterations=3),
+}
+
+
+@pytest.mark.parametrize("plant", ["lab", "bench-all-on"])
+@pytest.mark.parametrize("reading", sorted(NEWTON_READINGS))
+@pytest.mark.parametrize("contour", sorted(CONTOURS))
+def test_twin_matches_kernel_for_the_warm_start_and_step_fraction_options(contour, reading, plant):
+    newton = NEWTON_READINGS[reading]
+    controller = ControllerConfig(kind="mf-ismc", gamma=20.0, cee="newton", monitor_cee="tangent", newton=newton)
+    if plant == "lab":
+        make_plant, feed = lab_plant, FEED
+    else:
+        make_plant, feed = BENCH_CASES[plant]
+    arrays = _arrays(CONTOURS[contour](), make_plant(), controller, feed=feed)
+    assert arrays[4][0, K.C_WARM_ADVANCE] == 0.0 and arrays[4][0, K.C_BETA] == newton.step_fraction
+    Sk, Ak, _ = _compare(arrays, f"{contour}/{reading}/{plant}")
+    # the options change the run (so the agreement above covers code the default runs do not)
+    default = _arrays(CONTOURS[contour](), make_plant(), controller.replace(newton=NewtonConfig()), feed=feed)
+    Sd, Ad, _, _ = _run(advance_serial, default)
+    assert Ak[0, K.A_DELTA_SUM] != Ad[0, K.A_DELTA_SUM]

@@ -4,9 +4,13 @@ Every estimate returns the vector eps (mm) from the position p toward the
 (estimated) nearest point of the contour, as in (4): eps = r(theta_hat) - p.
 
 Newton CEE (Section II; discrete form of Fig. 2 as reconstructed in NOTES.md):
-a warm start theta_hat(m-1) + theta_dot tau_s, then N steps
+a warm start theta_hat(m-1) + theta_dot tau_s (the reference's advance, the default) or
+Remark 3's plain theta_hat(m-1) (C_WARM_ADVANCE = 0), then N steps
 theta <- theta - beta g / h with g = eps . r' (9) and h = |r'|^2 (11) or
-eps . r'' + |r'|^2 (10). Guards keep it finite and moving at cusps (r' = 0):
+eps . r'' + |r'|^2 (10), beta in (0, 1] the step fraction (1 a full Newton step; below 1
+a damped step, whose error near the root shrinks by (1 - beta) per iteration, as the
+discrete form of the continuous law (8) with its gain alpha, Remark 2's (13)).
+Guards keep it finite and moving at cusps (r' = 0):
 h has a floor (scaled with the contour's size when packed), a step has a bound,
 theta_hat may be kept within a window of arc length (mm) around the reference point,
 and the iterations may also be run from the reference parameter, keeping the end
@@ -14,7 +18,9 @@ closer to p (a reconstruction; see NOTES.md).
 
 Static CEE at the reference point r(theta_ref), with e = p - r, unit tangent t,
 unit normal n = (-t_y, t_x), signed curvature kappa, e_t = e.t, e_n = e.n:
-tangent line eps = -e_n n; Koren-Lo variable gain eps = -(e_n - kappa e_t^2 / 2) n;
+tangent line eps = -e_n n (Remark 1: the contour replaced by its tangent line, here the
+tangent at the reference point, so eps is the vector to the foot on that line, (6)-(7));
+Koren-Lo variable gain eps = -(e_n - kappa e_t^2 / 2) n;
 osculating circle: the vector to the nearest point of the osculating circle.
 """
 import numpy as np
@@ -35,6 +41,7 @@ from .layout import (
     C_HFLOOR,
     C_N,
     C_STEP_MAX,
+    C_WARM_ADVANCE,
     TAU_S,
 )
 
@@ -142,7 +149,9 @@ def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry
     beta = C[C_BETA]
     h_floor = C[C_HFLOOR]
     step_max = C[C_STEP_MAX]
-    theta_warm = theta_prev + theta_dot * TAU_S  # the reference's own advance
+    # C_WARM_ADVANCE is 1 (the reference's own advance, the default) or 0 (Remark 3's plain
+    # theta_hat(m-1)); 1 * theta_dot is theta_dot exactly, so the default rounds as before
+    theta_warm = theta_prev + C[C_WARM_ADVANCE] * theta_dot * TAU_S
     th, ex, ey = newton_iterate(g, px, py, theta_warm, theta_ref, n_iter, full, beta, h_floor, step_max, window)
     # The second start from the reference parameter runs only when the warm start
     # ended farther from p than the reference point itself: then it is surely not the

@@ -92,7 +92,8 @@ C_DUAL = 27  # 1: also iterate from the reference parameter and keep the closer 
 C_HFLOOR = 28  # floor of the Hessian h (mm^2/rad^2), packed as h_floor_rel * (length / period)^2
 C_STEP_MAX = 29  # bound of one Newton step (rad)
 C_ERR_LIMIT = 30  # contour error that stops the stage as diverged (mm)
-NC = 31
+C_WARM_ADVANCE = 31  # Newton warm start theta_hat(m-1) + this * theta_dot tau_s: 1 (the reference's advance) or 0 (Remark 3)
+NC = 32
 
 # ---- state S
 S_M = 0  # samples taken since reset

@@ -390,7 +390,7 @@ def newton_cee(g: Sequence[float], C: Sequence[float], px: float, py: float, the
             return th, ex, ey
         return best[1], best[2], best[3]
 
-    th_warm = th_state + theta_dot * TAU_S
+    th_warm = th_state + C[K.C_WARM_ADVANCE] * theta_dot * TAU_S  # 1: the reference's advance; 0: Remark 3
     th, ex, ey = iterate(th_warm)
     switched = False
     if C[K.C_DUAL] > 0.5:

@@ -19,6 +19,7 @@ from ..kernels.cee_track import cee_over_trajectory
 from ..sim.metrics import DELTA_FLOOR_UM, report_metrics
 from ..sim.batch import Batch, StageSpec
 from ..sim.cases import ASTROID_A, ASTROID_OMEGA, REFERENCE_SETS  # noqa: F401  (part of this module's names)
+from .cee_reading import FIGURE_READINGS, CeeReading
 
 UM = 1e3  # micrometres per millimetre
 
@@ -49,37 +50,45 @@ def _run(specs: Sequence[StageSpec], log_every: int = 0):
     return batch.metrics(), logs
 
 
-def fig11(preset: str, iterations: Iterable[int] = range(1, 21)) -> List[Dict]:
-    """Fig. 11: circle r = 10 mm at 10 pi mm/s, gamma = 0; Newton CEE precision against N."""
+def fig11(preset: Union[str, PlantConfig], iterations: Iterable[int] = range(1, 21),
+          reading: Optional[CeeReading] = None) -> List[Dict]:
+    """Fig. 11: circle r = 10 mm at 10 pi mm/s, gamma = 0; Newton CEE precision against N,
+    in ``reading`` (default: the one reproduce uses for Fig. 11, cee_reading.FIGURE_READINGS)."""
+    reading = reading or FIGURE_READINGS["fig11"]
     circle = contours.make("circle", radius=10.0)
     plant, preset = _plant(preset)
     ns = list(iterations)
     specs = [
         StageSpec(circle, FeedConfig(omega=math.pi), plant,
-                  ControllerConfig(kind="ismc", cee="newton", newton=NewtonConfig(iterations=n)))
+                  ControllerConfig(kind="ismc", cee="newton", newton=reading.newton(iterations=n)))
         for n in ns
     ]
     metrics, _ = _run(specs)
     return [
-        {"preset": preset, "iterations": n,
+        {"preset": preset, "reading": reading.name, "iterations": n,
          "delta_max_um": _um(m["estimation_error_max"]), "delta_ave_um": _um(m["estimation_error_ave"])}
         for n, m in zip(ns, metrics)
     ]
 
 
-def fig12(preset: str, ks: Optional[Iterable[int]] = None, static: str = "koren") -> List[Dict]:
+def fig12(preset: Union[str, PlantConfig], ks: Optional[Iterable[int]] = None,
+          reading: Optional[CeeReading] = None) -> List[Dict]:
     """Fig. 12: on R_pi with MF-ISMC (gamma = 20, Newton CEE) the static CEE runs alongside
-    as a monitor, so both estimates see the same measured positions of one run."""
+    as a monitor, so both estimates see the same measured positions of one run. ``reading``
+    (default: the one reproduce uses for Fig. 12) sets the Newton CEE's warm start and step
+    fraction and which static CEE it is compared with."""
+    reading = reading or FIGURE_READINGS["fig12"]
+    static = reading.static_cee
     plant, preset = _plant(preset)
     cases = [c for c in REFERENCE_SETS["R_pi"] if ks is None or c[0] in set(ks)]
     specs = [
         StageSpec(contours.make("circle", radius=radius), FeedConfig(omega=omega), plant,
-                  ControllerConfig(kind="mf-ismc", cee="newton", monitor_cee=static))
+                  ControllerConfig(kind="mf-ismc", cee="newton", monitor_cee=static, newton=reading.newton()))
         for _, omega, radius in cases
     ]
     metrics, _ = _run(specs)
     return [
-        {"preset": preset, "K": k_, "static_cee": static,
+        {"preset": preset, "reading": reading.name, "K": k_, "static_cee": static,
          "static": {"delta_max_um": _um(m["monitor_estimation_error_max"]),
                     "delta_ave_um": _um(m["monitor_estimation_error_ave"])},
          "newton": {"delta_max_um": _um(m["estimation_error_max"]),
@@ -95,6 +104,7 @@ def fig13(preset: str, sets: Sequence[str] = ("R_pi", "R_2pi"), ks: Optional[Ite
           log_every: int = 0) -> Tuple[List[Dict], Dict]:
     """Fig. 13-14: eps*_max and eps*_ave of MF-ISMC, VG-CCC and plain ISMC on R_pi and R_2pi."""
     plant, preset = _plant(preset)
+    newton = FIGURE_READINGS["fig13"].newton()
     keys, specs = [], []
     for set_name in sets:
         for k_, omega, radius in REFERENCE_SETS[set_name]:
@@ -103,12 +113,13 @@ def fig13(preset: str, sets: Sequence[str] = ("R_pi", "R_2pi"), ks: Optional[Ite
             for short, kind in CONTROLLER_KINDS.items():
                 keys.append((set_name, k_, short))
                 specs.append(StageSpec(contours.make("circle", radius=radius), FeedConfig(omega=omega), plant,
-                                       ControllerConfig(kind=kind)))
+                                       ControllerConfig(kind=kind, newton=newton)))
     metrics, logs = _run(specs, log_every)
     rows: Dict[Tuple[str, int], Dict] = {}
     traces = {}
     for i, ((set_name, k_, short), m) in enumerate(zip(keys, metrics)):
-        row = rows.setdefault((set_name, k_), {"preset": preset, "set": set_name, "K": k_})
+        row = rows.setdefault((set_name, k_), {"preset": preset, "reading": FIGURE_READINGS["fig13"].name,
+                                               "set": set_name, "K": k_})
         row[short] = report_metrics(m)
         if logs is not None:
             traces[(set_name, k_, short)] = logs[i]
@@ -124,13 +135,16 @@ ASTROID_RUNS = [  # (controller, cee, hessian)
 ]
 
 
-def astroid(preset: str, log_every: int = 0, monitor: str = "koren") -> Tuple[List[Dict], Dict]:
-    """Fig. 15-17: the astroid under each controller; each run also carries a static monitor CEE."""
+def astroid(preset: str, log_every: int = 0, monitor: Optional[str] = None) -> Tuple[List[Dict], Dict]:
+    """Fig. 15-17: the astroid under each controller; each run also carries a static monitor CEE
+    (default: the static CEE of the astroid's reading)."""
+    reading = FIGURE_READINGS["astroid"]
+    monitor = monitor or reading.static_cee
     curve = contours.make("astroid", a=ASTROID_A)
     plant, preset = _plant(preset)
     specs = [
         StageSpec(curve, FeedConfig(omega=ASTROID_OMEGA), plant,
-                  ControllerConfig(kind=kind, cee=cee, monitor_cee=monitor, newton=NewtonConfig(hessian=hess)))
+                  ControllerConfig(kind=kind, cee=cee, monitor_cee=monitor, newton=reading.newton(hessian=hess)))
         for kind, cee, hess in ASTROID_RUNS
     ]
     metrics, logs = _run(specs, log_every)
@@ -138,7 +152,7 @@ def astroid(preset: str, log_every: int = 0, monitor: str = "koren") -> Tuple[Li
     for i, ((kind, cee, hess), m) in enumerate(zip(ASTROID_RUNS, metrics)):
         label = f"{cee} ({hess} Hessian)" if cee == "newton" else cee
         rows.append({
-            "preset": preset, "controller": kind, "cee": label,
+            "preset": preset, "reading": reading.name, "controller": kind, "cee": label,
             "delta_max_um": _um(m["estimation_error_max"]), "delta_ave_um": _um(m["estimation_error_ave"]),
             **report_metrics(m),
             "monitor": {"cee": monitor, "delta_max_um": _um(m["monitor_estimation_error_max"]),
@@ -299,3 +313,47 @@ def fig13_reductions(rows: List[Dict], set_name: str, against: str = "vg") -> Di
     def red(key):
         return float(np.mean([100.0 * (1.0 - r["mf"][key] / r[against][key]) for r in sel]))
     return {"max_reduction_pct": red("contour_error_max_um"), "ave_reduction_pct": red("contour_error_ave_um")}
+
+
+#: Fig. 11 read as a plot on a linear axis whose full scale is delta_max at N = 1: "near zero"
+#: is within this share of the full scale
+FIG11_NEAR_ZERO_SHARE = 0.05
+#: and "visibly above zero" beyond this share (about a line's width on such a plot)
+FIG11_VISIBLE_SHARE = 0.01
+#: delta_max "still falling" from N = 5 to N = 10: by at least this factor
+FIG11_FALL_FACTOR = 2.0
+#: Fig. 12's factors count as reproduced within this factor of the paper's, either way
+FIG12_TOLERANCE = 10.0
+
+
+def fig11_shape(rows: List[Dict]) -> Dict[str, object]:
+    """Fig. 11's shape as the paper describes it (delta_ave near zero from N = 5, delta_max a
+    little lower at N = 10, no gain beyond), checked on one preset's rows (N = 1, 5, 10 and 20
+    at least) as read off a linear plot whose full scale is delta_max(1):
+    ``ave_near_zero_from_5``: delta_ave within FIG11_NEAR_ZERO_SHARE of the scale at every N >= 5;
+    ``max_falls_to_10``: delta_max(5) visibly above zero (beyond FIG11_VISIBLE_SHARE of the scale)
+    and delta_max(10) lower by FIG11_FALL_FACTOR at least; ``no_gain_beyond_10``:
+    delta_max(10) - delta_max(20) within FIG11_NEAR_ZERO_SHARE of the scale. ``holds`` is all three."""
+    by = {r["iterations"]: r for r in rows}
+    missing = [n for n in (1, 5, 10, 20) if n not in by]
+    if missing:
+        raise ValueError(f"iterations = {sorted(by)} lacks {missing}: Fig. 11's shape needs N = 1, 5, 10 and 20")
+    dmax = {n: by[n]["delta_max_um"] for n in by}
+    dave = {n: by[n]["delta_ave_um"] for n in by}
+    near_zero = FIG11_NEAR_ZERO_SHARE * dmax[1]
+    ave_near_zero = all(dave[n] <= near_zero for n in by if n >= 5)
+    falls = dmax[5] > FIG11_VISIBLE_SHARE * dmax[1] and dmax[10] * FIG11_FALL_FACTOR <= dmax[5]
+    no_gain = dmax[10] - dmax[20] <= near_zero
+    return {"ave_near_zero_from_5": bool(ave_near_zero), "max_falls_to_10": bool(falls),
+            "no_gain_beyond_10": bool(no_gain), "holds": bool(ave_near_zero and falls and no_gain),
+            "delta_max_um": {n: dmax[n] for n in (1, 5, 10, 20)}, "delta_ave_um": {n: dave[n] for n in (1, 5, 10, 20)}}
+
+
+def fig12_verdict(factors: Dict[str, float]) -> Dict[str, object]:
+    """Whether fig12_factors' two factors lie within FIG12_TOLERANCE of the paper's x37 / x81, and
+    how far (the larger |log10(simulated / paper)| of the two, 0 = both exact)."""
+    paper = PAPER["fig12"]
+    logs = {k: abs(math.log10(factors[k] / paper[k])) for k in ("delta_max_factor", "delta_ave_factor")}
+    limit = math.log10(FIG12_TOLERANCE)
+    return {"delta_max_within": logs["delta_max_factor"] <= limit, "delta_ave_within": logs["delta_ave_factor"] <= limit,
+            "holds": all(v <= limit for v in logs.values()), "log10_distance": max(logs.values())}

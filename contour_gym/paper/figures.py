@@ -51,6 +51,12 @@ def plot_estimation_error_time(path_png: str, contour: Contour, log: np.ndarray,
 
 
 # ------------------------------------------------------------------------------ tables as figures
+def _reading_label(rows: List[Dict]) -> str:
+    """', NAME reading of the CEE' for the rows' reading(s) (cee_reading.py), or ''."""
+    names = list(dict.fromkeys(r["reading"] for r in rows if r.get("reading")))
+    return f", {' / '.join(names)} reading of the CEE" if names else ""
+
+
 def plot_fig11(path_png: str, rows: List[Dict]) -> None:
     """Fig. 11: delta_max and delta_ave of the Newton CEE against N, one colour per preset."""
     presets = presets_in(rows)
@@ -75,7 +81,7 @@ def plot_fig11(path_png: str, rows: List[Dict]) -> None:
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False,
                title="points at the floor offset sideways per preset so that none hides another", title_fontsize=7)
     save_png(fig, path_png, "Fig. 11: Newton CEE precision against the number of iterations N\n"
-                         "circle r = 10 mm at 10 pi mm/s, plain ISMC (gamma = 0)")
+                         "circle r = 10 mm at 10 pi mm/s, plain ISMC (gamma = 0)" + _reading_label(rows))
 
 
 def plot_fig12(path_png: str, rows: List[Dict]) -> None:
@@ -115,7 +121,7 @@ def plot_fig12(path_png: str, rows: List[Dict]) -> None:
                title="points offset sideways per curve (at the floor per preset) so that none hides another",
                title_fontsize=7)
     save_png(fig, path_png, "Fig. 12: static against Newton CEE on R_pi (MF-ISMC, gamma = 20): "
-                         "estimation error delta")
+                         "estimation error delta" + _reading_label(rows))
 
 
 def plot_fig13(path_png: str, rows: List[Dict]) -> None:

@@ -11,6 +11,7 @@ from typing import Callable, Dict, List, Optional, Sequence, TextIO
 
 from .. import contours
 from . import experiments as ps
+from .cee_reading import FIGURE_READINGS
 from . import figures
 from ..viz import paths
 from ..output_folder import claimed_out_dir, whole_folder
@@ -85,7 +86,8 @@ def _reproduce(out_dir: str, quick: bool, presets: Sequence[str], show_progress:
         + 2 + (comparison is not None)
     bar = Progress(steps, "reproduce", enabled=show_progress)
     started = time.perf_counter()
-    result: Dict = {"quick": quick, "paper": ps.PAPER, "fig11": [], "fig12": [], "fig13": [], "astroid": []}
+    result: Dict = {"quick": quick, "paper": ps.PAPER, "readings": readings_report(),
+                    "fig11": [], "fig12": [], "fig13": [], "astroid": []}
     if not quick:
         result["astroid_iterations"] = []
         result["guard_study"] = []
@@ -128,6 +130,11 @@ def _reproduce(out_dir: str, quick: bool, presets: Sequence[str], show_progress:
     return result
 
 
+def readings_report() -> Dict[str, Dict]:
+    """The reading of the CEE each figure uses (cee_reading.FIGURE_READINGS), as plain dicts."""
+    return {fig: reading.as_dict() for fig, reading in FIGURE_READINGS.items()}
+
+
 def feasibility_report(presets: Sequence[str]) -> List[Dict]:
     """Peak feedforward of every paper and held-out case under each preset (feasibility.py)."""
     from ..envs.suites import heldout_cases, paper_cases
@@ -157,10 +164,14 @@ def calibration_report() -> Dict:
 def summarize(result: Dict, presets: Sequence[str]) -> Dict:
     summary = {}
     for preset in presets:
+        f11 = [r for r in result["fig11"] if r["preset"] == preset]
         f12 = [r for r in result["fig12"] if r["preset"] == preset]
         f13 = [r for r in result["fig13"] if r["preset"] == preset]
+        factors = ps.fig12_factors(f12)
         summary[preset] = {
-            "fig12": ps.fig12_factors(f12),
+            "fig11_shape": ps.fig11_shape(f11),
+            "fig12": factors,
+            "fig12_verdict": ps.fig12_verdict(factors),
             "fig13_mf_vs_vg": {s: ps.fig13_reductions(f13, s, "vg") for s in ("R_pi", "R_2pi")},
             "fig13_mf_vs_ismc": {s: ps.fig13_reductions(f13, s, "ismc") for s in ("R_pi", "R_2pi")},
             "fig13_vg_vs_ismc_ave_pct": {
@@ -170,19 +181,32 @@ def summarize(result: Dict, presets: Sequence[str]) -> Dict:
     return summary
 
 
+def _reading_note(result: Dict, fig: str) -> str:
+    r = result.get("readings", {}).get(fig)
+    return (f"; {r['name']} reading: warm start {r['warm_start']}, beta {r['step_fraction']:g}, "
+            f"static {r['static_cee']}") if r else ""
+
+
 def report(result: Dict, out: Optional[TextIO] = None) -> None:
     out = sys.stdout if out is None else out
-    print_table("Fig. 11 (paper: " + ps.PAPER["fig11"] + ")", result["fig11"],
-                ["preset", "iterations", "delta_max_um", "delta_ave_um"], out)
-    print_table("Fig. 12 (same run: Newton CEE in the loop, static CEE as monitor)", result["fig12"],
-                ["preset", "K", "static_cee", "static.delta_max_um", "static.delta_ave_um",
+    readings = result.get("readings", {})
+    if readings:
+        print("\nReadings of the paper's CEE (contour_gym.paper.cee_reading; docs/reproduction.md)", file=out)
+        for name in dict.fromkeys(r["name"] for r in readings.values()):
+            figs = ", ".join(f for f, r in readings.items() if r["name"] == name)
+            print(f"  {name} ({figs}): {next(r['why'] for r in readings.values() if r['name'] == name)}", file=out)
+    print_table("Fig. 11 (paper: " + ps.PAPER["fig11"] + _reading_note(result, "fig11") + ")", result["fig11"],
+                ["preset", "reading", "iterations", "delta_max_um", "delta_ave_um"], out)
+    print_table("Fig. 12 (same run: Newton CEE in the loop, static CEE as monitor" + _reading_note(result, "fig12")
+                + ")", result["fig12"],
+                ["preset", "reading", "K", "static_cee", "static.delta_max_um", "static.delta_ave_um",
                  "newton.delta_max_um", "newton.delta_ave_um"], out)
-    print_table("Fig. 13 (eps* in um)", result["fig13"],
-                ["preset", "set", "K", "mf.contour_error_max_um", "mf.contour_error_ave_um",
+    print_table("Fig. 13 (eps* in um" + _reading_note(result, "fig13") + ")", result["fig13"],
+                ["preset", "reading", "set", "K", "mf.contour_error_max_um", "mf.contour_error_ave_um",
                  "vg.contour_error_max_um", "vg.contour_error_ave_um",
                  "ismc.contour_error_max_um", "ismc.contour_error_ave_um"], out)
-    print_table("Astroid, Fig. 15-17 (paper: " + ps.PAPER["astroid"] + ")", result["astroid"],
-                ["preset", "controller", "cee", "delta_max_um", "delta_ave_um", "contour_error_max_um",
+    print_table("Astroid, Fig. 15-17 (paper: " + ps.PAPER["astroid"] + _reading_note(result, "astroid") + ")",
+                result["astroid"], ["preset", "reading", "controller", "cee", "delta_max_um", "delta_ave_um", "contour_error_max_um",
                  "contour_error_ave_um", "monitor.delta_max_um", "diverged"], out)
     if result.get("guard_study"):
         print_table("Newton guard study (MF-ISMC for several windows against VG-CCC)", result["guard_study"],
@@ -221,9 +245,20 @@ def report(result: Dict, out: Optional[TextIO] = None) -> None:
     print("\nSummary against the paper", file=out)
     paper13 = ps.PAPER["fig13"]
     for preset, s in result["summary"].items():
+        shape = s.get("fig11_shape")
+        if shape:
+            marks = {k: "yes" if shape[k] else "no" for k in ("ave_near_zero_from_5", "max_falls_to_10",
+                                                              "no_gain_beyond_10")}
+            print(f"  {preset}: Fig. 11 delta_max at N = 1/5/10/20: "
+                  + " / ".join(f"{v:.3g}" for v in shape["delta_max_um"].values())
+                  + f" um; the paper's shape {'holds' if shape['holds'] else 'does not hold'} (delta_ave near zero "
+                  f"from N = 5: {marks['ave_near_zero_from_5']}, delta_max falling to N = 10: "
+                  f"{marks['max_falls_to_10']}, no gain beyond: {marks['no_gain_beyond_10']})", file=out)
         f12 = s["fig12"]
+        verdict = s.get("fig12_verdict", {})
+        within = ("; within x10 of both" if verdict.get("holds") else "; not within x10 of both") if verdict else ""
         print(f"  {preset}: Fig. 12 static/Newton delta_max x{f12['delta_max_factor']:.3g} (paper x37), "
-              f"delta_ave x{f12['delta_ave_factor']:.3g} (paper x81); Newton delta_max at the "
+              f"delta_ave x{f12['delta_ave_factor']:.3g} (paper x81){within}; Newton delta_max at the "
               f"{ps.DELTA_FLOOR_UM:g} um round-off floor in {f12['newton_at_floor']} of {f12['rows']} runs", file=out)
         for set_name in ("R_pi", "R_2pi"):
             red = s["fig13_mf_vs_vg"][set_name]

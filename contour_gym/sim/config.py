@@ -256,12 +256,24 @@ CONTROLLERS = {"mf-ismc": K.CTRL_ISMC, "ismc": K.CTRL_ISMC, "vg-ccc": K.CTRL_VG}
 CEES = {"none": K.CEE_NONE, "newton": K.CEE_NEWTON, "tangent": K.CEE_TANGENT, "koren": K.CEE_KOREN,
         "osculating": K.CEE_OSCULATING}
 HESSIANS = {"approx": 0, "full": 1}
+#: the Newton warm start: the share of the reference's advance theta_dot tau_s added to theta_hat(m-1)
+WARM_STARTS = {"advance": 1.0, "previous": 0.0}
 
 
 @dataclass(frozen=True)
 class NewtonConfig:
     """The Newton CEE: N iterations per sample of theta <- theta - beta g / h, with guards.
 
+    ``warm_start``: where each sample's iterations start. "advance" (the default, NOTES.md's
+    reconstruction of Fig. 2) is theta_hat(m-1) + theta_dot tau_s, the last estimate moved
+    on by the reference's own advance; "previous" is Remark 3's plain theta_hat(m-1) ("at
+    each step one can initialize theta_hat using the final estimate of theta* from the last
+    step"), which leaves the iterations a lag of about one sample's feed to remove.
+    ``step_fraction`` is beta in (0, 1]: 1 takes the full Newton step g / h; a smaller beta
+    takes that fraction of it (a damped step), so near the root the parameter error
+    shrinks by (1 - beta) per iteration, the discrete counterpart of Remark 2's
+    d/dt theta_tilde = -alpha theta_tilde (13) with the continuous law (8) (beta =
+    alpha tau_s / N is its forward-Euler step).
     ``hessian``: "approx" is (11), |r'|^2; "full" is (10). ``window_mm`` keeps the
     estimated foot point within +-window_mm of arc length of the reference point (the
     kernel turns it into parameter units each sample from |r'| and |r''|, so it means
@@ -282,10 +294,12 @@ class NewtonConfig:
     dual_start: bool = True
     h_floor_rel: float = 1e-6  # fraction of the contour's mean |r'|^2
     step_max: float = 0.1  # rad
+    warm_start: str = "advance"  # "advance": theta_hat(m-1) + theta_dot tau_s; "previous": theta_hat(m-1)
 
     def __post_init__(self) -> None:
         _set(self, "iterations", check_int("iterations", self.iterations, 1, 1000))
         check_choice("hessian", self.hessian, HESSIANS)
+        check_choice("warm_start", self.warm_start, WARM_STARTS)
         _set(self, "step_fraction", check_range("step_fraction", self.step_fraction, 0.0, 1.0, low_open=True))
         _set(self, "filter_bandwidth", check_range("filter_bandwidth", self.filter_bandwidth, 0.0, 1e6))
         _set(self, "window_mm", check_range("window_mm", self.window_mm, 0.0, 1e4))
@@ -303,6 +317,12 @@ class ControllerConfig:
     vector, the Fig. 9 reconstruction; its CEE defaults to Koren-Lo).
     Gains per axis take a number (both axes) or a pair. Units: a, b in 1/s, mu in
     mm/s, c in V s/mm... (the adaptive law dd_hat/dt = -c sigma), d_bar in V.
+    ``cee`` (the estimate the controller uses) and ``monitor_cee`` (one computed beside it
+    on the same positions, changing nothing, as Fig. 12 compares them): "newton" (Section
+    II, with ``newton``'s options), or a static estimate at the reference point: "tangent"
+    (Remark 1's tangent-line estimate: the distance to the contour's tangent at the
+    reference point, (6)-(7)), "koren" (Koren-Lo's second-order variable gain) or
+    "osculating" (the osculating circle); "none" leaves the monitor unused.
     """
 
     kind: str = "mf-ismc"
@@ -382,6 +402,7 @@ class ControllerConfig:
         row[K.C_DUAL] = 1.0 if nw.dual_start else 0.0
         row[K.C_HFLOOR] = nw.h_floor_rel * speed_scale * speed_scale
         row[K.C_STEP_MAX] = nw.step_max
+        row[K.C_WARM_ADVANCE] = WARM_STARTS[nw.warm_start]
         row[K.C_ERR_LIMIT] = self.error_limit
         return row
 

@@ -59,7 +59,9 @@ def measure(preset: str, reading: CeeReading) -> Dict:
     """Fig. 11 (N = 1..20) and Fig. 12 of one reading on one preset, with their verdicts."""
     f11 = ps.fig11(preset, range(1, 21), reading=reading)
     factors = ps.fig12_factors(ps.fig12(preset, reading=reading))
-    return {"preset": preset, "reading": reading.as_dict(), "fig11": f11, "fig11_shape": ps.fig11_shape(f11),
+    fig11 = {"iterations": [r["iterations"] for r in f11], "delta_max_um": [r["delta_max_um"] for r in f11],
+             "delta_ave_um": [r["delta_ave_um"] for r in f11]}
+    return {"preset": preset, "reading": reading.as_dict(), "fig11": fig11, "fig11_shape": ps.fig11_shape(f11),
             "fig12_factors": factors, "fig12_verdict": ps.fig12_verdict(factors)}
 
 

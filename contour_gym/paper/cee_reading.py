@@ -71,7 +71,7 @@ CONTROLLER = CeeReading(
 
 # written by benchmarks/studies/cee_reading.py --write; do not edit by hand
 # reading begins
-PAPER_STEP_FRACTION = 0.45
+PAPER_STEP_FRACTION = 0.64
 # reading ends
 
 PAPER = CeeReading(

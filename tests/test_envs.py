@@ -408,8 +408,8 @@ def test_random_bench_plant_is_centred_on_the_bench_within_the_documented_ranges
             drawn = np.array([np.atleast_1d(getattr(p, name)) for p in plants], dtype=float)
             if isinstance(getattr(centre, name), int):
                 assert all(isinstance(getattr(p, name), int) for p in plants)
-                want_lo = np.where(c == 0, max(lo, 0), np.maximum(lo, c - 1))
-                want_hi = np.where(c == 0, max(lo, hi // 2), np.minimum(hi, c + 1))
+                want_lo = np.maximum(lo, c - 1)  # +-1 of the centre, from zero too
+                want_hi = np.minimum(hi, c + 1)
                 assert set(drawn.ravel()) == set(range(int(want_lo.min()), int(want_hi.max()) + 1)), name
             else:
                 want_lo = np.where(c == 0, max(lo, 0.0), np.maximum(lo, 0.5 * c))
@@ -417,7 +417,8 @@ def test_random_bench_plant_is_centred_on_the_bench_within_the_documented_ranges
                 assert within(drawn, want_lo, want_hi), name
                 assert np.all(drawn.max(axis=0) - drawn.min(axis=0) > 0.8 * (want_hi - want_lo)), name
     check_effects(plants, bench)
-    # the same rules around a centre whose effects are zero (the lab plant): [0, half the range's top]
+    # the same rules around a centre whose effects are zero (the lab plant): a real effect
+    # [0, half the range's top], an integer one [0, 1]
     lab = lab_plant()
     check_effects([random_bench_plant(np.random.default_rng(s), centre=lab) for s in range(200)], lab)
     # what the draw leaves alone is the bench's

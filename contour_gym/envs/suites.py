@@ -17,8 +17,8 @@ draw produces its contours or feedrates):
   bench's per axis, each friction level x[0.7, 1.3], and each effect of
   config.BENCH_EFFECTS uniform within its documented range intersected with [0.5, 1.5]
   times the bench value, per axis for the per-axis effects (cee_delay_samples, an
-  integer: the bench value +-1 clipped to its range; a zero bench value: [0, half the
-  range's top]); the other fields (delay, velocity filter, encoder, u_max) are the
+  integer: the bench value +-1 clipped to its range; a zero bench value of a real field:
+  [0, half the range's top]); the other fields (delay, velocity filter, encoder, u_max) are the
   bench's. A scenario whose peak feedforward exceeds 90 % of u_max is redrawn whole (at
   most MAX_REDRAWS times, then RuntimeError), so every draw is feasible.
 - Randomized with a toolpath share (Randomized-v2: 0.2): that share of the draws is a pass
@@ -138,10 +138,9 @@ def _draw_effect(rng: np.random.Generator, value, allowed):
     """One draw of a BENCH_EFFECTS field: a number, or a pair drawn per axis."""
     def one(v):
         if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+            # +-1 even from zero: a delay a sample or two longer than the bench's makes the paper's
+            # gains sing (docs/bench.md), so the draws stay on the bench's side of that cliff
             lo, hi = int(allowed[0]), int(allowed[1])
-            if v == 0:
-                top = max(lo, int(hi // 2))
-                return int(rng.integers(max(lo, 0), top + 1))
             return int(rng.integers(max(lo, v - 1), min(hi, v + 1) + 1))
         lo, hi = _effect_bounds(float(v), allowed)
         return float(rng.uniform(lo, hi))
@@ -157,8 +156,8 @@ def random_bench_plant(rng: np.random.Generator, centre: Optional[PlantConfig] =
     Per axis: k and tau x U[0.8, 1.2] of the bench's, friction_pos and friction_neg
     x U[0.7, 1.3]; then each field of config.BENCH_EFFECTS in its order: uniform over its
     documented range intersected with [0.5, 1.5] x the bench value (per axis for a pair;
-    an integer: the bench value +-1, clipped to the range; a zero bench value: [0, half
-    the range's top], no lower than the range's bottom). Everything else is the bench's. ``centre`` replaces the bench
+    an integer: the bench value +-1, clipped to the range; a zero bench value of a real
+    field: [0, half the range's top], no lower than the range's bottom). Everything else is the bench's. ``centre`` replaces the bench
     preset as the centre (a test hook; default config.bench_plant())."""
     base = bench_plant() if centre is None else centre
     changes: Dict[str, Any] = {

@@ -538,3 +538,61 @@ def test_a_stage_that_diverges_in_the_start_ramp_does_not_report_zero_error():
     m = info["metrics"]
     assert m["diverged"] and m["contour_error_max"] > 2e-4 and m["contour_error_true_max"] > 0.0
     assert env.task.run_metrics(0)["samples"] >= 1
+
+
+def _fused_and_separate_tasks(num_stages, kwargs):
+    """Two tasks alike but for the step's path: the default (a batch of at most 4 stages steps in one
+    call, kernels/env_step.step_stages) and the separate calls (before_step, the parallel loop with
+    parked stages, after_step, observe), which a batch on the parallel kernel takes."""
+    from contour_gym.envs.options import task_for_env
+
+    tasks = [task_for_env(num_stages, False, dict(kwargs)) for _ in range(2)]
+    tasks[1].batch.parallel = True
+    assert tasks[0].batch.serial and not tasks[1].batch.serial
+    for task in tasks:
+        task.log_every = 3
+        for i in range(num_stages):
+            task.reset_stage(i, 10 + i)
+    return tasks
+
+
+@pytest.mark.parametrize("kwargs", [{"suite": "paper"}, {"suite": "randomized", "preset_gains": True},
+                                    {"contour": "circle", "action_mode": "increment", "tuned_gains": ["gamma"]}])
+def test_the_step_in_one_call_equals_the_separate_calls(kwargs):
+    """Bit for bit, with stages left out (active), episode ends, logs and the info rows; the info
+    row also equals its plain-Python twins window_info and gains_in_force."""
+    fused, separate = _fused_and_separate_tasks(3, kwargs)
+    rng = np.random.default_rng(4)
+    for step in range(260):
+        actions = rng.uniform(-1.2, 1.2, (3, fused.action_size))
+        active = None if step % 3 else rng.random(3) < 0.6
+        outs = [task.step(actions, active=active) for task in (fused, separate)]
+        for x, y in zip(*outs):
+            assert x.tobytes() == y.tobytes()
+        for name in ("obs", "last_action", "steps", "_gain_change", "_info_rows"):
+            assert getattr(fused, name).tobytes() == getattr(separate, name).tobytes(), name
+        for name in ("S", "A", "C", "rng"):
+            assert getattr(fused.batch, name).tobytes() == getattr(separate.batch, name).tobytes(), name
+        for i in range(3):
+            info = fused.step_info(i)
+            assert info.pop("gains") == fused.gains_in_force(i) == separate.step_info(i)["gains"]
+            assert info == fused.window_info(i)
+            assert list(info) == list(fused.window_info(i))
+            if outs[0][1][i] or outs[0][2][i]:
+                for task in (fused, separate):
+                    task.reset_stage(i)
+    for i in range(3):
+        assert fused.trajectory(i).tobytes() == separate.trajectory(i).tobytes()
+        assert len(fused.trajectory(i)) > 0
+
+
+def test_a_non_finite_action_in_one_call_changes_nothing():
+    fused, _ = _fused_and_separate_tasks(2, {"contour": "circle"})
+    before = [a.copy() for a in (fused.obs, fused.last_action, fused.batch.S, fused.batch.C, fused.batch.A)]
+    actions = np.zeros((2, fused.action_size))
+    actions[1, 2] = np.nan
+    with pytest.raises(ValueError, match="must be finite"):
+        fused.step(actions)
+    for a, b in zip(before, (fused.obs, fused.last_action, fused.batch.S, fused.batch.C, fused.batch.A)):
+        assert a.tobytes() == b.tobytes()
+    assert (fused.steps == 0).all()

@@ -289,8 +289,7 @@ class ContouringEnv(gym.Env):
         reward, terminated, truncated = task.step(action)
         term = bool(terminated[0])
         trunc = bool(truncated[0])
-        info = task.window_info(0)
-        info["gains"] = task.gains_in_force(0)
+        info = task.step_info(0)
         info["diverged"] = term
         if term or trunc:
             self._needs_reset = True

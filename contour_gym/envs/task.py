@@ -11,7 +11,7 @@ import numpy as np
 
 from ..sim.config import ControllerConfig
 from ..kernels import layout as K
-from ..kernels.env_step import after_step, before_step
+from ..kernels.env_step import NI, after_step, before_step, step_stages, window_rows
 from ..kernels.observe import observe
 from ..kernels.program_features import N_PROGRAM_FEATURES, PROGRAM_FEATURE_NAMES, program_features
 from ..sim.metrics import metrics_from_accumulators
@@ -87,12 +87,15 @@ class ContouringTask:
         # with a gain line the action is one coordinate along it (envs.gain_line)
         self.gain_line = self.action.line(self.gain_map, reward.gain_rate_limit)
         self.action_size = self.gain_map.size if self.gain_line is None else self.gain_line.size
+        # the shapes an action may have: (B, n), and (n,) for one stage
+        self._action_shapes = ((self.num_stages, self.action_size),) + (((self.action_size,),) if self.num_stages == 1 else ())
         self.line_x = np.zeros(self.num_stages)  # each stage's place on the gain line (action units of x)
         self._gain_change = np.zeros(num_stages)
         self._reward = np.zeros(num_stages)
         self._terminated = np.zeros(num_stages, dtype=bool)
         self._truncated = np.zeros(num_stages, dtype=bool)
         self._all_active = np.ones(num_stages, dtype=bool)
+        self._info_rows = np.zeros((num_stages, NI))  # each stage's info row of its last step (env_step NI)
         first: Dict[int, Scenario] = {}  # placeholders: one draw per distinct draw object
         for d in self.draws:
             if id(d) not in first:
@@ -181,7 +184,19 @@ class ContouringTask:
             # every gain exactly there
             self.gain_line.move(self.line_x, a[:, 0], preset, moving, self.action.target_deadband)
             a = self.gain_line.actions(self.line_x[:, None])
-        # the centre is read each step: the tuner (baselines.tune) sets gain_map.base in place
+        reward, terminated, truncated = self._reward, self._terminated, self._truncated
+        if batch.serial:  # the whole step in one call into the kernels (the arguments of the path below)
+            log = batch.log_array(self.samples_per_step, self.log_every)
+            # the centre is read each step: the tuner (baselines.tune) sets gain_map.base in place
+            if not step_stages(a, moving, preset, self.last_action, self._action_row, gm.base, self._gain_change,
+                               self.samples_per_step, batch.G, batch.GL, batch.F, batch.P, batch.C, batch.S, batch.A,
+                               batch.rng, log, self.log_every, self._reward_cfg, self.steps, self._episode_steps,
+                               reward, terminated, truncated, self.decision_period, self.n_preview,
+                               self._tuned_gain_index, self.obs, self._info_rows):
+                raise _not_finite(actions)
+            if self.log_every > 0:
+                self._keep_log(log, active)
+            return reward, terminated, truncated
         if not before_step(a, moving, preset, self.last_action, batch.C, batch.A, self._action_row, gm.base,
                            self._gain_change):
             raise _not_finite(actions)
@@ -192,14 +207,18 @@ class ContouringTask:
         if active is not None and not active.all():
             batch.S[~active, K.S_STATUS] = status[~active]
         if log is not None:
-            for i in range(self.num_stages) if active is None else np.flatnonzero(active):
-                self.logs[i].append(log[i][np.isfinite(log[i, :, K.LOG_T])])
+            self._keep_log(log, active)
         self.steps += 1 if active is None else active
-        reward, terminated, truncated = self._reward, self._terminated, self._truncated
         after_step(batch.S, batch.A, self._reward_cfg, self._gain_change, self.steps, self._episode_steps, reward,
                    terminated, truncated)
         self._observe()
+        window_rows(batch.A, self._gain_change, batch.C, self._info_rows)
         return reward, terminated, truncated
+
+    def _keep_log(self, log: np.ndarray, active: Optional[np.ndarray]) -> None:
+        """The written rows of a step's log onto each active stage's trajectory."""
+        for i in range(self.num_stages) if active is None else np.flatnonzero(active):
+            self.logs[i].append(log[i][np.isfinite(log[i, :, K.LOG_T])])
 
     def run_to_end(self, act: Callable[[np.ndarray], np.ndarray],
                    each_step: Optional[Callable[[np.ndarray], None]] = None) -> np.ndarray:
@@ -220,17 +239,17 @@ class ContouringTask:
     def checked_actions(self, actions: np.ndarray) -> np.ndarray:
         """The actions as a (B, n) float64 array: real numbers shaped (B, n), or (n,) or (1, n)
         for one stage; anything else is a ValueError naming the shape or the type."""
-        n, B = self.action_size, self.num_stages
         raw = np.asarray(actions)
         if raw.dtype.kind not in "iuf":
             raise ValueError(f"action of dtype {raw.dtype} must be real numbers in [-1, 1] (a complex action "
                              f"is not cut to its real part)")
-        if raw.shape != (B, n) and not (B == 1 and raw.shape == (n,)):
+        if raw.shape not in self._action_shapes:
+            n, B = self.action_size, self.num_stages
             allowed = [(B, n)] + ([(n,)] if B == 1 else [])
             entries = "the gain line coordinate" if self.gain_line is not None else "one per tuned gain"
             raise ValueError(f"action of shape {raw.shape} must have shape {' or '.join(map(str, allowed))}: "
                              f"{n} entries ({entries}) for each of {B} stage{'s' if B > 1 else ''}")
-        return raw.astype(np.float64).reshape(B, n)
+        return np.array(raw, dtype=np.float64, ndmin=2)  # (n,) becomes (1, n)
 
     def _read_program(self, index: int) -> None:
         """The program preview into the last columns of stage index's observation, once per
@@ -306,6 +325,18 @@ class ContouringTask:
             "window_lag_rms": math.sqrt(trk / count),
             "gain_change": float(self._gain_change[index]),
         }
+
+    def step_info(self, index: int) -> Dict[str, object]:
+        """Stage ``index``'s window_info of its last step, with its gains in force under "gains", from
+        the row the step's kernel wrote (kernels/env_step.window_row; window_info and gains_in_force
+        are its twins): one conversion of a row instead of a numpy read per figure."""
+        # a literal dict builds in a third of dict(zip(...))'s time; the keys and their order are
+        # WINDOW_INFO_KEYS and GAIN_INFO_KEYS (tests/test_envs.py checks them against the twins)
+        r = self._info_rows[index].tolist()
+        return {"window_contour_error_ave": r[0], "window_contour_error_max": r[1],
+                "window_estimation_error_max": r[2], "window_tracking_rms": r[3], "window_effort": r[4],
+                "window_chatter": r[5], "window_saturation_fraction": r[6], "window_lag_rms": r[7],
+                "gain_change": r[8], "gains": {"gamma": r[9], "a": r[10], "b": r[11], "kappa": r[12], "mu": r[13]}}
 
     def run_metrics(self, index: int) -> Dict[str, float]:
         """The whole run's metrics (mm, V), as the core computes them (metrics.py)."""

@@ -1,16 +1,22 @@
-"""The environments' per-step bookkeeping, jitted: one call before the loop, one after.
+"""The environments' per-step bookkeeping, jitted: one call before the loop, one after, or
+the whole step in one call (step_stages: before_step, the loop, after_step, the observation
+and the window's figures).
 
-Python-level numpy on arrays of one or a few rows costs microseconds per operation;
-the env's step budget is about 100 us, so the action-to-gains map, the gain-rate limit
-and the reward live here. The formulas are those of envs/gains.py, envs/action.py (ActionConfig packs the action row
+Python-level numpy on arrays of one or a few rows costs microseconds per operation, and so
+does each call into numba (about 1 us, plus about 0.07 us per array argument); the single
+env's step budget is about 50 us, so the action-to-gains map, the gain-rate limit, the
+reward and the step's info figures live here, in one call. The formulas are those of envs/gains.py, envs/action.py (ActionConfig packs the action row
 AC_*) and envs/reward.py (RewardConfig packs the reward row R_*; reward_terms is its
 plain-Python twin).
 """
 import numpy as np
 from numba import njit
 
-from .layout import (A_WIN_COUNT, A_WIN_ESTAR_SUM, A_WIN_SAT, A_WIN_TRK_SQ, A_WIN_TV_U, S_M, S_M_END, S_STATUS,
+from .layout import (A_WIN_ABSU_SUM, A_WIN_COUNT, A_WIN_DELTA_MAX, A_WIN_ESTAR_MAX, A_WIN_ESTAR_SUM, A_WIN_SAT,
+                     A_WIN_TRK_SQ, A_WIN_TV_U, C_A, C_B, C_GAMMA, C_KAPPA, C_MU, S_M, S_M_END, S_STATUS,
                      STATUS_RUNNING, WINDOW_COLUMNS)
+from .loop import advance_stage
+from .observe import observe
 
 # the reward row (envs/reward.RewardConfig.row)
 R_CONTOUR_SCALE = 0
@@ -45,6 +51,16 @@ def action_row_size(n_columns: int) -> int:
 
 
 _WINDOW = np.array(WINDOW_COLUMNS, dtype=np.int64)
+
+# the info row (one per stage) step_stages writes: the window's figures in the order of
+# WINDOW_INFO_KEYS (envs/task.ContouringTask.window_info is their plain-Python twin), then the
+# gains in force in the order of GAIN_INFO_KEYS
+WINDOW_INFO_KEYS = ("window_contour_error_ave", "window_contour_error_max", "window_estimation_error_max",
+                    "window_tracking_rms", "window_effort", "window_chatter", "window_saturation_fraction",
+                    "window_lag_rms", "gain_change")
+GAIN_INFO_KEYS = ("gamma", "a", "b", "kappa", "mu")
+I_GAINS = len(WINDOW_INFO_KEYS)
+NI = I_GAINS + len(GAIN_INFO_KEYS)
 
 
 @njit(cache=True)
@@ -141,3 +157,54 @@ def after_step(S, A, cfg, gain_change, steps_taken, episode_steps, reward, termi
             reward[b] = -cfg[R_STEP_COST_MAX] * (left + 1.0)
         else:
             reward[b] = -step_cost(A[b], gain_change[b], cfg)
+
+
+@njit(cache=True)
+def window_row(A, gain_change, C, out):
+    """One stage's info row (WINDOW_INFO_KEYS, then GAIN_INFO_KEYS; mm, V, ln gain and the gains'
+    own units) from its accumulators A, its gain change and its controller row C."""
+    count = max(A[A_WIN_COUNT], 1.0)
+    trk = A[A_WIN_TRK_SQ]
+    out[0] = A[A_WIN_ESTAR_SUM] / count
+    out[1] = A[A_WIN_ESTAR_MAX]
+    out[2] = A[A_WIN_DELTA_MAX]
+    out[3] = np.sqrt(trk / (2.0 * count))
+    out[4] = A[A_WIN_ABSU_SUM] / (2.0 * count)
+    out[5] = A[A_WIN_TV_U] / (2.0 * count)  # mean |du| per axis-sample (V)
+    out[6] = A[A_WIN_SAT] / (2.0 * count)
+    out[7] = np.sqrt(trk / count)  # RMS of |r - p| (mm)
+    out[8] = gain_change
+    out[I_GAINS] = C[C_GAMMA]
+    out[I_GAINS + 1] = C[C_A]
+    out[I_GAINS + 2] = C[C_B]
+    out[I_GAINS + 3] = C[C_KAPPA]
+    out[I_GAINS + 4] = C[C_MU]
+
+
+@njit(cache=True)
+def window_rows(A, gain_change, C, info):
+    """window_row of every stage of the batch."""
+    for b in range(A.shape[0]):
+        window_row(A[b], gain_change[b], C[b], info[b])
+
+
+@njit(cache=True)
+def step_stages(actions, active, preset, last_action, action_row, gain_base, gain_change,
+                n, G, GL, F, P, C, S, A, rng, L, log_every,
+                reward_cfg, steps, episode_steps, reward, terminated, truncated,
+                preview_dt, n_preview, tuned_gain_index, obs, info):
+    """One decision of every stage on the calling thread, in one call: before_step, n samples of
+    each active stage (an inactive one is not advanced, as the loop skips a parked stage), one
+    more step counted for each active stage, after_step, observe, and each stage's info row
+    (window_rows). The arguments are those of the five, in that order. Returns False, with
+    nothing changed, if an action is not finite."""
+    if not before_step(actions, active, preset, last_action, C, A, action_row, gain_base, gain_change):
+        return False
+    for b in range(G.shape[0]):
+        if active[b]:
+            advance_stage(n, G[b], GL[b], F[b], P[b], C[b], S[b], A[b], rng, b, L[b], log_every)
+            steps[b] += 1
+    after_step(S, A, reward_cfg, gain_change, steps, episode_steps, reward, terminated, truncated)
+    observe(G, F, S, A, preview_dt, n_preview, last_action, tuned_gain_index, obs)
+    window_rows(A, gain_change, C, info)
+    return True

@@ -162,18 +162,29 @@ class Batch:
     def advance(self, n: int, log_every: int = 0) -> Optional[np.ndarray]:
         """Advance every running stage by n samples, none past the end of its run (S_M_END, set by
         reset to the feed's length; zero it to run on); returns the log (B, rows, NL) when log_every > 0."""
-        if log_every > 0:
-            log = np.full((self.size, -(-n // log_every), K.NL), np.nan)
-        else:
-            log = self._no_log
+        log = self.log_array(n, log_every)
         args = (int(n), self.G, self.GL, self.F, self.P, self.C, self.S, self.A, self.rng, log, int(log_every))
-        if self.parallel is None and self.size > 4:
-            self.thread_choice.run(lambda: advance_parallel(*args), lambda: advance_serial(*args), n * self.size)
-        elif self.parallel:
-            advance_parallel(*args)
+        if not self.serial:
+            if self.parallel is None:
+                self.thread_choice.run(lambda: advance_parallel(*args), lambda: advance_serial(*args), n * self.size)
+            else:
+                advance_parallel(*args)
         else:
             advance_serial(*args)
         return log if log_every > 0 else None
+
+    @property
+    def serial(self) -> bool:
+        """Whether advance runs the serial kernel on the calling thread: always with parallel False,
+        never with True, and for at most 4 stages when automatic (None)."""
+        return (self.parallel is None and self.size <= 4) or (self.parallel is not None and not self.parallel)
+
+    def log_array(self, n: int, log_every: int) -> np.ndarray:
+        """The log advance fills for n samples logged every log_every (B, rows, NL), NaN where no row
+        is written; an empty one without logging."""
+        if log_every > 0:
+            return np.full((self.size, -(-n // log_every), K.NL), np.nan)
+        return self._no_log
 
     def run(self, log_every: int = 0) -> Optional[np.ndarray]:
         """Run every stage to the end of its feed; with log_every > 0 returns the log (B, rows, NL)."""

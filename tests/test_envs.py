@@ -596,3 +596,20 @@ def test_a_non_finite_action_in_one_call_changes_nothing():
     for a, b in zip(before, (fused.obs, fused.last_action, fused.batch.S, fused.batch.C, fused.batch.A)):
         assert a.tobytes() == b.tobytes()
     assert (fused.steps == 0).all()
+
+
+def test_remembered_plant_rows_and_dicts_are_the_plants_own():
+    """The reset's caches (batch.plant_row_cached, task.plant_dict) answer each plant object with its
+    own pack() and as_dict(), a fresh dict each time, and a new plant with its own."""
+    from contour_gym.envs.task import plant_dict
+    from contour_gym.sim.batch import plant_row_cached
+    from contour_gym.sim.config import plant_preset
+
+    bench = plant_preset("bench")
+    other = bench.replace(k=(bench.k[0] * 1.1, bench.k[1]), mode_frequency=(300.0, 0.0))
+    for plant in (bench, other, bench, other):
+        assert plant_row_cached(plant).tobytes() == plant.pack().tobytes()
+        d = plant_dict(plant)
+        assert d == plant.as_dict()
+        d["k"] = None
+        assert plant_dict(plant) == plant.as_dict()

@@ -9,7 +9,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ..sim.config import ControllerConfig
+from ..sim.config import ControllerConfig, PlantConfig
 from ..kernels import layout as K
 from ..kernels.env_step import NI, after_step, before_step, step_stages, window_rows
 from ..kernels.observe import observe
@@ -36,6 +36,28 @@ def observation_names(tuned: Sequence[str], n_preview: int, with_program: bool =
     names += [f"gain_{g}" for g in GAIN_NAMES] + ["command_x", "command_y"]
     names += [f"last_action_{g}" for g in tuned]
     return names + (list(PROGRAM_FEATURE_NAMES) if with_program else [])
+
+
+_PLANT_DICTS: Dict[int, Tuple[PlantConfig, Dict]] = {}
+
+
+def _immutable(value: object) -> bool:
+    return isinstance(value, (bool, int, float, str)) or (isinstance(value, tuple) and all(map(_immutable, value)))
+
+
+def plant_dict(plant: PlantConfig) -> Dict:
+    """plant.as_dict(), a new dict each call; remembered for that very object when every value is
+    immutable (a fixed env resets onto the same plant each episode; dataclasses.asdict's deep copy
+    costs about 0.1 ms)."""
+    entry = _PLANT_DICTS.get(id(plant))
+    if entry is None or entry[0] is not plant:  # the entry holds its plant, so its id is not reused
+        d = plant.as_dict()
+        if not all(map(_immutable, d.values())):
+            return d
+        if len(_PLANT_DICTS) > 256:
+            _PLANT_DICTS.clear()
+        entry = _PLANT_DICTS[id(plant)] = (plant, d)
+    return dict(entry[1])
 
 
 def _not_finite(actions) -> ValueError:
@@ -147,7 +169,7 @@ class ContouringTask:
             "contour": s.contour.describe(),
             "feed": {"omega": s.feed.omega, "ramp_time": s.feed.ramp_time, "revolutions": s.feed.revolutions,
                      "duration": s.feed.duration},
-            "plant": s.plant.as_dict(),
+            "plant": plant_dict(s.plant),
             # the worst-case drive voltage the true plant needs to follow this reference (V, per
             # axis) and whether it stays within 90 % of u_max on both axes (contour_gym.sim.feasibility)
             "peak_feedforward_v": list(s.feasibility["peak_feedforward_v"]),

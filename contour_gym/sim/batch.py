@@ -93,6 +93,20 @@ def speed_scale_cached(contour: Contour) -> float:
     return scale
 
 
+_PLANT_ROWS: Dict[int, Any] = {}
+
+
+def plant_row_cached(plant: PlantConfig) -> np.ndarray:
+    """plant.pack(), remembered for that very object (a frozen PlantConfig; a fixed env resets onto
+    the same one every episode, and packing discretizes the structural modes, about 0.2 ms)."""
+    entry = _PLANT_ROWS.get(id(plant))
+    if entry is None or entry[0] is not plant:  # the entry holds its plant, so its id is not reused
+        if len(_PLANT_ROWS) > 256:
+            _PLANT_ROWS.clear()
+        entry = _PLANT_ROWS[id(plant)] = (plant, plant.pack())
+    return entry[1]
+
+
 def controller_row(spec: "StageSpec") -> np.ndarray:
     """The controller's kernel row for this stage's contour (the Newton h floor scales with it)."""
     return spec.controller.pack(speed_scale_cached(spec.contour))
@@ -134,7 +148,7 @@ class Batch:
         self.G = _put_row(self.G, index, spec.contour.packed())
         self.GL = _put_row(self.GL, index, leaf_table_cached(metric_contour(spec.contour)))
         self.F = _put_row(self.F, index, spec.feed.pack())
-        self.P[index] = spec.plant.pack()
+        self.P[index] = plant_row_cached(spec.plant)
         self.C[index] = controller_row(spec)
         self.reset(index, seed)
 

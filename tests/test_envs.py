@@ -561,6 +561,10 @@ def _fused_and_separate_tasks(num_stages, kwargs):
 def test_the_step_in_one_call_equals_the_separate_calls(kwargs):
     """Bit for bit, with stages left out (active), episode ends, logs and the info rows; the info
     row also equals its plain-Python twins window_info and gains_in_force."""
+    from contour_gym.envs.gains import GAIN_NAMES
+    from contour_gym.kernels.env_step import GAIN_INFO_KEYS, WINDOW_INFO_KEYS
+
+    assert GAIN_INFO_KEYS == GAIN_NAMES
     fused, separate = _fused_and_separate_tasks(3, kwargs)
     rng = np.random.default_rng(4)
     for step in range(260):
@@ -569,7 +573,7 @@ def test_the_step_in_one_call_equals_the_separate_calls(kwargs):
         outs = [task.step(actions, active=active) for task in (fused, separate)]
         for x, y in zip(*outs):
             assert x.tobytes() == y.tobytes()
-        for name in ("obs", "last_action", "steps", "_gain_change", "_info_rows"):
+        for name in ("obs", "last_action", "steps", "_gain_change"):
             assert getattr(fused, name).tobytes() == getattr(separate, name).tobytes(), name
         for name in ("S", "A", "C", "rng"):
             assert getattr(fused.batch, name).tobytes() == getattr(separate.batch, name).tobytes(), name
@@ -577,7 +581,7 @@ def test_the_step_in_one_call_equals_the_separate_calls(kwargs):
             info = fused.step_info(i)
             assert info.pop("gains") == fused.gains_in_force(i) == separate.step_info(i)["gains"]
             assert info == fused.window_info(i)
-            assert list(info) == list(fused.window_info(i))
+            assert tuple(info) == tuple(fused.window_info(i)) == WINDOW_INFO_KEYS
             if outs[0][1][i] or outs[0][2][i]:
                 for task in (fused, separate):
                     task.reset_stage(i)

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..sim.config import ControllerConfig, PlantConfig
 from ..kernels import layout as K
-from ..kernels.env_step import NI, after_step, before_step, step_stages, window_rows
+from ..kernels.env_step import NI, after_step, before_step, step_stages
 from ..kernels.observe import observe
 from ..kernels.program_features import N_PROGRAM_FEATURES, PROGRAM_FEATURE_NAMES, program_features
 from ..sim.metrics import metrics_from_accumulators
@@ -118,6 +118,7 @@ class ContouringTask:
         self._truncated = np.zeros(num_stages, dtype=bool)
         self._all_active = np.ones(num_stages, dtype=bool)
         self._info_rows = np.zeros((num_stages, NI))  # each stage's info row of its last step (env_step NI)
+        self._info_fresh = False  # whether the last step wrote the rows
         first: Dict[int, Scenario] = {}  # placeholders: one draw per distinct draw object
         for d in self.draws:
             if id(d) not in first:
@@ -218,6 +219,7 @@ class ContouringTask:
                 raise _not_finite(actions)
             if self.log_every > 0:
                 self._keep_log(log, active)
+            self._info_fresh = True
             return reward, terminated, truncated
         if not before_step(a, moving, preset, self.last_action, batch.C, batch.A, self._action_row, gm.base,
                            self._gain_change):
@@ -234,7 +236,7 @@ class ContouringTask:
         after_step(batch.S, batch.A, self._reward_cfg, self._gain_change, self.steps, self._episode_steps, reward,
                    terminated, truncated)
         self._observe()
-        window_rows(batch.A, self._gain_change, batch.C, self._info_rows)
+        self._info_fresh = False  # step_info then reads the twins: the vector env never asks for the rows
         return reward, terminated, truncated
 
     def _keep_log(self, log: np.ndarray, active: Optional[np.ndarray]) -> None:
@@ -352,6 +354,10 @@ class ContouringTask:
         """Stage ``index``'s window_info of its last step, with its gains in force under "gains", from
         the row the step's kernel wrote (kernels/env_step.window_row; window_info and gains_in_force
         are its twins): one conversion of a row instead of a numpy read per figure."""
+        if not self._info_fresh:  # the last step took the separate calls, which write no rows
+            info: Dict[str, object] = self.window_info(index)
+            info["gains"] = self.gains_in_force(index)
+            return info
         # a literal dict builds in a third of dict(zip(...))'s time; the keys and their order are
         # WINDOW_INFO_KEYS and GAIN_INFO_KEYS (tests/test_envs.py checks them against the twins)
         r = self._info_rows[index].tolist()

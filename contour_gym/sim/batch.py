@@ -93,6 +93,20 @@ def speed_scale_cached(contour: Contour) -> float:
     return scale
 
 
+_PLANT_ROWS: Dict[int, Any] = {}
+
+
+def plant_row_cached(plant: PlantConfig) -> np.ndarray:
+    """plant.pack(), remembered for that very object (a frozen PlantConfig; a fixed env resets onto
+    the same one every episode, and packing discretizes the structural modes, about 0.2 ms)."""
+    entry = _PLANT_ROWS.get(id(plant))
+    if entry is None or entry[0] is not plant:  # the entry holds its plant, so its id is not reused
+        if len(_PLANT_ROWS) > 256:
+            _PLANT_ROWS.clear()
+        entry = _PLANT_ROWS[id(plant)] = (plant, plant.pack())
+    return entry[1]
+
+
 def controller_row(spec: "StageSpec") -> np.ndarray:
     """The controller's kernel row for this stage's contour (the Newton h floor scales with it)."""
     return spec.controller.pack(speed_scale_cached(spec.contour))
@@ -134,7 +148,7 @@ class Batch:
         self.G = _put_row(self.G, index, spec.contour.packed())
         self.GL = _put_row(self.GL, index, leaf_table_cached(metric_contour(spec.contour)))
         self.F = _put_row(self.F, index, spec.feed.pack())
-        self.P[index] = spec.plant.pack()
+        self.P[index] = plant_row_cached(spec.plant)
         self.C[index] = controller_row(spec)
         self.reset(index, seed)
 
@@ -162,18 +176,29 @@ class Batch:
     def advance(self, n: int, log_every: int = 0) -> Optional[np.ndarray]:
         """Advance every running stage by n samples, none past the end of its run (S_M_END, set by
         reset to the feed's length; zero it to run on); returns the log (B, rows, NL) when log_every > 0."""
-        if log_every > 0:
-            log = np.full((self.size, -(-n // log_every), K.NL), np.nan)
-        else:
-            log = self._no_log
+        log = self.log_array(n, log_every)
         args = (int(n), self.G, self.GL, self.F, self.P, self.C, self.S, self.A, self.rng, log, int(log_every))
-        if self.parallel is None and self.size > 4:
-            self.thread_choice.run(lambda: advance_parallel(*args), lambda: advance_serial(*args), n * self.size)
-        elif self.parallel:
-            advance_parallel(*args)
+        if not self.serial:
+            if self.parallel is None:
+                self.thread_choice.run(lambda: advance_parallel(*args), lambda: advance_serial(*args), n * self.size)
+            else:
+                advance_parallel(*args)
         else:
             advance_serial(*args)
         return log if log_every > 0 else None
+
+    @property
+    def serial(self) -> bool:
+        """Whether advance runs the serial kernel on the calling thread: always with parallel False,
+        never with True, and for at most 4 stages when automatic (None)."""
+        return (self.parallel is None and self.size <= 4) or (self.parallel is not None and not self.parallel)
+
+    def log_array(self, n: int, log_every: int) -> np.ndarray:
+        """The log advance fills for n samples logged every log_every (B, rows, NL), NaN where no row
+        is written; an empty one without logging."""
+        if log_every > 0:
+            return np.full((self.size, -(-n // log_every), K.NL), np.nan)
+        return self._no_log
 
     def run(self, log_every: int = 0) -> Optional[np.ndarray]:
         """Run every stage to the end of its feed; with log_every > 0 returns the log (B, rows, NL)."""

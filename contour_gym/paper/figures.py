@@ -206,3 +206,32 @@ def plot_cee_sweep(path_png: str, rows: List[Dict]) -> None:
                title="points offset sideways per estimator so that none hides another", title_fontsize=7)
     save_png(fig, path_png, "Estimator sweep (no controller): positions lagging the reference point, "
                          "up to 0.2 mm off the contour")
+
+
+def plot_command_spectrum(path_png: str, logs: Dict[str, np.ndarray], title: str, ramp_time: float) -> None:
+    """The command's amplitude spectrum (V, a sine's peak) of each run over its constant-feed part
+    (after the start ramp), both axes, with the oscillation metric's band and its 0.15 V line:
+    a limit cycle shows as a line standing out of the band, contouring stays below 10 Hz."""
+    from ..sim.spectrum import BAND_HZ, amplitude_spectrum, command_line
+
+    fig, axes = new_figure(1, 2, figsize=(11, 3.8), squeeze=False)
+    for j, (col, axis_name) in enumerate(((K.LOG_U1, "x"), (K.LOG_U2, "y"))):
+        ax = axes[0, j]
+        ax.axvspan(BAND_HZ[0], BAND_HZ[1], color="0.93", zorder=0)
+        ax.axhline(0.15, color="k", ls=":", lw=1)
+        for i, (label, log) in enumerate(logs.items()):
+            keep = np.isfinite(log[:, K.LOG_T]) & (log[:, K.LOG_T] >= ramp_time)
+            step = float(np.median(np.diff(log[keep, K.LOG_T])))
+            if not math.isclose(step, K.TAU_S, rel_tol=1e-6):
+                raise ValueError(f"the log of {label!r} has a row every {step!r} s: a spectrum to 2 kHz needs "
+                                 f"every sample ({K.TAU_S} s, log_every = 1)")
+            u = log[keep, col]
+            freqs, amp = amplitude_spectrum(u, K.TAU_S)
+            line_v, line_hz = command_line(u, K.TAU_S)
+            sel = (freqs >= 1.0) & (freqs <= 4000.0)
+            ax.plot(freqs[sel], np.maximum(amp[sel], 1e-6), lw=0.8, color=f"C{i}",
+                    label=f"{label}: {line_v:.3f} V at {line_hz:.0f} Hz")
+        ax.set(xscale="log", yscale="log", xlabel="frequency (Hz)", ylabel=f"u_{axis_name} amplitude (V)",
+               title=f"axis {axis_name}; shaded: the oscillation band, dotted: 0.15 V", ylim=(1e-5, 10.0))
+        ax.legend(fontsize=7, title="largest line in the band", title_fontsize=7)
+    save_png(fig, path_png, title)

@@ -16,6 +16,8 @@ from . import figures
 from ..viz import paths
 from ..output_folder import claimed_out_dir, whole_folder
 from ..progress import Progress
+from ..kernels import layout as K
+from ..sim.config import FeedConfig
 
 
 def _flatten(row: Dict, prefix: str = "") -> Dict:
@@ -98,7 +100,7 @@ def _reproduce(out_dir: str, quick: bool, presets: Sequence[str], show_progress:
         bar.step(f"{preset}: Fig. 12")
         result["fig12"] += ps.fig12(preset)
         bar.step(f"{preset}: Fig. 13-14")
-        rows, logs13 = ps.fig13(preset, log_every=10)
+        rows, logs13 = ps.fig13(preset, log_every=1)  # every sample: the command spectrum
         result["fig13"] += rows
         bar.step(f"{preset}: astroid")
         rows, logs_ast = ps.astroid(preset, log_every=5)
@@ -289,11 +291,16 @@ def _write_files(out_dir: str, result: Dict, traces: Dict, presets: Sequence[str
             if pick:
                 paths.plot_error_time(os.path.join(out_dir, f"fig14_{preset}_{set_name}.png"), pick,
                                       f"Fig. 14 ({preset}): {set_name}, K = {k_}")
+                figures.plot_command_spectrum(os.path.join(out_dir, f"spectrum_{preset}_{set_name}.png"), pick,
+                                              f"Command spectrum ({preset}): {set_name}, K = {k_}, after the "
+                                              f"start ramp", FeedConfig().ramp_time)
         newton_mf = logs_ast[("mf-ismc", "newton (approx Hessian)")]
         figures.plot_estimation_error_time(os.path.join(out_dir, f"fig16_{preset}.png"), curve, newton_mf,
                                          f"Fig. 16 ({preset}): astroid, MF-ISMC run")
         pick = {"MF-ISMC (Newton CEE)": newton_mf, "VG-CCC (Koren CEE)": logs_ast[("vg-ccc", "koren")]}
-        paths.plot_paths(os.path.join(out_dir, f"fig17_{preset}.png"), curve, pick,
-                         f"Fig. 17 ({preset}): astroid, A = 40 mm, one turn in 2 s")
+        # on the tables' window: the samples after the start ramp, as every metric
+        steady = {label: log[log[:, K.LOG_T] >= FeedConfig().ramp_time] for label, log in pick.items()}
+        paths.plot_paths(os.path.join(out_dir, f"fig17_{preset}.png"), curve, steady,
+                         f"Fig. 17 ({preset}): astroid, A = 40 mm, one turn in 2 s, after the start ramp")
         paths.plot_error_time(os.path.join(out_dir, f"astroid_error_{preset}.png"), pick,
                               f"Astroid contour error ({preset})")

@@ -1,8 +1,9 @@
 """The reference's schedule: theta (rad), theta_dot (rad/s) and theta_ddot (rad/s^2) at time t (s),
-from a constant feed with its quintic start ramp or a planned profile of constant-jerk segments
-(contours/feed.py plans them)."""
+from a constant feed with its quintic start ramp (and, FEED_RATE_STOP, the mirrored ramp down to
+rest at the end) or a planned profile of constant-jerk segments (contours/feed.py plans them)."""
 from .jit import njit_leaf
-from .layout import F_KIND, F_NSEG, F_OMEGA, F_PER_RAD, F_RAMP, F_SEG0, F_THETA0, FEED_PROFILE, SEG_FIELDS
+from .layout import (F_KIND, F_NSEG, F_OMEGA, F_PER_RAD, F_RAMP, F_SEG0, F_STOP_START, F_STOP_TIME, F_THETA0,
+                     FEED_PROFILE, FEED_RATE_STOP, SEG_FIELDS)
 
 @njit_leaf
 def _profile(F, t):
@@ -32,6 +33,32 @@ def _profile(F, t):
 
 
 @njit_leaf
+def rest_parameter(F):
+    """Where a stopping feed (FEED_RATE_STOP) comes to rest (rad): theta0 + 2 pi revolutions."""
+    omega = F[F_OMEGA]
+    T = F[F_STOP_TIME]
+    theta_start = F[F_THETA0] + omega * (F[F_STOP_START] - 0.5 * F[F_RAMP])
+    return theta_start + 0.5 * omega * T
+
+
+@njit_leaf
+def _stopping(F, t):
+    """The deceleration to rest from F_STOP_START over F_STOP_TIME: theta_dot = omega (1 - s(x)) with
+    the start ramp's smoothstep s, x = (t - t0) / T (held at 1 after it: the reference at rest)."""
+    omega = F[F_OMEGA]
+    t0 = F[F_STOP_START]
+    T = F[F_STOP_TIME]
+    theta_start = F[F_THETA0] + omega * (t0 - 0.5 * F[F_RAMP])
+    x = (t - t0) / T
+    if x >= 1.0:
+        return rest_parameter(F), 0.0, 0.0
+    rate = x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+    area = x * x * x * x * (2.5 + x * (-3.0 + x))
+    slope = 30.0 * x * x * (1.0 - x) * (1.0 - x)
+    return theta_start + omega * T * (x - area), omega * (1.0 - rate), -omega * slope / T
+
+
+@njit_leaf
 def feed(F, t):
     """Reference parameter (rad), rate (rad/s) and acceleration (rad/s^2) at time t (s)."""
     if F[F_KIND] == FEED_PROFILE:
@@ -44,4 +71,6 @@ def feed(F, t):
         area = x * x * x * x * (2.5 + x * (-3.0 + x))  # its integral over x
         slope = 30.0 * x * x * (1.0 - x) * (1.0 - x)
         return F[F_THETA0] + omega * ramp * area, omega * rate, omega * slope / ramp
+    if F[F_KIND] == FEED_RATE_STOP and t >= F[F_STOP_START]:
+        return _stopping(F, t)
     return F[F_THETA0] + omega * (t - 0.5 * ramp), omega, 0.0

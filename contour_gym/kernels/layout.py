@@ -18,9 +18,12 @@ The arrays:
 
 TAU_S = 1e-4  # sample period (s): the paper's 10 kHz
 MAX_DELAY = 8  # longest computation or CEE delay the ring buffers hold (samples of 0.1 ms)
+MAX_LOAD_WINDOWS = 8  # intermittent-load windows a plant row holds (sim/loads.py)
 
 # ---- feed F: theta_dot ramps from 0 to omega_c by a quintic smoothstep over F_RAMP
-# (FEED_RATE), or follows a planned profile along the path (FEED_PROFILE, contours/feed.py)
+# (FEED_RATE; FEED_RATE_STOP then decelerates to rest by the mirrored smoothstep over
+# F_STOP_TIME from F_STOP_START), or follows a planned profile along the path (FEED_PROFILE,
+# contours/feed.py)
 F_OMEGA = 0  # steady parameter rate omega_c (rad/s); a profile's peak rate
 F_RAMP = 1  # ramp duration (s); 0 = start at full rate; metrics exclude t < F_RAMP
 F_THETA0 = 2  # parameter at t = 0 (rad)
@@ -28,8 +31,14 @@ F_KIND = 3  # FEED_RATE or FEED_PROFILE
 F_NSEG = 4  # a profile's number of constant-jerk segments
 F_PER_RAD = 5  # a profile's theta per mm of sigma (1 / V, rad/mm)
 F_SEG0 = 6  # then per segment: t0 (s), sigma0 (mm), v0 (mm/s), a0 (mm/s^2), jerk (mm/s^3)
+F_STOP_START = 4  # FEED_RATE_STOP only (a profile's columns 4-5 are its own): the deceleration starts (s)
+F_STOP_TIME = 5  # FEED_RATE_STOP only: the deceleration's length (s); theta stays at rest after it
 FEED_RATE = 0
 FEED_PROFILE = 1
+FEED_RATE_STOP = 2
+STOP_CHORD_RAD = 1e-4  # the path direction at the end point: the chord over this last piece of theta
+SETTLE_COUNTS = 2.0  # a stopping run has settled within this many encoder counts of its end point
+SETTLE_BAND_EXACT = 2.0 / 8000.0  # mm: the band with an exact encoder (2 counts of the paper's 8000 counts/mm)
 SEG_FIELDS = 5
 NF = 6  # the width of a constant-rate row; profile rows are longer (rows are zero-padded)
 
@@ -56,7 +65,11 @@ P_FRIC_RIP_CPM = 44  # its cycles per mm of motor travel (1 / period), 2 columns
 P_FORCE_RIP = 46  # motor force ripple amplitude (V at the drive input), 2 columns
 P_FORCE_RIP_CPM = 48  # its cycles per mm of motor travel (1 / period), 2 columns
 P_STICK = 50  # stiction above the sliding friction level (fraction), 2 columns
-NP = 52
+P_LOAD_N = 52  # number of intermittent-load windows (0..MAX_LOAD_WINDOWS)
+P_LOAD_WIN = 53  # per window w at P_LOAD_WIN + 4 w: t_on (s), t_off (s), level_x, level_y (V); on for t_on <= t < t_off
+P_FRIC_FACTOR = P_LOAD_WIN + 4 * MAX_LOAD_WINDOWS  # friction levels times this from P_FRIC_TIME on (-), 2 columns
+P_FRIC_TIME = P_FRIC_FACTOR + 2  # time the friction change acts from (s), 2 columns
+NP = P_FRIC_TIME + 2
 
 # ---- controller C
 CTRL_ISMC = 0  # ISMC on modified errors: MF-ISMC for gamma > 0, plain ISMC for gamma = 0
@@ -159,7 +172,11 @@ A_TRK_TRUE_SQ = 20  # sum over both axes of the squared true tracking error r - 
 A_SAT_COUNT = 21  # axis-samples with the command at the rail |u| = u_max
 A_UPEAK = 22  # largest |u| (V)
 A_WIN_SAT = 23  # the window's axis-samples with the command at the rail |u| = u_max
-NA = 24
+# a stopping run (FEED_RATE_STOP): from the deceleration's start, on the true (table) position
+A_STOP_REST = 24  # the time the reference comes to rest (s); 0 = the run does not stop
+A_OVERSHOOT = 25  # largest distance past the end point along the path's direction there (mm; >= 0)
+A_SETTLE_OUT = 26  # 1 + the last sample at or after rest outside SETTLE_COUNTS of the end point; 0 = none
+NA = 27
 WINDOW_COLUMNS = (A_WIN_ESTAR_MAX, A_WIN_DELTA_MAX, A_WIN_COUNT, A_WIN_ESTAR_SUM, A_WIN_TRK_SQ, A_WIN_ABSU_SUM,
                   A_WIN_TV_U, A_WIN_SAT)
 

@@ -14,10 +14,12 @@ step-by-step specification is docs/kernel.md):
  4. per axis ISMC on modified (MF) or plain errors, plus G_c on the CEE for VG-CCC;
     saturation to +-u_max and DAC quantization;
  5. the command issued P_DELAY samples earlier passes the drive's current loop; with
-    the motor's force ripple and any external disturbance it drives the exact
-    zero-order-hold step of each motor (friction levels rippling along travel); the
-    table follows the motor through its structural mode;
- 6. metrics accumulate when t >= the feed ramp; a stage whose eps* passes
+    the motor's force ripple and any external load (a step, on/off windows) it drives the
+    exact zero-order-hold step of each motor (friction levels rippling along travel, times
+    the friction change's factor from its time on); the table follows the motor through
+    its structural mode;
+ 6. metrics accumulate when t >= the feed ramp (and, in a stopping run, the true
+    position's overshoot past the end point and its settling); a stage whose eps* passes
     C_ERR_LIMIT, or whose new state is non-finite, stops and is flagged
     (a non-finite state is never stored).
 """
@@ -27,7 +29,7 @@ from numba import njit, prange
 from .controllers import ismc_axis_pre, ismc_coefficients
 from .certificate import NCERT, certified_contour_error_pair
 from .estimators import cee_dispatch, window_parameter
-from .feed_schedule import feed
+from .feed_schedule import feed, rest_parameter
 from .geometry import contour_eval, metric_offset
 from .layout import *  # noqa: F403 - the column names are the vocabulary of this module
 from .plant import drive_lag, encoder_count, mode_step, ripple_wave, zoh_axis
@@ -80,6 +82,38 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     dbar = C[C_DBAR]
     err_limit = C[C_ERR_LIMIT]
     ramp = F[F_RAMP]
+    n_win = int(P[P_LOAD_N])
+    fric_factor = np.empty(2)
+    fric_time = np.empty(2)
+    for ax in range(2):
+        fric_factor[ax] = P[P_FRIC_FACTOR + ax]
+        fric_time[ax] = P[P_FRIC_TIME + ax]
+    fric_change = fric_factor[0] != 1.0 or fric_factor[1] != 1.0
+    # a stopping run scores the true position against its end point r(theta_rest), past it along
+    # the path's direction there (the chord of the last STOP_CHORD_RAD: finite at a cusp too)
+    stopping = F[F_KIND] == FEED_RATE_STOP
+    stop_start = 0.0
+    t_rest = 0.0
+    x_end = 0.0
+    y_end = 0.0
+    dir_x = 0.0
+    dir_y = 0.0
+    band2 = 0.0
+    if stopping:
+        stop_start = F[F_STOP_START]
+        t_rest = stop_start + F[F_STOP_TIME]
+        th_end = rest_parameter(F)
+        x_end, y_end, _, _, _, _ = contour_eval(g, th_end)
+        x_before, y_before, _, _, _, _ = contour_eval(g, th_end - STOP_CHORD_RAD)
+        cx = x_end - x_before
+        cy = y_end - y_before
+        chord = np.sqrt(cx * cx + cy * cy)
+        if chord > 0.0:
+            dir_x = cx / chord
+            dir_y = cy / chord
+        band = SETTLE_COUNTS * P[P_ENC_LSB] if P[P_ENC_LSB] > 0.0 else SETTLE_BAND_EXACT
+        band2 = band * band
+        A[A_STOP_REST] = t_rest
     k_nom = np.empty(2)
     a_g = np.empty(2)
     b_g = np.empty(2)
@@ -231,11 +265,20 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 uin += P[P_FORCE_RIP + ax] * ripple_wave(pm, P[P_FORCE_RIP_CPM + ax])
             if t >= P[P_DIST_TIME + ax]:
                 uin += P[P_DIST_LEVEL + ax]
+            for w in range(n_win):  # intermittent loads: each window on for t_on <= t < t_off
+                o = P_LOAD_WIN + 4 * w
+                if P[o] <= t < P[o + 1]:
+                    uin += P[o + 2 + ax]
             ripple = 1.0
             if P[P_FRIC_RIP + ax] > 0.0:
                 ripple += P[P_FRIC_RIP + ax] * ripple_wave(pm, P[P_FRIC_RIP_CPM + ax])
+            f_pos = P[P_FPOS + ax] * ripple
+            f_neg = P[P_FNEG + ax] * ripple
+            if fric_change and t >= fric_time[ax]:
+                f_pos = f_pos * fric_factor[ax]
+                f_neg = f_neg * fric_factor[ax]
             pm_new[ax], vm_new[ax] = zoh_axis(pm, S[S_VEL + ax], uin, P[P_K + ax], P[P_TAU + ax],
-                                              P[P_FPOS + ax] * ripple, P[P_FNEG + ax] * ripple, P[P_STICK + ax], TAU_S,
+                                              f_pos, f_neg, P[P_STICK + ax], TAU_S,
                                               decay0 if ax == 0 else decay1)
             if P[P_MODE_F + ax] > 0.0:
                 yt_new[ax], vt_new[ax] = mode_step(S[S_TABLE + ax], S[S_TABLE_VEL + ax], pm, S[S_VEL + ax],
@@ -287,6 +330,12 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 A[A_TRK_TRUE_SQ] += tx * tx + ty * ty
                 A[A_SAT_COUNT] += sat
                 A[A_UPEAK] = max(A[A_UPEAK], abs(u_new_0), abs(u_new_1))
+            if stopping and t >= stop_start:  # the stop, on the true (table) position at the sample start
+                ox = S[S_TABLE] - x_end
+                oy = S[S_TABLE + 1] - y_end
+                A[A_OVERSHOOT] = max(A[A_OVERSHOOT], ox * dir_x + oy * dir_y)
+                if t >= t_rest and ox * ox + oy * oy > band2:
+                    A[A_SETTLE_OUT] = m + 1.0
         if log_every > 0 and i % log_every == 0 and i // log_every < n_log:
             row = i // log_every
             L[row, LOG_T] = t

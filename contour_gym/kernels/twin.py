@@ -603,6 +603,22 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     w, T, th0 = F[K.F_OMEGA], F[K.F_RAMP], F[K.F_THETA0]
     umax = P[K.P_UMAX]
     rows = len(L) if log_every > 0 else 0
+    n_win = int(P[K.P_LOAD_N])
+    fric_change = P[K.P_FRIC_FACTOR] != 1.0 or P[K.P_FRIC_FACTOR + 1] != 1.0
+    # a stopping feed: its end point, the path's direction there, the settling band
+    stopping = F[K.F_KIND] == K.FEED_RATE_STOP
+    if stopping:
+        t0s, Ts = F[K.F_STOP_START], F[K.F_STOP_TIME]
+        t_rest = t0s + Ts
+        th_end = th0 + w * (t0s - 0.5 * T) + 0.5 * w * Ts
+        end = contour_eval(g, th_end)
+        before = contour_eval(g, th_end - K.STOP_CHORD_RAD)
+        cx, cy = end[0] - before[0], end[1] - before[1]
+        chord = _sqrt(cx * cx + cy * cy)
+        direction = (cx / chord, cy / chord) if chord > 0.0 else (0.0, 0.0)
+        band = K.SETTLE_COUNTS * P[K.P_ENC_LSB] if P[K.P_ENC_LSB] > 0.0 else K.SETTLE_BAND_EXACT
+        band2 = band * band
+        A[K.A_STOP_REST] = t_rest
 
     for li in range(n):
         if S[K.S_STATUS] != 0.0:
@@ -620,6 +636,15 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             theta = th0 + (w * T) * (x * x * x * x * (2.5 + x * (-3.0 + x)))
             theta_dot = w * (x * x * x * (10.0 + x * (-15.0 + 6.0 * x)))
             theta_ddot = w * (30.0 * x * x * (1.0 - x) * (1.0 - x)) / T
+        elif stopping and t >= t0s:  # the deceleration to rest, then at rest
+            x = (t - t0s) / Ts
+            th_s = th0 + w * (t0s - 0.5 * T)
+            if x >= 1.0:
+                theta, theta_dot, theta_ddot = th_s + 0.5 * w * Ts, 0.0, 0.0
+            else:
+                theta = th_s + (w * Ts) * (x - x * x * x * x * (2.5 + x * (-3.0 + x)))
+                theta_dot = w * (1.0 - x * x * x * (10.0 + x * (-15.0 + 6.0 * x)))
+                theta_ddot = -w * (30.0 * x * x * (1.0 - x) * (1.0 - x)) / Ts
         else:
             theta = th0 + w * (t - 0.5 * T)
             theta_dot = w
@@ -724,8 +749,15 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             uin = ub + P[K.P_FORCE_RIP + i] * w_c
             if t >= P[K.P_DIST_TIME + i]:
                 uin = uin + P[K.P_DIST_LEVEL + i]
+            for j in range(n_win):  # intermittent loads, window by window
+                o = K.P_LOAD_WIN + 4 * j
+                if P[o] <= t < P[o + 1]:
+                    uin = uin + P[o + 2 + i]
             f_pos = P[K.P_FPOS + i] * (1.0 + P[K.P_FRIC_RIP + i] * w_f)
             f_neg = P[K.P_FNEG + i] * (1.0 + P[K.P_FRIC_RIP + i] * w_f)
+            if fric_change and t >= P[K.P_FRIC_TIME + i]:  # the friction change
+                f_pos = f_pos * P[K.P_FRIC_FACTOR + i]
+                f_neg = f_neg * P[K.P_FRIC_FACTOR + i]
             stick = P[K.P_STICK + i]
             pm_new, vm_new = zoh(pm, vm, uin, P[K.P_K + i], P[K.P_TAU + i], f_pos, f_neg, stick, TAU_S,
                                  decay[i])
@@ -783,6 +815,11 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 if abs(u[i]) >= umax:
                     A[K.A_SAT_COUNT] += 1.0
             A[K.A_UPEAK] = max(A[K.A_UPEAK], abs(u[0]), abs(u[1]))
+        if finite and stopping and t >= t0s:  # the stop, on the table at the sample start
+            o = [table[i] - end[i] for i in range(2)]
+            A[K.A_OVERSHOOT] = max(A[K.A_OVERSHOOT], o[0] * direction[0] + o[1] * direction[1])
+            if t >= t_rest and o[0] * o[0] + o[1] * o[1] > band2:
+                A[K.A_SETTLE_OUT] = m + 1.0
 
         # 8. log (even when not finite)
         if log_every > 0 and li % log_every == 0 and li // log_every < rows:

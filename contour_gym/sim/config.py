@@ -14,6 +14,7 @@ from typing import Any, Dict, Tuple, Union
 import numpy as np
 
 from .discretize import mode_coefficients
+from .loads import check_load_windows
 from ..kernels import layout as K
 from ..validation import check_choice, check_int, check_pair, check_range
 
@@ -31,6 +32,13 @@ class PlantConfig:
     Friction is the stick-slip model (28)-(29): ``friction_pos`` opposes v > 0,
     ``friction_neg`` (a magnitude) opposes v < 0, and an axis at rest sticks while
     the drive input is in [-friction_neg, friction_pos].
+
+    Loads within a run (sim/loads.py, whose LOAD_EFFECTS gives their reasons and plausible
+    ranges): a load step (``disturbance_level`` V at the drive input from
+    ``disturbance_time``), intermittent loads (``load_windows``: up to 8 windows
+    (t_on s, t_off s, level_x V, level_y V), on for t_on <= t < t_off, added to the step)
+    and a friction change (both friction levels, and so the break-away, times
+    ``friction_change_factor`` from ``friction_change_time``). The defaults are no load.
     """
 
     k: Pair = NOMINAL_K  # DC gain (mm/(V s))
@@ -54,6 +62,9 @@ class PlantConfig:
     force_ripple: Pair = (0.0, 0.0)  # motor force ripple (cogging) amplitude, V at the drive input
     force_ripple_period: Pair = (1.0, 1.0)  # mm of travel per cogging period
     stiction_excess: Pair = (0.0, 0.0)  # an axis at rest breaks away at (1 + this) x its friction level
+    load_windows: Tuple[Tuple[float, float, float, float], ...] = ()  # (t_on s, t_off s, level_x V, level_y V)
+    friction_change_factor: Pair = (1.0, 1.0)  # friction levels times this from friction_change_time (-)
+    friction_change_time: Pair = (0.0, 0.0)  # s
 
     def __post_init__(self) -> None:
         _set(self, "k", check_pair("k", self.k, 0.0, 1e6, low_open=True))
@@ -82,6 +93,10 @@ class PlantConfig:
         _set(self, "force_ripple", check_pair("force_ripple", self.force_ripple, 0.0, 10.0))
         _set(self, "force_ripple_period", check_pair("force_ripple_period", self.force_ripple_period, 0.01, 1e4))
         _set(self, "stiction_excess", check_pair("stiction_excess", self.stiction_excess, 0.0, 2.0))
+        _set(self, "load_windows", check_load_windows(self.load_windows))
+        _set(self, "friction_change_factor",
+             check_pair("friction_change_factor", self.friction_change_factor, 0.05, 20.0))
+        _set(self, "friction_change_time", check_pair("friction_change_time", self.friction_change_time, 0.0, 1e6))
 
     def replace(self, **changes: Any) -> "PlantConfig":
         return dataclasses.replace(self, **changes)
@@ -112,6 +127,11 @@ class PlantConfig:
         row[K.P_FORCE_RIP:K.P_FORCE_RIP + 2] = self.force_ripple
         row[K.P_FORCE_RIP_CPM:K.P_FORCE_RIP_CPM + 2] = 1.0 / np.array(self.force_ripple_period)
         row[K.P_STICK:K.P_STICK + 2] = self.stiction_excess
+        row[K.P_LOAD_N] = len(self.load_windows)
+        for w, window in enumerate(self.load_windows):
+            row[K.P_LOAD_WIN + 4 * w:K.P_LOAD_WIN + 4 * w + 4] = window
+        row[K.P_FRIC_FACTOR:K.P_FRIC_FACTOR + 2] = self.friction_change_factor
+        row[K.P_FRIC_TIME:K.P_FRIC_TIME + 2] = self.friction_change_time
         return row
 
     def as_dict(self) -> Dict[str, Any]:
@@ -221,23 +241,54 @@ class FeedConfig:
     ``omega`` (rad/s) is the steady parameter rate; for a circle it is omega_c of
     (33), so feedrate = omega * radius (mm/s). ``revolutions`` passes of the contour
     follow the ramp (an open contour takes at most one).
+
+    ``stop_time`` > 0 (s) ends the run with a stop: theta_dot decelerates to rest by the
+    start ramp's smoothstep mirrored, over stop_time, so that the reference comes to rest
+    exactly at the end of the passes (theta0 + 2 pi revolutions), then stays there for
+    ``dwell_time`` (s) while the stage settles; the run's metrics then include the stop's
+    overshoot and settling time (sim/metrics.py). 0 (the default) ends the run at full feed.
     """
 
     omega: float = math.pi  # rad/s
     ramp_time: float = 0.25  # s
     theta0: float = 0.0  # rad
     revolutions: float = 1.0
+    stop_time: float = 0.0  # s of deceleration to rest at the end; 0 = the run ends at full feed
+    dwell_time: float = 0.25  # s at rest after a stop (only with stop_time > 0)
 
     def __post_init__(self) -> None:
         _set(self, "omega", check_range("omega", self.omega, 0.0, 1e4, low_open=True))
         _set(self, "ramp_time", check_range("ramp_time", self.ramp_time, 0.0, 100.0))
         _set(self, "theta0", check_range("theta0", self.theta0, -1e6, 1e6))
         _set(self, "revolutions", check_range("revolutions", self.revolutions, 0.0, 1e4, low_open=True))
+        _set(self, "stop_time", check_range("stop_time", self.stop_time, 0.0, 100.0))
+        _set(self, "dwell_time", check_range("dwell_time", self.dwell_time, 0.0, 100.0))
+        if self.stop_time > 0.0:
+            full = self.revolutions * 2.0 * math.pi / self.omega  # s the passes take at full rate
+            if full < 0.5 * (self.ramp_time + self.stop_time):
+                raise ValueError(
+                    f"stop_time = {self.stop_time!r}: the deceleration must start after the start ramp, so "
+                    f"stop_time must be in (0, {max(2.0 * full - self.ramp_time, 0.0):.6g}] s for these passes "
+                    f"({self.revolutions:g} at {self.omega:g} rad/s after a {self.ramp_time:g} s ramp)")
+
+    @property
+    def stop_start(self) -> float:
+        """When the deceleration starts (s; with stop_time > 0)."""
+        return self.ramp_time * 0.5 + self.revolutions * 2.0 * math.pi / self.omega - 0.5 * self.stop_time
+
+    @property
+    def rest_time(self) -> float:
+        """When the reference comes to rest (s): the end of the passes; without a stop, the run's end."""
+        return self.ramp_time * 0.5 + self.revolutions * 2.0 * math.pi / self.omega + 0.5 * self.stop_time
 
     @property
     def duration(self) -> float:
-        """Run length (s): the ramp, then the passes at full rate (the ramp covers omega * ramp / 2)."""
-        return self.ramp_time * 0.5 + self.revolutions * 2.0 * math.pi / self.omega
+        """Run length (s): the ramp, then the passes at full rate (the ramp covers omega * ramp / 2),
+        and with a stop, its second half (the deceleration covers omega * stop_time / 2) and the dwell."""
+        passes = self.ramp_time * 0.5 + self.revolutions * 2.0 * math.pi / self.omega
+        if self.stop_time > 0.0:
+            return passes + 0.5 * self.stop_time + self.dwell_time
+        return passes
 
     @property
     def n_samples(self) -> int:
@@ -249,6 +300,10 @@ class FeedConfig:
         row[K.F_RAMP] = self.ramp_time
         row[K.F_THETA0] = self.theta0
         row[K.F_KIND] = K.FEED_RATE
+        if self.stop_time > 0.0:
+            row[K.F_KIND] = K.FEED_RATE_STOP
+            row[K.F_STOP_START] = self.stop_start
+            row[K.F_STOP_TIME] = self.stop_time
         return row
 
 

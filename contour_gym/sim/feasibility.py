@@ -20,7 +20,9 @@ ramps from 0 to omega by a quintic smoothstep over ramp_time, then stays at omeg
 
     r_d = r'(theta) theta_dot,    r_dd = r''(theta) theta_dot^2 + r'(theta) theta_ddot.
 
-Not included: the drive's current-loop lag and the structural mode (the lag adds about
+Loads (sim/loads.py) count where they act: the drive must cancel the external load d(t)
+(a step, on/off windows), u_ff - d, and a friction change scales the friction levels (and
+the break-away) by its factor from its time on. Not included: the drive's current-loop lag and the structural mode (the lag adds about
 |du_ff/dt| / drive_bandwidth, under 0.01 V for the paper's feeds on the bench preset),
 the controller's own feedback and the DAC quantization.
 
@@ -35,6 +37,7 @@ from typing import Any, Dict, Optional, Tuple, Union
 import numpy as np
 
 from .config import FeedConfig, PlantConfig, plant_preset
+from .loads import friction_factor_at, load_at
 from ..contours import Contour
 from ..contours.feed import FeedProfile
 from ..kernels.layout import TAU_S
@@ -90,7 +93,9 @@ def feed_schedule(feed: FeedConfig, t: np.ndarray) -> Tuple[np.ndarray, np.ndarr
 
     The same schedule as the jitted ``kernels.feed_schedule.feed``: for t < ramp_time, with
     x = t / ramp_time, theta_dot = omega (10 x^3 - 15 x^4 + 6 x^5) and theta its integral
-    from theta0; afterwards theta_dot = omega, theta = theta0 + omega (t - ramp_time / 2)."""
+    from theta0; afterwards theta_dot = omega, theta = theta0 + omega (t - ramp_time / 2); a
+    stopping feed (stop_time > 0) from feed.stop_start on: theta_dot = omega (1 - s(x)), x =
+    (t - stop_start) / stop_time, s the same smoothstep, then at rest at theta0 + 2 pi revolutions."""
     feed = _check_feed(feed)
     t = np.asarray(t, dtype=np.float64)
     if isinstance(feed, FeedProfile):  # a planned profile: theta = theta0 + sigma / V
@@ -107,6 +112,13 @@ def feed_schedule(feed: FeedConfig, t: np.ndarray) -> Tuple[np.ndarray, np.ndarr
         theta[on] = theta0 + omega * ramp * x ** 4 * (2.5 + x * (-3.0 + x))
         rate[on] = omega * x ** 3 * (10.0 + x * (-15.0 + 6.0 * x))
         acc[on] = omega * 30.0 * x * x * (1.0 - x) * (1.0 - x) / ramp
+    if feed.stop_time > 0.0:
+        t0, T = feed.stop_start, feed.stop_time
+        on = (t >= t0) & ~(t < ramp)
+        x = np.minimum((t[on] - t0) / T, 1.0)
+        theta[on] = theta0 + omega * (t0 - 0.5 * ramp) + omega * T * (x - x ** 4 * (2.5 + x * (-3.0 + x)))
+        rate[on] = omega * (1.0 - x ** 3 * (10.0 + x * (-15.0 + 6.0 * x)))
+        acc[on] = -omega * 30.0 * x * x * (1.0 - x) * (1.0 - x) / T
     return theta, rate, acc
 
 
@@ -146,6 +158,9 @@ def feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, st
     e = contour._eval(theta).reshape(-1, 6).T  # one kernel pass: rows r, r' (mm/rad), r'' (mm/rad^2)
     u = np.empty((2, len(t)))
     stick = plant.stiction_excess
+    loaded = bool(plant.load_windows) or any(x != 0.0 for x in plant.disturbance_level)
+    load = load_at(plant, t) if loaded else None
+    fric_factor = friction_factor_at(plant, t) if any(x != 1.0 for x in plant.friction_change_factor) else None
     for ax in range(2):  # per axis on contiguous 1-D arrays (much faster than broadcasting (n, 2) views)
         d1 = np.ascontiguousarray(e[2 + ax])
         d2 = np.ascontiguousarray(e[4 + ax])
@@ -156,7 +171,9 @@ def feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, st
         sign = np.sign(r_d)
         friction = np.where(sign > 0.0, float(plant.friction_pos[ax]) * top,
                             np.where(sign < 0.0, -float(plant.friction_neg[ax]) * top, 0.0))
-        ua = (tau / k) * r_dd + r_d / k + friction
+        if fric_factor is not None:
+            friction = friction * fric_factor[:, ax]
+        ua = (tau / k) * r_dd + r_d / k + friction  # the drive input u + d the motion needs
         # break-away where the axis starts or reverses (the first time: from rest if t <= 0)
         before = np.empty_like(sign)
         before[1:] = sign[:-1]
@@ -166,6 +183,8 @@ def feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, st
         if np.any(starts):
             brk = (1.0 + float(stick[ax])) * friction
             ua = np.where(starts & (sign * ua < sign * brk), brk, ua)
+        if load is not None:  # the drive cancels the external load
+            ua = ua - load[:, ax]
         ua += np.where(ua < 0.0, -1.0, 1.0) * float(plant.force_ripple[ax])
         u[ax] = ua
     u = u.T

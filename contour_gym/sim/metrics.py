@@ -18,6 +18,16 @@ so every run is judged at its steady feedrate):
     saturation_fraction          share of samples (both axes) with the command at the rail +-u_max
     u_peak                       largest |u| (V)
     diverged                     1.0 if the stage was stopped (error limit or non-finite)
+
+A run that ends with a stop (FeedConfig.stop_time > 0) also has, on the true (table)
+position from the deceleration's start on:
+
+    stop_overshoot               the largest distance past the end point along the path's
+                                 direction there (mm; 0 if the stage never passes it)
+    settle_time                  from the reference's rest to the stage's staying within 2
+                                 encoder counts of the end point (s); a stage outside at the
+                                 run's end has not settled: then the time left after rest
+    settled                      1.0 if the stage was within the band at the run's end
 """
 from typing import Dict
 
@@ -52,7 +62,23 @@ def metrics_from_accumulators(acc: np.ndarray, state: np.ndarray) -> Dict[str, f
         "u_peak": float(acc[K.A_UPEAK]),
         "samples": float(acc[K.A_COUNT]),
         "diverged": float(state[K.S_STATUS] != K.STATUS_RUNNING),
+        **stop_metrics(acc, state),
     }
+
+
+def stop_metrics(acc: np.ndarray, state: np.ndarray) -> Dict[str, float]:
+    """The stop's overshoot (mm), settling time (s) and whether it settled, for a run that ends
+    with a stop (A_STOP_REST > 0); {} for one that does not."""
+    t_rest = float(acc[K.A_STOP_REST])
+    if t_rest <= 0.0:
+        return {}
+    samples_run = float(state[K.S_M])
+    settled = state[K.S_STATUS] == K.STATUS_RUNNING and acc[K.A_SETTLE_OUT] < samples_run \
+        and samples_run * K.TAU_S > t_rest
+    last_out = acc[K.A_SETTLE_OUT] if settled else samples_run  # not settled: the whole time left
+    return {"stop_overshoot": float(acc[K.A_OVERSHOOT]),
+            "settle_time": float(max(last_out * K.TAU_S - t_rest, 0.0)),
+            "settled": float(settled)}
 
 
 def report_metrics(m: Dict[str, float]) -> Dict[str, float]:
@@ -67,6 +93,8 @@ def report_metrics(m: Dict[str, float]) -> Dict[str, float]:
         "tracking_rms_um": um * m["tracking_rms"], "tracking_rms_true_um": um * m["tracking_rms_true"],
         "effort_v": m["effort"], "chatter_v": m["chatter"], "saturation_fraction": m["saturation_fraction"],
         "u_peak_v": m["u_peak"], "diverged": bool(m["diverged"]),
+        **({"stop_overshoot_um": um * m["stop_overshoot"], "settle_time_s": m["settle_time"],
+            "settled": bool(m["settled"])} if "stop_overshoot" in m else {}),
     }
 
 

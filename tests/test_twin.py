@@ -147,6 +147,9 @@ BENCH_ALL_ON = dict(
     friction_ripple=(0.1, 0.15), friction_ripple_period=(5.0, 3.0), force_ripple=(0.1, 0.05),
     force_ripple_period=(2.0, 1.5), stiction_excess=(0.2, 0.3), encoder_noise_counts=0.2, delay_samples=1,
     velocity_filter_bandwidth=3000.0, disturbance_level=(0.3, -0.2), disturbance_time=(0.05, 0.12),
+    # loads within the run (sim/loads.py): on/off windows, overlapping ones add, and a friction change
+    load_windows=((0.02, 0.07, 0.5, -0.4), (0.06, 0.11, -0.3, 0.6), (0.15, 0.2, 1.0, 0.2)),
+    friction_change_factor=(1.5, 0.7), friction_change_time=(0.08, 0.13),
 )
 BENCH_CASES = {
     # the project's bench preset as it is (its calibration included), plus a disturbance step
@@ -167,8 +170,10 @@ def _assert_every_effect_on(P, plant, with_filter=True):
         assert P[col] > 0.0, col
     assert (P[K.P_VEL_W] > 0.0) == with_filter
     for i in range(2):
-        for col in (K.P_MODE_F, K.P_FRIC_RIP, K.P_FORCE_RIP, K.P_STICK, K.P_DIST_LEVEL, K.P_FPOS, K.P_FNEG):
+        for col in (K.P_MODE_F, K.P_FRIC_RIP, K.P_FORCE_RIP, K.P_STICK, K.P_DIST_LEVEL, K.P_FPOS, K.P_FNEG,
+                    K.P_FRIC_TIME):
             assert P[col + i] != 0.0, (col, i)
+        assert P[K.P_FRIC_FACTOR + i] != 1.0 and P[K.P_LOAD_N] > 1
         # the mode's ten coefficients where the spec reads them (P_MODE + 10 i)
         want = mode_coefficients(plant.mode_frequency[i], plant.mode_damping[i], K.TAU_S)
         np.testing.assert_array_equal(P[K.P_MODE + 10 * i:K.P_MODE + 10 * i + 10], want)
@@ -191,6 +196,23 @@ def test_twin_matches_kernel_bench(contour, controller, case):
         assert Sk[0, K.S_TABLE] != Sk[0, K.S_POS] and Sk[0, K.S_TABLE_VEL] != Sk[0, K.S_VEL]
     assert Ak[0, K.A_ESTAR_TRUE_SUM] != Ak[0, K.A_ESTAR_SUM]
     assert not np.array_equal(Lk[0, :, K.LOG_XT], Lk[0, :, K.LOG_X])
+
+
+@pytest.mark.parametrize("contour", sorted(CONTOURS))
+def test_twin_matches_kernel_on_a_stopping_run(contour):
+    """A run that ends with a stop inside the 2,500 samples (the deceleration from 0.125 s, at
+    rest from 0.175 s; the astroid's end is a cusp), on the bench with loads, one of them pushing
+    the stage past its end point: the schedule, the overshoot and the settling accumulators agree."""
+    feed = FeedConfig(omega=math.pi, ramp_time=0.05, revolutions=0.0625, stop_time=0.05, dwell_time=0.2)
+    # a load that pushes the stage on along the path as it comes to rest, so it passes the end point
+    plant = bench_plant(**dict(BENCH_ALL_ON, load_windows=BENCH_ALL_ON["load_windows"] + ((0.16, 0.25, -1.5, 3.0),)))
+    arrays = _arrays(CONTOURS[contour](), plant, CONTROLLERS["ismc"](), feed=feed)
+    assert arrays[2][0, K.F_KIND] == K.FEED_RATE_STOP and feed.rest_time < sum(CHUNKS) * K.TAU_S
+    Sk, Ak, Lk = _compare(arrays, f"{contour}/stop")
+    assert Ak[0, K.A_STOP_REST] == pytest.approx(feed.rest_time, abs=1e-12)
+    print("overshoot (mm)", Ak[0, K.A_OVERSHOOT], "last sample outside the band", Ak[0, K.A_SETTLE_OUT])
+    assert Ak[0, K.A_SETTLE_OUT] > feed.rest_time / K.TAU_S  # still settling at the run's end
+    assert Ak[0, K.A_OVERSHOOT] > 0.0
 
 
 def test_twin_bench_astroid_exercises_the_newton_guards(monkeypatch):

@@ -38,7 +38,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     # checked, and locked against a second writer, before the evaluation runs, not after
     with claimed_out_dir(args.out, args.force, "evaluate", inputs=policy_inputs(args.policy)):
         rows, traces = evaluate(args.policy, suite=args.suite, plant=args.plant, seeds=args.seeds,
-                                record=not args.no_plots, show_progress=not args.no_progress)
+                                record=not args.no_plots, show_progress=not args.no_progress,
+                                stop_time=args.stop_time)
         print_summary(rows)
         write_outputs(args.out, rows, traces)
     print(f"wrote {args.out}/evaluate.json, evaluate.csv" + ("" if args.no_plots else " and PNG plots"))
@@ -51,8 +52,12 @@ def register_evaluate(sub: argparse._SubParsersAction) -> None:
                    help="reference, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH, agent-pickle:PATH or pretrained "
                         "(several allowed). " + AGENT_HELP)
     p.add_argument("--suite", default="test", help="test (held out; heldout is another name for it), validation "
-                   "(the suite that chooses models), toolpath (the held-out G-code programs), paper, or all "
-                   "(paper and test)")
+                   "(the suite that chooses models), toolpath (the held-out G-code programs), paper, robustness "
+                   "(the test cases unloaded, under a 1 V load step at 1 s and with friction x1.5 from 1 s), "
+                   "or all (paper and test)")
+    p.add_argument("--stop-time", type=float, default=0.0,
+                   help="s: end each run with a stop (the feed decelerating to rest over this time, then 0.25 s "
+                        "at rest), scored by its overshoot and settling time; 0 (default) ends at full feed")
     p.add_argument("--plant", default="bench",
                    help="bench (the calibrated bench preset), lab or ideal")
     p.add_argument("--seeds", type=int, default=3, help="evaluation seeds per case (0 .. seeds - 1)")

@@ -30,10 +30,12 @@ from .policies import POLICY_NAMES, NamedPolicy, make_policy
 #: evaluate's suites and the task suites each runs; "heldout" is another name for "test" (the
 #: held-out suite, reported), "validation" is the suite that chooses models
 SUITE_PARTS = {"paper": ("paper-cases",), "test": ("test",), "heldout": ("test",), "validation": ("validation",),
-               "toolpath": ("toolpath-test",),
+               "toolpath": ("toolpath-test",), "robustness": ("robustness",),
                "all": ("paper-cases", "test")}
 SUITE_LABELS = {"paper-cases": "paper", "test": "test", "heldout": "test", "validation": "validation",
-                "toolpath-test": "toolpath"}
+                "toolpath-test": "toolpath", "robustness": "robustness"}
+#: the metrics a summary reports when every row of a policy and contour has them (a stopping run's)
+OPTIONAL_KEYS = ("stop_overshoot_um", "settle_time_s")
 PLANTS = ("ideal", "lab", "bench")
 
 
@@ -60,12 +62,14 @@ def run_seeded_draws(task: ContouringTask, act: Callable[[np.ndarray], np.ndarra
 
 
 def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[int],
-              record: bool = False) -> Tuple[List[Dict], List[Dict]]:
-    """Rows {policy, suite, plant, contour, seed, metrics} and, with record, per-stage traces."""
+              record: bool = False, stop_time: float = 0.0) -> Tuple[List[Dict], List[Dict]]:
+    """Rows {policy, suite, plant, contour, seed, metrics} and, with record, per-stage traces;
+    ``stop_time`` > 0 (s) ends each run with a stop (FeedConfig)."""
     n_cases = len(EVALUATION_CASES[suite_part]() if suite_part in EVALUATION_CASES else paper_cases())
     n = n_cases * len(seeds)
+    stop = {"stop_time": stop_time} if stop_time > 0.0 else {}
     task = build_task(num_stages=n, suite=suite_part, plant=plant, controller=named.controller,
-                      tuned_gains=named.tuned_gains, log_every=10 if record else 0, **named.task_kwargs)
+                      tuned_gains=named.tuned_gains, log_every=10 if record else 0, **stop, **named.task_kwargs)
     reset_infos = [task.reset_stage(i, int(seeds[i // n_cases])) for i in range(n)]
     gains_log: List[List[np.ndarray]] = [[] for _ in range(n)]
     # gain_rate: mean |change of ln gain| per decision and tuned gain (the task's own gain_change)
@@ -116,10 +120,12 @@ def infeasible_warnings(rows: List[Dict]) -> List[str]:
 
 
 def evaluate(policies: Sequence[str], suite: str = "test", plant: str = "bench", seeds: int = 3,
-             record: bool = False, show_progress: bool = False) -> Tuple[List[Dict], Dict[Tuple[str, str, int], Dict]]:
+             record: bool = False, show_progress: bool = False,
+             stop_time: float = 0.0) -> Tuple[List[Dict], Dict[Tuple[str, str, int], Dict]]:
     """Every policy over every contour of the suite and seeds 0..seeds-1, on a plant preset
     ("bench" by default, "lab" or "ideal"). Prints a warning line (stderr) per infeasible case,
-    and with show_progress a progress bar (stderr)."""
+    and with show_progress a progress bar (stderr). ``stop_time`` > 0 (s) ends each run of a
+    constant-feed suite with a stop, scored by its overshoot and settling time."""
     check_choice("suite", suite, SUITE_PARTS)
     check_choice("plant", plant, PLANTS)
     if not isinstance(seeds, int) or seeds < 1:
@@ -137,7 +143,7 @@ def evaluate(policies: Sequence[str], suite: str = "test", plant: str = "bench",
     for pol in named:
         for part in SUITE_PARTS[suite]:
             bar.step(f"{pol.name} on {part}")
-            r, t = run_suite(pol, part, plant, list(range(seeds)), record)
+            r, t = run_suite(pol, part, plant, list(range(seeds)), record, stop_time)
             rows += r
             for row, trace in zip(r, t):
                 traces[(pol.name, row["contour"], row["seed"])] = trace
@@ -189,6 +195,7 @@ def summary_table(rows: List[Dict]) -> List[Dict]:
     keys = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um", "contour_error_true_max_um",
             "delta_max_um", "delta_ave_um", "tracking_rms_um", "tracking_rms_true_um", "effort_v", "chatter_v",
             "saturation_fraction", "u_peak_v", "gain_rate", "cost_per_step")
+    keys += tuple(k for k in OPTIONAL_KEYS if rows and all(k in r["metrics"] for r in rows))
     for policy in dict.fromkeys(r["policy"] for r in rows):
         for contour in dict.fromkeys(r["contour"] for r in rows):
             picked = [r for r in rows if r["policy"] == policy and r["contour"] == contour]
@@ -229,6 +236,15 @@ def _write_outputs(out_dir: str, rows: List[Dict], traces: Dict) -> None:
             writer = csv.DictWriter(fh, fieldnames=list(diffs[0]))
             writer.writeheader()
             writer.writerows(diffs)
+    robust = [r for r in rows if r["suite"] == "robustness"]
+    if robust:
+        from .robustness import robustness_table
+
+        table = robustness_table(robust)
+        with open(os.path.join(out_dir, "robustness.csv"), "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(table[0]))
+            writer.writeheader()
+            writer.writerows(table)
     if traces:
         from .plots import plot_evaluation
 
@@ -256,3 +272,7 @@ def print_summary(rows: List[Dict]) -> None:
               f"chatter {a['chatter_v']:6.3f} V  saturation {100 * a['saturation_fraction']:5.2f} %  "
               f"gain rate {a['gain_rate']:.3f}  cost/step {a['cost_per_step']:.4f}  "
               f"diverged {a['diverged']}/{a['runs']}")
+    if any(r["suite"] == "robustness" for r in rows):
+        from .robustness import print_robustness
+
+        print_robustness([r for r in rows if r["suite"] == "robustness"])

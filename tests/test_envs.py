@@ -429,8 +429,8 @@ def test_random_bench_plant_is_centred_on_the_bench_within_the_documented_ranges
 def test_the_v0_ids_are_gone_with_a_pointer_to_v1(env_id):
     old = env_id.replace("-v1", "-v0")
     assert env_id.endswith("-v1") and old not in gym.registry
-    # Gymnasium names the newest version (Randomized has a v2)
-    with pytest.raises(gym.error.DeprecatedEnv, match=r"-v[12]` instead"):
+    # Gymnasium names the newest version (Randomized has a v2 and a v3)
+    with pytest.raises(gym.error.DeprecatedEnv, match=r"-v[123]` instead"):
         gym.make(old)
 
 

@@ -7,6 +7,7 @@ from gymnasium import spaces
 
 from ..kernels import layout as K
 from ..kernels.observe import OBS_BOUND
+from ..sim.metrics import STOP_METRIC_KEYS
 from .options import task_for_env
 from .render import Renderer
 
@@ -172,7 +173,9 @@ class ContouringEnv(gym.Env):
     (`tune-gains --plant bench`). Randomized-v2 is Randomized-v1 with a
     fifth of its draws (`toolpath_share`, 0.2) a pass of the shipped training G-code programs
     on its planned feed (see Toolpath-v0), on a plant drawn the same way; the held-out
-    programs never train. Toolpath-v0 runs a G-code program
+    programs never train. Randomized-v3 is Randomized-v2 with a load within the run in 0.3
+    of its draws (`load_share`; a third each a load step, intermittent loads, a friction
+    change, ranges in `envs.suites`; the scenario's name says which). Toolpath-v0 runs a G-code program
     (`gcode=`, a path or the program's text; `pass_index=` picks its cutting pass) on the
     given plant, or, without one, draws per reset a pass of the shipped training programs
     (`envs.toolpaths`: a pocket outline, a rounded rectangle, a star, lettering, a hexagon
@@ -191,7 +194,8 @@ class ContouringEnv(gym.Env):
     `contour_error_max`, `contour_error_ave` (measured position), `contour_error_true_max`,
     `contour_error_true_ave` (true table position), `estimation_error_max`,
     `estimation_error_ave`, `tracking_rms`, `tracking_rms_true`, `effort`, `chatter`,
-    `saturation_fraction`, `u_peak`, as in `contour_gym.sim.metrics`.
+    `saturation_fraction`, `u_peak`, as in `contour_gym.sim.metrics`; a run that ends with a
+    stop (`stop_time`) adds `stop_overshoot` (mm), `settle_time` (s) and `settled`.
 
     ## Arguments
 
@@ -202,7 +206,7 @@ class ContouringEnv(gym.Env):
     | radius, feedrate | 10 mm, 10 pi mm/s | a circle's radius; the contour's top speed (mm/s) |
     | omega | pi | parameter rate (rad/s), instead of feedrate |
     | revolutions | 1 | passes after the ramp |
-    | plant | "bench" | "ideal", "lab", "bench" (the calibrated bench preset) or a `PlantConfig`; Randomized: None draws a plant per reset |
+    | plant | "bench" | "ideal", "lab", "bench" (the calibrated bench preset) or a `PlantConfig`; Randomized: None draws a plant per reset; loads within a run are its fields `disturbance_level`/`_time` (a step), `load_windows` (on/off), `friction_change_factor`/`_time` (reasons, ranges: `sim.loads.LOAD_EFFECTS`) |
     | controller | "mf-ismc" | "mf-ismc", "ismc" or "vg-ccc" (or a `ControllerConfig`) |
     | cee | per controller | "newton", "tangent", "koren", "osculating" |
     | decision_period | 0.01 | seconds between actions (whole samples of 0.1 ms) |
@@ -218,7 +222,9 @@ class ContouringEnv(gym.Env):
     | reward, tracking_weight, chatter_weight | see Rewards | |
     | preview | 2 | reference preview points in the observation |
     | gcode, pass_index | None, 0 | Toolpath-v0: a G-code program (path or text) and its pass |
-    | toolpath_share | 0 (v2: 0.2) | Randomized: the share of draws that are shipped training programs |
+    | toolpath_share | 0 (v2, v3: 0.2) | Randomized: the share of draws that are shipped training programs |
+    | load_share | 0 (v3: 0.3) | Randomized: the share of draws with a load within the run (`sim.loads`) |
+    | stop_time | 0 | s: end each run of a named contour with a stop (the feed decelerating to rest over it, then 0.25 s at rest); 0 ends at full feed |
     | blend_tolerance, feedrate_override | 0.01 mm, 1 | Toolpath-v0: corner blending; scale of the programmed F |
     | render_mode | None | "rgb_array" or "human" |
 
@@ -239,6 +245,9 @@ class ContouringEnv(gym.Env):
 
     ## Version History
 
+    * Randomized-v3: new, v2's draws with loads (`load_share` 0.3); v1's and v2's draws are
+      unchanged. v1 (revised in place, behaviour unchanged by default): `stop_time` added, and
+      the plant's load fields (`PlantConfig.load_windows`, `friction_change_factor`, `_time`).
     * v1, Randomized-v2 and Toolpath-v0 (revised in place, behaviour unchanged by default):
       `gain_line` added; without it the action is as before. Then `gain_line_levels`
       (default 0, the continuous line as it was).
@@ -297,6 +306,7 @@ class ContouringEnv(gym.Env):
             metrics = task.run_metrics(0)
             info["metrics"] = {k: metrics[k] for k in INFO_METRIC_KEYS}
             info["metrics"]["diverged"] = metrics["diverged"]
+            info["metrics"].update({k: metrics[k] for k in STOP_METRIC_KEYS if k in metrics})  # a stopping run's
             info["status"] = int(task.batch.S[0, K.S_STATUS])
         if self.render_mode == "human":
             self.render()

@@ -1,4 +1,5 @@
 """Keyword arguments of the environments, validated, turned into a ContouringTask."""
+import dataclasses
 import math
 from typing import Any, Dict, Mapping, Optional, Sequence, Tuple, Union
 
@@ -8,15 +9,20 @@ from ..validation import check_choice, check_range
 from .action import ActionConfig
 from .action import default_tuned as action_default_tuned
 from .gains import DEFAULT_HOLD_BAND, DEFAULT_SPAN
-from .suites import CaseDraw, FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases, validation_cases
+from .suites import (CaseDraw, FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases,
+                     robustness_cases, validation_cases)
 from .task import ContouringTask, RewardConfig
 from .toolpaths import MAX_RUN_S, check_toolpath_args, heldout_toolpath_cases, program_cases, training_toolpath_cases
 
-SUITES = ("fixed", "paper", "randomized", "validation", "test", "heldout", "paper-cases", "toolpath", "toolpath-test")
+SUITES = ("fixed", "paper", "randomized", "validation", "test", "heldout", "paper-cases", "toolpath", "toolpath-test",
+          "robustness")
 #: the evaluation suites' cases ("heldout" is another name for "test"; "toolpath-test" holds the
-#: held-out G-code programs)
+#: held-out G-code programs; "robustness" the test cases unloaded and under loads, each case's
+#: fourth entry the plant changes of its load)
 EVALUATION_CASES = {"validation": validation_cases, "test": heldout_cases, "heldout": heldout_cases,
-                    "toolpath-test": heldout_toolpath_cases}
+                    "toolpath-test": heldout_toolpath_cases, "robustness": robustness_cases}
+#: the suites whose feeds are constant-rate (FeedConfig), where ``stop_time`` may end each run with a stop
+STOP_SUITES = ("fixed", "paper", "validation", "test", "heldout", "paper-cases", "robustness")
 #: Toolpath-v0's arguments, which no other suite takes
 TOOLPATH_KWARGS = ("gcode", "pass_index", "blend_tolerance", "feedrate_override")
 DEFAULT_SIZES = {"circle": {"radius": 10.0}, "astroid": {"a": 40.0}, "lemniscate": {"a": 30.0},
@@ -45,8 +51,9 @@ def make_contour(contour: Union[str, contours.Contour], contour_kwargs: Optional
 
 
 def make_feed(contour: contours.Contour, feedrate: Optional[float], omega: Optional[float],
-              revolutions: float) -> FeedConfig:
-    """The feed: feedrate (mm/s) is the contour's top speed (a circle's constant speed, (33))."""
+              revolutions: float, stop_time: float = 0.0) -> FeedConfig:
+    """The feed: feedrate (mm/s) is the contour's top speed (a circle's constant speed, (33));
+    ``stop_time`` > 0 (s) ends the run with a stop (FeedConfig)."""
     if feedrate is not None and omega is not None:
         raise ValueError(f"feedrate = {feedrate!r} and omega = {omega!r}: give one of them")
     if feedrate is not None:
@@ -56,7 +63,7 @@ def make_feed(contour: contours.Contour, feedrate: Optional[float], omega: Optio
         omega = math.pi
     if not contour.closed:
         revolutions = min(revolutions, 1.0)
-    feed = FeedConfig(omega=omega, revolutions=revolutions)
+    feed = FeedConfig(omega=omega, revolutions=revolutions, stop_time=stop_time)
     if feed.duration > MAX_RUN_S:
         given = f"feedrate = {feedrate!r}" if feedrate is not None else f"omega = {omega!r}"
         raise ValueError(f"{given} makes a run of {feed.duration:.3g} s ({revolutions:g} passes); the allowed run is "
@@ -104,7 +111,8 @@ def make_reward(reward: Union[None, RewardConfig, Mapping], weights: Dict[str, A
 #: observation), define the task, which an evaluation keeps when it swaps the scenario for a
 #: suite (validation_env_kwargs): a policy's actions and observations mean what they meant.
 SCENARIO_KWARGS = ("suite", "contour", "contour_kwargs", "radius", "feedrate", "omega", "revolutions", "plant",
-                   "gcode", "pass_index", "blend_tolerance", "feedrate_override", "toolpath_share")
+                   "gcode", "pass_index", "blend_tolerance", "feedrate_override", "toolpath_share", "load_share",
+                   "stop_time")
 
 
 def default_tuned(controller: ControllerConfig) -> Sequence[str]:
@@ -142,6 +150,8 @@ def build_task(
     blend_tolerance: float = 0.01,
     feedrate_override: float = 1.0,
     toolpath_share: float = 0.0,
+    load_share: float = 0.0,
+    stop_time: float = 0.0,
     log_every: int = 0,
 ) -> ContouringTask:
     """The task of the env arguments (ContouringEnv's card). ``plant`` None is the calibrated
@@ -161,6 +171,15 @@ def build_task(
         raise ValueError(f"gcode and pass_index apply to Toolpath-v0 (suite 'toolpath') only, not suite = {suite!r}")
     if suite != "randomized" and toolpath_share != 0.0:
         raise ValueError(f"toolpath_share = {toolpath_share!r} applies to the randomized suite only, not suite = {suite!r}")
+    if suite != "randomized" and load_share != 0.0:
+        raise ValueError(f"load_share = {load_share!r} applies to the randomized suite only, not suite = {suite!r}")
+    stop_time = check_range("stop_time", stop_time, 0.0, 100.0)
+    if suite not in STOP_SUITES and stop_time != 0.0:
+        raise ValueError(f"stop_time = {stop_time!r} applies to the constant-feed suites ({', '.join(STOP_SUITES)}) "
+                         f"only, not suite = {suite!r} (a toolpath's planned feed ends at rest already)")
+
+    def stopping(feed: FeedConfig) -> FeedConfig:
+        return dataclasses.replace(feed, stop_time=stop_time) if stop_time > 0.0 else feed
     ctrl = make_controller(controller, cee)
     if suite == "toolpath":
         plant_cfg = plant_preset("bench" if plant is None else plant)
@@ -180,20 +199,24 @@ def build_task(
         # an evaluation suite: stage i always runs case i % n of the suite
         plant_cfg = plant_preset("bench" if plant is None else plant)
         cases = EVALUATION_CASES[suite]() if suite in EVALUATION_CASES else paper_cases(revolutions)
-        draw = [FixedDraw(name, curve, feed, plant_cfg) for name, curve, feed in
-                (cases[i % len(cases)] for i in range(num_stages))]
+        draw = []
+        for i in range(num_stages):  # a case's fourth entry, if any, changes the suite's plant (a load)
+            name, curve, feed, *changes = cases[i % len(cases)]
+            case_plant = plant_cfg.replace(**changes[0]) if changes and changes[0] else plant_cfg
+            draw.append(FixedDraw(name, curve, stopping(feed) if suite in STOP_SUITES else feed, case_plant))
     elif suite == "randomized":
         # no plant: each draw's own plant around the bench preset; a preset: every draw on it
         # (the contours and feeds still drawn and screened on it), as the tuner's default
         draw = RandomizedDraw(revolutions, plant=None if plant is None else plant_preset(plant),
-                              toolpath_share=toolpath_share)
+                              toolpath_share=toolpath_share, load_share=load_share)
     else:
         plant_cfg = plant_preset("bench" if plant is None else plant)
         if suite == "paper":
             draw = PaperSuiteDraw(plant_cfg, revolutions)
+            draw.cases = [(name, curve, stopping(feed)) for name, curve, feed in draw.cases]
         else:
             curve = make_contour("circle" if contour is None else contour, contour_kwargs, radius)
-            feed = make_feed(curve, feedrate, omega, revolutions)
+            feed = make_feed(curve, feedrate, omega, revolutions, stop_time)
             draw = FixedDraw(curve.name, curve, feed, plant_cfg)
     if not isinstance(preview, int) or not 0 <= preview <= 10:
         raise ValueError(f"preview = {preview!r} must be an integer in [0, 10]")

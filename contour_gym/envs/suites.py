@@ -24,6 +24,18 @@ draw produces its contours or feedrates):
 - Randomized with a toolpath share (Randomized-v2: 0.2): that share of the draws is a pass
   of the shipped training G-code programs (envs.toolpaths) on its planned feed, on a plant
   drawn as above; the rest are Randomized-v1's draws.
+- Randomized with a load share (Randomized-v3: 0.3, with v2's toolpath share): that share
+  of the draws (of either kind) carries one load within the run (sim/loads.random_load), a
+  third each: a load step (U[0.2, 2] V per axis, random sign, on at U[ramp, 0.8 x the run]),
+  intermittent loads (2-6 on/off windows, one per equal slot of the run, U[0.3, 0.9] of its
+  slot long, levels as a step's) or a friction change (x log-uniform [0.5, 2] per axis from
+  U[ramp, 0.8 x the run]). The feasibility screen counts the load (the drive must cancel
+  it), so a draw whose load takes the feedforward past 90 % of u_max is redrawn whole.
+  With a share of 0 no random number is taken for it: the draws are v1's (or v2's).
+- robustness_cases (`evaluate --suite robustness`): each test-suite case, its passes made
+  whole and raised until it runs at least ROBUSTNESS_AFTER_S past the load time, three
+  times: unloaded, with a 1 V load step on both axes at 1 s, and with friction x1.5 on both
+  axes from 1 s.
 - validation_cases (model choice: the training's evaluation callback, the best-model pick):
   a lemniscate a = 20 mm, a hypocycloid with 4 cusps, another closed spline, circles of
   radius 5 K + 1.25 mm at pi and at 1.5 pi rad/s. No training draw and no test case
@@ -41,6 +53,7 @@ import numpy as np
 
 from .. import contours
 from ..sim.config import BENCH_EFFECTS, FeedConfig, PlantConfig, bench_plant
+from ..sim.loads import random_load
 from ..sim.feasibility import LIMIT_FRACTION, feasibility
 from ..sim.cases import ASTROID_A, ASTROID_OMEGA, REFERENCE_SETS
 
@@ -184,10 +197,11 @@ class RandomizedDraw:
 
     def __init__(self, revolutions: float = 1.0, plant: Optional[PlantConfig] = None,
                  max_redraws: int = MAX_REDRAWS, limit_fraction: float = LIMIT_FRACTION,
-                 toolpath_share: float = 0.0) -> None:
+                 toolpath_share: float = 0.0, load_share: float = 0.0) -> None:
         from ..validation import check_range
 
         self.toolpath_share = check_range("toolpath_share", toolpath_share, 0.0, 1.0)
+        self.load_share = check_range("load_share", load_share, 0.0, 1.0)
         if plant is not None and not isinstance(plant, PlantConfig):
             raise ValueError(f"plant = {plant!r} must be None (drawn per scenario) or a PlantConfig")
         if isinstance(max_redraws, bool) or not isinstance(max_redraws, int) or max_redraws < 1:
@@ -209,7 +223,8 @@ class RandomizedDraw:
             cases = training_toolpath_cases()
             name, contour, feed = cases[int(rng.integers(len(cases)))]
             plant = random_bench_plant(rng) if self.plant is None else self.plant
-            return Scenario(f"toolpath {name}", contour, feed, plant,
+            name, plant = self._with_load(rng, f"toolpath {name}", feed, plant)
+            return Scenario(name, contour, feed, plant,
                             feasibility(contour, feed, plant, self.limit_fraction * SCREEN_MARGIN, stride=10))
         family = rng.choice(4, p=self.FAMILY_P)
         if family == 0:
@@ -228,10 +243,21 @@ class RandomizedDraw:
                 name = f"hypocycloid n={n} size={size:.1f}"
         feed = FeedConfig(omega=omega, revolutions=self.revolutions)
         plant = random_bench_plant(rng) if self.plant is None else self.plant
+        name, plant = self._with_load(rng, name, feed, plant)
         # screened on a 1 kHz grid (stride 10): a tenth of the cost per reset; the grid's peak is
         # within 0.1 % below the 10 kHz one, so the screen's limit is that much tighter
         return Scenario(name, contour, feed, plant,
                         feasibility(contour, feed, plant, self.limit_fraction * SCREEN_MARGIN, stride=10))
+
+    def _with_load(self, rng: np.random.Generator, name: str, feed: Any, plant: PlantConfig) -> Tuple[str, PlantConfig]:
+        """The draw's name and plant, with a load (sim/loads.random_load) for the load share of
+        draws; no random number is taken when the share is 0."""
+        if self.load_share <= 0.0 or rng.random() >= self.load_share:
+            return name, plant
+        changes = random_load(rng, feed.duration, feed.ramp_time)
+        kind = ("load step" if "disturbance_level" in changes else
+                "friction change" if "friction_change_factor" in changes else "intermittent load")
+        return f"{name} + {kind}", plant.replace(**changes)
 
     def __call__(self, rng: np.random.Generator) -> Scenario:
         worst = None
@@ -275,3 +301,42 @@ def heldout_cases() -> List[Tuple[str, Any, FeedConfig]]:
          FeedConfig(omega=math.pi)),
     ]
     return cases + _circles((1, 3, 5, 7), 2.5, 1.0) + _circles((1, 3), 2.5, 2.0)
+
+
+#: the robustness suite: the load time (s), the run it needs after it (s), the loads
+ROBUSTNESS_LOAD_TIME = 1.0
+ROBUSTNESS_AFTER_S = 1.0
+ROBUSTNESS_STEP_V = 1.0
+ROBUSTNESS_FRICTION_FACTOR = 1.5
+ROBUSTNESS_VARIANTS = {
+    "unloaded": {},
+    f"load {ROBUSTNESS_STEP_V:g} V at {ROBUSTNESS_LOAD_TIME:g} s": {
+        "disturbance_level": (ROBUSTNESS_STEP_V, ROBUSTNESS_STEP_V),
+        "disturbance_time": (ROBUSTNESS_LOAD_TIME, ROBUSTNESS_LOAD_TIME)},
+    f"friction x{ROBUSTNESS_FRICTION_FACTOR:g} from {ROBUSTNESS_LOAD_TIME:g} s": {
+        "friction_change_factor": (ROBUSTNESS_FRICTION_FACTOR, ROBUSTNESS_FRICTION_FACTOR),
+        "friction_change_time": (ROBUSTNESS_LOAD_TIME, ROBUSTNESS_LOAD_TIME)},
+}
+
+
+def robustness_feed(feed: FeedConfig, closed: bool = True) -> FeedConfig:
+    """The feed of a test case in the robustness suite: whole passes, as few as run at least
+    ROBUSTNESS_AFTER_S past ROBUSTNESS_LOAD_TIME (a closed contour; an open one keeps its feed)."""
+    if not closed:
+        return feed
+    passes = max(1, math.ceil(feed.revolutions))
+    while dataclasses.replace(feed, revolutions=passes).duration < ROBUSTNESS_LOAD_TIME + ROBUSTNESS_AFTER_S:
+        passes += 1
+    return dataclasses.replace(feed, revolutions=float(passes))
+
+
+def robustness_cases() -> List[Tuple[str, Any, FeedConfig, Dict[str, Any]]]:
+    """(name, contour, feed, plant changes) of the robustness suite: every test-suite case
+    (heldout_cases) on robustness_feed, once per ROBUSTNESS_VARIANTS entry, named
+    "CASE | VARIANT"; the plant changes apply on top of the plant the suite runs on."""
+    cases = []
+    for name, contour, feed in heldout_cases():
+        longer = robustness_feed(feed, contour.closed)
+        for variant, changes in ROBUSTNESS_VARIANTS.items():
+            cases.append((f"{name} | {variant}", contour, longer, dict(changes)))
+    return cases

@@ -143,7 +143,7 @@ class ContouringTask:
             "scenario": s.name,
             "contour": s.contour.describe(),
             "feed": {"omega": s.feed.omega, "ramp_time": s.feed.ramp_time, "revolutions": s.feed.revolutions,
-                     "duration": s.feed.duration},
+                     "duration": s.feed.duration, "stop_time": getattr(s.feed, "stop_time", 0.0)},
             "plant": s.plant.as_dict(),
             # the worst-case drive voltage the true plant needs to follow this reference (V, per
             # axis) and whether it stays within 90 % of u_max on both axes (contour_gym.sim.feasibility)

@@ -66,6 +66,10 @@ def metrics_from_accumulators(acc: np.ndarray, state: np.ndarray) -> Dict[str, f
     }
 
 
+#: the metrics a run that ends with a stop adds
+STOP_METRIC_KEYS = ("stop_overshoot", "settle_time", "settled")
+
+
 def stop_metrics(acc: np.ndarray, state: np.ndarray) -> Dict[str, float]:
     """The stop's overshoot (mm), settling time (s) and whether it settled, for a run that ends
     with a stop (A_STOP_REST > 0); {} for one that does not."""

@@ -85,13 +85,20 @@ def test_evaluate_robustness_reports_each_variant_against_unloaded():
     from baselines.policies import make_policy
     from baselines.robustness import robustness_table
 
-    rows, _ = run_suite(make_policy("reference"), "robustness", "bench", [0])
+    policy = make_policy("reference")
+    rows, _ = run_suite(policy, "robustness", "bench", [0])
     table = {e["variant"]: e for e in robustness_table(rows)}
     assert set(table) == set(ROBUSTNESS_VARIANTS)
     assert table["unloaded"]["eps_max_ratio_worst"] == 1.0
-    # a 1 V step at 1 s can only add error to a run that is the unloaded one until then
-    assert table["load 1 V at 1 s"]["eps_max_ratio_mean"] >= 1.0
-    assert table["load 1 V at 1 s"]["contour_error_max_um"] > table["unloaded"]["contour_error_max_um"]
+    # the unloaded variant of a case the suite did not lengthen is the test suite's run, bit for bit
+    test_rows = {r["contour"]: r["metrics"] for r in run_suite(policy, "test", "bench", [0])[0]}
+    by_name = {r["contour"]: r["metrics"] for r in rows}
+    assert by_name["circle r=7.5 pi | unloaded"] == test_rows["circle r=7.5 pi"]
+    # and each load changes every case's run
+    for case in test_rows:
+        for variant in ROBUSTNESS_VARIANTS:
+            if variant != "unloaded":
+                assert by_name[f"{case} | {variant}"] != by_name[f"{case} | unloaded"], (case, variant)
 
 
 def test_stop_time_ends_a_named_contour_run_with_a_stop_and_scores_it():

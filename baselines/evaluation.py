@@ -35,7 +35,7 @@ SUITE_PARTS = {"paper": ("paper-cases",), "test": ("test",), "heldout": ("test",
 SUITE_LABELS = {"paper-cases": "paper", "test": "test", "heldout": "test", "validation": "validation",
                 "toolpath-test": "toolpath", "robustness": "robustness"}
 #: the metrics a summary reports when every row of a policy and contour has them (a stopping run's)
-OPTIONAL_KEYS = ("stop_overshoot_um", "settle_time_s")
+OPTIONAL_KEYS = ("stop_overshoot_um", "settle_time_s", "settled")
 PLANTS = ("ideal", "lab", "bench")
 
 

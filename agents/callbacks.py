@@ -102,7 +102,7 @@ def evaluation_callback(eval_env: Any, n_envs: int, eval_freq: int, out: str) ->
                     ("contour_error_ave_um", "contour_error_ave", 1e3),
                     ("contour_error_max_um", "contour_error_max", 1e3),
                     ("contour_error_true_ave_um", "contour_error_true_ave", 1e3),
-                    ("tracking_rms_um", "tracking_rms", 1e3), ("chatter_v", "chatter", 1.0),
+                    ("tracking_rms_um", "tracking_rms", 1e3), ("chatter_v_per_sample", "chatter", 1.0),
                     ("saturation_fraction", "saturation_fraction", 1.0))}
                 for name, value in means.items():
                     self.logger.record(f"eval/{name}", value)
@@ -110,7 +110,7 @@ def evaluation_callback(eval_env: Any, n_envs: int, eval_freq: int, out: str) ->
                 print(f"Eval num_timesteps={self.num_timesteps}: eps*_ave {means['contour_error_ave_um']:.3g} um "
                       f"(true {means['contour_error_true_ave_um']:.3g} um), "
                       f"eps*_max {means['contour_error_max_um']:.3g} um, "
-                      f"tracking RMS {means['tracking_rms_um']:.3g} um, chatter {means['chatter_v']:.3g} V, "
+                      f"tracking RMS {means['tracking_rms_um']:.3g} um, chatter {means['chatter_v_per_sample']:.3g} V/sample, "
                       f"saturation {100 * means['saturation_fraction']:.2g} %")
             return go_on
 

@@ -48,6 +48,7 @@ from agents.run_folder import (
     save_checkpoint,
     versions,
 )
+from contour_gym.sim.metrics import upgrade_report_keys
 from contour_gym.output_folder import (
     check_out_dir,
     claimed_out_dir,
@@ -313,7 +314,9 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
         evaluation = evaluation_callback(eval_env, n_envs, eval_freq, out)
         if resume:
             notes += restore_eval_history(evaluation, out, status)
-            evaluation.last_metrics = status.get("last_evaluation")
+            last = status.get("last_evaluation")
+            # a run begun before chatter was named per sample says chatter_v: read it by its present name
+            evaluation.last_metrics = upgrade_report_keys(last) if last else last
         for note in notes:
             print(f"contour-gym train: {note}", file=sys.stderr)
         prior_minutes = float(status.get("train_minutes") or 0.0)

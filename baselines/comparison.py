@@ -118,7 +118,7 @@ def build_table(rows: List[Dict], groups: Dict[str, List[str]], tuned_info: Dict
     tuned = next(t for t in table if t["policy"] == "tuned")
     ref = next(t for t in table if t["policy"] == "reference")
     for t in table:
-        t["smoothness_no_worse_than_tuned"] = bool(t["chatter_v"] <= tuned["chatter_v"] and
+        t["smoothness_no_worse_than_tuned"] = bool(t["chatter_v_per_sample"] <= tuned["chatter_v_per_sample"] and
                                                   t["saturation_fraction"] <= tuned["saturation_fraction"])
         t["better_than_tuned"] = bool(t["policy"] != "tuned" and t["iqm_high"] < 1.0 and
                                       t["smoothness_no_worse_than_tuned"])
@@ -131,7 +131,7 @@ def markdown(table: List[Dict], suite: str, seeds: int) -> str:
              "case, 95 % stratified-bootstrap interval; P(better) = probability that a run's eps*_ave on a case is "
              "below the tuned gains'.", "",
              "| policy | runs | IQM eps*_ave / tuned [95 % CI] | P(better than tuned) | eps*_ave (um) | eps*_max (um) "
-             "| true eps*_ave / max (um) | tracking RMS (um) | vs paper's tracking | chatter (V) | saturation "
+             "| true eps*_ave / max (um) | tracking RMS (um) | vs paper's tracking | chatter (V/sample) | saturation "
              "| gain rate | cost/step | smooth as tuned | budget |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for t in table:
@@ -146,7 +146,7 @@ def markdown(table: List[Dict], suite: str, seeds: int) -> str:
             f"| {t['policy']} | {t['runs']} | {t['iqm']:.3f} [{t['iqm_low']:.3f}, {t['iqm_high']:.3f}] | {p} "
             f"| {t['contour_error_ave_um']:.3f} | {t['contour_error_max_um']:.2f} "
             f"| {t['contour_error_true_ave_um']:.3f} / {t['contour_error_true_max_um']:.2f} "
-            f"| {t['tracking_rms_um']:.2f} | {t['tracking_vs_reference_pct']:+.0f} % | {t['chatter_v']:.3f} "
+            f"| {t['tracking_rms_um']:.2f} | {t['tracking_vs_reference_pct']:+.0f} % | {t['chatter_v_per_sample']:.3f} "
             f"| {100 * t['saturation_fraction']:.2f} % | {t['gain_rate']:.4f} | {t['cost_per_step']:.4f} "
             f"| {'yes' if t['smoothness_no_worse_than_tuned'] else 'no'} | {', '.join(budget) or '-'} |")
     return "\n".join(lines)

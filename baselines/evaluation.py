@@ -2,7 +2,13 @@
 
 Each (contour, seed) is one stage of a ContouringTask (the environments' own task layer),
 so the numbers are those of the env and of the core for the same run (a test checks it).
-Metrics are reported in micrometres and volts, named as in reproduce.json. Each row also
+Metrics are reported in micrometres and volts, named as in reproduce.json, with what a
+machinist reads: the path deviation (the two-sided distance of the traced and the programmed
+path, um) and the command's largest line between 50 Hz and 2 kHz (V, Hz) of each run
+(sim/trace_metrics.py), and the stability margins of its gains' linearised axis loops on the
+run's plant (sim/margins.py: gain_margin_db, phase_margin_deg and crossover_hz of the worst
+loop; for gains that move during a run, the least over up to MARGIN_DECISIONS of its decisions,
+evenly spaced, frozen in time). Each row also
 carries the case's feasibility on the plant (contour_gym.sim.feasibility): ``peak_feedforward_v``,
 the worst-case drive voltage per axis the true plant needs to follow the reference, and
 ``feasible``, whether it stays within 90 % of u_max; ``evaluate`` warns of each infeasible case.
@@ -20,7 +26,9 @@ from contour_gym.envs.options import build_task
 from contour_gym.envs.options import EVALUATION_CASES
 from contour_gym.envs.suites import paper_cases
 from contour_gym.envs.task import ContouringTask
-from contour_gym.sim.metrics import report_metrics
+from contour_gym.kernels import layout as K
+from contour_gym.sim.margins import axis_margins, margin_summary
+from contour_gym.sim.metrics import mean_defined, report_metrics
 from contour_gym.progress import Progress
 from contour_gym.sim.batch import metric_contour
 from contour_gym.validation import check_choice
@@ -35,6 +43,14 @@ SUITE_PARTS = {"paper": ("paper-cases",), "test": ("test",), "heldout": ("test",
 SUITE_LABELS = {"paper-cases": "paper", "test": "test", "heldout": "test", "validation": "validation",
                 "toolpath-test": "toolpath"}
 PLANTS = ("ideal", "lab", "bench")
+#: decisions of a run whose gain settings the margins are taken of (evenly spaced, the first and last in)
+MARGIN_DECISIONS = 16
+#: the gains' columns of the kernel's controller row, both axes (gamma has one)
+GAIN_COLUMN_NAMES = ("gamma", "a", "a1", "b", "b1", "kappa", "kappa1", "mu", "mu1")
+GAIN_COLUMNS = np.array([K.C_GAMMA, K.C_A, K.C_A + 1, K.C_B, K.C_B + 1, K.C_KAPPA, K.C_KAPPA + 1, K.C_MU,
+                         K.C_MU + 1])
+#: the plots' trajectory: one row in ten of the full-rate log (1 kHz)
+PLOT_LOG_EVERY = 10
 
 
 def deterministic_actions(named: NamedPolicy, n: int) -> Callable[[np.ndarray], np.ndarray]:
@@ -65,9 +81,10 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     n_cases = len(EVALUATION_CASES[suite_part]() if suite_part in EVALUATION_CASES else paper_cases())
     n = n_cases * len(seeds)
     task = build_task(num_stages=n, suite=suite_part, plant=plant, controller=named.controller,
-                      tuned_gains=named.tuned_gains, log_every=10 if record else 0, **named.task_kwargs)
+                      tuned_gains=named.tuned_gains, **dict(named.task_kwargs, trace_metrics=True))
     reset_infos = [task.reset_stage(i, int(seeds[i // n_cases])) for i in range(n)]
     gains_log: List[List[np.ndarray]] = [[] for _ in range(n)]
+    settings: List[List] = [[] for _ in range(n)]  # the gains in force (C columns) at each decision
     # gain_rate: mean |change of ln gain| per decision and tuned gain (the task's own gain_change)
     rate_sum = np.zeros(n)
     decisions = np.zeros(n)
@@ -75,6 +92,8 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     def each_step(active):
         rate_sum[active] += task.gain_change[active] / task.gain_map.size
         decisions[active] += 1
+        for i in np.flatnonzero(active):
+            settings[i].append(task.batch.C[i, GAIN_COLUMNS].copy())
         if record:
             gains = task.gain_map.gains(task.last_action)
             for i in np.flatnonzero(active):
@@ -86,18 +105,38 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     for i in range(n):
         rows.append({"policy": named.name, "suite": SUITE_LABELS[suite_part],
                      "plant": plant, "contour": task.scenarios[i].name, "seed": int(seeds[i // n_cases]),
-                     "metrics": dict(report_metrics(task.run_metrics(i)),
+                     "metrics": dict(report_metrics(dict(task.episode_metrics(i), **run_margins(task, i, settings[i]))),
                                      gain_rate=float(rate_sum[i] / max(decisions[i], 1.0)),
                                      cost_per_step=float(cost[i] / task.episode_steps(i))),
                      "feasible": reset_infos[i]["feasible"],
                      "peak_feedforward_v": reset_infos[i]["peak_feedforward_v"]})
-        if record:
-            traces.append({"log": task.trajectory(i), "gains": np.array(gains_log[i]),
+        if record:  # the plots' trajectory at 1 kHz, as before: the trace metrics took every sample
+            traces.append({"log": task.trajectory(i)[::PLOT_LOG_EVERY], "gains": np.array(gains_log[i]),
                            "gain_names": task.gain_map.tuned, "gain_bounds": task.gain_map.bounds(),
                            # the path the contour error is measured against (a program's sharp path)
                            "contour": metric_contour(task.scenarios[i].contour),
                            "decision_period": task.decision_period})
     return rows, traces
+
+
+def run_margins(task: ContouringTask, index: int, settings: Sequence[np.ndarray]) -> Dict[str, float]:
+    """The margins (margin_summary) of a run's gain settings on its plant: of the one setting of
+    fixed gains, or the least over up to MARGIN_DECISIONS of the decisions, evenly spaced."""
+    if not settings:
+        settings = [task.batch.C[index, GAIN_COLUMNS].copy()]
+    picks = np.unique(np.linspace(0, len(settings) - 1, min(len(settings), MARGIN_DECISIONS)).round().astype(int))
+    distinct = {tuple(settings[k]) for k in picks}
+    plant = task.scenarios[index].plant
+    base = task.controller
+    summaries = []
+    for cols in distinct:
+        g = dict(zip(GAIN_COLUMN_NAMES, cols))
+        ctrl = base.replace(gamma=g["gamma"] if base.kind == "mf-ismc" else base.gamma, a=(g["a"], g["a1"]),
+                            b=(g["b"], g["b1"]), kappa=(g["kappa"], g["kappa1"]), mu=(g["mu"], g["mu1"]))
+        summaries.append(margin_summary(axis_margins(ctrl, plant)))
+    worst = min(summaries, key=lambda m: m["phase_margin_deg"])
+    return {"gain_margin_db": min(m["gain_margin_db"] for m in summaries),
+            "phase_margin_deg": worst["phase_margin_deg"], "crossover_hz": worst["crossover_hz"]}
 
 
 def infeasible_warnings(rows: List[Dict]) -> List[str]:
@@ -148,8 +187,9 @@ def evaluate(policies: Sequence[str], suite: str = "test", plant: str = "bench",
 
 
 AGGREGATE_KEYS = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um",
-                  "contour_error_true_max_um", "tracking_rms_um", "tracking_rms_true_um", "chatter_v",
-                  "saturation_fraction", "u_peak_v", "gain_rate", "cost_per_step")
+                  "contour_error_true_max_um", "tracking_rms_um", "tracking_rms_true_um", "chatter_v_per_sample",
+                  "saturation_fraction", "u_peak_v", "gain_rate", "cost_per_step", "path_deviation_max_um",
+                  "path_deviation_mean_um", "oscillation_v", "gain_margin_db", "phase_margin_deg")
 
 
 def policy_aggregates(rows: List[Dict]) -> List[Dict]:
@@ -158,7 +198,7 @@ def policy_aggregates(rows: List[Dict]) -> List[Dict]:
     for policy in dict.fromkeys(r["policy"] for r in rows):
         sel = [r["metrics"] for r in rows if r["policy"] == policy]
         entry = {"policy": policy, "runs": len(sel), "diverged": int(sum(m["diverged"] for m in sel))}
-        entry.update({k: float(np.mean([m[k] for m in sel])) for k in AGGREGATE_KEYS})
+        entry.update({k: mean_defined(m[k] for m in sel) for k in AGGREGATE_KEYS})
         out.append(entry)
     return out
 
@@ -187,8 +227,10 @@ def summary_table(rows: List[Dict]) -> List[Dict]:
     """Per policy and contour: the metrics' mean and std over seeds, and whether the case is feasible."""
     out = []
     keys = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um", "contour_error_true_max_um",
-            "delta_max_um", "delta_ave_um", "tracking_rms_um", "tracking_rms_true_um", "effort_v", "chatter_v",
-            "saturation_fraction", "u_peak_v", "gain_rate", "cost_per_step")
+            "delta_max_um", "delta_ave_um", "tracking_rms_um", "tracking_rms_true_um", "effort_v", "chatter_v_per_sample",
+            "saturation_fraction", "u_peak_v", "gain_rate", "cost_per_step", "path_deviation_max_um",
+            "path_deviation_mean_um", "oscillation_v", "oscillation_hz", "gain_margin_db", "phase_margin_deg",
+            "crossover_hz")
     for policy in dict.fromkeys(r["policy"] for r in rows):
         for contour in dict.fromkeys(r["contour"] for r in rows):
             picked = [r for r in rows if r["policy"] == policy and r["contour"] == contour]
@@ -197,9 +239,9 @@ def summary_table(rows: List[Dict]) -> List[Dict]:
                 entry = {"policy": policy, "contour": contour, "seeds": len(sel),
                          "diverged": sum(m["diverged"] for m in sel),
                          "feasible": all(r.get("feasible", True) for r in picked)}
-                for k in keys:
-                    v = np.array([m[k] for m in sel])
-                    entry[k] = float(v.mean())
+                for k in keys:  # a figure a run does not have (None) is left out of its mean
+                    v = np.array([m[k] for m in sel if m[k] is not None], dtype=float)
+                    entry[k] = mean_defined(v)
                     entry[k + "_std"] = float(v.std(ddof=1)) if len(v) > 1 else 0.0
                 out.append(entry)
     return out
@@ -238,7 +280,8 @@ def _write_outputs(out_dir: str, rows: List[Dict], traces: Dict) -> None:
 def print_summary(rows: List[Dict]) -> None:
     table = summary_table(rows)
     cols = ("policy", "contour", "contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um",
-            "tracking_rms_um", "chatter_v", "saturation_fraction", "u_peak_v", "diverged", "feasible")
+            "tracking_rms_um", "path_deviation_max_um", "oscillation_v", "oscillation_hz", "chatter_v_per_sample",
+            "saturation_fraction", "u_peak_v", "phase_margin_deg", "diverged", "feasible")
     cells = [[(f"{r[c]:.4g}" + (f" +- {r[c + '_std']:.2g}" if c + "_std" in r and r["seeds"] > 1 else ""))
               if isinstance(r[c], float) else str(r[c]) for c in cols] for r in table]
     widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]
@@ -248,11 +291,19 @@ def print_summary(rows: List[Dict]) -> None:
     for d in paired_differences(rows):
         print(f"{d['policy']} - reference on {d['contour']}: eps*_ave {d['contour_error_ave_um_diff_mean']:+.3g} "
               f"+- {d['contour_error_ave_um_diff_std']:.2g} um over {d['seeds']} seeds")
-    print("\nPer policy, mean over contours and seeds (um, V):")
+    print("\nPer policy, mean over contours and seeds (um, V; margins in dB, deg):")
     for a in policy_aggregates(rows):
+        f = {k: ("-" if v is None else v) for k, v in a.items()}  # a figure no run had reads "-"
         print(f"  {a['policy']:14s} eps*_ave {a['contour_error_ave_um']:8.3f} (true {a['contour_error_true_ave_um']:8.3f})  "
               f"eps*_max {a['contour_error_max_um']:8.2f} (true {a['contour_error_true_max_um']:8.2f})  "
               f"tracking RMS {a['tracking_rms_um']:8.2f}  "
-              f"chatter {a['chatter_v']:6.3f} V  saturation {100 * a['saturation_fraction']:5.2f} %  "
+              f"path deviation {_num(f['path_deviation_max_um'], '8.2f')} (mean {_num(f['path_deviation_mean_um'], '.3f')})  "
+              f"line {_num(f['oscillation_v'], '.3f')} V  chatter {a['chatter_v_per_sample']:6.3f} V/sample  "
+              f"saturation {100 * a['saturation_fraction']:5.2f} %  "
+              f"margins {_num(f['gain_margin_db'], '.1f')} dB {_num(f['phase_margin_deg'], '.1f')} deg  "
               f"gain rate {a['gain_rate']:.3f}  cost/step {a['cost_per_step']:.4f}  "
               f"diverged {a['diverged']}/{a['runs']}")
+
+
+def _num(x: object, spec: str) -> str:
+    return format(x, spec) if isinstance(x, float) else str(x)

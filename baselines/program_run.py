@@ -54,6 +54,7 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
                      blend_tolerance: float = 0.01, feedrate_override: float = 1.0, seed: int = 0,
                      log_every: int = LOG_EVERY) -> Tuple[Dict, np.ndarray, "ContouringTask"]:
     """Run one pass of a program under a named policy; returns (result dict, trajectory rows, task)."""
+    from baselines.evaluation import GAIN_COLUMNS, run_margins
     from baselines.policies import make_policy
     from contour_gym.envs.options import build_task
     from contour_gym.validation import check_choice
@@ -65,16 +66,19 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
         raise ValueError(f"program {gcode!r} is not a file")
     gcode = os.fspath(gcode)  # a path, read as one (a str naming a file is that file, contours.gcode)
     named = make_policy(policy)
+    # every sample is logged for the trace metrics; the trajectory keeps one row in log_every
     task = build_task(num_stages=1, suite="toolpath", gcode=gcode, pass_index=pass_index,
                       blend_tolerance=blend_tolerance, feedrate_override=feedrate_override, plant=plant,
-                      controller=named.controller, tuned_gains=named.tuned_gains, log_every=log_every,
-                      **policy_task_kwargs(named.task_kwargs))
+                      controller=named.controller, tuned_gains=named.tuned_gains,
+                      **dict(policy_task_kwargs(named.task_kwargs), trace_metrics=True))
     info = task.reset_stage(0, seed)
+    settings = []
     task.run_to_end(lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0],
-                                           dtype=np.float64).reshape(1, -1))
+                                           dtype=np.float64).reshape(1, -1),
+                    lambda active: settings.append(task.batch.C[0, GAIN_COLUMNS].copy()))
     scenario = task.scenarios[0]
-    log = task.trajectory(0)
-    metrics = report_metrics(task.run_metrics(0))
+    log = every_nth_of_each_step(task.trajectory(0), task.samples_per_step, log_every)
+    metrics = report_metrics(dict(task.episode_metrics(0), **run_margins(task, 0, settings)))
     result = {
         "program": os.path.abspath(gcode), "pass_index": pass_index, "policy": policy, "plant": plant,
         "blend_tolerance_mm": blend_tolerance, "feedrate_override": feedrate_override, "noise_seed": info["noise_seed"],
@@ -85,6 +89,13 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
         "samples_logged_every": log_every,
     }
     return result, trajectory_rows(log, scenario.feed), task
+
+
+def every_nth_of_each_step(log: np.ndarray, samples_per_step: int, every: int) -> np.ndarray:
+    """The rows a log of one row every ``every`` samples would hold (the kernel counts them from
+    each step's first sample), out of a log of every sample."""
+    m = np.rint(log[:, K.LOG_T] / K.TAU_S).astype(np.int64)
+    return log[(m % samples_per_step) % every == 0]
 
 
 def trajectory_rows(log: np.ndarray, profile: "FeedProfile") -> np.ndarray:
@@ -170,7 +181,17 @@ def metrics_table(metrics: Dict, feed: Optional[Dict] = None) -> str:
     for label, a, b, unit in METRIC_ROWS:
         if a in metrics and b in metrics:
             row(label, f"{metrics[a]:.4g} / {metrics[b]:.4g} {unit}")
-    for label, key, unit in (("chatter, mean |du| per axis-sample", "chatter_v", "V"),
+    if "path_deviation_max_um" in metrics:
+        row("path deviation max / mean (two-sided, true position)",
+            f"{metrics['path_deviation_max_um']:.4g} / {metrics['path_deviation_mean_um']:.4g} um")
+    if metrics.get("oscillation_v") is not None:
+        row("largest command line, 50 Hz - 2 kHz", f"{metrics['oscillation_v']:.4g} V at {metrics['oscillation_hz']:.4g} Hz")
+    if "phase_margin_deg" in metrics:
+        gm, pm, fc = (metrics.get(k) for k in ("gain_margin_db", "phase_margin_deg", "crossover_hz"))
+        row("margins of the worst axis loop: gain / phase (crossover)",
+            f"{'-' if gm is None else format(gm, '.3g')} dB / {'-' if pm is None else format(pm, '.3g')} deg "
+            f"({'-' if fc is None else format(fc, '.4g')} Hz)")
+    for label, key, unit in (("chatter, mean |du| per axis-sample", "chatter_v_per_sample", "V/sample"),
                              ("saturation share", "saturation_fraction", ""),
                              ("peak command", "u_peak_v", "V"), ("diverged", "diverged", "")):
         if key in metrics:

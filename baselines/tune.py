@@ -79,7 +79,7 @@ class FixedGainObjective:
             m = task.run_metrics(i)
             self.last.append({"cost_per_step": float(cost[i] / task.episode_steps(i)),
                               "contour_error_ave_um": 1e3 * m["contour_error_ave"],
-                              "chatter_v": m["chatter"], "saturation_fraction": m["saturation_fraction"],
+                              "chatter_v_per_sample": m["chatter"], "saturation_fraction": m["saturation_fraction"],
                               "tracking_rms_um": 1e3 * m["tracking_rms"], "diverged": bool(m["diverged"])})
         return float(np.mean([r["cost_per_step"] for r in self.last]))
 

@@ -79,7 +79,7 @@ def test_evaluation_of_the_reference_equals_a_direct_core_run():
         assert rows[i]["metrics"]["contour_error_max_um"] == 1e3 * m["contour_error_max"]
         assert rows[i]["metrics"]["tracking_rms_um"] == 1e3 * m["tracking_rms"]
         assert rows[i]["metrics"]["contour_error_true_ave_um"] == 1e3 * m["contour_error_true_ave"]
-        assert rows[i]["metrics"]["chatter_v"] == m["chatter"]
+        assert rows[i]["metrics"]["chatter_v_per_sample"] == m["chatter"]
         assert rows[i]["metrics"]["saturation_fraction"] == m["saturation_fraction"]
         assert rows[i]["metrics"]["u_peak_v"] == m["u_peak"]
 
@@ -295,13 +295,13 @@ def test_training_logs_episode_returns_and_contour_metrics_to_tensorboard(tmp_pa
     out = str(tmp_path / "run")
     summary = train("ppo", **_tiny(out, timesteps=600))
     last = summary["last_evaluation"]
-    assert last["contour_error_ave_um"] > 0 and 0 <= last["saturation_fraction"] <= 1 and last["chatter_v"] > 0
+    assert last["contour_error_ave_um"] > 0 and 0 <= last["saturation_fraction"] <= 1 and last["chatter_v_per_sample"] > 0
     tags = set()
     for path in glob.glob(os.path.join(out, "tb", "**", "events.*"), recursive=True):
         acc = EventAccumulator(path)
         acc.Reload()
         tags |= set(acc.Tags()["scalars"])
-    assert {"rollout/ep_rew_mean", "eval/contour_error_ave_um", "eval/chatter_v",
+    assert {"rollout/ep_rew_mean", "eval/contour_error_ave_um", "eval/chatter_v_per_sample",
             "eval/saturation_fraction", "eval/contour_error_true_ave_um"} <= tags
 
 
@@ -314,7 +314,7 @@ def test_policy_aggregates_are_means_over_contours_and_seeds():
     rows = [row("a", 1.0), row("a", 3.0, True), row("b", 5.0)]
     agg = {a["policy"]: a for a in policy_aggregates(rows)}
     assert agg["a"]["contour_error_ave_um"] == 2.0 and agg["a"]["runs"] == 2 and agg["a"]["diverged"] == 1
-    assert agg["b"]["chatter_v"] == 5.0 and agg["b"]["diverged"] == 0
+    assert agg["b"]["chatter_v_per_sample"] == 5.0 and agg["b"]["diverged"] == 0
 
 
 def test_gain_rate_against_hand_computed_switching():

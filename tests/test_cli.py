@@ -53,7 +53,7 @@ def test_reproduce_quick_writes_the_json_contract(tmp_path):
     assert f13["set"] in ("R_pi", "R_2pi")
     for ctrl in ("mf", "vg", "ismc"):
         assert {"contour_error_max_um", "contour_error_ave_um", "contour_error_true_max_um",
-                "contour_error_true_ave_um", "tracking_rms_um", "chatter_v", "saturation_fraction",
+                "contour_error_true_ave_um", "tracking_rms_um", "chatter_v_per_sample", "saturation_fraction",
                 "u_peak_v"} <= set(f13[ctrl])
     ast = data["astroid"][0]
     assert set(ast) >= {"preset", "controller", "cee", "delta_max_um", "delta_ave_um",

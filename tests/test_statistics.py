@@ -58,7 +58,7 @@ def _comparison_module():
 def _metrics(e, chatter=0.2, sat=0.0):
     keys = ("contour_error_max_um", "contour_error_true_ave_um", "contour_error_true_max_um", "tracking_rms_um",
             "tracking_rms_true_um", "u_peak_v", "gain_rate", "cost_per_step")
-    return dict({k: 1.0 for k in keys}, contour_error_ave_um=e, chatter_v=chatter, saturation_fraction=sat,
+    return dict({k: 1.0 for k in keys}, contour_error_ave_um=e, chatter_v_per_sample=chatter, saturation_fraction=sat,
                 diverged=0.0)
 
 

@@ -83,11 +83,11 @@ def main(argv=None) -> int:
         "cases": names,
         "per_case": {name: {"contour_error_ave_um": r[:, :, 0].mean(axis=0).tolist(),
                             "saturation_fraction": r[:, :, 1].mean(axis=0).tolist(),
-                            "chatter_v": r[:, :, 2].mean(axis=0).tolist()} for name, r in results.items()},
+                            "chatter_v_per_sample": r[:, :, 2].mean(axis=0).tolist()} for name, r in results.items()},
         "rule_x": results["cusp rule"][0, :, 3].tolist(),
         "policies": {name: {"iqm_eps_over_stiff": float(iqm((r[:, :, 0] / reference).ravel())),
                             "contour_error_ave_um": float(r[:, :, 0].mean()),
-                            "saturation_fraction": float(r[:, :, 1].mean()), "chatter_v": float(r[:, :, 2].mean())}
+                            "saturation_fraction": float(r[:, :, 1].mean()), "chatter_v_per_sample": float(r[:, :, 2].mean())}
                      for name, r in results.items()}})
     record.write()
     return 0

@@ -94,7 +94,7 @@ def main(argv=None) -> int:
     record.add_json("move_economics.json", {
         "suite": args.suite, "plant": "bench", "noise_seed": 0, "headroom": path, "tuned": args.tuned,
         "cases": [{"case": name, **{label: {"return": run_[0], "contour_error_ave_um": run_[1]["contour_error_ave_um"],
-                                             "chatter_v": run_[1]["chatter_v"], "rate_cost": run_[2]}
+                                             "chatter_v_per_sample": run_[1]["chatter_v_per_sample"], "rate_cost": run_[2]}
                                     for label, run_ in (("hold", h), ("glide", g), ("fixed", f))}}
                   for name, h, g, f in zip(names, hold, glide, fixed)],
         "glide_pays": int(pays)})

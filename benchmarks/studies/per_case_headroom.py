@@ -49,7 +49,7 @@ def run_fixed(task, actions: np.ndarray, noise_seed: int):
 
 
 def acceptable(m, ref) -> bool:
-    return (not m["diverged"]) and m["chatter_v"] <= ref["chatter_v"] and \
+    return (not m["diverged"]) and m["chatter_v_per_sample"] <= ref["chatter_v_per_sample"] and \
         m["saturation_fraction"] <= ref["saturation_fraction"]
 
 
@@ -105,9 +105,9 @@ def main(argv=None) -> int:
                      f"{r['cost_per_step']:16.4f} {b['cost_per_step']:7.4f}  "
               + ", ".join(f"{k} {v:.3g}" for k, v in gains.items()))
         rows_out.append({"case": name, "tuned_um": r["contour_error_ave_um"], "best_um": b["contour_error_ave_um"],
-                         "ratio": float(q), "gains": gains, "chatter_v": b["chatter_v"],
+                         "ratio": float(q), "gains": gains, "chatter_v_per_sample": b["chatter_v_per_sample"],
                          "cost_per_step": b["cost_per_step"], "tuned_cost_per_step": r["cost_per_step"],
-                         "tuned_chatter_v": r["chatter_v"]})
+                         "tuned_chatter_v_per_sample": r["chatter_v_per_sample"]})
     record.print(f"IQM of best / tuned over cases: {iqm(ratios):.3f}; median {np.median(ratios):.3f}; "
                  f"min {ratios.min():.3f}")
     record.add_text("headroom.json", json.dumps({"suite": args.suite, "trials": args.trials, "cases": rows_out,

@@ -68,7 +68,7 @@ def main(argv=None) -> int:
         "draws": args.draws, "first_seed": args.first_seed, "plant": "bench", "policies": args.policy,
         "family": first["family"],
         "per_draw": {spec: {"contour_error_ave_um": r["eps"].tolist(), "saturation_fraction": r["sat"].tolist(),
-                            "chatter_v": r["chatter"].tolist(), "cost_per_decision": r["cost"].tolist()}
+                            "chatter_v_per_sample": r["chatter"].tolist(), "cost_per_decision": r["cost"].tolist()}
                      for spec, r in results.items()}})
     record.write()
     return 0

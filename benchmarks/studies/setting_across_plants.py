@@ -39,7 +39,7 @@ FAMILIES = ("circle", "astroid", "hypocycloid")
 def per_draw(objective: FixedGainObjective, gains: Dict[str, float]) -> np.ndarray:
     """(cost per decision, eps*_ave um, chatter V) per scenario, the gains fixed from the start."""
     objective(np.array([gains[g] for g in GAIN_NAMES]))
-    return np.array([[r["cost_per_step"], r["contour_error_ave_um"], r["chatter_v"]] for r in objective.last])
+    return np.array([[r["cost_per_step"], r["contour_error_ave_um"], r["chatter_v_per_sample"]] for r in objective.last])
 
 
 def main(argv=None) -> int:
@@ -76,7 +76,7 @@ def main(argv=None) -> int:
                          f"{q[0]:14.2f} {q[1]:.2f} {q[2]:.2f}")
         figures[plant] = {"scenarios": [sc.name for sc in objective.scenarios],
                           **{f"{who}_{key}": v[:, k].tolist() for who, v in (("tuned", base), ("setting", other))
-                             for k, key in enumerate(("cost_per_step", "contour_error_ave_um", "chatter_v"))}}
+                             for k, key in enumerate(("cost_per_step", "contour_error_ave_um", "chatter_v_per_sample"))}}
     record.add_json("setting_across_plants.json", {"setting": setting, "tuned": tuned, "draws": args.draws,
                                                    "seed": args.seed, "plants": figures})
     record.write()

@@ -7,12 +7,18 @@ from gymnasium import spaces
 
 from ..kernels import layout as K
 from ..kernels.observe import OBS_BOUND
+from ..sim.trace_metrics import TRACE_KEYS
 from .options import task_for_env
 from .render import Renderer
 
 INFO_METRIC_KEYS = ("contour_error_max", "contour_error_ave", "contour_error_true_max", "contour_error_true_ave",
                     "estimation_error_max", "estimation_error_ave", "tracking_rms", "tracking_rms_true", "effort",
                     "chatter", "saturation_fraction", "u_peak")
+
+
+def info_metric_keys(task: Any) -> Tuple[str, ...]:
+    """The keys of info["metrics"]: INFO_METRIC_KEYS, and the trace metrics with ``trace_metrics``."""
+    return INFO_METRIC_KEYS + (TRACE_KEYS if task.trace_metrics else ())
 
 
 class ContouringEnv(gym.Env):
@@ -190,8 +196,18 @@ class ContouringEnv(gym.Env):
     The last step's `info["metrics"]` holds the run's metrics (mm, V; the ramp excluded):
     `contour_error_max`, `contour_error_ave` (measured position), `contour_error_true_max`,
     `contour_error_true_ave` (true table position), `estimation_error_max`,
-    `estimation_error_ave`, `tracking_rms`, `tracking_rms_true`, `effort`, `chatter`,
-    `saturation_fraction`, `u_peak`, as in `contour_gym.sim.metrics`.
+    `estimation_error_ave`, `tracking_rms`, `tracking_rms_true`, `effort`, `chatter` (V per
+    sample), `saturation_fraction`, `u_peak`, as in `contour_gym.sim.metrics`. With
+    `trace_metrics=True` it also holds what a machinist reads off the whole run
+    (`contour_gym.sim.trace_metrics`): `path_deviation_max` and `path_deviation_mean` (mm), the
+    two-sided distance between the traced (true table) and the programmed path, so a corner or
+    a cusp cut short counts, which eps* (one-sided) does not see; and `oscillation_v`,
+    `oscillation_hz` (V peak, Hz, `oscillation_axis` 0 = x), the largest command line between
+    50 Hz and 2 kHz over the constant-feed part. Off by default: they need a log of every sample
+    and about 0.1-0.5 s of computation at each episode's end, several times an episode's own
+    simulation. The stability margins of a gain setting are not a property of a run:
+    `contour_gym.sim.margins.axis_margins(controller, plant)` gives them for any setting (the
+    gains in force are `info["gains"]`; `env.unwrapped.task.gain_setting(0)` is the setting).
 
     ## Arguments
 
@@ -219,6 +235,7 @@ class ContouringEnv(gym.Env):
     | preview | 2 | reference preview points in the observation |
     | gcode, pass_index | None, 0 | Toolpath-v0: a G-code program (path or text) and its pass |
     | toolpath_share | 0 (v2: 0.2) | Randomized: the share of draws that are shipped training programs |
+    | trace_metrics | False | add path deviation and the command's largest line to the last info["metrics"] |
     | blend_tolerance, feedrate_override | 0.01 mm, 1 | Toolpath-v0: corner blending; scale of the programmed F |
     | render_mode | None | "rgb_array" or "human" |
 
@@ -241,7 +258,8 @@ class ContouringEnv(gym.Env):
 
     * v1, Randomized-v2 and Toolpath-v0 (revised in place, behaviour unchanged by default):
       `gain_line` added; without it the action is as before. Then `gain_line_levels`
-      (default 0, the continuous line as it was).
+      (default 0, the continuous line as it was). Then `trace_metrics` (default False: the
+      info as it was).
     * Toolpath-v0: new, on v1's task (reward, action, observation). Randomized-v2: v1's
       draws plus the training programs (`toolpath_share` 0.2; v1's draws are unchanged).
     * v1 (revised in place, behaviour unchanged by default): `action_mode`, `hold_band`,
@@ -294,8 +312,8 @@ class ContouringEnv(gym.Env):
         info["diverged"] = term
         if term or trunc:
             self._needs_reset = True
-            metrics = task.run_metrics(0)
-            info["metrics"] = {k: metrics[k] for k in INFO_METRIC_KEYS}
+            metrics = task.episode_metrics(0)
+            info["metrics"] = {k: metrics[k] for k in info_metric_keys(task)}
             info["metrics"]["diverged"] = metrics["diverged"]
             info["status"] = int(task.batch.S[0, K.S_STATUS])
         if self.render_mode == "human":

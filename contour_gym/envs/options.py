@@ -142,6 +142,7 @@ def build_task(
     blend_tolerance: float = 0.01,
     feedrate_override: float = 1.0,
     toolpath_share: float = 0.0,
+    trace_metrics: bool = False,
     log_every: int = 0,
 ) -> ContouringTask:
     """The task of the env arguments (ContouringEnv's card). ``plant`` None is the calibrated
@@ -204,7 +205,8 @@ def build_task(
          "target_deadband": target_deadband, "preset_gains": preset_gains, "gain_line": gain_line,
          "gain_line_levels": gain_line_levels}, ctrl.kind)
     return ContouringTask(num_stages, draw, ctrl, action, decision_period=decision_period, reward=reward_cfg,
-                          n_preview=preview, program_preview=program_preview, log_every=log_every)
+                          n_preview=preview, program_preview=program_preview, log_every=log_every,
+                          trace_metrics=trace_metrics)
 
 
 #: build_task's arguments that the envs set themselves (the stage count, the render log)

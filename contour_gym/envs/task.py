@@ -15,7 +15,8 @@ from ..kernels.env_step import after_step, before_step
 from ..kernels.observe import observe
 from ..kernels.program_features import N_PROGRAM_FEATURES, PROGRAM_FEATURE_NAMES, program_features
 from ..sim.metrics import metrics_from_accumulators
-from ..sim.batch import Batch, StageSpec
+from ..sim.batch import Batch, StageSpec, metric_contour
+from ..sim.trace_metrics import trace_metrics as metrics_of_trace
 from ..validation import check_range
 from .action import ActionConfig, as_action
 from .gains import GAIN_NAMES
@@ -52,7 +53,7 @@ class ContouringTask:
     def __init__(self, num_stages: int, draw: Union[Draw, Sequence[Draw]], controller: ControllerConfig,
                  action: Union[ActionConfig, Sequence[str]], decision_period: float = 0.01,
                  reward: RewardConfig = RewardConfig(), n_preview: int = 2, program_preview: bool = False,
-                 log_every: int = 0) -> None:
+                 log_every: int = 0, trace_metrics: bool = False) -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
         self.samples_per_step = int(round(decision_period / K.TAU_S))
         if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
@@ -71,7 +72,11 @@ class ContouringTask:
         self.gain_map = self.action.gain_map(base)
         self.reward_config = reward
         self.n_preview = int(n_preview)
-        self.log_every = int(log_every)
+        if not isinstance(trace_metrics, bool):
+            raise ValueError(f"trace_metrics = {trace_metrics!r} must be True or False")
+        # the trace metrics (sim/trace_metrics.py) read a log of every sample
+        self.trace_metrics = trace_metrics
+        self.log_every = 1 if trace_metrics else int(log_every)
         if not isinstance(program_preview, bool):
             raise ValueError(f"program_preview = {program_preview!r} must be True or False")
         self.program_preview = program_preview
@@ -310,6 +315,24 @@ class ContouringTask:
     def run_metrics(self, index: int) -> Dict[str, float]:
         """The whole run's metrics (mm, V), as the core computes them (metrics.py)."""
         return metrics_from_accumulators(self.batch.A[index], self.batch.S[index])
+
+    def episode_metrics(self, index: int) -> Dict[str, float]:
+        """run_metrics, and with ``trace_metrics`` the path deviation and the command's largest
+        line of the run (sim/trace_metrics.py, computed now from the stage's log of every sample)."""
+        m = self.run_metrics(index)
+        if self.trace_metrics:
+            scenario = self.scenarios[index]
+            m.update(metrics_of_trace(self.trajectory(index), metric_contour(scenario.contour), scenario.feed))
+        return m
+
+    def gain_setting(self, index: int) -> ControllerConfig:
+        """The controller with the gains in force on stage ``index`` (both axes, from its kernel row),
+        e.g. for the margins of its linearised loops (sim.margins.axis_margins)."""
+        C = self.batch.C[index]
+        pair = lambda col: (float(C[col]), float(C[col + 1]))  # noqa: E731
+        return self.controller.replace(gamma=float(C[K.C_GAMMA]) if self.controller.kind == "mf-ismc"
+                                       else self.controller.gamma, a=pair(K.C_A), b=pair(K.C_B),
+                                       kappa=pair(K.C_KAPPA), mu=pair(K.C_MU))
 
     def trajectory(self, index: int) -> np.ndarray:
         """The logged rows (LOG_* columns) of stage ``index`` since its reset."""

@@ -8,7 +8,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..kernels import layout as K
 from ..kernels.observe import OBS_BOUND
-from .contouring_env import INFO_METRIC_KEYS, ContouringEnv
+from .contouring_env import ContouringEnv, info_metric_keys
 from .options import task_for_env
 from .render import Renderer
 
@@ -105,9 +105,9 @@ class ContouringVectorEnv(VectorEnv):
                          "kappa": C[:, K.C_KAPPA].copy(), "mu": C[:, K.C_MU].copy()}
         info["_gains"] = active.copy()
         if done.any():
-            metrics = {k: np.zeros(self.num_envs) for k in INFO_METRIC_KEYS + ("diverged",)}
+            metrics = {k: np.zeros(self.num_envs) for k in info_metric_keys(task) + ("diverged",)}
             for i in np.flatnonzero(done):
-                m = task.run_metrics(i)
+                m = task.episode_metrics(i)
                 for k in metrics:
                     metrics[k][i] = m[k]
             info["metrics"] = metrics

@@ -49,6 +49,17 @@ def _run(specs: Sequence[StageSpec], log_every: int = 0):
     return batch.metrics(), logs
 
 
+def _run_traced(specs: Sequence[StageSpec], log_every: int, trace: bool):
+    """_run, and with ``trace`` every sample logged for the trace metrics, the logs then thinned
+    to ``log_every`` for the plots."""
+    if not trace:
+        return _run(specs, log_every)
+    from .machinist import thinned, with_trace
+
+    metrics, logs = _run(specs, 1)
+    return with_trace(metrics, specs, logs), (thinned(logs, log_every) if log_every > 0 else None)
+
+
 def fig11(preset: str, iterations: Iterable[int] = range(1, 21)) -> List[Dict]:
     """Fig. 11: circle r = 10 mm at 10 pi mm/s, gamma = 0; Newton CEE precision against N."""
     circle = contours.make("circle", radius=10.0)
@@ -92,8 +103,9 @@ CONTROLLER_KINDS = {"mf": "mf-ismc", "vg": "vg-ccc", "ismc": "ismc"}
 
 
 def fig13(preset: str, sets: Sequence[str] = ("R_pi", "R_2pi"), ks: Optional[Iterable[int]] = None,
-          log_every: int = 0) -> Tuple[List[Dict], Dict]:
-    """Fig. 13-14: eps*_max and eps*_ave of MF-ISMC, VG-CCC and plain ISMC on R_pi and R_2pi."""
+          log_every: int = 0, trace: bool = False) -> Tuple[List[Dict], Dict]:
+    """Fig. 13-14: eps*_max and eps*_ave of MF-ISMC, VG-CCC and plain ISMC on R_pi and R_2pi; with
+    ``trace``, also each run's path deviation and largest command line (paper/machinist.py)."""
     plant, preset = _plant(preset)
     keys, specs = [], []
     for set_name in sets:
@@ -104,7 +116,7 @@ def fig13(preset: str, sets: Sequence[str] = ("R_pi", "R_2pi"), ks: Optional[Ite
                 keys.append((set_name, k_, short))
                 specs.append(StageSpec(contours.make("circle", radius=radius), FeedConfig(omega=omega), plant,
                                        ControllerConfig(kind=kind)))
-    metrics, logs = _run(specs, log_every)
+    metrics, logs = _run_traced(specs, log_every, trace)
     rows: Dict[Tuple[str, int], Dict] = {}
     traces = {}
     for i, ((set_name, k_, short), m) in enumerate(zip(keys, metrics)):
@@ -124,8 +136,9 @@ ASTROID_RUNS = [  # (controller, cee, hessian)
 ]
 
 
-def astroid(preset: str, log_every: int = 0, monitor: str = "koren") -> Tuple[List[Dict], Dict]:
-    """Fig. 15-17: the astroid under each controller; each run also carries a static monitor CEE."""
+def astroid(preset: str, log_every: int = 0, monitor: str = "koren", trace: bool = False) -> Tuple[List[Dict], Dict]:
+    """Fig. 15-17: the astroid under each controller; each run also carries a static monitor CEE
+    (and with ``trace`` its path deviation, which sees the cusps cut short, and largest command line)."""
     curve = contours.make("astroid", a=ASTROID_A)
     plant, preset = _plant(preset)
     specs = [
@@ -133,7 +146,7 @@ def astroid(preset: str, log_every: int = 0, monitor: str = "koren") -> Tuple[Li
                   ControllerConfig(kind=kind, cee=cee, monitor_cee=monitor, newton=NewtonConfig(hessian=hess)))
         for kind, cee, hess in ASTROID_RUNS
     ]
-    metrics, logs = _run(specs, log_every)
+    metrics, logs = _run_traced(specs, log_every, trace)
     rows, traces = [], {}
     for i, ((kind, cee, hess), m) in enumerate(zip(ASTROID_RUNS, metrics)):
         label = f"{cee} ({hess} Hessian)" if cee == "newton" else cee
@@ -193,7 +206,7 @@ def guard_study(preset: Union[str, PlantConfig] = "bench", windows: Sequence[flo
     metrics, _ = _run(specs)
     return [{"preset": preset, "contour": name, "omega": om, "controller": kind, "window_mm": w,
              "contour_error_ave_um": _um(m["contour_error_ave"]), "contour_error_max_um": _um(m["contour_error_max"]),
-             "contour_error_true_ave_um": _um(m["contour_error_true_ave"]), "chatter_v": m["chatter"],
+             "contour_error_true_ave_um": _um(m["contour_error_true_ave"]), "chatter_v_per_sample": m["chatter"],
              "diverged": bool(m["diverged"])}
             for (name, om, kind, w), m in zip(keys, metrics)]
 

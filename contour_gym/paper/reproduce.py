@@ -1,6 +1,9 @@
 """`contour-gym reproduce`: run the paper's experiments, print them beside the paper, write files.
 
-Writes DIR/reproduce.json (errors in micrometres), one CSV per table and PNG plots.
+Writes DIR/reproduce.json (errors in micrometres), one CSV per table and PNG plots. The Fig. 13
+and astroid runs also carry what a machinist reads (paper/machinist.py): the path deviation
+(two-sided, um), the command's largest line between 50 Hz and 2 kHz (V, Hz), and, per preset and
+controller, the stability margins of the linearised axis loops (``margins``, margins.csv).
 """
 import csv
 import json
@@ -12,6 +15,7 @@ from typing import Callable, Dict, List, Optional, Sequence, TextIO
 from .. import contours
 from . import experiments as ps
 from . import figures
+from . import machinist
 from ..viz import paths
 from ..output_folder import claimed_out_dir, whole_folder
 from ..progress import Progress
@@ -82,7 +86,7 @@ def _reproduce(out_dir: str, quick: bool, presets: Sequence[str], show_progress:
     sweep_ks = [1, 4, 8] if quick else None
     sweep_lags = (0.1, 1.0, 5.0) if quick else (0.1, 0.5, 1.0, 2.0, 5.0)
     steps = len(presets) * (4 if quick else 5) + sum(p in ("ideal", "bench") for p in presets) * (not quick) \
-        + 2 + (comparison is not None)
+        + 3 + (comparison is not None)
     bar = Progress(steps, "reproduce", enabled=show_progress)
     started = time.perf_counter()
     result: Dict = {"quick": quick, "paper": ps.PAPER, "fig11": [], "fig12": [], "fig13": [], "astroid": []}
@@ -96,10 +100,10 @@ def _reproduce(out_dir: str, quick: bool, presets: Sequence[str], show_progress:
         bar.step(f"{preset}: Fig. 12")
         result["fig12"] += ps.fig12(preset)
         bar.step(f"{preset}: Fig. 13-14")
-        rows, logs13 = ps.fig13(preset, log_every=10)
+        rows, logs13 = ps.fig13(preset, log_every=10, trace=True)
         result["fig13"] += rows
         bar.step(f"{preset}: astroid")
-        rows, logs_ast = ps.astroid(preset, log_every=5)
+        rows, logs_ast = ps.astroid(preset, log_every=5, trace=True)
         result["astroid"] += rows
         traces[preset] = (logs13, logs_ast)
         if not quick:
@@ -108,6 +112,8 @@ def _reproduce(out_dir: str, quick: bool, presets: Sequence[str], show_progress:
             if preset in ("ideal", "bench"):
                 bar.step(f"{preset}: Newton guard study")
                 result["guard_study"] += ps.guard_study(preset)
+    bar.step("stability margins of the axis loops")
+    result["margins"] = [row for preset in presets for row in machinist.margin_rows(preset)]
     bar.step("estimator sweep")
     result["cee_sweep"] = ps.cee_sweep(lags=sweep_lags, radii_ks=sweep_ks)
     if comparison is not None:
@@ -187,7 +193,7 @@ def report(result: Dict, out: Optional[TextIO] = None) -> None:
     if result.get("guard_study"):
         print_table("Newton guard study (MF-ISMC for several windows against VG-CCC)", result["guard_study"],
                     ["preset", "contour", "omega", "controller", "window_mm", "contour_error_ave_um",
-                     "contour_error_max_um", "contour_error_true_ave_um", "chatter_v", "diverged"], out)
+                     "contour_error_max_um", "contour_error_true_ave_um", "chatter_v_per_sample", "diverged"], out)
         from ..sim.config import NewtonConfig
         for w in ps.GUARD_WINDOWS_MM:
             v = ps.guard_verdict(result["guard_study"], w)
@@ -195,6 +201,19 @@ def report(result: Dict, out: Optional[TextIO] = None) -> None:
             print(f"  window {w:g} mm{mark}: MF-ISMC beats VG-CCC in eps*_ave in "
                   f"{v['cases'] - len(v['mf_not_better'])} of {v['cases']} cases"
                   + (f"; not in: {', '.join(v['mf_not_better'])}" if v["mf_not_better"] else ""), file=out)
+    print_table("Fig. 13 runs as a machinist reads them: path deviation (two-sided, um) and the largest "
+                "command line, 50 Hz - 2 kHz (V, Hz)", result["fig13"],
+                ["preset", "set", "K"] + [f"{c}.{k}" for c in ("mf", "vg", "ismc")
+                                          for k in ("path_deviation_max_um", "oscillation_v", "oscillation_hz")], out)
+    print_table("Astroid as a machinist reads it (eps* looks one way; the path deviation sees the cusps cut short)",
+                result["astroid"], ["preset", "controller", "cee", "contour_error_true_max_um", "path_deviation_max_um",
+                                    "path_deviation_mean_um", "oscillation_v", "oscillation_hz"], out)
+    if result.get("margins"):
+        worst = machinist.worst_margins(result["margins"])
+        print_table("Stability margins of the linearised axis loops, the paper's gains (the worst loop; "
+                    "margins.csv has every loop)",
+                    [{"preset": p, "controller": c, **w} for (p, c), w in worst.items()],
+                    ["preset", "controller", "gain_margin_db", "phase_margin_deg", "crossover_hz", "stable"], out)
     print_table("Estimator sweep (no controller)", result["cee_sweep"],
                 ["contour", "lag_mm", "cee", "delta_max_um", "delta_ave_um"], out)
     comp = result.get("heldout_comparison")
@@ -236,7 +255,7 @@ def report(result: Dict, out: Optional[TextIO] = None) -> None:
 
 
 def _write_files(out_dir: str, result: Dict, traces: Dict, presets: Sequence[str]) -> None:
-    for key in ("fig11", "fig12", "fig13", "astroid", "cee_sweep", "astroid_iterations", "guard_study"):
+    for key in ("fig11", "fig12", "fig13", "astroid", "cee_sweep", "astroid_iterations", "guard_study", "margins"):
         if result.get(key):
             write_csv(os.path.join(out_dir, f"{key}.csv"), result[key])
     if result.get("heldout_comparison"):

@@ -18,8 +18,26 @@ so every run is judged at its steady feedrate):
     saturation_fraction          share of samples (both axes) with the command at the rail +-u_max
     u_peak                       largest |u| (V)
     diverged                     1.0 if the stage was stopped (error limit or non-finite)
+
+From a log of every sample (trace_metrics.py, added where a caller keeps one):
+
+    path_deviation_max / _mean   the two-sided (Hausdorff) distance between the traced (true)
+                                 and the programmed path (mm): a corner or a cusp cut short counts
+    oscillation_v, oscillation_hz  the largest command line between 50 Hz and 2 kHz over the
+                                 constant-feed part (V peak, Hz)
+
+and, for a gain setting on a plant, not a run (margins.py): gain_margin_db, phase_margin_deg,
+crossover_hz of the worst linearised axis loop.
+
+Report names (report_metrics): errors in um with the suffix _um, commands in V (_v); a figure
+that does not exist for a run (oscillation over a window too short for a spectrum, a gain
+margin without a phase crossover) is None. The
+chatter's key is ``chatter_v_per_sample``: it is a mean change per sample, V per sample;
+outputs written before it was named so call it ``chatter_v`` (the same number), and
+``upgrade_report_keys`` reads those.
 """
-from typing import Dict
+import math
+from typing import Dict, Iterable, Optional
 
 import numpy as np
 
@@ -55,19 +73,56 @@ def metrics_from_accumulators(acc: np.ndarray, state: np.ndarray) -> Dict[str, f
     }
 
 
+#: report keys renamed since: old name -> new name (the value is the same)
+LEGACY_REPORT_KEYS = {"chatter_v": "chatter_v_per_sample"}
+#: the margins' report columns (margins.margin_summary)
+MARGIN_KEYS = ("gain_margin_db", "phase_margin_deg", "crossover_hz")
+
+
 def report_metrics(m: Dict[str, float]) -> Dict[str, float]:
-    """A run's metrics for reports (reproduce.json, evaluate.json): errors in um (suffix _um),
-    commands in V (_v), at the measured and the true position, with the smoothness of u."""
+    """A run's metrics for reports (reproduce.json, evaluate.json, run.json): errors in um (suffix
+    _um), commands in V (_v), at the measured and the true position, with the smoothness of u;
+    with the trace metrics (path deviation, oscillation) and the margins when ``m`` has them."""
     um = 1e3
-    return {
+    out = {
         "contour_error_max_um": um * m["contour_error_max"], "contour_error_ave_um": um * m["contour_error_ave"],
         "contour_error_true_max_um": um * m["contour_error_true_max"],
         "contour_error_true_ave_um": um * m["contour_error_true_ave"],
         "delta_max_um": um * m["estimation_error_max"], "delta_ave_um": um * m["estimation_error_ave"],
         "tracking_rms_um": um * m["tracking_rms"], "tracking_rms_true_um": um * m["tracking_rms_true"],
-        "effort_v": m["effort"], "chatter_v": m["chatter"], "saturation_fraction": m["saturation_fraction"],
+        "effort_v": m["effort"], "chatter_v_per_sample": m["chatter"], "saturation_fraction": m["saturation_fraction"],
         "u_peak_v": m["u_peak"], "diverged": bool(m["diverged"]),
     }
+    # the figures that may not exist (a window too short for a spectrum, a loop with no phase
+    # crossover) are None, so the files stay plain JSON
+    if "path_deviation_max" in m:
+        out["path_deviation_max_um"] = _defined(um * m["path_deviation_max"])
+        out["path_deviation_mean_um"] = _defined(um * m["path_deviation_mean"])
+    if "oscillation_v" in m:
+        out["oscillation_v"] = _defined(m["oscillation_v"])
+        out["oscillation_hz"] = _defined(m["oscillation_hz"])
+    out.update({k: _defined(m[k]) for k in MARGIN_KEYS if k in m})
+    return out
+
+
+def _defined(x: float) -> Optional[float]:
+    return float(x) if math.isfinite(x) else None
+
+
+def mean_defined(values: Iterable[Optional[float]]) -> Optional[float]:
+    """The mean of the values that are defined (not None, finite); None when none is."""
+    kept = [float(v) for v in values if v is not None and math.isfinite(v)]
+    return float(np.mean(kept)) if kept else None
+
+
+def upgrade_report_keys(report: Dict[str, float]) -> Dict[str, float]:
+    """A report's metrics read back from a file, with any key of an earlier version under its
+    present name (LEGACY_REPORT_KEYS); a copy."""
+    out = dict(report)
+    for old, new in LEGACY_REPORT_KEYS.items():
+        if old in out and new not in out:
+            out[new] = out.pop(old)
+    return out
 
 
 def trajectory_metrics(contour: Contour, t: np.ndarray, xy: np.ndarray,

@@ -53,6 +53,7 @@ import numpy as np
 from baselines.evaluation import AGGREGATE_KEYS, SUITE_PARTS, evaluate, policy_aggregates
 from baselines.statistics import error_profiles, interval_estimates, score_matrix
 from baselines.study_record import open_record
+from contour_gym.sim.metrics import mean_defined
 from contour_gym.output_folder import write_file_whole
 
 MODULE = "benchmarks.studies.agents_vs_baselines"
@@ -101,8 +102,8 @@ def build_table(rows: List[Dict], groups: Dict[str, List[str]], tuned_info: Dict
     table = []
     for g, pols in policy_of.items():
         entry = {"policy": g, "suite": suite, **estimates[g]}
-        for k in AGGREGATE_KEYS:
-            entry[k] = float(np.mean([means[p][k] for p in pols]))
+        for k in AGGREGATE_KEYS:  # None where no run of the group has the figure
+            entry[k] = mean_defined(means[p][k] for p in pols)
         entry["diverged"] = int(sum(means[p]["diverged"] for p in pols))
         if g in groups:
             summaries = [run_summary(d) for d in groups[g]]

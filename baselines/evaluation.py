@@ -198,7 +198,8 @@ def policy_aggregates(rows: List[Dict]) -> List[Dict]:
     for policy in dict.fromkeys(r["policy"] for r in rows):
         sel = [r["metrics"] for r in rows if r["policy"] == policy]
         entry = {"policy": policy, "runs": len(sel), "diverged": int(sum(m["diverged"] for m in sel))}
-        entry.update({k: mean_defined(m[k] for m in sel) for k in AGGREGATE_KEYS})
+        # a figure a row lacks (rows of an earlier version) or that a run does not have is left out
+        entry.update({k: mean_defined(m.get(k) for m in sel) for k in AGGREGATE_KEYS})
         out.append(entry)
     return out
 
@@ -240,7 +241,7 @@ def summary_table(rows: List[Dict]) -> List[Dict]:
                          "diverged": sum(m["diverged"] for m in sel),
                          "feasible": all(r.get("feasible", True) for r in picked)}
                 for k in keys:  # a figure a run does not have (None) is left out of its mean
-                    v = np.array([m[k] for m in sel if m[k] is not None], dtype=float)
+                    v = np.array([m[k] for m in sel if m.get(k) is not None], dtype=float)
                     entry[k] = mean_defined(v)
                     entry[k + "_std"] = float(v.std(ddof=1)) if len(v) > 1 else 0.0
                 out.append(entry)

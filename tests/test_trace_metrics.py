@@ -70,3 +70,30 @@ def test_a_sparse_log_is_refused(circle_run):
     sparse = batch.run(log_every=10)[0]
     with pytest.raises(ValueError, match="log_every"):
         trace_metrics(sparse, curve, feed)
+
+
+def test_env_reports_the_core_trace_metrics_when_asked():
+    """Circle-v1 with trace_metrics: the last info["metrics"] holds the trace metrics of the core's
+    own run of the same stage (zero actions keep the paper's gains); without it, none of them."""
+    import gymnasium as gym
+
+    import contour_gym  # noqa: F401  (registers the ids)
+    from contour_gym.sim.trace_metrics import TRACE_KEYS
+
+    infos = {}
+    for flag in (False, True):
+        env = gym.make("contour_gym/Circle-v1", trace_metrics=flag)
+        env.reset(seed=3)
+        while True:
+            _, _, term, trunc, info = env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+            if term or trunc:
+                break
+        infos[flag] = info["metrics"]
+        task = env.unwrapped.task
+    assert not set(TRACE_KEYS) & set(infos[False])
+    spec = task.batch.specs[0]
+    core = Batch([StageSpec(spec.contour, spec.feed, spec.plant, spec.controller, spec.seed)])
+    want = trace_metrics(core.run(log_every=1)[0], spec.contour, spec.feed)
+    for key in TRACE_KEYS:
+        assert infos[True][key] == want[key], key
+    assert {k: infos[True][k] for k in infos[False]} == infos[False]  # the rest as without it

@@ -152,6 +152,7 @@ def build_task(
     toolpath_share: float = 0.0,
     load_share: float = 0.0,
     stop_time: float = 0.0,
+    trace_metrics: bool = False,
     log_every: int = 0,
 ) -> ContouringTask:
     """The task of the env arguments (ContouringEnv's card). ``plant`` None is the calibrated
@@ -227,7 +228,8 @@ def build_task(
          "target_deadband": target_deadband, "preset_gains": preset_gains, "gain_line": gain_line,
          "gain_line_levels": gain_line_levels}, ctrl.kind)
     return ContouringTask(num_stages, draw, ctrl, action, decision_period=decision_period, reward=reward_cfg,
-                          n_preview=preview, program_preview=program_preview, log_every=log_every)
+                          n_preview=preview, program_preview=program_preview, log_every=log_every,
+                          trace_metrics=trace_metrics)
 
 
 #: build_task's arguments that the envs set themselves (the stage count, the render log)

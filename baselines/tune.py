@@ -1,11 +1,15 @@
 """Tuned fixed gains: an Optuna search over constant gamma, a, b, kappa, mu on training scenarios.
 
-The objective is the agents' own: the environments' reward (envs.reward: contour error,
-tracking, chatter, saturation, lag; a crash charged every step it had left), as the mean
-cost per decision of MF-ISMC run with the trial's gains fixed from the first sample (the
-zero action of an env centred on them, so no gain moves and no rate cost arises),
-averaged over a fixed sample of training scenarios: the contours and feeds of
-Randomized-v1 draws, on the calibrated bench preset by default (``plant``: "bench", "lab"
+The objective is the agents' own, priced for what a machinist would refuse: the environments'
+reward (envs.reward: contour error, tracking, chatter, saturation, lag; a crash charged every
+step it had left), as the mean cost per decision of MF-ISMC run with the trial's gains fixed
+from the first sample (the zero action of an env centred on them, so no gain moves and no rate
+cost arises), plus ``machinist_charge``: a limit cycle (a command line of 0.15 V or more between
+50 Hz and 2 kHz) and a corner or cusp cut short (the two-sided path deviation beyond eps*_max),
+which the reward cannot see. It is averaged over a fixed sample of training scenarios: the
+contours and feeds of Randomized-v1 draws, half of them with a load within the run (TUNE_LOAD_SHARE:
+a step, on/off windows or a friction change, so gains that are fragile under a load lose), on
+the calibrated bench preset by default (``plant``: "bench", "lab"
 or "ideal" for that preset, every scenario screened for feasibility on it; "randomized"
 for Randomized-v1's own plants, drawn around the bench preset, as the agents train on).
 The search box is the agents' action box, x[1/span, span] around the paper's gains
@@ -38,30 +42,61 @@ from .tune_storage import (JOURNAL, WORKER_ATTR, fail_dead_trials, join_study, l
                            redact, worker_identity, worker_seed)
 
 DEFAULT_SCENARIOS = 16
+#: the share of the tuner's scenarios that carry a load within the run (a step, on/off windows or
+#: a friction change: sim/loads.random_load): gains that only shine unloaded must not win
+TUNE_LOAD_SHARE = 0.5
+#: a command line this large (V, 50 Hz-2 kHz, sim/spectrum.py) is a limit cycle (docs/bench.md)
+LIMIT_CYCLE_V = 0.15
+#: per decision, a run whose loop sings pays this per LIMIT_CYCLE_V of its line (at the threshold,
+#: as much as 20 um of mean contour error: more than any quiet run's whole cost)
+LIMIT_CYCLE_CHARGE = 2.0
+#: per decision, per 100 um by which the two-sided path deviation exceeds eps*_max at the true
+#: position: the corner or cusp cut short that eps* cannot see
+CUT_CORNER_CHARGE_PER_100_UM = 1.0
 SPAN = DEFAULT_SPAN
 #: the tuner's plant choices: a preset for every scenario, or Randomized-v1's own plant draws
 TUNE_PLANTS = ("bench", "lab", "ideal", "randomized")
 
 
-def training_scenarios(n: int = DEFAULT_SCENARIOS, seed: int = 2024, plant: str = "bench") -> List:
-    """n fixed draws of the training distribution (Randomized-v1's contours and feeds), each
-    feasible; ``plant`` a preset name puts every scenario on that preset (a contour and feed
-    infeasible on it is redrawn), "randomized" keeps Randomized-v1's own plant draws."""
+def training_scenarios(n: int = DEFAULT_SCENARIOS, seed: int = 2024, plant: str = "bench",
+                       load_share: float = TUNE_LOAD_SHARE) -> List:
+    """n fixed draws of the training distribution (Randomized-v1's contours and feeds, a
+    ``load_share`` of them with a load within the run), each feasible; ``plant`` a preset name
+    puts every scenario on that preset (a contour and feed infeasible on it is redrawn),
+    "randomized" keeps Randomized-v1's own plant draws."""
     check_choice("plant", plant, TUNE_PLANTS)
-    draw = RandomizedDraw() if plant == "randomized" else RandomizedDraw(plant=plant_preset(plant))
+    plant_kw = {} if plant == "randomized" else {"plant": plant_preset(plant)}
+    draw = RandomizedDraw(load_share=load_share, **plant_kw)
     rng = np.random.default_rng(seed)
     return [draw(rng) for _ in range(n)]
 
 
+def machinist_charge(metrics: Dict[str, float]) -> float:
+    """What a run pays per decision beyond the env reward for what the reward cannot see: a limit
+    cycle (LIMIT_CYCLE_CHARGE per LIMIT_CYCLE_V of the command's line, once it reaches it) and a
+    corner cut short (CUT_CORNER_CHARGE_PER_100_UM per 100 um of two-sided path deviation beyond
+    eps*_max at the true position). Metrics in mm and V, as the core's."""
+    charge = 0.0
+    line = metrics.get("oscillation_v", float("nan"))
+    if np.isfinite(line) and line >= LIMIT_CYCLE_V:
+        charge += LIMIT_CYCLE_CHARGE * line / LIMIT_CYCLE_V
+    cut = metrics.get("path_deviation_max", float("nan")) - metrics["contour_error_true_max"]
+    if np.isfinite(cut) and cut > 0.0:
+        charge += CUT_CORNER_CHARGE_PER_100_UM * cut / 0.1
+    return charge
+
+
 class FixedGainObjective:
-    """Mean cost per decision (the env reward's, positive) of fixed gains over the scenarios,
-    all in one batch; ``last`` keeps the per-scenario figures of the latest call."""
+    """Mean cost per decision of fixed gains over the scenarios, all in one batch: the env
+    reward's cost (positive) plus machinist_charge (a limit cycle, a corner cut short);
+    ``last`` keeps the per-scenario figures of the latest call."""
 
     def __init__(self, scenarios: List, seed: int = 0, reward: RewardConfig = RewardConfig()) -> None:
         self.scenarios = scenarios
         self.seed = seed
         draws = [FixedDraw(s.name, s.contour, s.feed, s.plant) for s in scenarios]
-        self.task = ContouringTask(len(draws), draws, ControllerConfig(), GAIN_NAMES, reward=reward)
+        self.task = ContouringTask(len(draws), draws, ControllerConfig(), GAIN_NAMES, reward=reward,
+                                   trace_metrics=True)
         self.trial_seconds = float(sum(s.feed.duration for s in scenarios))
         self.last: List[Dict] = []
 
@@ -76,9 +111,15 @@ class FixedGainObjective:
         cost = task.run_to_end(lambda obs: actions)
         self.last = []
         for i in range(n):
-            m = task.run_metrics(i)
-            self.last.append({"cost_per_step": float(cost[i] / task.episode_steps(i)),
-                              "contour_error_ave_um": 1e3 * m["contour_error_ave"],
+            m = task.episode_metrics(i)
+            reward_cost = float(cost[i] / task.episode_steps(i))
+            # a crashed run already pays the most a run can (envs.reward); a charge on top tells nothing
+            charge = 0.0 if m["diverged"] else machinist_charge(m)
+            self.last.append({"cost_per_step": reward_cost + charge, "reward_cost_per_step": reward_cost,
+                              "machinist_charge": charge, "contour_error_ave_um": 1e3 * m["contour_error_ave"],
+                              "contour_error_max_um": 1e3 * m["contour_error_max"],
+                              "path_deviation_max_um": 1e3 * m["path_deviation_max"],
+                              "oscillation_v": m["oscillation_v"],
                               "chatter_v_per_sample": m["chatter"], "saturation_fraction": m["saturation_fraction"],
                               "tracking_rms_um": 1e3 * m["tracking_rms"], "diverged": bool(m["diverged"])})
         return float(np.mean([r["cost_per_step"] for r in self.last]))
@@ -111,8 +152,12 @@ def objective_record(plant: str, n_scenarios: int) -> Dict:
     from contour_gym import __version__
 
     record = {
-        "objective": "mean cost per decision of the env reward, MF-ISMC with the gains fixed from the first sample",
+        "objective": "mean cost per decision of the env reward plus the machinist's charge (a limit cycle, a "
+                     "corner cut short), MF-ISMC with the gains fixed from the first sample",
         "plant": plant,
+        "load_share": TUNE_LOAD_SHARE,
+        "charges": {"limit_cycle_v": LIMIT_CYCLE_V, "limit_cycle_charge": LIMIT_CYCLE_CHARGE,
+                    "cut_corner_charge_per_100_um": CUT_CORNER_CHARGE_PER_100_UM},
         "scenarios": n_scenarios,
         "scenario_seed": SCENARIO_SEED,
         "noise_seed": NOISE_SEED,
@@ -211,7 +256,8 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = DEFAULT_S
         "gains": {g: float(v) for g, v in zip(GAIN_NAMES, gains)},
         "action": {g: float(a) for g, a in zip(GAIN_NAMES, best_action)},
         "span": SPAN,
-        "objective": "mean cost per decision of the env reward (envs.reward.RewardConfig defaults)",
+        "objective": "mean cost per decision of the env reward (envs.reward.RewardConfig defaults) plus "
+                     "machinist_charge (a limit cycle, a corner cut short)",
         "objective_cost_per_step": float(study.best_value),
         "first_trial_cost_per_step": _paper_trial_value(study),
         "best": scenario_means(best),
@@ -241,5 +287,11 @@ def _paper_trial_value(study) -> Optional[float]:
 
 
 def scenario_means(rows: List[Dict]) -> Dict:
-    """Mean over scenarios of each figure of FixedGainObjective.last."""
-    return {k: float(np.mean([r[k] for r in rows])) for k in rows[0]}
+    """Mean over scenarios of each figure of FixedGainObjective.last (of the finite values: a
+    spectrum window too short reads NaN; None when no scenario has the figure)."""
+    out = {}
+    for k in rows[0]:
+        v = np.array([r[k] for r in rows], dtype=float)
+        v = v[np.isfinite(v)]
+        out[k] = float(v.mean()) if v.size else None
+    return out

@@ -38,7 +38,7 @@ from contour_gym.sim.config import ControllerConfig, plant_preset
 from contour_gym.output_folder import write_file_whole
 from contour_gym.validation import check_choice
 
-from .tune_storage import (JOURNAL, WORKER_ATTR, fail_dead_trials, join_study, local_storage, open_database, read_study,
+from .tune_storage import (JOURNAL, WORKER_ATTR, JournalWriteError, fail_dead_trials, join_study, local_storage, open_database, read_study,
                            redact, worker_identity, worker_seed)
 
 DEFAULT_SCENARIOS = 16
@@ -245,7 +245,15 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = DEFAULT_S
         return objective(box.gains(action))
 
     if trials:
-        study.optimize(run, n_trials=trials, show_progress_bar=show_progress)
+        try:
+            study.optimize(run, n_trials=trials, show_progress_bar=show_progress)
+        except AssertionError as exc:
+            # a journal write that fails while Optuna records a trial's result leaves the trial
+            # RUNNING, and Optuna's clean-up then asserts: the write's own message is the one to give
+            failed = _journal_write_error(exc)
+            if failed is None:
+                raise
+            raise failed from None
     best_action = np.array([study.best_params[g] for g in GAIN_NAMES])
     gains = box.gains(best_action)
     objective(gains)  # the best gains' per-scenario figures
@@ -276,6 +284,16 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = DEFAULT_S
     # written whole (a temporary file, then renamed): workers sharing --out never leave half a file
     write_file_whole(out_path, json.dumps(result, indent=1))
     return result
+
+
+def _journal_write_error(exc: BaseException) -> Optional[BaseException]:
+    """The JournalWriteError an exception was raised while handling, if any."""
+    seen = exc.__context__
+    while seen is not None:
+        if isinstance(seen, JournalWriteError):
+            return seen
+        seen = seen.__context__
+    return None
 
 
 def _paper_trial_value(study) -> Optional[float]:

@@ -57,5 +57,6 @@ nav:
       - "Round 5: validation centre": results/05-validation-centre.md
       - "Round 6: the gain line": results/06-gain-line.md
       - "Round 7: preset2_ppo": results/07-preset2-ppo.md
+      - "Round 8: a bench that does not sing": results/08-quiet-bench.md
   - Speed: speed.md
   - Architecture: architecture.md

@@ -115,8 +115,19 @@ def test_tuner_scenarios_default_to_the_bench_plant_and_are_feasible():
     from baselines.tune import training_scenarios
     from contour_gym.sim.config import bench_plant
 
-    scenarios = training_scenarios(12)
-    assert all(s.plant == bench_plant() and s.feasibility["feasible"] for s in scenarios)
+    from baselines.tune import TUNE_LOAD_SHARE
+
+    scenarios = training_scenarios(40)
+    assert all(s.feasibility["feasible"] for s in scenarios)
+    # the bench plant, a share of them with a load within the run and nothing else changed
+    load_fields = ("disturbance_level", "disturbance_time", "load_windows", "friction_change_factor",
+                   "friction_change_time")
+    unchanged = {k: v for k, v in bench_plant().as_dict().items() if k not in load_fields}
+    assert all({k: v for k, v in s.plant.as_dict().items() if k not in load_fields} == unchanged for s in scenarios)
+    loaded = [s.plant != bench_plant() for s in scenarios]
+    assert all(("+" in s.name) == load for s, load in zip(scenarios, loaded))
+    assert abs(np.mean(loaded) - TUNE_LOAD_SHARE) < 0.25
+    assert all(s.plant == bench_plant() for s in training_scenarios(12, load_share=0.0))
     drawn = training_scenarios(12, plant="randomized")
     assert len({s.plant for s in drawn}) == 12 and all(s.feasibility["feasible"] for s in drawn)
     assert [s.name for s in training_scenarios(5)] == [s.name for s in training_scenarios(5)]

@@ -11,7 +11,7 @@ DIST_TOL = 1e-11  # mm: branch-and-bound stops when it cannot improve by more
 
 
 @njit(cache=True)
-def _seg_dist2(px, py, ax, ay, bx, by):
+def segment_distance2(px, py, ax, ay, bx, by):
     """Squared distance (mm^2) from p to the segment [a, b]."""
     ex = bx - ax
     ey = by - ay
@@ -99,7 +99,7 @@ def _refine(g, px, py, a, b, ra, rb, V, K2, K3, U, tbest, tol, stack):
         w = b - a
         e = w * w * 0.125 * K2
         thr = U - tol + e  # survive iff chord distance < thr
-        if thr <= 0.0 or _seg_dist2(px, py, ax, ay, bx, by) >= thr * thr:
+        if thr <= 0.0 or segment_distance2(px, py, ax, ay, bx, by) >= thr * thr:
             continue
         m = 0.5 * (a + b)
         x, y, dx, dy, ddx, ddy = contour_eval(g, m)
@@ -188,7 +188,7 @@ def closest_kernel(g, ta, V, K2, K3, pts, tol, out_t, out_d):
                 continue
             w = ta[i + 1] - ta[i]
             thr = U - tol + w * w * 0.125 * K2[i]  # survive iff chord distance < thr
-            if thr <= 0.0 or _seg_dist2(px, py, rx[i], ry[i], rx[i + 1], ry[i + 1]) >= thr * thr:
+            if thr <= 0.0 or segment_distance2(px, py, rx[i], ry[i], rx[i + 1], ry[i + 1]) >= thr * thr:
                 continue
             ra[0] = rx[i]
             ra[1] = ry[i]

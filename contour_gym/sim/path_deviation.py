@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 
 from ..contours import Contour
+from ..contours.distance import segment_distance2
 
 SPACING_MM = 0.01  # arc length between the first samples of the programmed side (refined where d_P bends)
 REFINED_PEAKS = 8  # local maxima of d_P refined by golden section
@@ -41,20 +42,6 @@ _REFINE_ROUNDS = 20  # halvings at most: 5 um down to 5 pm
 
 
 # ------------------------------------------------------------------ distance to a polyline, on a grid
-@njit(cache=True)
-def _segment_distance(px, py, ax, ay, bx, by):
-    ex = bx - ax
-    ey = by - ay
-    ee = ex * ex + ey * ey
-    s = 0.0
-    if ee > 0.0:
-        s = ((px - ax) * ex + (py - ay) * ey) / ee
-        s = min(1.0, max(0.0, s))
-    dx = ax + s * ex - px
-    dy = ay + s * ey - py
-    return math.sqrt(dx * dx + dy * dy)
-
-
 @njit(cache=True)
 def _grid(xy, cell):
     """Bucket the polyline's segments by the grid cell of their midpoint, keeping only the cells that
@@ -95,7 +82,7 @@ def _scan_cell(px, py, xy, order, cells, start, c, best):
     if k < cells.size and cells[k] == c:
         for j in range(start[k], start[k + 1]):
             i = order[j]
-            d = _segment_distance(px, py, xy[i, 0], xy[i, 1], xy[i + 1, 0], xy[i + 1, 1])
+            d = math.sqrt(segment_distance2(px, py, xy[i, 0], xy[i, 1], xy[i + 1, 0], xy[i + 1, 1]))
             if d < best:
                 best = d
     return best

@@ -9,7 +9,7 @@ training ranges (continuous draws), the others outside. The study checks a claim
 controllers with the paper's gains, it chooses nothing. Each runs one pass with the paper's gains under MF-ISMC (Newton CEE) and under
 VG-CCC (Koren-Lo CEE) on each preset; a case is kept only when its feedforward is feasible on
 that preset (contour_gym.sim.feasibility). Reported per case: eps*_ave and eps*_max at the
-measured and at the true position, and the two-sided path deviation when the core reports it.
+measured and at the true position, and the two-sided path deviation (the cusps cut short).
 Writes DIR/cusped_curves.json, report.txt and meta.json.
 """
 import argparse
@@ -22,6 +22,7 @@ from contour_gym.sim.batch import Batch, StageSpec
 from contour_gym.sim.config import PLANT_PRESETS, ControllerConfig, FeedConfig, plant_preset
 from contour_gym.sim.feasibility import feasibility
 from contour_gym.sim.metrics import report_metrics
+from contour_gym.sim.trace_metrics import trace_metrics
 
 MODULE = "benchmarks.studies.cusped_curves"
 #: (family, parameters in mm, parameter rate in pi rad/s)
@@ -52,9 +53,10 @@ def run_preset(preset: str):
             specs.append(StageSpec(curve, feed, plant, ControllerConfig(kind=kind)))
             keys.append((case_name(family, params, rate), kind))
     batch = Batch(specs, parallel=True)
-    batch.run()
+    logs = batch.run(log_every=1)  # every sample: the two-sided path deviation and the command's line
     rows = {}
-    for (name, kind), m in zip(keys, batch.metrics()):
+    for (name, kind), m, log, spec in zip(keys, batch.metrics(), logs, specs):
+        m = dict(m, **trace_metrics(log, spec.contour, spec.feed))
         rows.setdefault(name, {"case": name, "preset": preset})[kind] = report_metrics(m)
     return list(rows.values()), skipped
 

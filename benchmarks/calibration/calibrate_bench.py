@@ -46,7 +46,7 @@ from contour_gym.sim.batch import Batch, StageSpec
 from contour_gym.sim.cases import REFERENCE_SETS
 from contour_gym.sim.config import (BENCH_EFFECTS, BENCH_FITTED, BENCH_FIXED, ControllerConfig, FeedConfig,
                                     lab_plant)
-from contour_gym.sim.spectrum import oscillation
+from contour_gym.sim.trace_metrics import steady_oscillation
 
 #: a command line this large (V, peak) between 50 Hz and 2 kHz is a limit cycle, not contouring
 LIMIT_CYCLE_V = 0.15
@@ -86,13 +86,16 @@ def bench_fields(params: Dict) -> Dict:
     return fields
 
 
-def constant_feed_lines(log: np.ndarray, ramp_time: float) -> Dict[str, float]:
-    """The largest command line over the samples after the feed's start ramp (log rows of one run)."""
-    keep = np.isfinite(log[:, K.LOG_T]) & (log[:, K.LOG_T] >= ramp_time)
-    u = log[keep][:, [K.LOG_U1, K.LOG_U2]]
-    if u.shape[0] < 256 or not np.all(np.isfinite(u)):
+def constant_feed_lines(log: np.ndarray, feed: FeedConfig) -> Dict[str, float]:
+    """The largest command line after the feed's start ramp (sim/trace_metrics); a run whose
+    command turned non-finite, or too short for a spectrum, counts as infinitely loud."""
+    finite = np.isfinite(log[:, K.LOG_T])
+    if not np.all(np.isfinite(log[finite][:, [K.LOG_U1, K.LOG_U2]])):
         return {"oscillation_v": float("inf"), "oscillation_hz": float("nan"), "oscillation_axis": float("nan")}
-    return oscillation(u, K.TAU_S)
+    line = steady_oscillation(log, feed)
+    if not np.isfinite(line["oscillation_v"]):
+        line["oscillation_v"] = float("inf")
+    return line
 
 
 def figures(fields: Dict) -> Dict:
@@ -116,7 +119,7 @@ def figures(fields: Dict) -> Dict:
         row[short] = {"contour_error_max_um": 1e3 * m["contour_error_max"],
                       "contour_error_ave_um": 1e3 * m["contour_error_ave"]}
         diverged += int(m["diverged"] > 0 and short in QUIET)
-        line = constant_feed_lines(log, spec.feed.ramp_time)
+        line = constant_feed_lines(log, spec.feed)
         lines.append({"set": set_name, "K": k_, "controller": short, **line})
     rows = list(rows.values())
     reductions = {s: ps.fig13_reductions(rows, s, "vg") for s in SETS}

@@ -86,8 +86,18 @@ def trace_metrics(log: np.ndarray, contour: Contour, feed: Any) -> Dict[str, flo
         dev = path_deviation(contour, xy, span, traced_distance=counted[:, K.LOG_ESTAR_TRUE])
         out["path_deviation_max"] = dev["path_deviation_max"]
         out["path_deviation_mean"] = dev["path_deviation_mean"]
+    out.update(steady_oscillation(rows, feed))
+    return out
+
+
+def steady_oscillation(log: np.ndarray, feed: Any) -> Dict[str, float]:
+    """The command's largest line (oscillation_v, _hz, _axis: V peak, Hz) over the feed's
+    constant-feed part of a log of every sample; NaN when that part is shorter than a spectrum."""
+    rows = _full_rate(log)
+    out = {k: math.nan for k in ("oscillation_v", "oscillation_hz", "oscillation_axis")}
     start, end = constant_feed_window(feed)
     if math.isfinite(start):
+        t = rows[:, K.LOG_T]
         steady = rows[(t >= start) & (t < end)]
         if steady.shape[0] >= MIN_SAMPLES:
             out.update(oscillation(steady[:, [K.LOG_U1, K.LOG_U2]], K.TAU_S))

@@ -138,11 +138,41 @@ def normalise_pieces(pieces: Iterable[dict]) -> tuple:
             if not isinstance(feed, (int, float)) or isinstance(feed, bool) or not (0.0 < feed < 1e6):
                 raise ValueError(f"toolpath: pieces[{i}] feed = {feed!r} must be a number in (0, 1e6) mm/s")
             piece["feed"] = float(feed)
+        _join_options(spec, piece, i)
         out.append(piece)
         end = stop
     if not out:
         raise ValueError("toolpath: pieces must name at least one line or arc")
     return tuple(out)
+
+
+MAX_DWELL_S = 3600.0  # s: the longest dwell (G4 P) a piece may end with
+
+
+def _join_options(spec: dict, piece: dict, index: int) -> None:
+    """Copy the optional keys of how a piece ends and whether it cuts, checked:
+
+    * ``stop_after`` (s, in [0, MAX_DWELL_S]): the feed stops at the piece's end and dwells this
+      long (0: an exact stop without a dwell, G61 or ``G4 P0``);
+    * ``tolerance`` (mm, in [0, 10]): the blend tolerance of the join after the piece, overriding
+      the toolpath's (``G64 P``); 0 keeps that corner sharp;
+    * ``cutting`` (bool): whether the tool cuts material along the piece (engagement)."""
+    if spec.get("stop_after") is not None:
+        dwell = spec["stop_after"]
+        if not isinstance(dwell, (int, float)) or isinstance(dwell, bool) or not (0.0 <= dwell <= MAX_DWELL_S):
+            raise ValueError(f"toolpath: pieces[{index}] stop_after = {dwell!r} must be a number in "
+                             f"[0, {MAX_DWELL_S:g}] s (the dwell at its end)")
+        piece["stop_after"] = float(dwell)
+    if spec.get("tolerance") is not None:
+        tol = spec["tolerance"]
+        if not isinstance(tol, (int, float)) or isinstance(tol, bool) or not (0.0 <= tol <= 10.0):
+            raise ValueError(f"toolpath: pieces[{index}] tolerance = {tol!r} must be a number in [0, 10] mm "
+                             "(the blend tolerance of the join after it)")
+        piece["tolerance"] = float(tol)
+    if "cutting" in spec:
+        if not isinstance(spec["cutting"], bool):
+            raise ValueError(f"toolpath: pieces[{index}] cutting = {spec['cutting']!r} must be true or false")
+        piece["cutting"] = spec["cutting"]
 
 
 def arc_angles(spec: dict) -> tuple:

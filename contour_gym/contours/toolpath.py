@@ -68,6 +68,22 @@ class Toolpath(Contour):
         """The programmed path speed of each piece (mm/s), None where none was given."""
         return [dict(p).get("feed") for p in self.pieces]
 
+    def engaged_intervals(self) -> List[tuple]:
+        """The stretches (sigma_a, sigma_b) of programmed arc length (mm, from the start) along
+        which the tool cuts (pieces with ``cutting`` true), adjacent ones merged; [] for none."""
+        out: List[list] = []
+        sigma = 0.0
+        for p in self.pieces:
+            spec = _thawed(p)
+            length = piece_length(spec)
+            if spec.get("cutting", False):
+                if out and out[-1][1] == sigma:
+                    out[-1][1] = sigma + length
+                else:
+                    out.append([sigma, sigma + length])
+            sigma += length
+        return [tuple(iv) for iv in out]
+
     def _breaks(self):
         return np.array([0.0] + [p.t1 for p in self._packed_pieces[:-1]] + [TWO_PI])
 

@@ -75,8 +75,9 @@ def test_arcs_keep_their_centripetal_acceleration_and_jerk_within_the_limits():
     arc = C.toolpath([{"type": "arc", "start": [1, 0], "end": [1, 0], "centre": [0, 0], "ccw": True}])
     profile = plan_feed(arc, feedrate=100.0)
     v = profile.state(np.linspace(0, profile.duration, 10001))[:, 1]
-    # R = 1 mm: v^2 / R <= A and v^3 / R^2 <= J give 31.6 and 36.8 mm/s
-    assert v.max() == pytest.approx(min(math.sqrt(A * 1.0), (J * 1.0) ** (1 / 3)), rel=1e-9)
+    # R = 1 mm: the normal acceleration v^2 / R may take 70 % of A and the curvature's jerk
+    # v^3 / R^2 30 % of J (the rest is the tangential change's): 26.5 and 24.7 mm/s
+    assert v.max() == pytest.approx(min(math.sqrt(0.7 * A * 1.0), (0.3 * J * 1.0) ** (1 / 3)), rel=1e-9)
 
 
 def test_the_kernel_follows_the_plan():
@@ -119,14 +120,17 @@ def test_the_closed_loop_runs_a_program_to_rest_at_its_end():
     batch = Batch([StageSpec(path, profile, bench_plant(), ControllerConfig(), 0)])
     batch.run()
     m = batch.metrics()[0]
-    # against the programmed path: the 10 um blend plus the bench's own error, a few um
-    assert not m["diverged"] and 0.0098 < m["contour_error_max"] < 0.01 + 0.01
+    # against the programmed path: the 10 um blend (at the tangent line-arc join, where it comes
+    # nearest its tolerance: 8 um; the square corner's blend is held to 10 um of the corner point,
+    # 7 um of the legs) plus the bench's own error, a few um
+    assert not m["diverged"] and 0.006 < m["contour_error_max"] < 0.01 + 0.01
 
 
 def test_the_contour_error_is_measured_against_the_programmed_path():
     """On the ideal plant the stage follows the blended reference closely, so its contour
-    error against the programmed (sharp) path is the blends' own deviation: just under each
-    tolerance (the blends use 98 % of it), and growing with it."""
+    error against the programmed (sharp) path is the blends' own deviation: under each
+    tolerance (the blends use 98 % of it, measured to the legs and to the corner point, so that
+    the distance to the legs alone comes to 60-100 % of it), and growing with it."""
     from contour_gym.sim.config import ControllerConfig, ideal_plant
     from contour_gym.sim.batch import Batch, StageSpec
 
@@ -137,5 +141,5 @@ def test_the_contour_error_is_measured_against_the_programmed_path():
         batch = Batch([StageSpec(path, plan_feed(path), ideal_plant(), ControllerConfig(), 0)])
         batch.run()
         worst.append(batch.metrics()[0]["contour_error_max"])
-        assert 0.9 * tol < worst[-1] < 1.05 * tol
+        assert 0.6 * tol < worst[-1] < 1.05 * tol
     assert worst[1] > 4 * worst[0]

@@ -179,15 +179,21 @@ def test_blends_stay_within_the_tolerance_and_are_c2(tolerance):
             assert path.programmed.distance(pts).max() <= tolerance
         speed = path.length() / TWO_PI
         pieces = path.packed_pieces
+        # a corner within 2 degrees of a reversal is an exact stop, not a blend: only r is continuous there
+        stops = {j.theta for j in path.joins if j.kind == "reversal"}
         for left, right in zip(pieces[:-1], pieces[1:]):
             # each side's own piece at the join: its one-sided r, r', r''
             t = left.t1
             a, b = piece_eval(left, t)[0], piece_eval(right, t)[0]
             np.testing.assert_allclose(a[:2], b[:2], rtol=0, atol=1e-9 * speed)
+            if t in stops:
+                continue
             np.testing.assert_allclose(a[2:4], b[2:4], rtol=0, atol=1e-9 * speed)
             np.testing.assert_allclose(a[4:6], b[4:6], rtol=0, atol=1e-7 * max(speed, np.abs(a[4:6]).max()))
         # and through the whole path's evaluation just either side of each join
         for t in _joins(path):
+            if t in stops:
+                continue
             e = path._eval(np.array([np.nextafter(t, -1.0), t]))
             np.testing.assert_allclose(e[0, :4], e[1, :4], rtol=0, atol=1e-9 * speed)
 
@@ -199,9 +205,12 @@ def test_zero_tolerance_keeps_the_corners_sharp_and_programmed_is_the_sharp_path
     blended = C.polyline([[0, 0], [10, 0], [10, 10]])
     assert [p.kind for p in blended.packed_pieces] == [PIECE_LINE, PIECE_QUINTIC, PIECE_LINE]
     assert blended.programmed.packed().tolist() == sharp.packed().tolist()
-    # the blend is within 10 um of the programmed legs; the right-angled corner (10, 0) is then
-    # sqrt(2) times that from the blend's middle, where the blend comes closest to it
-    assert 0.98 * 0.01 * math.sqrt(2) * 0.99 < blended.distance([10.0, 0.0]) <= 0.01 * math.sqrt(2)
+    # the blend passes within 10 um of the sharp corner point (10, 0) itself (98 % of it, the
+    # bisection's margin), and so within 10 um / sqrt(2) of the programmed legs
+    assert 0.98 * 0.01 * 0.99 < blended.distance([10.0, 0.0]) <= 0.01
+    blend = blended.packed_pieces[1]
+    pts = blended.point(np.linspace(blend.t0, blend.t1, 2001))
+    assert blended.programmed.distance(pts).max() <= 0.01 / math.sqrt(2) * 1.001
     assert sharp.distance([10.0, 0.0]) == 0.0
 
 

@@ -11,10 +11,19 @@ cut-back, at most BLEND_SHARE of either piece, whose blend stays within the tole
 the two programmed pieces (the largest deviation over BLEND_SAMPLES points, each distance
 exact for a line or an arc, with DEVIATION_MARGIN to spare for the points in between), found
 by bisection, then checked on CHECK_SAMPLES points (and shrunk until it passes). The distance to the whole programmed path is never larger, so the blend is
-within the tolerance of the drawing.
+within the tolerance of the drawing. The blend's deviation also counts how far it passes
+from the sharp corner point itself (LinuxCNC's G64 P is a tolerance on the corner): at a
+90 degree corner that is sqrt(2) times its distance to the lines, at a sharp turn far more.
+
+Joins that are not blended (``JOIN_KINDS``): a smooth join (r' and r'' continuous); a corner
+turning within REVERSAL_DEG of a reversal, an exact stop (LinuxCNC makes any corner within
+2 degrees of a reversal one: every blend point there lies on the lines, so the lines cannot
+tell how early the blend turns back); a piece that asks to stop at its end (``stop_after``:
+G4, G61); a join of tolerance 0 (sharp; the feed stops where r' jumps). Every join is
+reported (``JoinReport``) with its turn, its kind, its tolerance and its measured deviation.
 """
 import math
-from typing import List, Tuple
+from typing import List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -26,6 +35,25 @@ BLEND_SAMPLES = 65       # points along a trial blend where its deviation is mea
 CHECK_SAMPLES = 4097     # and along the chosen blend, which shrinks until it passes
 DEVIATION_MARGIN = 0.98  # a trial blend must stay within this share of the tolerance
 _BISECTIONS = 48
+REVERSAL_DEG = 2.0       # deg: a corner turning more than 180 - REVERSAL_DEG is an exact stop
+JOIN_KINDS = ("smooth", "blend", "sharp", "reversal", "stop")
+
+
+class JoinReport(NamedTuple):
+    """How the path passes one join of two programmed pieces (index: the piece before it)."""
+
+    index: int
+    theta: float        # rad, the join's parameter on the programmed path
+    turn_deg: float     # deg, the angle between the tangents (0 straight on, 180 a reversal)
+    kind: str           # one of JOIN_KINDS
+    tolerance: float    # mm, the blend tolerance in force there
+    deviation: float    # mm, the blend's deviation (distance to the pieces and to the corner), 0 unblended
+    dwell: float        # s, the dwell of a stop (0 for an exact stop or no stop)
+
+    @property
+    def stops(self) -> bool:
+        """Whether the feed comes to rest here: a reversal, a requested stop, a sharp r' jump."""
+        return self.kind in ("reversal", "stop") or (self.kind == "sharp" and self.turn_deg > 0.0)
 
 
 def quintic_piece(start: np.ndarray, end: np.ndarray, t0: float, t1: float) -> Piece:
@@ -93,38 +121,76 @@ def _trial(a: Piece, b: Piece, corner: float, delta: float, samples: int = BLEND
     end = piece_eval(b, corner + delta)[0]
     blend = quintic_piece(start, end, corner - delta, corner + delta)
     pts = piece_eval(blend, np.linspace(blend.t0, blend.t1, samples))[:, :2]
-    deviation = np.minimum(distance_to_piece(a, pts), distance_to_piece(b, pts)).max()
-    return blend, deviation
+    to_pieces = np.minimum(distance_to_piece(a, pts), distance_to_piece(b, pts)).max()
+    tip = piece_eval(a, corner)[0][:2]  # the sharp corner point the blend replaces
+    to_corner = np.hypot(pts[:, 0] - tip[0], pts[:, 1] - tip[1]).min()
+    return blend, max(to_pieces, to_corner)
 
 
-def blend_corners(pieces: List[Piece], tolerance: float) -> List[Piece]:
-    """The packed pieces with every non-smooth join blended within ``tolerance`` mm."""
+def turn_angle(a: Piece, b: Piece) -> float:
+    """The angle (deg) between the tangents where piece a ends and piece b begins."""
+    ta, tb = piece_eval(a, a.t1)[0][2:4], piece_eval(b, a.t1)[0][2:4]
+    na, nb = math.hypot(*ta), math.hypot(*tb)
+    if na == 0.0 or nb == 0.0:
+        return 180.0
+    cos = max(-1.0, min(1.0, float(ta @ tb) / (na * nb)))
+    return math.degrees(math.acos(cos))
+
+
+def _blend_join(a: Piece, programmed_a: Piece, b: Piece, tolerance: float) -> Optional[Piece]:
+    """The blend of the corner where a ends (its start perhaps cut back already) and b begins,
+    within ``tolerance`` mm; None when it falls below the bisection's resolution."""
+    corner = a.t1
+    # each piece gives at most BLEND_SHARE of its programmed length
+    most = BLEND_SHARE * min(programmed_a.t1 - programmed_a.t0, b.t1 - b.t0)
+    limit = DEVIATION_MARGIN * tolerance
+    blend, deviation = _trial(a, b, corner, most)
+    if deviation > limit:
+        lo, hi = 0.0, most
+        blend = None
+        for _ in range(_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            trial, deviation = _trial(a, b, corner, mid)
+            if deviation <= limit:
+                lo, blend = mid, trial
+            else:
+                hi = mid
+    # the chosen blend, checked on a dense grid: a sharp turn can peak between the samples
+    while blend is not None and _trial(a, b, corner, blend.t1 - corner, CHECK_SAMPLES)[1] > limit:
+        blend = _trial(a, b, corner, 0.9 * (blend.t1 - corner))[0] if blend.t1 - corner > 1e-12 else None
+    return blend
+
+
+def blend_corners(pieces: List[Piece], tolerance: float,
+                  specs: Optional[Sequence[dict]] = None) -> Tuple[List[Piece], List[JoinReport]]:
+    """The packed pieces with every non-smooth join blended within its tolerance (mm), and the
+    report of every join. ``specs`` (the programmed piece dicts, pieces.py) may give a join its
+    own ``tolerance`` (that of the piece before it) or ask for a stop there (``stop_after``)."""
+    specs = specs if specs is not None else [{}] * len(pieces)
     out = [pieces[0]]
-    for programmed_a, b in zip(pieces[:-1], pieces[1:]):
+    joins: List[JoinReport] = []
+    for i, (programmed_a, b) in enumerate(zip(pieces[:-1], pieces[1:])):
         a = out.pop()  # programmed_a, its start perhaps already cut back by the blend before
         corner = a.t1
-        if not any(join_jumps(a, b)):
+        spec = specs[i]
+        tol = spec.get("tolerance", tolerance)
+        d1_jump, d2_jump = join_jumps(a, b)
+        turn = turn_angle(programmed_a, b) if d1_jump else 0.0  # a tangent join turns by 0
+        dwell = spec.get("stop_after")
+        if dwell is not None:
+            kind = "stop"
+        elif not (d1_jump or d2_jump):
+            kind = "smooth"
+        elif turn > 180.0 - REVERSAL_DEG:
+            kind = "reversal"
+        else:
+            kind = "sharp"
+        blend = _blend_join(a, programmed_a, b, tol) if kind == "sharp" and tol > 0.0 else None
+        if blend is None:
             out += [a, b]
+            joins.append(JoinReport(i, corner, turn, kind, tol, 0.0, dwell or 0.0))
             continue
-        # each piece gives at most BLEND_SHARE of its programmed length
-        most = BLEND_SHARE * min(programmed_a.t1 - programmed_a.t0, b.t1 - b.t0)
-        limit = DEVIATION_MARGIN * tolerance
-        blend, deviation = _trial(a, b, corner, most)
-        if deviation > limit:
-            lo, hi = 0.0, most
-            blend = None
-            for _ in range(_BISECTIONS):
-                mid = 0.5 * (lo + hi)
-                trial, deviation = _trial(a, b, corner, mid)
-                if deviation <= limit:
-                    lo, blend = mid, trial
-                else:
-                    hi = mid
-        # the chosen blend, checked on a dense grid: a sharp turn can peak between the samples
-        while blend is not None and _trial(a, b, corner, blend.t1 - corner, CHECK_SAMPLES)[1] > limit:
-            blend = _trial(a, b, corner, 0.9 * (blend.t1 - corner))[0] if blend.t1 - corner > 1e-12 else None
-        if blend is None:  # below the bisection's resolution: keep the corner sharp
-            out += [a, b]
-            continue
+        deviation = float(_trial(a, b, corner, blend.t1 - corner, CHECK_SAMPLES)[1])
+        joins.append(JoinReport(i, corner, turn, "blend", tol, deviation, 0.0))
         out += [Piece(a.kind, a.coef, a.t0, blend.t0), blend, rebase(b, blend.t1)]
-    return out
+    return out, joins

@@ -1,24 +1,32 @@
 """Feed profiles along a toolpath: a jerk-limited motion plan over the whole pass (mm, s).
 
 The reference moves along sigma, the programmed path's arc length (sigma = V theta with
-V = L / 2 pi, the toolpath's |r'| on its lines and arcs; on a blend, which is shorter than
-the corner it replaces, the true path speed is at most sigma's rate). The plan:
+V = L / 2 pi, the toolpath's |r'| on its lines and arcs). The XY motion is c(sigma) =
+r(sigma / V), with c1, c2, c3 its first three derivatives in sigma: its velocity is c1 s1,
+its acceleration c2 s1^2 + c1 s2 and its jerk c3 s1^3 + 3 c2 s1 s2 + c1 s3 (s1, s2, s3 the
+time derivatives of sigma). On lines and arcs |c1| = 1 and c2 is normal to the path; on a
+blend |c1| differs from 1 and c2 has a tangential part. The plan:
 
-1. A speed cap along the path: each piece's programmed feed F (mm/s; ``feedrate`` where a
-   piece has none, ``feedrate_override`` scales all), and on arcs and blends the speeds
-   whose centripetal acceleration v^2 kappa and centripetal jerk v^3 kappa^2 stay within
-   the acceleration and jerk limits (kappa sampled over each blend, exact on an arc). A
-   sharp corner (blend tolerance 0) caps the speed at 0: the feed stops there.
-2. Speeds at the boundaries of the cap intervals by a backward then a forward pass, so
-   that every change of speed fits its interval (look-ahead over the whole pass, so the
-   feed can always stop by the end, where it comes to rest).
+1. Intervals along the path, one per packed piece (merged where equal), each with a speed
+   cap on s1 and its own limits A_i, J_i on |s2|, |s3|, chosen from bounds of |c1|, of c2's
+   tangential and normal parts and of |c3| over the piece (exact on lines and arcs,
+   sampled with a margin on a blend) so that the XY speed stays within the programmed F
+   (times ``feedrate_override``), the XY acceleration within A and the XY jerk within J
+   at every point (``_limits``: the normal acceleration takes at most CENTRIPETAL_SHARE of
+   A, the curvature's jerk at speed at most CURVE_JERK_SHARE of J, the rest goes to the
+   tangential change). A join where the feed must stop (a sharp corner, a reversal, a G4
+   dwell or G61's exact stop: Toolpath.stops) is an interval of length 0 and cap 0, and
+   the plan rests there for the dwell.
+2. Speeds at the interval boundaries by a backward then a forward pass, so that every
+   change of speed fits its interval within that interval's limits (look-ahead over the
+   whole pass, so the feed can always stop by the end, where it comes to rest).
 3. In each interval the highest peak speed, under its cap, reachable from the entry
    speed and back down to the exit speed; the rest of the interval at that peak.
-4. Every change of speed is an S-curve of constant-jerk phases: jerk +-J to the
-   acceleration limit A (or less, for a small change), constant A, jerk back to zero.
-   Acceleration is zero at the start and end of every change, so the tangential
-   acceleration stays within A and the jerk within J exactly (not time-optimal across
-   cap boundaries, where a time-optimal planner would blend changes).
+4. Every change of speed is an S-curve of constant-jerk phases: jerk +-J_i to the
+   acceleration A_i (or less, for a small change), constant A_i, jerk back to zero.
+   Acceleration is zero at the start and end of every change, so each limit holds exactly
+   (not time-optimal across interval boundaries, where a time-optimal planner would blend
+   changes). ``contours.plan_check`` measures the XY motion of a plan sample by sample.
 
 Defaults for the bench stage: A = 1000 mm/s^2 (the weaker x axis, k = 28.2 mm/(V s) and
 tau = 0.121 s, needs (tau A + v) / k + friction = 6.97 V of its 10 V at 50 mm/s), and
@@ -35,9 +43,8 @@ from numpy.typing import ArrayLike
 
 from ..kernels import layout as K
 from ..kernels.geometry import PIECE_ARC, PIECE_QUINTIC, TWO_PI
-from .blend import join_jumps
 from .gcode import MAX_FEED_MM_S, MIN_FEED_MM_S
-from .pieces import piece_eval
+from .pieces import Piece, piece_eval
 from .toolpath import Toolpath
 
 DEFAULT_ACCEL = 1000.0     # mm/s^2
@@ -46,6 +53,11 @@ DEFAULT_FEEDRATE = 10.0    # mm/s, for pieces the program gave no F (600 mm/min)
 # feeds (a piece's F, ``feedrate``, and either times ``feedrate_override``) must lie in
 # [MIN_FEED_MM_S, MAX_FEED_MM_S] = [0.01, 10,000] mm/s, the programs' range (gcode.py)
 _BISECTIONS = 60
+CENTRIPETAL_SHARE = 0.7  # of A, the most the normal acceleration of a curved interval may take
+CURVE_JERK_SHARE = 0.3   # of J, the most the curvature's own jerk (c3 s1^3) may take
+MIN_JERK_SHARE = 0.1     # of J, the least left to the tangential jerk on a curved interval
+BOUND_MARGIN = 1.02      # on a blend's sampled bounds (a quintic's derivatives between samples)
+BOUND_SAMPLES = 257      # points along a blend where its bounds are sampled
 
 
 def change_distance(v1: float, v2: float, accel: float, jerk: float) -> float:
@@ -156,39 +168,93 @@ def _transition(segments: List, t: float, s: float, v1: float, v2: float, accel:
     return t, s
 
 
-def speed_caps(path: Toolpath, feedrate: float, override: float, accel: float, jerk: float) -> List[List[float]]:
-    """(sigma_a, sigma_b, cap) intervals along the path (mm, mm/s), merged where equal."""
-    V = path.programmed_length / TWO_PI
+def quintic_third(piece: Piece, theta: np.ndarray) -> np.ndarray:
+    """(k, 2) rows of the third derivatives x, y of a quintic piece at theta (mm/rad^3)."""
+    u = np.asarray(theta, dtype=np.float64) - piece.t0
+    c = piece.coef
+    return np.stack([6.0 * c[3] + u * (24.0 * c[4] + u * 60.0 * c[5]),
+                     6.0 * c[9] + u * (24.0 * c[10] + u * 60.0 * c[11])], axis=1)
+
+
+def piece_sigma_bounds(piece: Piece, V: float) -> Tuple[float, float, float, float, float]:
+    """Bounds over the piece of |c1|, |c2 . t|, |c2 x t|, |c2|, |c3| (t = c1 / |c1|; the
+    derivatives in the arc-length parameter sigma = V theta, 1/mm^(k-1)): exact on a line and
+    an arc, sampled with BOUND_MARGIN on a blend."""
+    if piece.kind == PIECE_ARC:
+        kappa = 1.0 / piece.coef[2]
+        return 1.0, 0.0, kappa, kappa, kappa * kappa
+    if piece.kind != PIECE_QUINTIC:
+        return 1.0, 0.0, 0.0, 0.0, 0.0
+    th = np.linspace(piece.t0, piece.t1, BOUND_SAMPLES)
+    e = piece_eval(piece, th)
+    d1, d2, d3 = e[:, 2:4] / V, e[:, 4:6] / V ** 2, quintic_third(piece, th) / V ** 3
+    speed = np.hypot(d1[:, 0], d1[:, 1])
+    tx, ty = d1[:, 0] / speed, d1[:, 1] / speed
+    along = np.abs(d2[:, 0] * tx + d2[:, 1] * ty)
+    across = np.abs(d2[:, 0] * ty - d2[:, 1] * tx)
+    m = BOUND_MARGIN
+    return (m * float(speed.max()), m * float(along.max()), m * float(across.max()),
+            m * float(np.hypot(d2[:, 0], d2[:, 1]).max()), m * float(np.hypot(d3[:, 0], d3[:, 1]).max()))
+
+
+def _limits(bounds: Tuple[float, ...], feed_cap: float, accel: float, jerk: float) -> Tuple[float, float, float]:
+    """(cap on s1 mm/s, A_i mm/s^2, J_i mm/s^3) of an interval whose piece has ``bounds``
+    (piece_sigma_bounds) and programmed feed cap (mm/s), so that at any s1 <= cap, |s2| <= A_i,
+    |s3| <= J_i the XY speed is <= feed_cap, the acceleration <= accel, the jerk <= jerk:
+    |a|^2 <= (K_t s1^2 + rho |s2|)^2 + (K_n s1^2)^2 and |j| <= K3 s1^3 + 3 K2 s1 |s2| + rho |s3|."""
+    rho, k_t, k_n, k2, k3 = bounds
+    cap = feed_cap / rho
+    if k_n > 0.0:
+        cap = min(cap, math.sqrt(CENTRIPETAL_SHARE * accel / k_n))
+    if k3 > 0.0:
+        cap = min(cap, (CURVE_JERK_SHARE * jerk / k3) ** (1.0 / 3.0))
+    while True:  # a blend whose c2 runs along its tangent leaves less to s2: a lower cap
+        normal = k_n * cap * cap / accel
+        a_room = accel * math.sqrt(max(1.0 - normal * normal, 0.0)) - k_t * cap * cap
+        if a_room >= MIN_JERK_SHARE * accel or cap == 0.0:
+            break
+        cap *= 0.9
+    a_i = a_room / rho
+    if k2 > 0.0 and cap > 0.0:
+        a_i = min(a_i, (1.0 - CURVE_JERK_SHARE - MIN_JERK_SHARE) * jerk / (3.0 * k2 * cap))
+    j_i = (jerk - k3 * cap ** 3 - 3.0 * k2 * cap * a_i) / rho
+    return cap, a_i, j_i
+
+
+def piece_feeds(path: Toolpath, feedrate: float, override: float) -> List[float]:
+    """The path speed (mm/s) in force on each packed piece: its programmed piece's F (``feedrate``
+    where none was given) times the override; on a blend the lowest of it and its neighbours'."""
     feeds = [f if f is not None else feedrate for f in path.feeds()]
-    prog = path.programmed.packed_pieces
-    prog_breaks = np.array([p.t1 for p in prog[:-1]])
+    prog_breaks = np.array([p.t1 for p in path.programmed.packed_pieces[:-1]])
     out = []
     for piece in path.packed_pieces:
-        mid = 0.5 * (piece.t0 + piece.t1)
-        k = int(np.searchsorted(prog_breaks, mid))
+        k = int(np.searchsorted(prog_breaks, 0.5 * (piece.t0 + piece.t1)))
         f = feeds[k]
-        if piece.kind == PIECE_QUINTIC:  # a blend: both pieces' feeds, and its sampled curvature
+        if piece.kind == PIECE_QUINTIC:  # a blend: both pieces' feeds
             f = min(feeds[max(k - 1, 0)], feeds[min(k + 1, len(feeds) - 1)], f)
-            e = piece_eval(piece, np.linspace(piece.t0, piece.t1, 129))
-            speed = np.hypot(e[:, 2], e[:, 3])
-            kappa = float(np.max(np.abs(e[:, 2] * e[:, 5] - e[:, 3] * e[:, 4]) / speed ** 3))
-        elif piece.kind == PIECE_ARC:
-            kappa = 1.0 / piece.coef[2]
-        else:
-            kappa = 0.0
-        cap = f * override
-        if kappa > 0.0:
-            cap = min(cap, math.sqrt(accel / kappa), (jerk / kappa ** 2) ** (1.0 / 3.0))
-        out.append([V * piece.t0, V * piece.t1, cap])
-    # a sharp corner (a join of two pieces without a blend where r' jumps) stops the feed
-    caps = []
+        out.append(f * override)
+    return out
+
+
+def speed_caps(path: Toolpath, feedrate: float, override: float, accel: float, jerk: float) -> List[List[float]]:
+    """(sigma_a mm, sigma_b mm, cap mm/s, A_i mm/s^2, J_i mm/s^3, dwell s) intervals along the
+    path, merged where equal; a stop is an interval of length 0 and cap 0 with its dwell."""
+    V = path.programmed_length / TWO_PI
+    stops = {round(sigma / V, 12): dwell for sigma, dwell in path.stops()}
+    out = []
+    for piece, f in zip(path.packed_pieces, piece_feeds(path, feedrate, override)):
+        cap, a_i, j_i = _limits(piece_sigma_bounds(piece, V), f, accel, jerk)
+        out.append([V * piece.t0, V * piece.t1, cap, a_i, j_i, 0.0])
+    caps: List[List[float]] = []
     for i, iv in enumerate(out):
-        if caps and caps[-1][2] == iv[2]:
+        if caps and caps[-1][2:5] == iv[2:5] and caps[-1][2] > 0.0:
             caps[-1][1] = iv[1]
         else:
             caps.append(list(iv))
-        if i + 1 < len(out) and join_jumps(path.packed_pieces[i], path.packed_pieces[i + 1])[0]:
-            caps.append([iv[1], iv[1], 0.0])
+        if i + 1 < len(out):
+            dwell = stops.get(round(path.packed_pieces[i].t1, 12))
+            if dwell is not None:
+                caps.append([iv[1], iv[1], 0.0, accel, jerk, dwell])
     caps[-1][1] = path.programmed_length
     return caps
 
@@ -221,29 +287,32 @@ def plan_feed(path: Toolpath, feedrate: float = DEFAULT_FEEDRATE, feedrate_overr
     check_override(path, feedrate, override)
     caps = speed_caps(path, feedrate, override, accel, jerk)
     n = len(caps)
-    lengths = [b - a for a, b, _ in caps]
+    lengths = [iv[1] - iv[0] for iv in caps]
     # speeds at the boundaries: at rest at both ends; a boundary is at most both caps
     v = [0.0] + [min(caps[i][2], caps[i + 1][2]) for i in range(n - 1)] + [0.0]
     for i in range(n - 1, -1, -1):  # backward: each interval can slow down to its exit speed
-        v[i] = min(v[i], _highest(v[i + 1], lengths[i], caps[i][2], accel, jerk))
+        v[i] = min(v[i], _highest(v[i + 1], lengths[i], caps[i][2], caps[i][3], caps[i][4]))
     for i in range(n):  # forward: each interval can reach its exit speed
-        v[i + 1] = min(v[i + 1], _highest(v[i], lengths[i], caps[i][2], accel, jerk))
+        v[i + 1] = min(v[i + 1], _highest(v[i], lengths[i], caps[i][2], caps[i][3], caps[i][4]))
     segments: List = []
     t, s = 0.0, 0.0
     peak_feed = 0.0
-    for i, (a, b, cap) in enumerate(caps):
+    for i, (a, b, cap, a_i, j_i, dwell) in enumerate(caps):
         room = b - a
         if room <= 0.0:
+            if dwell > 0.0:  # at rest at a stop for its dwell (G4 P)
+                segments.append((t, s, 0.0, 0.0, 0.0))
+                t += dwell
             continue
-        peak = _highest(v[i], room, cap, accel, jerk, v[i + 1])
+        peak = _highest(v[i], room, cap, a_i, j_i, v[i + 1])
         peak_feed = max(peak_feed, peak)
-        cruise = room - change_distance(v[i], peak, accel, jerk) - change_distance(peak, v[i + 1], accel, jerk)
-        t, s = _transition(segments, t, s, v[i], peak, accel, jerk)
+        cruise = room - change_distance(v[i], peak, a_i, j_i) - change_distance(peak, v[i + 1], a_i, j_i)
+        t, s = _transition(segments, t, s, v[i], peak, a_i, j_i)
         if cruise > 0.0 and peak > 0.0:
             segments.append((t, s, peak, 0.0, 0.0))
             t += cruise / peak
             s += cruise
-        t, s = _transition(segments, t, s, peak, v[i + 1], accel, jerk)
+        t, s = _transition(segments, t, s, peak, v[i + 1], a_i, j_i)
     segments.append((t, path.programmed_length, 0.0, 0.0, 0.0))  # at rest at the end
     return FeedProfile(tuple(tuple(float(x) for x in seg) for seg in segments),
                        path.programmed_length / TWO_PI, path.programmed_length, accel, jerk, peak_feed)

@@ -38,21 +38,38 @@ class Toolpath(Contour):
         specs = normalise_pieces(self.pieces)
         object.__setattr__(self, "pieces", _frozen(specs))
         sharp = programmed_pieces(specs)
-        packed = blend_corners(sharp, float(tol)) if tol > 0.0 else sharp
+        packed, joins = blend_corners(sharp, float(tol), specs)
+        blended = any(j.kind == "blend" for j in joins)
         # a blended path carries its programmed path, against which the loop measures the
         # contour error (kernels/geometry.py: metric_offset); the flag 0.0 says none follows
-        tail = [1.0, pack(sharp)] if packed is not sharp else [0.0]
-        object.__setattr__(self, "_row", np.concatenate([pack(packed)] + [np.atleast_1d(x) for x in tail]))
-        object.__setattr__(self, "_packed_pieces", tuple(packed))
+        tail = [1.0, pack(sharp)] if blended else [0.0]
+        object.__setattr__(self, "_row", np.concatenate([pack(packed if blended else sharp)]
+                                                        + [np.atleast_1d(x) for x in tail]))
+        object.__setattr__(self, "_packed_pieces", tuple(packed if blended else sharp))
+        object.__setattr__(self, "_joins", tuple(joins))
 
     @property
     def params(self) -> dict:
         return {"pieces": [_thawed(p) for p in self.pieces], "blend_tolerance": self.blend_tolerance}
 
+    @property
+    def joins(self) -> tuple:
+        """How the path passes each join of its programmed pieces (blend.JoinReport: the turn,
+        blended, sharp, an exact stop at a reversal, a requested stop, and the blend's deviation)."""
+        return self._joins
+
+    def stops(self) -> List[tuple]:
+        """(sigma mm, dwell s) of every join where the feed comes to rest, in order."""
+        V = self.programmed_length / TWO_PI
+        return [(V * j.theta, j.dwell) for j in self._joins if j.stops]
+
     @cached_property
     def programmed(self) -> "Toolpath":
         """The sharp path as programmed (blend tolerance 0), with the same theta."""
-        return self if self.blend_tolerance == 0.0 else Toolpath([_thawed(p) for p in self.pieces], 0.0)
+        if not any(j.kind == "blend" for j in self._joins):
+            return self
+        # every join sharp, a program's own tolerances (G64 P) included
+        return Toolpath([{**_thawed(p), "tolerance": 0.0} for p in self.pieces], 0.0)
 
     @property
     def packed_pieces(self) -> tuple:

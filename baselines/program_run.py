@@ -25,6 +25,7 @@ from contour_gym.output_folder import write_whole
 
 if TYPE_CHECKING:  # for the hints only: the task and the feed come from calls that import them when run
     from contour_gym.contours.feed import FeedProfile
+    from contour_gym.contours.toolpath import Toolpath
     from contour_gym.envs.task import ContouringTask
 
 LOG_EVERY = 10  # samples between trajectory rows: 1 kHz
@@ -32,12 +33,13 @@ TRAJECTORY_COLUMNS = ("t_s", "x_ref_mm", "y_ref_mm", "x_mm", "y_mm", "x_true_mm"
                       "contour_error_um", "contour_error_true_um", "u_x_v", "u_y_v", "path_length_mm")
 
 
-def profile_peaks(profile: "FeedProfile", dt: float = K.TAU_S) -> Dict[str, float]:
-    """The planned feed's peak path speed, acceleration and jerk (mm/s, mm/s^2, mm/s^3)."""
-    state = profile.state(np.arange(0.0, profile.duration + dt, dt))
-    return {"peak_speed_mm_s": float(np.abs(state[:, 1]).max()), "peak_accel_mm_s2": float(np.abs(state[:, 2]).max()),
-            "peak_jerk_mm_s3": float(np.abs(state[:, 3]).max()), "duration_s": float(profile.duration),
-            "length_mm": float(profile.length), "accel_limit_mm_s2": profile.accel, "jerk_limit_mm_s3": profile.jerk}
+def plan_report(path: "Toolpath", profile: "FeedProfile", feedrate_override: float = 1.0) -> Dict[str, float]:
+    """The planned feed as the stage runs it: peak XY speed, acceleration and jerk at every sample
+    (mm/s, mm/s^2, mm/s^3) beside the stated limits, the time against the programmed feeds',
+    the stops and the blends' largest deviation (contours.plan_check)."""
+    from contour_gym.contours.plan_check import plan_kinematics
+
+    return plan_kinematics(path, profile, feedrate_override)
 
 
 #: the task arguments run sets itself: a policy's recorded value of any of them is dropped
@@ -84,7 +86,7 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
         "blend_tolerance_mm": blend_tolerance, "feedrate_override": feedrate_override, "noise_seed": info["noise_seed"],
         "metrics": metrics,
         "contour_error_against": "the programmed (sharp) path; the reference follows the corner-blended path",
-        "feed_profile": profile_peaks(scenario.feed),
+        "feed_profile": plan_report(scenario.contour, scenario.feed, feedrate_override),
         "peak_feedforward_v": info["peak_feedforward_v"], "feasible": info["feasible"],
         "samples_logged_every": log_every,
     }
@@ -197,7 +199,11 @@ def metrics_table(metrics: Dict, feed: Optional[Dict] = None) -> str:
         if key in metrics:
             row(label, f"{metrics[key]:.4g} {unit}".rstrip())
     if feed:
-        row("feed: peak speed / accel / jerk", f"{feed['peak_speed_mm_s']:.4g} mm/s / "
-            f"{feed['peak_accel_mm_s2']:.4g} mm/s^2 / {feed['peak_jerk_mm_s3']:.4g} mm/s^3")
-        row("feed: duration, length", f"{feed['duration_s']:.4g} s, {feed['length_mm']:.4g} mm")
+        row("plan: peak XY speed / accel / jerk", f"{feed['peak_xy_speed_mm_s']:.4g} mm/s / "
+            f"{feed['peak_xy_accel_mm_s2']:.4g} mm/s^2 / {feed['peak_xy_jerk_mm_s3']:.4g} mm/s^3")
+        row("plan: limits accel / jerk", f"{feed['accel_limit_mm_s2']:.4g} mm/s^2 / {feed['jerk_limit_mm_s3']:.4g} mm/s^3")
+        row("plan: duration (at the programmed feeds), length", f"{feed['duration_s']:.4g} s "
+            f"({feed['time_at_programmed_feed_s']:.4g} s), {feed['length_mm']:.4g} mm")
+        row("plan: joins / blends / stops (reversals)", f"{feed['joins']} / {feed['blends']} / {feed['stops']} "
+            f"({feed['reversals']}), largest blend deviation {1e3 * feed['max_blend_deviation_mm']:.3g} um")
     return "\n".join(lines)

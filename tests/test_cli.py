@@ -125,8 +125,10 @@ def test_run_simulates_a_program_and_writes_its_files_whole(tmp_path, capsys):
             break
     assert run["metrics"]["contour_error_ave_um"] == pytest.approx(1e3 * info["metrics"]["contour_error_ave"], rel=1e-12)
     feed = run["feed_profile"]
-    assert feed["peak_speed_mm_s"] == pytest.approx(25.0, rel=1e-9)  # F1500 mm/min
-    assert feed["peak_accel_mm_s2"] <= 1000.0 * 1.01 and feed["peak_jerk_mm_s3"] <= 50_000.0 * 1.01
+    assert feed["peak_xy_speed_mm_s"] == pytest.approx(25.0, rel=1e-9)  # F1500 mm/min
+    # the XY motion (not only the path parameter's) within the stated limits
+    assert feed["peak_xy_accel_mm_s2"] <= feed["accel_limit_mm_s2"] * (1 + 1e-9) == 1000.0 * (1 + 1e-9)
+    assert feed["peak_xy_jerk_mm_s3"] <= feed["jerk_limit_mm_s3"] * (1 + 1e-9)
     rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     # the last row (1 kHz) is within a millisecond of the end, where the feed comes to rest
     assert rows.shape[1] == 12 and rows[-1, 11] == pytest.approx(feed["length_mm"], abs=1e-3)

@@ -54,11 +54,11 @@ def plan_kinematics(path: Toolpath, profile: FeedProfile, feedrate_override: flo
     (mm/s^3); the run's time against the programmed feeds' time (s), the stops and dwells,
     and the blends' largest deviation (mm)."""
     V = profile.speed_per_rad
-    t_all = np.arange(0.0, profile.duration + dt, dt)
+    n = int(profile.duration / dt) + 2
     feeds = np.array(piece_feeds(path, feedrate, feedrate_override))
     peak = {"v": 0.0, "a": 0.0, "j": 0.0, "ratio": 0.0}
-    for c0 in range(0, t_all.size, CHUNK):
-        st = profile.state(t_all[c0:c0 + CHUNK])
+    for c0 in range(0, n, CHUNK):
+        st = profile.state(np.minimum(dt * np.arange(c0, min(c0 + CHUNK, n)), profile.duration))
         s1, s2, s3 = st[:, 1], st[:, 2], st[:, 3]
         d = _derivatives(path, np.clip(st[:, 0] / V, 0.0, TWO_PI), feeds)
         d1, d2, d3 = d[:, 0:2] / V, d[:, 2:4] / V ** 2, d[:, 4:6] / V ** 3

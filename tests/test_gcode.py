@@ -216,7 +216,7 @@ def test_words_without_spaces_and_signs():
 
 def test_lines_after_program_end_are_not_read():
     # Decision: M30 ends the program (as on a controller); what follows is not interpreted.
-    assert len(cutting_moves("G1 X1 F600 M30\nG18\nG1 X9\n")) == 1
+    assert len(cutting_moves("G1 X1 F600 M30\nG41\nG1 X9\n")) == 1
 
 
 def test_crlf_line_endings():
@@ -249,15 +249,18 @@ M30
 """
 
 
-def test_passes_split_by_rapids_in_xy_only():
-    # Lines 3 and 11 plunge (Z only): no move. Lines 6-7 rapid in Z only: same pass.
-    # Line 10 rapids in XY: a new pass. Lines 13-14 rapid with nothing cut between: no
-    # empty pass.
+def test_passes_split_by_rapids_and_z_moves():
+    # Lines 3 and 11 plunge (Z only): no move, and (since issue 23) a pass break, as XY stops
+    # for them. Lines 6-7 rapid in Z only: they end the pass too (before issue 23 lines 4-8
+    # were one pass). Line 10 rapids in XY: a new pass. Lines 13-14 rapid with nothing cut
+    # between: no empty pass. Every cut is at Z-1; no M3, so nothing counts as cutting.
+    def cut(a, b, line):
+        return Line(a, b, 10.0, line, z_start=-1.0, z_end=-1.0)
     passes = move_passes(PASSES)
     assert passes == [
-        Pass((Line((0.0, 0.0), (10.0, 0.0), 10.0, 4), Line((10.0, 0.0), (10.0, 10.0), 10.0, 5),
-              Line((10.0, 10.0), (0.0, 10.0), 10.0, 8)), 4, 8),
-        Pass((Line((20.0, 0.0), (30.0, 0.0), 10.0, 12),), 12, 12),
+        Pass((cut((0.0, 0.0), (10.0, 0.0), 4), cut((10.0, 0.0), (10.0, 10.0), 5)), 4, 5),
+        Pass((cut((10.0, 10.0), (0.0, 10.0), 8),), 8, 8),
+        Pass((cut((20.0, 0.0), (30.0, 0.0), 12),), 12, 12),
     ]
     assert [m.line for m in cutting_moves(PASSES)] == [4, 5, 8, 12]
 
@@ -278,8 +281,8 @@ def test_program_with_no_cutting_gives_no_passes():
 # Errors: each names its line and word
 # ---------------------------------------------------------------------------------------
 ERRORS = [
-    ("G18", r"line 2: G18 \(XZ plane\) is not supported; only G17 \(XY\) arcs"),
-    ("G19 G2 X1 I1", r"line 2: G19 \(YZ plane\)"),
+    ("G18 G2 X0 Z5 I-5", r"line 2: G2 in the G18 \(XZ\) plane is not supported: only G17 \(XY\) arcs"),
+    ("G19 G3 X1 I1", r"line 2: G3 in the G19 \(YZ\) plane"),
     ("G81 X0 Y0 Z-1 R1", r"line 2: G81 \(canned cycle\)"),
     ("G73 Z-1 Q1", r"line 2: G73 \(canned cycle\)"),
     ("G74", r"line 2: G74 \(canned cycle\)"),
@@ -289,19 +292,19 @@ ERRORS = [
     ("G42 D1", r"line 2: G42 \(cutter compensation"),
     ("G90.1", r"line 2: G90.1 \(absolute arc centres\)"),
     ("G93", r"line 2: G93 \(inverse-time feed\)"),
-    ("G55", r"line 2: G55 \(work offset\)"),
-    ("G4 P1", r"line 2: G4 is not a supported G code"),
+    ("G4", r"line 2: G4 needs P, the dwell in seconds"),
+    ("G28 G91 Z0", r"line 2: G28 \(return to home\) is not supported"),
     ("G1.5", r"line 2: G1.5 is not a supported G code"),
-    ("M7", r"line 2: M7 is not a supported M code"),
-    ("M98 P100", r"line 2: M98 is not a supported M code"),
+    ("M62 P1", r"line 2: M62 is not a supported M code"),
+    ("M98 P100", r"line 2: M98 \(subroutine call\) is not supported"),
     ("G1 X1 A5", r"line 2: word A5 is not supported"),
     ("H1", r"line 2: H1 is only accepted with G43"),
-    ("G1 X1.2.3", r"line 2: malformed number in X1\.2\.3"),
-    ("G1 X--5", r"line 2: malformed number in X--5"),
-    ("G1 X Y1", r"line 2: malformed number in X$"),
-    ("G1 X1 0", r"line 2: unexpected '0'"),
-    ("G1.55", r"line 2: malformed number in G1\.55"),
-    ("M3.5", r"line 2: malformed number in M3\.5"),
+    ("G1 X1.2.3", r"line 2: X1\.2\.3: malformed number '1\.2\.3' after X"),
+    ("G1 X--5", r"line 2: X--5: malformed number '--5' after X"),
+    ("G1 X Y1", r"line 2: X has no number after it"),  # spaces go first: XY1
+    ("G1 Z", r"line 2: Z has no number after it"),
+    ("G1.55", r"line 2: G1\.55: malformed number '1\.55' after G"),
+    ("M3.5", r"line 2: M3\.5: malformed number '3\.5' after M"),
     ("G1 X1 F0", r"line 2: F0: F must be > 0"),
     ("G1 X1 F-5", r"line 2: F-5: F must be > 0"),
     ("G0 G1 X5", r"line 2: two motion words G0 and G1 on one line"),
@@ -322,7 +325,8 @@ ERRORS = [
     ("%G1", r"line 2: unexpected '%'"),
     # Arc geometry (start (10, 0) from line 1):
     ("G2 X0 Y10 I-9", r"line 2: G2: arc end is not on the circle"),   # 9 vs sqrt(101) mm
-    ("G3 X0 Y10.002 I-10", r"line 2: G3: arc end is not on the circle"),  # 2e-3 mm off
+    # 0.011 mm off radius 10: within LinuxCNC's 0.0283 mm, over its 0.1 % (0.01 mm)
+    ("G3 X0 Y10.011 I-10", r"line 2: G3: arc end is not on the circle"),
     ("G2 I0 J0 X10", r"line 2: G2: arc radius is zero"),
     ("G2 X10 Y0 R5", r"line 2: R5: a full circle cannot be given by R"),
     ("G2 X20.1 Y0 R5", r"line 2: R5: radius 5 mm is smaller than half the chord"),
@@ -351,8 +355,8 @@ def test_coordinates_before_any_motion_mode():
 
 
 def test_error_line_counts_blank_and_comment_lines():
-    prog = "%\n(header)\n\nG21\n; note\nG0 X0\nG18 (not here)\n"
-    with pytest.raises(ValueError, match=r"^line 7: G18 \(XZ plane\) is not supported; only G17"):
+    prog = "%\n(header)\n\nG21\n; note\nG0 X0\nG41 (not here)\n"
+    with pytest.raises(ValueError, match=r"^line 7: G41 \(cutter compensation, left\) is not supported"):
         cutting_moves(prog)
 
 

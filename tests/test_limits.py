@@ -107,11 +107,12 @@ def test_text_is_text_and_a_missing_path_is_named(tmp_path):
 
 def test_errors_in_a_file_name_the_file(tmp_path):
     f = tmp_path / "bad.nc"
-    f.write_text("G1 X1 F600\nG18\n")
-    with pytest.raises(ValueError, match=r"^G-code file '.*bad.nc': line 2: G18"):
+    # G41 (cutter compensation) is refused; G18 was the example until the reader took G18 G0/G1 moves
+    f.write_text("G1 X1 F600\nG41\n")
+    with pytest.raises(ValueError, match=r"^G-code file '.*bad.nc': line 2: G41"):
         contours.from_gcode(str(f))
-    with pytest.raises(ValueError, match=r"^line 2: G18"):
-        contours.from_gcode(text="G1 X1 F600\nG18\n")
+    with pytest.raises(ValueError, match=r"^line 2: G41"):
+        contours.from_gcode(text="G1 X1 F600\nG41\n")
 
 
 # ----------------------------------------------------------------------------- evaluate

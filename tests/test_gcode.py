@@ -293,7 +293,7 @@ ERRORS = [
     ("G90.1", r"line 2: G90.1 \(absolute arc centres\)"),
     ("G93", r"line 2: G93 \(inverse-time feed\)"),
     ("G4", r"line 2: G4 needs P, the dwell in seconds"),
-    ("G28 G91 Z0", r"line 2: G28 \(return to home\) is not supported"),
+    ("G92 X0", r"line 2: G92 \(coordinate system offset\) is not supported"),
     ("G1.5", r"line 2: G1.5 is not a supported G code"),
     ("M62 P1", r"line 2: M62 is not a supported M code"),
     ("M98 P100", r"line 2: M98 \(subroutine call\) is not supported"),

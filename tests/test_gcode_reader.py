@@ -224,6 +224,35 @@ def test_refused_machine_words():
     one_error("M3 M5\n", r"^line 1: two spindle words M3 and M5 on one line")
 
 
+FUSION_END = "\n".join([
+    "G90 G94 G17 G21",        # 1
+    "G28 G91 Z0",             # 2: Z home (unknown): Z = +inf
+    "G90",                    # 3
+    "G0 X1 Y1",               # 4: XY known
+    "M3 S1000",               # 5
+    "G1 Z-1 F100",            # 6: from +inf down: a Z move
+    "G1 X5",                  # 7: (1, 1) -> (5, 1) at Z-1, cutting
+    "G28 G91 X0 Y0",          # 8: X Y home (unknown)
+    "G90",                    # 9
+    "G0 Z5",                  # 10
+    "M30",                    # 11
+])
+
+
+def test_g28_returns_home_to_an_unknown_position():
+    (move,) = cutting_moves(text=FUSION_END)
+    assert (move.start, move.end, move.line, move.z_start, move.cutting) == ((1.0, 1.0), (5.0, 1.0), 7, -1.0, True)
+    assert program_notes(text=FUSION_END)[0] == (
+        "G28 (return to a stored position) taken as a rapid to an unknown position: 2 times, first at line 2; X/Y "
+        "are unknown until an absolute G0/G1 X Y gives them, Z is above the stock")
+    # a G1 with Z above the stock after G28 Z: z_start is +inf
+    (high,) = cutting_moves(text="M3\nG28 G91 Z0\nG90 G1 X1 F600\n")
+    assert high.z_start == math.inf and not high.cutting
+    one_error("G1 X1 F100\nG30 G91 X0\nG90 G1 X5\n", r"^line 3: G1 from or to an unknown X/Y \(the G28/G30 at line 2")
+    one_error("G28\nG0 X1\nG1 X2 F100\n", r"^line 3: G1 from or to an unknown X/Y")  # Y still unknown
+    one_error("G28 G1 X1\n", r"^line 1: G28 and G1 on one line")
+
+
 # ----------------------------------------------------------------------------- 7. planes
 def test_g18_g19_take_lines_and_refuse_arcs():
     prog = "G18\nG1 X10 Z-1 F600\nG19\nG0 Y5\nG1 Y10 Z-2\nG17\nG2 X10 Y0 I0 J-5\n"

@@ -46,8 +46,8 @@ Limits (a servo XY stage; every one a ``ValueError`` naming the line, the word a
 * Dwell: ``G4 P`` in [0, 3600] s, and the dwells at one move's end add up to at most 3600 s
   (pieces.MAX_DWELL_S). Blend tolerance: ``G64 P`` in [0, 10] mm (as Toolpath's).
 
-Words (letters are case-insensitive; LinuxCNC's rule for each in brackets)
---------------------------------------------------------------------------
+Supported words (letters are case-insensitive; LinuxCNC's rule in brackets)
+---------------------------------------------------------------------------
 * Spaces and tabs outside comments are removed before a line is read [LinuxCNC strips them]:
   ``Z -110`` is Z-110, ``G 1`` is G1, and ``X1 0`` is X10 (as on LinuxCNC).
 * Motion (modal; a line with only coordinates repeats the last motion mode):
@@ -82,6 +82,11 @@ Words (letters are case-insensitive; LinuxCNC's rule for each in brackets)
   ``G53`` move in Z only (a tool-change retract such as ``G53 G0 Z0``) is a Z move to that Z
   taken in program coordinates (a note says so); a G53 move in X or Y is refused (it cannot
   be placed without the machine's offsets).
+* ``G28``/``G30`` (return to a stored position) [LinuxCNC: a rapid to the intermediate point
+  of its X Y Z words, in G90 or G91, then those axes, or all when none is given, to the stored
+  position]: the stored position is not known, so it ends the pass, X/Y become unknown (a
+  G1/G2/G3 from them is refused until an absolute G0/G1 gives X and Y) and Z becomes +inf
+  (above the stock); a note says so. ``G28 G91 Z0`` (the common retract) is a Z move home.
 * Accepted and ignored, each with a note: ``G40`` compensation off, ``G43`` (with ``H``) and
   ``G49`` tool length offsets (they move Z only), ``G54``..``G59`` and ``G59.1``..``G59.3``:
   no work offset is applied, every offset is zero and the program's coordinates are used as
@@ -131,7 +136,7 @@ Errors
 ------
 Every problem raises ``ValueError("line N: ...")`` naming the 1-based source line and the
 offending word and why: G2/G3 in G18/G19, G41/G42, canned cycles (G73 G74 G76 G81..G89),
-G90.1, G93/G95, G28/G30 (home), G92 (offsets), G10, G53 in X/Y, any other G or M code
+G90.1, G93/G95, G92 (offsets), G10, G53 in X/Y, a move from an unknown X/Y after G28/G30, any other G or M code
 (M98/M99 subroutines among them), O-word subroutines ("O-word subroutines are not
 supported"), ``#`` parameters ("# parameters are not supported"), ``[ ]`` expressions,
 unsupported letters (A B C D L U V W ...), malformed numbers (``X1.2.3``, ``X--5``: "malformed
@@ -265,7 +270,7 @@ class Pass:
 _WORK_OFFSETS = ("G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2", "G59.3")
 _G_GROUP = {  # supported code -> modal group (two codes of one group on a line: error)
     "G0": "motion", "G1": "motion", "G2": "motion", "G3": "motion",
-    "G4": "non-modal", "G53": "non-modal",
+    "G4": "non-modal", "G53": "non-modal", "G28": "non-modal", "G30": "non-modal",
     "G17": "plane", "G18": "plane", "G19": "plane", "G20": "units", "G21": "units",
     "G90": "distance", "G91": "distance", "G91.1": "arc distance", "G94": "feed mode",
     "G40": "cutter compensation", "G43": "tool length offset", "G49": "tool length offset",
@@ -279,8 +284,6 @@ _G_REJECTED = {
     "G90.1": "(absolute arc centres) is not supported; I J are relative to the arc start",
     "G93": "(inverse-time feed) is not supported; only G94 (feed per minute)",
     "G95": "(feed per revolution) is not supported; only G94 (feed per minute)",
-    "G28": "(return to home) is not supported: the machine's home is not known",
-    "G30": "(return to a stored position) is not supported: the position is not known",
     "G92": "(coordinate system offset) is not supported: no offset is applied",
     "G10": "(setting offsets or tool tables) is not supported",
     **{f"G{n}": "(canned cycle) is not supported" for n in (73, 74, 76, *range(81, 90))},
@@ -419,6 +422,7 @@ class _State:
     spindle_ever: bool = False
     exact_stop: bool = False   # G61/G61.1 in force
     tolerance: Union[float, None] = None  # mm, G64 P; None: the toolpath's default
+    home_line: int = 0         # the last G28/G30 (after which X/Y may be unknown)
     events: list = field(default_factory=list)
     notes: _Notes = field(default_factory=_Notes)
 
@@ -455,6 +459,9 @@ def _move(state: _State, motion: str, values: dict[str, Word], line: int) -> Non
     """Execute one motion block (its modes already applied)."""
     start = state.xy
     end, z = _target(state, values)
+    if motion != "G0" and any(map(math.isnan, start + end)):
+        raise fail(line, f"{motion} from or to an unknown X/Y (the G28/G30 at line {state.home_line} went to a "
+                         "stored position): give an absolute G0 X.. Y.. first")
     if motion in ("G2", "G3"):
         if state.plane != "G17":
             raise fail(line, f"{motion} in the {state.plane} ({_PLANE_NAME[state.plane]}) plane is not supported: "
@@ -562,6 +569,22 @@ def _g53(state: _State, values: dict[str, Word], line: int) -> None:
         state.z = z
 
 
+def _home(state: _State, code: str, values: dict[str, Word], line: int) -> None:
+    """G28 / G30 [LinuxCNC]: a rapid to the intermediate point its axis words give (all axes
+    when none is given), then those axes go to the stored home position, which is not known:
+    X/Y become unknown (NaN) until an absolute G0/G1 gives them, Z becomes +inf (above all)."""
+    if _AXES - set("XYZ") & values.keys():
+        raise fail(line, f"{code} takes X Y Z only (the intermediate point), not I J K R")
+    axes = set("XYZ") & values.keys() or set("XYZ")
+    (x, y), z = _target(state, values)
+    state.xy = (math.nan if "X" in axes else x, math.nan if "Y" in axes else y)
+    state.z = math.inf if "Z" in axes else z
+    state.home_line = line
+    state.events.append(_Break(line))
+    state.notes.add(f"{code} (return to a stored position) taken as a rapid to an unknown position", line,
+                    "X/Y are unknown until an absolute G0/G1 X Y gives them, Z is above the stock")
+
+
 def _interpret_line(state: _State, words: list[Word], line: int) -> bool:
     """Apply one source line; return False at the end of the program (M2/M30)."""
     groups, m_groups = _check_codes(words, line)
@@ -594,7 +617,8 @@ def _interpret_line(state: _State, words: list[Word], line: int) -> bool:
     if explicit:
         state.motion = groups["motion"].code
     axes = _AXES & values.keys()
-    if axes:
+    homing = non_modal is not None and non_modal.code in ("G28", "G30")
+    if axes and not homing:
         if state.motion is None:
             first = next(w.text for w in words if w.letter in _AXES)
             raise fail(line, f"{first} with no motion mode: give G0/G1/G2/G3 first")
@@ -603,6 +627,11 @@ def _interpret_line(state: _State, words: list[Word], line: int) -> bool:
             raise fail(line, f"{first} is only valid with G2/G3, not {state.motion}")
     if non_modal is not None and non_modal.code == "G53":
         _g53(state, values, line)
+    elif homing:
+        if explicit:
+            raise fail(line, f"{non_modal.code} and {groups['motion'].text} on one line: both would use the axis "
+                             "words (as LinuxCNC refuses)")
+        _home(state, non_modal.code, values, line)
     elif axes or (explicit and state.motion in ("G2", "G3")):
         _move(state, state.motion, values, line)
     return not any(w.code in _M_END for w in words)

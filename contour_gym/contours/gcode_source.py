@@ -44,7 +44,7 @@ def _looks_like_path(source: str) -> bool:
 def program_source(source: Union[str, bytes, os.PathLike, None] = None, *,
                    path: Union[str, os.PathLike, None] = None,
                    text: Union[str, bytes, None] = None) -> tuple[str, Union[str, None]]:
-    """(program text, the file it was read from or None for text): see the module docstring
+    """(program text, the file it was read from or None for text): see gcode.py's module docstring
     for ``path=``, ``text=`` and the positional ``source``."""
     given = [name for name, value in (("source", source), ("path", path), ("text", text)) if value is not None]
     if len(given) != 1:
@@ -80,5 +80,5 @@ def program_source(source: Union[str, bytes, os.PathLike, None] = None, *,
 def read_program(source: Union[str, bytes, os.PathLike, None] = None, *,
                  path: Union[str, os.PathLike, None] = None, text: Union[str, bytes, None] = None) -> str:
     """Return the program text: of ``path=`` (a file), of ``text=`` (the text itself), or of the
-    positional ``source`` (a path or the text, by the rule of the module docstring)."""
+    positional ``source`` (a path or the text, by the rule of gcode.py's module docstring)."""
     return program_source(source, path=path, text=text)[0]

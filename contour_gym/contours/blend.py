@@ -10,7 +10,7 @@ theta, and its theta is the programmed path's outside the blends. delta is the l
 cut-back, at most BLEND_SHARE of either piece, whose blend stays within the tolerance of
 the two programmed pieces (the largest deviation over BLEND_SAMPLES points, each distance
 exact for a line or an arc, with DEVIATION_MARGIN to spare for the points in between), found
-by bisection, then checked on CHECK_SAMPLES points (and shrunk until it passes). The distance to the whole programmed path is never larger, so the blend is
+by proportional steps and bisection, then checked on CHECK_SAMPLES points (and shrunk until it passes). The distance to the whole programmed path is never larger, so the blend is
 within the tolerance of the drawing. The blend's deviation also counts how far it passes
 from the sharp corner point itself (LinuxCNC's G64 P is a tolerance on the corner): at a
 90 degree corner that is sqrt(2) times its distance to the lines, at a sharp turn far more.
@@ -34,7 +34,8 @@ BLEND_SHARE = 0.45       # of a piece's length each blend may take (two blends n
 BLEND_SAMPLES = 65       # points along a trial blend where its deviation is measured
 CHECK_SAMPLES = 4097     # and along the chosen blend, which shrinks until it passes
 DEVIATION_MARGIN = 0.98  # a trial blend must stay within this share of the tolerance
-_BISECTIONS = 48
+_BISECTIONS = 48         # the most trials of the cut-back search
+SEARCH_CLOSE = 0.999     # a trial within this share of the limit ends the search
 REVERSAL_DEG = 2.0       # deg: a corner turning more than 180 - REVERSAL_DEG is an exact stop
 JOIN_KINDS = ("smooth", "blend", "sharp", "reversal", "stop")
 
@@ -137,28 +138,40 @@ def turn_angle(a: Piece, b: Piece) -> float:
     return math.degrees(math.acos(cos))
 
 
-def _blend_join(a: Piece, programmed_a: Piece, b: Piece, tolerance: float) -> Optional[Piece]:
+def _blend_join(a: Piece, programmed_a: Piece, b: Piece, tolerance: float) -> Tuple[Optional[Piece], float]:
     """The blend of the corner where a ends (its start perhaps cut back already) and b begins,
-    within ``tolerance`` mm; None when it falls below the bisection's resolution."""
+    within ``tolerance`` mm, and its deviation on the dense check; (None, 0) when it falls below
+    the search's resolution."""
     corner = a.t1
     # each piece gives at most BLEND_SHARE of its programmed length
     most = BLEND_SHARE * min(programmed_a.t1 - programmed_a.t0, b.t1 - b.t0)
     limit = DEVIATION_MARGIN * tolerance
     blend, deviation = _trial(a, b, corner, most)
     if deviation > limit:
-        lo, hi = 0.0, most
-        blend = None
+        # the largest cut-back within the limit: proportional steps (exact for two lines, whose
+        # blend scales with its cut-back; near-exact for arcs), bisection where a step leaves
+        # the bracket; done within SEARCH_CLOSE of the limit
+        lo, hi, blend = 0.0, most, None
+        guess = most * limit / deviation
         for _ in range(_BISECTIONS):
-            mid = 0.5 * (lo + hi)
-            trial, deviation = _trial(a, b, corner, mid)
+            trial, deviation = _trial(a, b, corner, guess)
             if deviation <= limit:
-                lo, blend = mid, trial
+                lo, blend = guess, trial
+                if deviation >= SEARCH_CLOSE * limit:
+                    break
             else:
-                hi = mid
+                hi = guess
+            if hi - lo <= 1e-12 * most:
+                break
+            step = guess * limit / deviation if deviation > 0.0 else hi
+            guess = step if lo < step < hi else 0.5 * (lo + hi)
     # the chosen blend, checked on a dense grid: a sharp turn can peak between the samples
-    while blend is not None and _trial(a, b, corner, blend.t1 - corner, CHECK_SAMPLES)[1] > limit:
+    while blend is not None:
+        dense = float(_trial(a, b, corner, blend.t1 - corner, CHECK_SAMPLES)[1])
+        if dense <= limit:
+            return blend, dense
         blend = _trial(a, b, corner, 0.9 * (blend.t1 - corner))[0] if blend.t1 - corner > 1e-12 else None
-    return blend
+    return None, 0.0
 
 
 def blend_corners(pieces: List[Piece], tolerance: float,
@@ -185,12 +198,11 @@ def blend_corners(pieces: List[Piece], tolerance: float,
             kind = "reversal"
         else:
             kind = "sharp"
-        blend = _blend_join(a, programmed_a, b, tol) if kind == "sharp" and tol > 0.0 else None
+        blend, deviation = _blend_join(a, programmed_a, b, tol) if kind == "sharp" and tol > 0.0 else (None, 0.0)
         if blend is None:
             out += [a, b]
             joins.append(JoinReport(i, corner, turn, kind, tol, 0.0, dwell or 0.0))
             continue
-        deviation = float(_trial(a, b, corner, blend.t1 - corner, CHECK_SAMPLES)[1])
         joins.append(JoinReport(i, corner, turn, "blend", tol, deviation, 0.0))
         out += [Piece(a.kind, a.coef, a.t0, blend.t0), blend, rebase(b, blend.t1)]
     return out, joins

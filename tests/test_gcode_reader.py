@@ -79,13 +79,14 @@ def test_g61_and_g64_p_set_how_each_move_ends():
         "G64 P0",            # 10
         "Y1",                # 11: sharp corner
         "G61 G21",           # 12
-        "X0",                # 13: exact stop, tolerance back to None
+        "X0",                # 13: exact path: no blend (tolerance 0), no stop between co-linear moves
     ])
     moves = cutting_moves(text=prog)
-    assert [m.stop_after for m in moves] == [0.0, 0.0, None, None, None, None, 0.0]
-    assert [m.tolerance for m in moves] == [None, None, 0.02, None, approx(0.0254), 0.0, None]
-    assert program_notes(text=prog)[0].startswith(
-        "G61 (exact path) taken as G61.1 (an exact stop at every move end): 1 time, first at line 12")
+    assert [m.stop_after for m in moves] == [0.0, 0.0, None, None, None, None, None]
+    assert [m.tolerance for m in moves] == [None, None, 0.02, None, approx(0.0254), 0.0, 0.0]
+    # G61 as LinuxCNC's exact path: co-linear moves run through, a corner stops
+    path = from_gcode(text="G61\nG1 X10 F600\nX20\nY10\n")
+    assert [j.kind for j in path.joins] == ["smooth", "sharp"] and [j.stops for j in path.joins] == [False, True]
 
 
 def test_g64_q_is_noted_and_p_is_bounded():

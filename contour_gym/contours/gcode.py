@@ -68,9 +68,10 @@ Supported words (letters are case-insensitive; LinuxCNC's rule in brackets)
   recorded on that move's ``stop_after`` (two G4 in a row add up); a G4 with no cutting move
   before it in its pass (after a rapid or a Z move) is ignored with a note, the feed being at
   rest there. A G4 runs before the motion of its own line [LinuxCNC's order of execution].
-* Path control [LinuxCNC group 13, in force until changed]: ``G61.1`` exact stop and ``G61``
-  exact path both give every move ``stop_after = 0`` (LinuxCNC's G61 does not stop between
-  moves that are tangent or co-linear; here it stops at every move end, a note says so);
+* Path control [LinuxCNC group 13, in force until changed]: ``G61.1`` exact stop gives every
+  move ``stop_after = 0`` (the feed stops at every move end); ``G61`` exact path gives every
+  move ``tolerance = 0`` (no blend: the path is the programmed one, and the feed stops where
+  the direction jumps, but not between tangent or co-linear moves, as LinuxCNC's G61);
   ``G64`` blends with the toolpath's default tolerance (``tolerance = None``); ``G64 P<tol>``
   blends within tol program units (``tolerance`` in mm) and ``G64 P0`` keeps corners sharp;
   its ``Q`` (naive-CAM tolerance) is accepted and ignored with a note.
@@ -420,7 +421,7 @@ class _State:
     feed: Union[float, None] = None  # mm/s
     spindle_on: bool = False   # M3/M4 in force
     spindle_ever: bool = False
-    exact_stop: bool = False   # G61/G61.1 in force
+    exact_stop: bool = False   # G61.1 in force
     tolerance: Union[float, None] = None  # mm, G64 P; None: the toolpath's default
     home_line: int = 0         # the last G28/G30 (after which X/Y may be unknown)
     events: list = field(default_factory=list)
@@ -531,12 +532,9 @@ def _dwell(state: _State, values: dict[str, Word], line: int) -> None:
 
 
 def _path_control(state: _State, code: str, values: dict[str, Word], line: int) -> None:
-    """G61 / G61.1 exact stop at every move end; G64 [P tol] blending."""
-    state.exact_stop = code in ("G61", "G61.1")
-    state.tolerance = None
-    if code == "G61":
-        state.notes.add("G61 (exact path) taken as G61.1 (an exact stop at every move end)", line,
-                        "LinuxCNC's G61 does not stop between tangent or co-linear moves")
+    """G61 exact path (sharp corners), G61.1 exact stop at every move end, G64 [P tol] blending."""
+    state.exact_stop = code == "G61.1"
+    state.tolerance = 0.0 if code == "G61" else None  # G61: exact path, no blend
     if code == "G64":
         if "P" in values:
             tol = values["P"].value * state.scale

@@ -19,6 +19,7 @@ The arrays:
 TAU_S = 1e-4  # sample period (s): the paper's 10 kHz
 MAX_DELAY = 8  # longest computation or CEE delay the ring buffers hold (samples of 0.1 ms)
 MAX_LOAD_WINDOWS = 8  # intermittent-load windows a plant row holds (sim/loads.py)
+MAX_CUT_WINDOWS = 16  # engagement windows of a cutting load a plant row holds (sim/cutting.py)
 
 # ---- feed F: theta_dot ramps from 0 to omega_c by a quintic smoothstep over F_RAMP
 # (FEED_RATE; FEED_RATE_STOP then decelerates to rest by the mirrored smoothstep over
@@ -69,7 +70,12 @@ P_LOAD_N = 52  # number of intermittent-load windows (0..MAX_LOAD_WINDOWS)
 P_LOAD_WIN = 53  # per window w at P_LOAD_WIN + 4 w: t_on (s), t_off (s), level_x, level_y (V); on for t_on <= t < t_off
 P_FRIC_FACTOR = P_LOAD_WIN + 4 * MAX_LOAD_WINDOWS  # friction levels times this from P_FRIC_TIME on (-), 2 columns
 P_FRIC_TIME = P_FRIC_FACTOR + 2  # time the friction change acts from (s), 2 columns
-NP = P_FRIC_TIME + 2
+# a cutting load (sim/cutting.py): while a window is on, axis i feels -P_CUT_LEVEL_i T_i (V) with T
+# the unit tangent r'/|r'| of the reference at the sample: the force opposes the feed
+P_CUT_LEVEL = P_FRIC_TIME + 2  # its magnitude at each axis's drive input (V, >= 0), 2 columns
+P_CUT_N = P_CUT_LEVEL + 2  # number of engagement windows (0..MAX_CUT_WINDOWS); 0 = no cutting load
+P_CUT_WIN = P_CUT_N + 1  # per window w at P_CUT_WIN + 2 w: t_on (s), t_off (s); on for t_on <= t < t_off
+NP = P_CUT_WIN + 2 * MAX_CUT_WINDOWS
 
 # ---- controller C
 CTRL_ISMC = 0  # ISMC on modified errors: MF-ISMC for gamma > 0, plain ISMC for gamma = 0

@@ -14,7 +14,8 @@ step-by-step specification is docs/kernel.md):
  4. per axis ISMC on modified (MF) or plain errors, plus G_c on the CEE for VG-CCC;
     saturation to +-u_max and DAC quantization;
  5. the command issued P_DELAY samples earlier passes the drive's current loop; with
-    the motor's force ripple and any external load (a step, on/off windows) it drives the
+    the motor's force ripple and any external load (a step, on/off windows, a cutting load
+    against the reference's direction while the tool is engaged) it drives the
     exact zero-order-hold step of each motor (friction levels rippling along travel, times
     the friction change's factor from its time on); the table follows the motor through
     its structural mode;
@@ -69,9 +70,11 @@ def _control_axis(pe, ve, r_d, r_dd, q, d_hat, k, a, b, mu, dbar, c_ve, c_pe, c_
 
 
 @njit_leaf
-def _plant_axis(ax, t, ua, pm, vm, yt, vt, ud, P, wd, drive_decay, drive_mean, n_win, fric_change, decay):
+def _plant_axis(ax, t, ua, pm, vm, yt, vt, ud, P, wd, drive_decay, drive_mean, n_win, fric_change, decay,
+                cutting, u_cut):
     """Step 5 for one axis from the command ua (V) that reaches the drive: (p, v, table p, table v,
-    drive output) at the sample end (mm, mm/s, V)."""
+    drive output) at the sample end (mm, mm/s, V); ``cutting``: the tool is engaged and the cutting
+    load u_cut (V) acts."""
     if wd > 0.0:
         ub, ud_new = drive_lag(ud, ua, drive_decay, drive_mean)
     else:
@@ -86,6 +89,8 @@ def _plant_axis(ax, t, ua, pm, vm, yt, vt, ud, P, wd, drive_decay, drive_mean, n
         o = P_LOAD_WIN + 4 * w
         if P[o] <= t < P[o + 1]:
             uin += P[o + 2 + ax]
+    if cutting:  # (only while engaged: without a cutting load the sum is today's, bit for bit)
+        uin += u_cut
     ripple = 1.0
     if P[P_FRIC_RIP + ax] > 0.0:
         ripple += P[P_FRIC_RIP + ax] * ripple_wave(pm, P[P_FRIC_RIP_CPM + ax])
@@ -142,6 +147,9 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     err_limit = C[C_ERR_LIMIT]
     ramp = F[F_RAMP]
     n_win = int(P[P_LOAD_N])
+    n_cut = int(P[P_CUT_N])
+    cut_level0 = P[P_CUT_LEVEL]
+    cut_level1 = P[P_CUT_LEVEL + 1]
     fric_change = P[P_FRIC_FACTOR] != 1.0 or P[P_FRIC_FACTOR + 1] != 1.0
     # a stopping run scores the true position against its end point r(theta_rest), past it along
     # the path's direction there (the chord of the last STOP_CHORD_RAD: finite at a cusp too)
@@ -345,10 +353,29 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             jd = S_UBUF + 2 * ((m - delay) % nbuf)
             ua0 = S[jd]
             ua1 = S[jd + 1]
+        # the cutting load while a window is on: against the reference's direction r'/|r'| at theta
+        cutting = False
+        u_cut0 = 0.0
+        u_cut1 = 0.0
+        if n_cut > 0:
+            for w in range(n_cut):
+                o = P_CUT_WIN + 2 * w
+                if P[o] <= t < P[o + 1]:
+                    cutting = True
+                    break
+            if cutting:
+                speed = np.sqrt(d1x * d1x + d1y * d1y)
+                if speed > 0.0:
+                    u_cut0 = -cut_level0 * (d1x / speed)
+                    u_cut1 = -cut_level1 * (d1y / speed)
+                else:  # no direction (a cusp): no feed force
+                    cutting = False
         pm_new0, vm_new0, yt_new0, vt_new0, ud_new0 = _plant_axis(
-            0, t, ua0, pos0, vel0, table0, tvel0, udrive0, P, wd, drive_decay, drive_mean, n_win, fric_change, decay0)
+            0, t, ua0, pos0, vel0, table0, tvel0, udrive0, P, wd, drive_decay, drive_mean, n_win, fric_change, decay0,
+            cutting, u_cut0)
         pm_new1, vm_new1, yt_new1, vt_new1, ud_new1 = _plant_axis(
-            1, t, ua1, pos1, vel1, table1, tvel1, udrive1, P, wd, drive_decay, drive_mean, n_win, fric_change, decay1)
+            1, t, ua1, pos1, vel1, table1, tvel1, udrive1, P, wd, drive_decay, drive_mean, n_win, fric_change, decay1,
+            cutting, u_cut1)
         finite = (finite and _is_finite(pm_new0) and _is_finite(vm_new0) and _is_finite(yt_new0)
                   and _is_finite(vt_new0) and _is_finite(pm_new1) and _is_finite(vm_new1)
                   and _is_finite(yt_new1) and _is_finite(vt_new1))

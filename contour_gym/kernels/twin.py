@@ -604,6 +604,7 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     umax = P[K.P_UMAX]
     rows = len(L) if log_every > 0 else 0
     n_win = int(P[K.P_LOAD_N])
+    n_cut = int(P[K.P_CUT_N])
     fric_change = P[K.P_FRIC_FACTOR] != 1.0 or P[K.P_FRIC_FACTOR + 1] != 1.0
     # a stopping feed: its end point, the path's direction there, the settling band
     stopping = F[K.F_KIND] == K.FEED_RATE_STOP
@@ -730,6 +731,10 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         # 5. plant per axis: delayed command, drive lag, force and friction ripple, disturbance,
         # zero-order hold of the motor, structural mode of the table
         pos_new, vel_new, tab_new, tvel_new, ud_new = [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2, [0.0] * 2
+        # the cutting load: on while any engagement window holds t, -level_i r'_i / |r'| per axis
+        engaged = any(P[K.P_CUT_WIN + 2 * j] <= t < P[K.P_CUT_WIN + 2 * j + 1] for j in range(n_cut))
+        r1_norm = _sqrt(r1[0] * r1[0] + r1[1] * r1[1])
+        engaged = engaged and r1_norm > 0.0
         for i in range(2):
             if delay == 0:
                 ua = u[i]
@@ -753,6 +758,8 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 o = K.P_LOAD_WIN + 4 * j
                 if P[o] <= t < P[o + 1]:
                     uin = uin + P[o + 2 + i]
+            if engaged:
+                uin = uin + -P[K.P_CUT_LEVEL + i] * (r1[i] / r1_norm)
             f_pos = P[K.P_FPOS + i] * (1.0 + P[K.P_FRIC_RIP + i] * w_f)
             f_neg = P[K.P_FNEG + i] * (1.0 + P[K.P_FRIC_RIP + i] * w_f)
             if fric_change and t >= P[K.P_FRIC_TIME + i]:  # the friction change

@@ -14,6 +14,7 @@ from typing import Any, Dict, Tuple, Union
 import numpy as np
 
 from .discretize import mode_coefficients
+from .cutting import check_cutting_windows
 from .loads import check_load_windows
 from ..kernels import layout as K
 from ..validation import check_choice, check_int, check_pair, check_range
@@ -38,7 +39,10 @@ class PlantConfig:
     ``disturbance_time``), intermittent loads (``load_windows``: up to 8 windows
     (t_on s, t_off s, level_x V, level_y V), on for t_on <= t < t_off, added to the step)
     and a friction change (both friction levels, and so the break-away, times
-    ``friction_change_factor`` from ``friction_change_time``). The defaults are no load.
+    ``friction_change_factor`` from ``friction_change_time``). A cutting load (sim/cutting.py):
+    ``cutting_level`` V per axis against the reference's direction while one of
+    ``cutting_windows`` (up to 16 (t_on s, t_off s), on for t_on <= t < t_off: the tool engaged,
+    contours/engagement.py) is on. The defaults are no load.
     """
 
     k: Pair = NOMINAL_K  # DC gain (mm/(V s))
@@ -65,6 +69,8 @@ class PlantConfig:
     load_windows: Tuple[Tuple[float, float, float, float], ...] = ()  # (t_on s, t_off s, level_x V, level_y V)
     friction_change_factor: Pair = (1.0, 1.0)  # friction levels times this from friction_change_time (-)
     friction_change_time: Pair = (0.0, 0.0)  # s
+    cutting_level: Pair = (0.0, 0.0)  # V at the drive input, against the feed while engaged (sim/cutting.py)
+    cutting_windows: Tuple[Tuple[float, float], ...] = ()  # (t_on s, t_off s): the tool engaged
 
     def __post_init__(self) -> None:
         _set(self, "k", check_pair("k", self.k, 0.0, 1e6, low_open=True))
@@ -97,6 +103,8 @@ class PlantConfig:
         _set(self, "friction_change_factor",
              check_pair("friction_change_factor", self.friction_change_factor, 0.05, 20.0))
         _set(self, "friction_change_time", check_pair("friction_change_time", self.friction_change_time, 0.0, 1e6))
+        _set(self, "cutting_level", check_pair("cutting_level", self.cutting_level, 0.0, 100.0))
+        _set(self, "cutting_windows", check_cutting_windows(self.cutting_windows))
 
     def replace(self, **changes: Any) -> "PlantConfig":
         return dataclasses.replace(self, **changes)
@@ -132,6 +140,11 @@ class PlantConfig:
             row[K.P_LOAD_WIN + 4 * w:K.P_LOAD_WIN + 4 * w + 4] = window
         row[K.P_FRIC_FACTOR:K.P_FRIC_FACTOR + 2] = self.friction_change_factor
         row[K.P_FRIC_TIME:K.P_FRIC_TIME + 2] = self.friction_change_time
+        if any(self.cutting_level):  # no level: no windows in the row, the kernel skips the term
+            row[K.P_CUT_LEVEL:K.P_CUT_LEVEL + 2] = self.cutting_level
+            row[K.P_CUT_N] = len(self.cutting_windows)
+            for w, window in enumerate(self.cutting_windows):
+                row[K.P_CUT_WIN + 2 * w:K.P_CUT_WIN + 2 * w + 2] = window
         return row
 
     def as_dict(self) -> Dict[str, Any]:

@@ -116,9 +116,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     result = run_program(args.program, args.out, policy=args.policy, plant=args.plant, pass_index=args.pass_index,
                          blend_tolerance=args.blend_tolerance, feedrate_override=args.feedrate_override,
-                         seed=args.seed, force=args.force, command=args.command_line, log_every=args.log_every)
+                         seed=args.seed, force=args.force, command=args.command_line, log_every=args.log_every,
+                         cutting_load=args.cutting_load)
     print(f"{args.program} pass {args.pass_index} under {args.policy} on the {args.plant} plant:")
     print(metrics_table(result["metrics"], result["feed_profile"]))
+    if "cutting_load" in result:
+        cut = result["cutting_load"]
+        print(f"  {'cutting load (' + cut['material'] + '): force / level x, y':<52s} {cut['force_n']:.4g} N / "
+              f"{cut['level_v'][0]:.3g}, {cut['level_v'][1]:.3g} V, engaged {100 * result['engaged_share']:.3g} % "
+              f"of the run")
     print(f"wrote {args.out}/run.json, trajectory.csv, path_error.png and error_and_feed.png")
     return 0
 
@@ -137,4 +143,8 @@ def register_run(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--feedrate-override", type=float, default=1.0, help="scale of the programmed F")
     p.add_argument("--seed", type=int, default=0, help="the position noise's seed")
     p.add_argument("--log-every", type=int, default=10, help="samples per trajectory row (10: 1 kHz; 1: 10 kHz)")
+    p.add_argument("--cutting-load", metavar="MATERIAL", default=None,
+                   help="a cutting force while the tool cuts (aluminium, brass, mild steel, stainless steel, "
+                        "wood/mdf, plastic; the default cut of contour_gym.sim.cutting): run.json gets the load "
+                        "and the engaged share")
     p.set_defaults(func=_cmd_run)

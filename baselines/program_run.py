@@ -42,7 +42,7 @@ def profile_peaks(profile: "FeedProfile", dt: float = K.TAU_S) -> Dict[str, floa
 
 #: the task arguments run sets itself: a policy's recorded value of any of them is dropped
 RUN_ARGUMENTS = ("num_stages", "suite", "gcode", "pass_index", "blend_tolerance", "feedrate_override", "plant",
-                 "controller", "tuned_gains", "log_every")
+                 "controller", "tuned_gains", "log_every", "cutting_load")
 
 
 def policy_task_kwargs(task_kwargs: Dict) -> Dict:
@@ -52,8 +52,10 @@ def policy_task_kwargs(task_kwargs: Dict) -> Dict:
 
 def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench", pass_index: int = 0,
                      blend_tolerance: float = 0.01, feedrate_override: float = 1.0, seed: int = 0,
-                     log_every: int = LOG_EVERY) -> Tuple[Dict, np.ndarray, "ContouringTask"]:
-    """Run one pass of a program under a named policy; returns (result dict, trajectory rows, task)."""
+                     log_every: int = LOG_EVERY, cutting_load: Optional[str] = None
+                     ) -> Tuple[Dict, np.ndarray, "ContouringTask"]:
+    """Run one pass of a program under a named policy; returns (result dict, trajectory rows, task).
+    ``cutting_load`` (a material of sim/cutting.MATERIALS) loads the drive while the tool cuts."""
     from baselines.evaluation import GAIN_COLUMNS, run_margins
     from baselines.policies import make_policy
     from contour_gym.envs.options import build_task
@@ -69,7 +71,7 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
     # every sample is logged for the trace metrics; the trajectory keeps one row in log_every
     task = build_task(num_stages=1, suite="toolpath", gcode=gcode, pass_index=pass_index,
                       blend_tolerance=blend_tolerance, feedrate_override=feedrate_override, plant=plant,
-                      controller=named.controller, tuned_gains=named.tuned_gains,
+                      controller=named.controller, tuned_gains=named.tuned_gains, cutting_load=cutting_load,
                       **dict(policy_task_kwargs(named.task_kwargs), trace_metrics=True))
     info = task.reset_stage(0, seed)
     settings = []
@@ -88,6 +90,9 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
         "peak_feedforward_v": info["peak_feedforward_v"], "feasible": info["feasible"],
         "samples_logged_every": log_every,
     }
+    if cutting_load is not None:  # the share of the run's time the tool cuts, the load's model and level (V)
+        result["engaged_share"] = info["engaged_share"]
+        result["cutting_load"] = info["cutting_load"]
     return result, trajectory_rows(log, scenario.feed), task
 
 
@@ -125,7 +130,7 @@ def plot_error_and_feed_of_run(png: str, rows: np.ndarray, profile: "FeedProfile
 
 def run_program(gcode: str, out: str, policy: str = "reference", plant: str = "bench", pass_index: int = 0,
                 blend_tolerance: float = 0.01, feedrate_override: float = 1.0, seed: int = 0, force: bool = False,
-                command: Optional[str] = None, log_every: int = LOG_EVERY) -> Dict:
+                command: Optional[str] = None, log_every: int = LOG_EVERY, cutting_load: Optional[str] = None) -> Dict:
     """Simulate and write DIR/run.json, DIR/trajectory.csv, DIR/path_error.png and
     DIR/error_and_feed.png (see the module docstring); the folder is checked and locked against a
     second writer before the simulation runs (contour_gym.output_folder)."""
@@ -135,14 +140,15 @@ def run_program(gcode: str, out: str, policy: str = "reference", plant: str = "b
 
     with claimed_out_dir(out, force, "run", inputs=(gcode, *policy_inputs([policy]))):
         return _run_program(gcode, out, policy, plant, pass_index, blend_tolerance, feedrate_override, seed, force,
-                            command, log_every)
+                            command, log_every, cutting_load)
 
 
 def _run_program(gcode: str, out: str, policy: str, plant: str, pass_index: int, blend_tolerance: float,
-                 feedrate_override: float, seed: int, force: bool, command: Optional[str], log_every: int) -> Dict:
+                 feedrate_override: float, seed: int, force: bool, command: Optional[str], log_every: int,
+                 cutting_load: Optional[str] = None) -> Dict:
     out = os.path.abspath(out)  # checked and locked by run_program
     result, rows, task = simulate_program(gcode, policy, plant, pass_index, blend_tolerance, feedrate_override, seed,
-                                          log_every)
+                                          log_every, cutting_load)
     if command:
         result["command"] = command
     from contour_gym.viz.toolpath import plot_toolpath_error

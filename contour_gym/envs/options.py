@@ -7,6 +7,7 @@ from .. import contours
 from ..sim.config import CEES, CONTROLLERS, ControllerConfig, FeedConfig, PlantConfig, plant_preset
 from ..validation import check_choice, check_range
 from .action import ActionConfig
+from .cutting_load import check_cutting_load, loaded_case, loaded_cases
 from .action import default_tuned as action_default_tuned
 from .gains import DEFAULT_HOLD_BAND, DEFAULT_SPAN
 from .suites import (CaseDraw, FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases,
@@ -24,7 +25,7 @@ EVALUATION_CASES = {"validation": validation_cases, "test": heldout_cases, "held
 #: the suites whose feeds are constant-rate (FeedConfig), where ``stop_time`` may end each run with a stop
 STOP_SUITES = ("fixed", "paper", "validation", "test", "heldout", "paper-cases", "robustness")
 #: Toolpath-v0's arguments, which no other suite takes
-TOOLPATH_KWARGS = ("gcode", "pass_index", "blend_tolerance", "feedrate_override")
+TOOLPATH_KWARGS = ("gcode", "pass_index", "blend_tolerance", "feedrate_override", "cutting_load")
 DEFAULT_SIZES = {"circle": {"radius": 10.0}, "astroid": {"a": 40.0}, "lemniscate": {"a": 30.0},
                  "hypocycloid": {"r": 8.0, "n": 5}}
 
@@ -112,7 +113,7 @@ def make_reward(reward: Union[None, RewardConfig, Mapping], weights: Dict[str, A
 #: suite (validation_env_kwargs): a policy's actions and observations mean what they meant.
 SCENARIO_KWARGS = ("suite", "contour", "contour_kwargs", "radius", "feedrate", "omega", "revolutions", "plant",
                    "gcode", "pass_index", "blend_tolerance", "feedrate_override", "toolpath_share", "load_share",
-                   "stop_time")
+                   "stop_time", "cutting_load")
 
 
 def default_tuned(controller: ControllerConfig) -> Sequence[str]:
@@ -152,6 +153,7 @@ def build_task(
     toolpath_share: float = 0.0,
     load_share: float = 0.0,
     stop_time: float = 0.0,
+    cutting_load: Union[None, str, Mapping] = None,
     trace_metrics: bool = False,
     log_every: int = 0,
 ) -> ContouringTask:
@@ -170,6 +172,9 @@ def build_task(
                                  f"Astroid-v1) only; suite = {suite!r} chooses its own contours and feeds")
     if suite != "toolpath" and (gcode is not None or pass_index != 0):
         raise ValueError(f"gcode and pass_index apply to Toolpath-v0 (suite 'toolpath') only, not suite = {suite!r}")
+    if suite != "toolpath" and cutting_load is not None:
+        raise ValueError(f"cutting_load = {cutting_load!r} applies to Toolpath-v0 (suite 'toolpath') only, not "
+                         f"suite = {suite!r}: the load follows a program's cutting moves")
     if suite != "randomized" and toolpath_share != 0.0:
         raise ValueError(f"toolpath_share = {toolpath_share!r} applies to the randomized suite only, not suite = {suite!r}")
     if suite != "randomized" and load_share != 0.0:
@@ -182,8 +187,10 @@ def build_task(
     def stopping(feed: FeedConfig) -> FeedConfig:
         return dataclasses.replace(feed, stop_time=stop_time) if stop_time > 0.0 else feed
     ctrl = make_controller(controller, cee)
+    cut_model = None
     if suite == "toolpath":
         plant_cfg = plant_preset("bench" if plant is None else plant)
+        cut_model = check_cutting_load(cutting_load, plant_cfg)
         if gcode is not None:  # one pass of the user's program
             if not isinstance(gcode, str) or not gcode:
                 raise ValueError(f"gcode = {gcode!r} must be a G-code program's path or its text (a str naming a "
@@ -193,9 +200,13 @@ def build_task(
                                                   pass_index)[0]
             except ValueError as exc:  # a file's errors name the file; the text's, the argument
                 raise ValueError(str(exc) if str(exc).startswith("G-code file") else f"gcode (text): {exc}") from None
-            draw = FixedDraw(name, curve, feed, plant_cfg)
+            case_plant = plant_cfg
+            if cut_model is not None:  # the pass's engagement windows and the load's level on its plant
+                case_plant = plant_cfg.replace(**loaded_case((name, curve, feed), plant_cfg, cut_model)[3])
+            draw = FixedDraw(name, curve, feed, case_plant)
         else:  # a pass of the shipped training programs per reset
-            draw = CaseDraw(training_toolpath_cases(blend_tolerance, feedrate_override), plant_cfg)
+            cases = training_toolpath_cases(blend_tolerance, feedrate_override)
+            draw = CaseDraw(cases if cut_model is None else loaded_cases(cases, plant_cfg, cut_model), plant_cfg)
     elif suite in EVALUATION_CASES or suite == "paper-cases":
         # an evaluation suite: stage i always runs case i % n of the suite
         plant_cfg = plant_preset("bench" if plant is None else plant)
@@ -229,7 +240,7 @@ def build_task(
          "gain_line_levels": gain_line_levels}, ctrl.kind)
     return ContouringTask(num_stages, draw, ctrl, action, decision_period=decision_period, reward=reward_cfg,
                           n_preview=preview, program_preview=program_preview, log_every=log_every,
-                          trace_metrics=trace_metrics)
+                          trace_metrics=trace_metrics, cutting_load=cut_model)
 
 
 #: build_task's arguments that the envs set themselves (the stage count, the render log)

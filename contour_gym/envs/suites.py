@@ -110,7 +110,8 @@ def paper_cases(revolutions: float = 1.0) -> List[Tuple[str, Any, FeedConfig]]:
 
 
 class CaseDraw:
-    """One of a list of (name, contour, feed) cases, uniformly, on a fixed plant."""
+    """One of a list of (name, contour, feed) cases, uniformly, on a fixed plant (changed by a
+    case's fourth entry, if any: a dict of PlantConfig changes, e.g. its cutting load's windows)."""
 
     def __init__(self, cases: List[Tuple[str, Any, Any]], plant: PlantConfig) -> None:
         self.cases = list(cases)
@@ -120,8 +121,9 @@ class CaseDraw:
     def __call__(self, rng: np.random.Generator) -> Scenario:
         i = int(rng.integers(len(self.cases)))
         if i not in self._scenarios:
-            name, contour, feed = self.cases[i]
-            self._scenarios[i] = with_feasibility(Scenario(name, contour, feed, self.plant))
+            name, contour, feed, *changes = self.cases[i]
+            plant = self.plant.replace(**changes[0]) if changes and changes[0] else self.plant
+            self._scenarios[i] = with_feasibility(Scenario(name, contour, feed, plant))
         return self._scenarios[i]
 
 

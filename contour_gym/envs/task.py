@@ -18,7 +18,9 @@ from ..sim.metrics import metrics_from_accumulators
 from ..sim.batch import Batch, StageSpec, metric_contour
 from ..sim.trace_metrics import trace_metrics as metrics_of_trace
 from ..validation import check_range
+from ..sim.cutting import CuttingModel
 from .action import ActionConfig, as_action
+from .cutting_load import cutting_info
 from .gains import GAIN_NAMES
 from .reward import RewardConfig
 from .suites import Draw, Scenario, with_feasibility
@@ -75,7 +77,7 @@ class ContouringTask:
     def __init__(self, num_stages: int, draw: Union[Draw, Sequence[Draw]], controller: ControllerConfig,
                  action: Union[ActionConfig, Sequence[str]], decision_period: float = 0.01,
                  reward: RewardConfig = RewardConfig(), n_preview: int = 2, program_preview: bool = False,
-                 log_every: int = 0, trace_metrics: bool = False) -> None:
+                 log_every: int = 0, trace_metrics: bool = False, cutting_load: Optional[CuttingModel] = None) -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
         self.samples_per_step = int(round(decision_period / K.TAU_S))
         if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
@@ -84,6 +86,7 @@ class ContouringTask:
         self.action.check_controller(controller.kind)
         self.decision_period = self.samples_per_step * K.TAU_S
         self.num_stages = int(num_stages)
+        self.cutting_load = cutting_load  # Toolpath-v0's cutting-load model (envs/cutting_load.py), reported per reset
         # one draw for every stage, or one per stage (an evaluation suite: stage i runs case i)
         self.draws = list(draw) if isinstance(draw, (list, tuple)) else [draw] * int(num_stages)
         if len(self.draws) != int(num_stages):
@@ -170,7 +173,7 @@ class ContouringTask:
 
     def reset_info(self, index: int) -> Dict:
         s = self.scenarios[index] = with_feasibility(self.scenarios[index])
-        return {
+        info = {
             "scenario": s.name,
             "contour": s.contour.describe(),
             "feed": {"omega": s.feed.omega, "ramp_time": s.feed.ramp_time, "revolutions": s.feed.revolutions,
@@ -186,6 +189,11 @@ class ContouringTask:
             "episode_steps": self.episode_steps(index),
             "noise_seed": self.batch.specs[index].seed,  # rebuilds this run with simulate.StageSpec
         }
+        if self.cutting_load is not None:  # the share of the run the tool cuts, and the load's figures
+            cut = cutting_info(self.cutting_load, s.plant, s.feed.duration)
+            info["engaged_share"] = cut["engaged_share"]
+            info["cutting_load"] = cut
+        return info
 
     def episode_steps(self, index: int) -> int:
         return -(-self.scenarios[index].feed.n_samples // self.samples_per_step)

@@ -31,6 +31,8 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any, Dict, Mapping, Tuple, Union
 
+import numpy as np
+
 from ..kernels.layout import MAX_CUT_WINDOWS
 from ..validation import check_int, check_pair, check_range
 
@@ -195,3 +197,17 @@ def check_cutting_windows(value: Any) -> Tuple[Tuple[float, float], ...]:
         t_off = check_range(f"cutting_windows[{i}].t_off", items[1], t_on, 1e6, low_open=True)
         out.append((t_on, t_off))
     return tuple(out)
+
+
+def cutting_load_at(plant: Any, t: np.ndarray, d1x: np.ndarray, d1y: np.ndarray) -> np.ndarray:
+    """The cutting load (V, shape (2, n)) of a PlantConfig at the times t (s), where the
+    reference's r' is (d1x, d1y) (mm/rad): -cutting_level_i r'_i / |r'| while a window holds t
+    (t_on <= t < t_off) and |r'| > 0, zero otherwise (as kernels/loop.py applies it)."""
+    t = np.asarray(t, dtype=np.float64).ravel()
+    on = np.zeros(len(t), dtype=bool)
+    for t_on, t_off in plant.cutting_windows:
+        on |= (t >= t_on) & (t < t_off)
+    speed = np.hypot(d1x, d1y)
+    on &= speed > 0.0
+    safe = np.where(on, speed, 1.0)
+    return np.stack([np.where(on, -plant.cutting_level[ax] * (d / safe), 0.0) for ax, d in enumerate((d1x, d1y))])

@@ -21,7 +21,8 @@ ramps from 0 to omega by a quintic smoothstep over ramp_time, then stays at omeg
     r_d = r'(theta) theta_dot,    r_dd = r''(theta) theta_dot^2 + r'(theta) theta_ddot.
 
 Loads (sim/loads.py) count where they act: the drive must cancel the external load d(t)
-(a step, on/off windows), u_ff - d, and a friction change scales the friction levels (and
+(a step, on/off windows, a cutting load against the path's direction while engaged:
+sim/cutting.py), u_ff - d, and a friction change scales the friction levels (and
 the break-away) by its factor from its time on. Not included: the drive's current-loop lag and the structural mode (the lag adds about
 |du_ff/dt| / drive_bandwidth, under 0.01 V for the paper's feeds on the bench preset),
 the controller's own feedback and the DAC quantization.
@@ -37,6 +38,7 @@ from typing import Any, Dict, Optional, Tuple, Union
 import numpy as np
 
 from .config import FeedConfig, PlantConfig, plant_preset
+from .cutting import cutting_load_at
 from .loads import friction_factor_at, load_at
 from ..contours import Contour
 from ..contours.feed import FeedProfile
@@ -161,6 +163,7 @@ def feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, st
     loaded = bool(plant.load_windows) or any(x != 0.0 for x in plant.disturbance_level)
     load = load_at(plant, t) if loaded else None
     fric_factor = friction_factor_at(plant, t) if any(x != 1.0 for x in plant.friction_change_factor) else None
+    cut = cutting_load_at(plant, t, e[2], e[3]) if any(plant.cutting_level) and plant.cutting_windows else None
     for ax in range(2):  # per axis on contiguous 1-D arrays (much faster than broadcasting (n, 2) views)
         d1 = np.ascontiguousarray(e[2 + ax])
         d2 = np.ascontiguousarray(e[4 + ax])
@@ -185,6 +188,8 @@ def feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, st
             ua = np.where(starts & (sign * ua < sign * brk), brk, ua)
         if load is not None:  # the drive cancels the external load
             ua = ua - load[:, ax]
+        if cut is not None:  # and the cutting load
+            ua = ua - cut[ax]
         ua += np.where(ua < 0.0, -1.0, 1.0) * float(plant.force_ripple[ax])
         u[ax] = ua
     u = u.T

@@ -24,7 +24,7 @@ _BISECTIONS = 60
 
 def first_times(profile: Any, sigma: Sequence[float]) -> np.ndarray:
     """For each arc length in ``sigma`` (mm), the first time (s) the profile's sigma(t) reaches
-    it (0 for sigma <= sigma(0), the duration for sigma past the profile's end)."""
+    it (0 for sigma <= sigma(0), the duration for sigma at or past the profile's end)."""
     target = np.asarray(sigma, dtype=np.float64).ravel()
     lo = np.zeros_like(target)
     hi = np.full_like(target, float(profile.duration))
@@ -33,8 +33,12 @@ def first_times(profile: Any, sigma: Sequence[float]) -> np.ndarray:
         reached = profile.state(mid)[:, 0] >= target
         hi = np.where(reached, mid, hi)
         lo = np.where(reached, lo, mid)
-    s0 = profile.state(np.zeros_like(target))[:, 0] if len(target) else target
-    return np.where(target <= s0, 0.0, hi)
+    if not len(target):
+        return target
+    s0, s_end = profile.state(np.array([0.0, float(profile.duration)]))[:, 0]
+    # the path's end: the feed comes to rest there, where sigma is flat to within float resolution
+    # (microseconds before the end already read as L), so the end is the plan's duration itself
+    return np.where(target <= s0, 0.0, np.where(target >= s_end, float(profile.duration), hi))
 
 
 def engagement_windows(intervals: Sequence[Tuple[float, float]], profile: Any) -> List[Tuple[float, float]]:

@@ -371,3 +371,18 @@ def test_twin_matches_kernel_for_the_warm_start_and_step_fraction_options(contou
     default = _arrays(CONTOURS[contour](), make_plant(), controller.replace(newton=NewtonConfig()), feed=feed)
     Sd, Ad, _, _ = _run(advance_serial, default)
     assert Ak[0, K.A_DELTA_SUM] != Ad[0, K.A_DELTA_SUM]
+
+
+def test_twin_matches_kernel_with_a_cutting_load():
+    """The cutting load (P_CUT_*): on a circle, whose tangent turns through both axes, with windows
+    opening and closing inside the compared samples, and on a planned toolpath with a blend."""
+    from contour_gym.contours.feed import plan_feed
+
+    plant = bench_plant().replace(cutting_level=(1.2, 0.8), cutting_windows=((0.02, 0.07), (0.07005, 0.12),
+                                                                             (0.15, 0.2)))
+    for controller in sorted(CONTROLLERS):
+        arrays = _arrays(CONTOURS["circle"](), plant, CONTROLLERS[controller]())
+        assert arrays[3][0, K.P_CUT_N] == 3
+        _compare(arrays, f"cutting circle/{controller}")
+    path = contours.from_gcode("G1 X2 F1800\nG1 X3 Y0.5\nG3 X3 Y4.5 I0 J2\nG1 X0\n")
+    _compare(_arrays(path, plant, CONTROLLERS["ismc"](), feed=plan_feed(path)), "cutting toolpath/ismc")

@@ -243,6 +243,7 @@ class ContouringEnv(gym.Env):
     | stop_time | 0 | s: end each run of a named contour with a stop (the feed decelerating to rest over it, then 0.25 s at rest); 0 ends at full feed |
     | trace_metrics | False | add path deviation and the command's largest line to the last info["metrics"] |
     | blend_tolerance, feedrate_override | 0.01 mm, 1 | Toolpath-v0: corner blending; scale of the programmed F |
+    | cutting_load | None | Toolpath-v0: a load while the tool cuts, a material ("aluminium", "brass", "mild steel", "stainless steel", "wood/mdf", "plastic") or a dict of the force model's parameters (`sim.cutting`); the reset's info reports `engaged_share` and `cutting_load` |
     | render_mode | None | "rgb_array" or "human" |
 
     The eight action arguments, `tuned_gains` to `gain_line_levels`, make one

@@ -4,14 +4,15 @@ read by ``programs.gcode_passes(path=...)``, each against its manifest entry's `
 * ``"accept"``: no exception, at least one pass, every number of the geometry finite, every
   pass longer than 0 mm, and every XY end point of every move inside the entry's
   ``xy_range_mm`` (the box of the cutting moves' end points that LinuxCNC's rs274 printed for
-  the file, rounded out to 0.01 mm: a bound that does not come from our reader);
+  the file, rounded out to 0.01 mm with at least 5 um to spare for its 4-decimal print and an
+  arc end snapped onto its circle: a bound that does not come from our reader);
 * ``"refuse: <text>"``: a ValueError whose message contains <text> and names a line.
 
 ``expect`` is what LinuxCNC does with the file and why (its subroutines, parameters or cutter
 compensation are refused here by name); ``today`` is what this reader said when the manifest
-was written. An entry with ``"pending_reader": true`` waits for the reader that accepts more
-(G61/G64 P, G4, M67/M68, spaced words, O-words and # refused by name): it is a strict xfail,
-so it fails loudly once the reader does what ``expect`` says and the flag is to be dropped.
+was written. An entry with ``"pending_reader": true`` waits for a reader that does what
+``expect`` says: it is a strict xfail, so it fails loudly once the reader does and the flag is
+to be dropped (none is pending since the reader of issue 23).
 """
 from __future__ import annotations
 
@@ -82,3 +83,26 @@ def test_manifest_describes_every_file_exactly():
     assert len({e["generator_family"] for e in ENTRIES}) >= 10
     plain_accepts = [e for e in ENTRIES if e["expect"] == "accept" and not e.get("pending_reader")]
     assert len(plain_accepts) >= 7
+
+
+ACCEPTED = [e for e in ENTRIES if e["expect"] == "accept"]
+
+
+@pytest.mark.parametrize("entry", ACCEPTED, ids=lambda e: e["file"])
+def test_corpus_program_plans_within_the_stated_limits(entry):
+    """Every pass of every accepted program: total XY acceleration and jerk within 3 % of the
+    stated limits and the XY speed within the feed in force, sampled every millisecond (the
+    analytic bound of feed.py holds between samples; benchmarks/studies/corpus_plans.py checks
+    every 0.1 ms sample), every blend within its tolerance, every reversal an exact stop."""
+    from contour_gym.contours.feed import plan_feed
+    from contour_gym.contours.plan_check import plan_kinematics
+
+    for path in gcode_passes(path=CORPUS / entry["file"]):
+        profile = plan_feed(path)
+        k = plan_kinematics(path, profile, dt=1e-3)
+        assert k["peak_xy_accel_mm_s2"] <= 1.03 * k["accel_limit_mm_s2"], entry["file"]
+        assert k["peak_xy_jerk_mm_s3"] <= 1.03 * k["jerk_limit_mm_s3"], entry["file"]
+        assert k["peak_speed_over_feed"] <= 1.0 + 1e-9, entry["file"]
+        for j in path.joins:
+            assert j.deviation <= j.tolerance, (entry["file"], j)
+            assert j.kind != "blend" or j.turn_deg <= 178.0, (entry["file"], j)

@@ -125,6 +125,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"  {'cutting load (' + cut['material'] + '): force / level x, y':<52s} {cut['force_n']:.4g} N / "
               f"{cut['level_v'][0]:.3g}, {cut['level_v'][1]:.3g} V, engaged {100 * result['engaged_share']:.3g} % "
               f"of the run")
+    for note in result["notes"]:
+        print(f"  note: {note}")
     print(f"wrote {args.out}/run.json, trajectory.csv, path_error.png and error_and_feed.png")
     return 0
 

@@ -60,6 +60,7 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
     ``cutting_load`` (a material of sim/cutting.MATERIALS) loads the drive while the tool cuts."""
     from baselines.evaluation import GAIN_COLUMNS, run_margins
     from baselines.policies import make_policy
+    from contour_gym.contours.gcode import program_notes
     from contour_gym.envs.options import build_task
     from contour_gym.validation import check_choice
 
@@ -91,6 +92,8 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
         "feed_profile": plan_report(scenario.contour, scenario.feed, feedrate_override),
         "peak_feedforward_v": info["peak_feedforward_v"], "feasible": info["feasible"],
         "samples_logged_every": log_every,
+        # what the reader ignored or assumed (M8, S, G54, ...), once per kind: never silently
+        "notes": program_notes(path=gcode),
     }
     if cutting_load is not None:  # the share of the run's time the tool cuts, the load's model and level (V)
         result["engaged_share"] = info["engaged_share"]
@@ -212,4 +215,6 @@ def metrics_table(metrics: Dict, feed: Optional[Dict] = None) -> str:
             f"({feed['time_at_programmed_feed_s']:.4g} s), {feed['length_mm']:.4g} mm")
         row("plan: joins / blends / stops (reversals)", f"{feed['joins']} / {feed['blends']} / {feed['stops']} "
             f"({feed['reversals']}), largest blend deviation {1e3 * feed['max_blend_deviation_mm']:.3g} um")
+        if feed.get("time_note"):
+            row("plan: why it is slow", feed["time_note"])
     return "\n".join(lines)

@@ -124,6 +124,7 @@ def test_run_simulates_a_program_and_writes_its_files_whole(tmp_path, capsys):
         if term or trunc:
             break
     assert run["metrics"]["contour_error_ave_um"] == pytest.approx(1e3 * info["metrics"]["contour_error_ave"], rel=1e-12)
+    assert isinstance(run["notes"], list)  # what the reader ignored, once per kind (none in this program)
     feed = run["feed_profile"]
     assert feed["peak_xy_speed_mm_s"] == pytest.approx(25.0, rel=1e-9)  # F1500 mm/min
     # the XY motion (not only the path parameter's) within the stated limits

@@ -454,8 +454,9 @@ def test_toolpath_env_runs_a_program_given_as_text_and_the_held_out_programs_eva
         if term or trunc:
             break
     assert trunc and not term and steps == info["episode_steps"]
-    # the programmed corner is in the drawing, the stage rounds it within 10 um plus its own error
-    assert 0.009 < last["metrics"]["contour_error_max"] < 0.02
+    # the programmed corner is in the drawing, the stage rounds it within 10 um of the corner point
+    # (so 7 um of the legs, which eps* measures) plus its own error
+    assert 0.006 < last["metrics"]["contour_error_max"] < 0.02
     venv = gym.make_vec("contour_gym/Toolpath-v0", num_envs=2, vectorization_mode="vector_entry_point")
     obs, _ = venv.reset(seed=1)
     assert obs.shape == (2, env.observation_space.shape[0])

@@ -85,4 +85,32 @@ def plan_kinematics(path: Toolpath, profile: FeedProfile, feedrate_override: flo
         "joins": len(joins), "blends": len(blends),
         "stops": sum(1 for j in joins if j.stops), "reversals": sum(1 for j in joins if j.kind == "reversal"),
         "max_blend_deviation_mm": max(blends) if blends else 0.0,
+        "time_note": _time_note(float(profile.duration) / at_feed, joins, _short_moves(programmed, V, feedrate,
+                                                                                      feedrate_override,
+                                                                                      profile.accel)),
     }
+
+
+SLOW_RATIO = 3.0  # a plan this many times its programmed-F time says why
+
+
+def _short_moves(programmed: Toolpath, V: float, feedrate: float, override: float, accel: float) -> float:
+    """The share of the programmed pieces shorter than F^2 / A (mm), the distance a stop from the
+    piece's feed F needs at least: moves that cannot reach their feed between two corners."""
+    feeds = piece_feeds(programmed, feedrate, override)
+    short = [(p.t1 - p.t0) * V < f * f / accel for p, f in zip(programmed.packed_pieces, feeds)]
+    return sum(short) / len(short)
+
+
+def _time_note(ratio: float, joins, short_share: float) -> str:
+    """Why a plan takes over SLOW_RATIO times its time at the programmed feeds ('' if it does not):
+    its stops, dwells, the corners whose curvature caps the speed, and moves too short for F."""
+    if ratio <= SLOW_RATIO:
+        return ""
+    stops = sum(1 for j in joins if j.stops)
+    dwell = sum(j.dwell for j in joins)
+    blends = sum(1 for j in joins if j.kind == "blend")
+    return (f"the plan takes {ratio:.3g} x its time at the programmed feeds: {stops} stops "
+            f"({dwell:.3g} s of dwells), {blends} blended corners, whose curvature caps the speed under "
+            f"the acceleration and jerk limits, and {100 * short_share:.3g} % of its moves shorter than F^2/A, "
+            f"too short to reach their feed")

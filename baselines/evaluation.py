@@ -23,6 +23,7 @@ from typing import Callable, Dict, List, Sequence, Tuple
 import numpy as np
 
 from contour_gym.envs.options import build_task
+from contour_gym.envs.family_suites import FAMILY_SUITES
 from contour_gym.envs.options import EVALUATION_CASES
 from contour_gym.envs.suites import paper_cases
 from contour_gym.envs.task import ContouringTask
@@ -39,9 +40,11 @@ from .policies import POLICY_NAMES, NamedPolicy, make_policy
 #: held-out suite, reported), "validation" is the suite that chooses models
 SUITE_PARTS = {"paper": ("paper-cases",), "test": ("test",), "heldout": ("test",), "validation": ("validation",),
                "toolpath": ("toolpath-test",), "robustness": ("robustness",),
-               "all": ("paper-cases", "test")}
+               "all": ("paper-cases", "test"), "validation-2": ("validation-2",),
+               **{name: (name,) for name in FAMILY_SUITES}}
 SUITE_LABELS = {"paper-cases": "paper", "test": "test", "heldout": "test", "validation": "validation",
-                "toolpath-test": "toolpath", "robustness": "robustness"}
+                "toolpath-test": "toolpath", "robustness": "robustness", "validation-2": "validation-2",
+                **{name: name for name in FAMILY_SUITES}}
 #: the metrics a summary reports when every row of a policy and contour has them (a stopping run's)
 OPTIONAL_KEYS = ("stop_overshoot_um", "settle_time_s", "settled")
 PLANTS = ("ideal", "lab", "bench")
@@ -166,6 +169,9 @@ def evaluate(policies: Sequence[str], suite: str = "test", plant: str = "bench",
     and with show_progress a progress bar (stderr). ``stop_time`` > 0 (s) ends each run of a
     constant-feed suite with a stop, scored by its overshoot and settling time."""
     check_choice("suite", suite, SUITE_PARTS)
+    if suite in FAMILY_SUITES and plant != "bench":  # a family case's plant is drawn as changes from the bench
+        raise ValueError(f"plant = {plant!r}: suite = {suite!r} draws its plants around the bench; the allowed "
+                         f"plant is 'bench'")
     check_choice("plant", plant, PLANTS)
     if not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"seeds = {seeds!r} must be an integer >= 1")

@@ -13,15 +13,19 @@ from .gains import DEFAULT_HOLD_BAND, DEFAULT_SPAN
 from .suites import (CaseDraw, FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases,
                      robustness_cases, validation_cases)
 from .task import ContouringTask, RewardConfig
+from .families import FAMILIES, family_draw
+from .family_suites import FAMILY_SUITES
 from .toolpaths import MAX_RUN_S, check_toolpath_args, heldout_toolpath_cases, program_cases, training_toolpath_cases
 
 SUITES = ("fixed", "paper", "randomized", "validation", "test", "heldout", "paper-cases", "toolpath", "toolpath-test",
-          "robustness")
+          "robustness", "validation-2") + tuple(FAMILIES) + tuple(FAMILY_SUITES)
 #: the evaluation suites' cases ("heldout" is another name for "test"; "toolpath-test" holds the
 #: held-out G-code programs; "robustness" the test cases unloaded and under loads, each case's
 #: fourth entry the plant changes of its load)
 EVALUATION_CASES = {"validation": validation_cases, "test": heldout_cases, "heldout": heldout_cases,
-                    "toolpath-test": heldout_toolpath_cases, "robustness": robustness_cases}
+                    "toolpath-test": heldout_toolpath_cases, "robustness": robustness_cases,
+                    # the old test suite is a second validation suite (docs/protocol.md); the families' suites
+                    "validation-2": heldout_cases, **FAMILY_SUITES}
 #: the suites whose feeds are constant-rate (FeedConfig), where ``stop_time`` may end each run with a stop
 STOP_SUITES = ("fixed", "paper", "validation", "test", "heldout", "paper-cases", "robustness")
 #: Toolpath-v0's arguments, which no other suite takes
@@ -216,6 +220,10 @@ def build_task(
             name, curve, feed, *changes = cases[i % len(cases)]
             case_plant = plant_cfg.replace(**changes[0]) if changes and changes[0] else plant_cfg
             draw.append(FixedDraw(name, curve, stopping(feed) if suite in STOP_SUITES else feed, case_plant))
+    elif suite in FAMILIES:  # a scenario family's training draw: it draws its own plants (envs/families.py)
+        if plant is not None:
+            raise ValueError(f"plant = {plant!r}: suite = {suite!r} draws its own plants; leave plant unset")
+        draw = family_draw(suite)
     elif suite == "randomized":
         # no plant: each draw's own plant around the bench preset; a preset: every draw on it
         # (the contours and feeds still drawn and screened on it), as the tuner's default

@@ -4,10 +4,10 @@ suite, the best per-run constant gain setting against the hindsight two-class sc
     python -m benchmarks.studies.family_headroom [--out benchmarks/results/family_headroom] [--families ...]
 
 Settings (SETTINGS): the tuned gains (contour_gym/shipped/tuned_gains.json), the soft and
-the stiff end of the shipped preset agent's gain line and three points between them
-(x = -0.5, 0, 0.5 in log-gain space), and the tuned gains with a and b x2 and x0.5.
+the stiff end of the shipped preset agent's gain line and its midpoint (x = 0 in log-gain
+space), and the tuned gains with a and b x2 and x0.5.
 Every case of a family's validation suite (bench base, noise seed 0) runs once per ordered
-pair of settings (class 0's, class 1's): 64 runs, the 8 constants among them. The gains
+pair of settings (class 0's, class 1's): 36 runs, the 6 constants among them. The gains
 switch instantly at 10 ms decision boundaries: the study writes the batch's controller gain
 columns (kernels/layout C_GAMMA, C_A, C_B, C_KAPPA, C_MU) between steps. The class of a
 decision: machining, the tool engaged (a cutting window overlaps the decision); disturbances,
@@ -40,11 +40,11 @@ from baselines.policies import load_tuned_gains
 from contour_gym.envs.families import FAMILIES, Case, case_of_record, draw_records
 from contour_gym.envs.family_suites import suite_cases
 from contour_gym.kernels import layout as K
-from contour_gym.sim.batch import Batch, StageSpec, controller_row, metric_contour
+from contour_gym.sim.batch import Batch, StageSpec, controller_row
 from contour_gym.sim.config import ControllerConfig, bench_plant
 from contour_gym.sim.loads import friction_factor_at, load_at
 from contour_gym.sim.metrics import report_metrics
-from contour_gym.sim.trace_metrics import trace_metrics
+from contour_gym.sim.trace_metrics import steady_oscillation
 
 OUT = os.path.join("benchmarks", "results", "family_headroom")
 TUNED = os.path.join("contour_gym", "shipped", "tuned_gains.json")
@@ -54,7 +54,7 @@ CHUNK = int(round(DECISION_S / K.TAU_S))
 MAX_SATURATION = 0.01
 LEAD_S = 0.02
 HAND_TRAIN_SEED = 2400
-HAND_TRAIN_N = 8
+HAND_TRAIN_N = 4
 HAND_RULE = (f"stiff setting from {LEAD_S * 1e3:g} ms before the program engages the tool until it leaves, "
              "soft setting elsewhere (the pair chosen on fresh training draws)")
 GAINS = ("gamma", "a", "b", "kappa", "mu")
@@ -69,7 +69,7 @@ def settings() -> Dict[str, Dict[str, float]]:
     with open(AGENT) as f:
         soft, stiff = json.load(f)["env_kwargs"]["gain_line"]
     out = {"tuned": tuned, "soft": soft, "stiff": stiff}
-    for x in (-0.5, 0.0, 0.5):
+    for x in (0.0,):
         out[f"line {x:+g}"] = {g: math.exp(math.log(soft[g]) + (x + 1) / 2 * (math.log(stiff[g]) - math.log(soft[g])))
                                for g in GAINS}
     out["tuned ab x2"] = dict(tuned, a=2 * tuned["a"], b=2 * tuned["b"])
@@ -107,8 +107,9 @@ def lead(on: np.ndarray, steps: int) -> np.ndarray:
 def run_pairs(family: str, cases: Sequence[Case], pairs: Sequence[Tuple[str, str]], table: Dict[str, Dict],
               class_of=None, log: bool = False) -> List[List[Dict[str, Any]]]:
     """Per case, per pair (class 0's setting, class 1's): the run's report metrics."""
+    per_case = [list(p) for p in pairs] if pairs and isinstance(pairs[0], list) else [list(pairs)] * len(cases)
     specs, rows, plans = [], [], []
-    for case in cases:
+    for case, pairs in zip(cases, per_case):
         name, contour, feed, changes = case
         plant = bench_plant().replace(**changes)
         n_dec = int(math.ceil(feed.n_samples / CHUNK))
@@ -140,14 +141,13 @@ def run_pairs(family: str, cases: Sequence[Case], pairs: Sequence[Tuple[str, str
         k += 1
     full = np.concatenate(logs, axis=1) if log else None
     results, b = [], 0
-    for case in cases:
+    for case, pairs in zip(cases, per_case):
         per = []
         for _ in pairs:
             m = report_metrics(batch.metrics()[b])
             if log:
                 spec = specs[b]
-                tm = trace_metrics(full[b][: spec.feed.n_samples], metric_contour(spec.contour), spec.feed)
-                m["oscillation_v"] = tm["oscillation_v"]
+                m["oscillation_v"] = steady_oscillation(full[b][: spec.feed.n_samples], spec.feed)["oscillation_v"]
             per.append(m)
             b += 1
         results.append(per)
@@ -193,9 +193,9 @@ def family_study(family: str, table: Dict[str, Dict]) -> Dict[str, Any]:
         chosen.append({"case": case[0], "constant": const, "schedule": sched})
     # the chosen runs again with a full log, for the oscillation line
     out_cases = []
-    for case, c in zip(cases, chosen):
-        picks = [("tuned", "tuned"), c["constant"], c["schedule"]]
-        logged = run_pairs(family, [case], picks, table, log=True)[0]
+    all_logged = run_pairs(family, cases, [[("tuned", "tuned"), c["constant"], c["schedule"]] for c in chosen], table,
+                           log=True)
+    for case, c, logged in zip(cases, chosen, all_logged):
         out_cases.append({"case": case[0], "tuned": summary(logged[0]),
                           "best_constant": dict(summary(logged[1]), setting=c["constant"][0]),
                           "schedule": dict(summary(logged[2]), settings=list(c["schedule"]))})

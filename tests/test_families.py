@@ -1,0 +1,106 @@
+"""The scenario families: deterministic feasible draws, frozen suites, engagement in machining
+passes, the unknown plant's reach, and the suite names evaluate takes."""
+import json
+import os
+
+import numpy as np
+import pytest
+
+from contour_gym.contours.engagement import toolpath_windows
+from contour_gym.envs import families as F
+from contour_gym.envs import family_suites as S
+from contour_gym.sim.config import bench_plant
+from contour_gym.sim.cutting import cutting_load_at
+
+
+@pytest.mark.parametrize("name", list(F.FAMILIES))
+def test_draw_is_deterministic_and_feasible(name):
+    fam = F.family_draw(name)
+    a = [fam(np.random.default_rng(7)), fam(np.random.default_rng(8))]
+    b = [fam(np.random.default_rng(7)), fam(np.random.default_rng(8))]
+    for x, y in zip(a, b):
+        assert x.name == y.name and x.plant == y.plant and x.feed == y.feed
+        assert x.feasibility["feasible"]
+        assert x.feasibility["peak_fraction"] <= 0.9
+
+
+@pytest.mark.parametrize("name", list(F.FAMILIES))
+@pytest.mark.parametrize("split", ["validation", "test"])
+def test_suite_json_equals_a_fresh_draw(name, split):
+    path = S.suite_file(name, split)
+    with open(path) as f:
+        doc = json.load(f)
+    assert doc["seed"] == S.SEEDS[name][split]
+    # a JSON round trip of the fresh draw: floats print exactly, tuples become lists
+    assert doc["records"] == json.loads(json.dumps(S.fresh_records(name, split)))
+    assert len(doc["records"]) == S.SIZES[split]
+
+
+def test_validation_and_test_seeds_differ():
+    seeds = [s for f in S.SEEDS.values() for s in f.values()]
+    assert len(set(seeds)) == len(seeds)
+
+
+def test_machining_passes_change_engagement_within_the_pass():
+    for override in F.OVERRIDES:
+        for program, index, path, feed in F.machining_passes(override):
+            windows = toolpath_windows(path, feed)
+            assert windows, f"{program} pass {index} never engages"
+            t = np.arange(0.0, feed.duration, 1e-3)
+            on = np.zeros_like(t, dtype=bool)
+            for a, b in windows:
+                on |= (t >= a) & (t < b)
+            # the tool is in the air at some time and in the cut at another, inside one pass
+            assert on.any() and (~on).any(), f"{program} pass {index}"
+
+
+def test_machining_case_has_a_cutting_load_while_engaged():
+    record = S.suite_records("machining", "validation")[0]
+    name, path, feed, changes = F.case_of_record(record)
+    plant = bench_plant().replace(**changes)
+    assert min(plant.cutting_level) > 0.0
+    t = np.arange(0.0, feed.duration, 1e-3)
+    on = np.zeros_like(t, dtype=bool)
+    for a, b in plant.cutting_windows:
+        on |= (t >= a) & (t < b)
+    ones = np.ones_like(t)
+    load = cutting_load_at(plant, t, ones, ones)  # a unit direction: the level where engaged, zero elsewhere
+    assert np.all(np.abs(load[:, on]).sum(axis=0) > 0.0) and np.all(load[:, ~on] == 0.0)
+    # the level is the model's for this plant: F tau / (m k)
+    from contour_gym.sim.cutting import cutting_model
+    model = cutting_model(record["cut"])
+    assert plant.cutting_level[0] == pytest.approx(model.force * plant.tau[0] / (model.mass[0] * plant.k[0] * 1e-3))
+
+
+def test_unknown_plant_covers_heavier_and_lighter_than_randomized():
+    base = bench_plant()
+    fam = F.family_draw("unknown-plant")
+    rng = np.random.default_rng(3)
+    taus = np.array([fam.draw_record(rng)["plant"]["tau"] for _ in range(40)]) / np.asarray(base.tau)
+    assert taus.max() > 1.2 and taus.min() < 0.8  # Randomized's tau is x[0.8, 1.2] of the bench's
+
+
+def test_family_ids_match_their_longest_runs():
+    assert F.FAMILY_IDS == F.family_ids()
+    for spec in F.FAMILY_IDS.values():
+        assert spec["max_episode_steps"] * F.FAMILY_DECISION_PERIOD >= F.longest_run_s(spec["kwargs"]["suite"])
+
+
+def test_env_runs_a_family_draw_and_refuses_a_plant():
+    from contour_gym.envs.options import build_task
+
+    task = build_task(num_stages=1, suite="machining")
+    assert task is not None
+    with pytest.raises(ValueError, match="plant"):
+        build_task(num_stages=1, suite="disturbances", plant="bench")
+
+
+def test_evaluate_accepts_the_new_suite_names():
+    from baselines.evaluation import SUITE_PARTS
+    from contour_gym.envs.options import EVALUATION_CASES
+
+    for name in ["validation-2"] + [S.suite_name(f, s) for f in F.FAMILIES for s in S.SIZES]:
+        assert name in SUITE_PARTS and name in EVALUATION_CASES
+    cases = EVALUATION_CASES["disturbances-val"]()
+    assert len(cases) == S.SIZES["validation"]
+    assert os.path.basename(S.suite_file("machining", "test")) == "machining-test.json"

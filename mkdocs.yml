@@ -48,6 +48,7 @@ nav:
   - Reproduction: reproduction.md
   - Training: training.md
   - Evaluation protocol: evaluation.md
+  - "Protocol: scenario families": protocol.md
   - Results:
       - results/index.md
       - "Round 1: agents against tuned gains": results/01-first-protocol-round.md

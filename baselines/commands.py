@@ -49,7 +49,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def register_evaluate(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="run policies over a suite of contours and seeds")
     p.add_argument("--policy", nargs="+", default=["reference"],
-                   help="reference, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH, agent-pickle:PATH or pretrained "
+                   help="reference, random, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH, agent-pickle:PATH or pretrained "
                         "(several allowed). " + AGENT_HELP)
     p.add_argument("--suite", default="test", help="test (held out; heldout is another name for it), validation "
                    "(the suite that chooses models), toolpath (the held-out G-code programs), paper, robustness "

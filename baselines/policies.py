@@ -2,6 +2,7 @@
 
 A policy spec is a string:
     reference       the paper's MF-ISMC gains (the zero action)
+    random          uniform random actions on the MF-ISMC task (seeded: reproducible), the floor
     ismc            plain ISMC (gamma = 0), the paper's a, b, kappa, mu
     vg-ccc          variable-gain cross-coupling control with the paper's gains
     tuned:PATH      fixed gains found by `contour-gym tune-gains` (a JSON file)
@@ -22,10 +23,11 @@ import numpy as np
 
 from contour_gym.envs.gains import GAIN_NAMES
 from contour_gym.envs.options import split_env_kwargs
-from contour_gym.envs.policies import ConstantPolicy
+from contour_gym.envs.policies import ConstantPolicy, RandomPolicy
 
 SHIPPED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "contour_gym", "shipped")
-POLICY_NAMES = ("reference", "ismc", "vg-ccc", "tuned", "tuned:PATH", "agent:PATH", "agent-pickle:PATH", "pretrained")
+POLICY_NAMES = ("reference", "random", "ismc", "vg-ccc", "tuned", "tuned:PATH", "agent:PATH", "agent-pickle:PATH",
+                "pretrained")
 
 
 @dataclass
@@ -86,6 +88,8 @@ def make_policy(spec: str) -> NamedPolicy:
     mf = ("gamma", "a", "b", "kappa", "mu")
     if spec == "reference":
         return NamedPolicy(spec, "mf-ismc", mf, ConstantPolicy(np.zeros(5)))
+    if spec == "random":
+        return NamedPolicy(spec, "mf-ismc", mf, RandomPolicy(5, seed=0))
     if spec in ("ismc", "vg-ccc"):
         return NamedPolicy(spec, spec, mf[1:], ConstantPolicy(np.zeros(4)))
     if spec == "tuned" or spec.startswith("tuned:"):

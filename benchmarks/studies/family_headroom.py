@@ -1,7 +1,8 @@
 """Each family's headroom for online tuning, measured before anyone trains: on its validation
 suite, the best per-run constant gain setting against the hindsight two-class schedule.
 
-    python -m benchmarks.studies.family_headroom [--out benchmarks/results/family_headroom] [--families ...]
+    python -m benchmarks.studies.family_headroom --out DIR [--force] [--families ...] [--grid wide]
+        [--max-line-v 0.15]
 
 Settings (SETTINGS): the tuned gains (contour_gym/shipped/tuned_gains.json), the soft and
 the stiff end of the shipped preset agent's gain line and its midpoint (x = 0 in log-gain
@@ -37,6 +38,7 @@ from typing import Any, Dict, List, Sequence, Tuple
 import numpy as np
 
 from baselines.policies import load_tuned_gains
+from baselines.study_record import add_out_arguments, open_record
 from contour_gym.envs.families import FAMILIES, Case, case_of_record, draw_records
 from contour_gym.envs.family_suites import suite_cases
 from contour_gym.kernels import layout as K
@@ -46,7 +48,6 @@ from contour_gym.sim.loads import friction_factor_at, load_at
 from contour_gym.sim.metrics import report_metrics
 from contour_gym.sim.trace_metrics import steady_oscillation
 
-OUT = os.path.join("benchmarks", "results", "family_headroom")
 TUNED = os.path.join("contour_gym", "shipped", "tuned_gains.json")
 AGENT = os.path.join("contour_gym", "shipped", "agent", "config.json")
 DECISION_S = 0.01
@@ -63,8 +64,8 @@ COLUMNS = {"gamma": [K.C_GAMMA], "a": [K.C_A, K.C_A + 1], "b": [K.C_B, K.C_B + 1
 GAIN_COLS = np.array([c for g in GAINS for c in COLUMNS[g]])
 
 
-def settings() -> Dict[str, Dict[str, float]]:
-    """The named gain settings of the module docstring."""
+def settings(wide: bool = False) -> Dict[str, Dict[str, float]]:
+    """The named gain settings of the module docstring (``wide``: and WIDE's stiffer ones)."""
     tuned = load_tuned_gains(TUNED)
     with open(AGENT) as f:
         soft, stiff = json.load(f)["env_kwargs"]["gain_line"]
@@ -74,6 +75,11 @@ def settings() -> Dict[str, Dict[str, float]]:
                                for g in GAINS}
     out["tuned ab x2"] = dict(tuned, a=2 * tuned["a"], b=2 * tuned["b"])
     out["tuned ab x0.5"] = dict(tuned, a=0.5 * tuned["a"], b=0.5 * tuned["b"])
+    if wide:  # stiffer than x2, where the narrow grid's stiffest end kept winning
+        for k in (3.0, 4.0):
+            out[f"tuned ab x{k:g}"] = dict(tuned, a=k * tuned["a"], b=k * tuned["b"])
+        out["tuned ab x3 gamma x2"] = dict(tuned, a=3 * tuned["a"], b=3 * tuned["b"], gamma=2 * tuned["gamma"])
+        out["tuned ab x3 kappa x0.5"] = dict(tuned, a=3 * tuned["a"], b=3 * tuned["b"], kappa=0.5 * tuned["kappa"])
     return {k: {g: float(v[g]) for g in GAINS} for k, v in out.items()}
 
 
@@ -181,22 +187,33 @@ def summary(m: Dict[str, Any]) -> Dict[str, Any]:
     return {k: float(m[k]) for k in KEYS}
 
 
-def family_study(family: str, table: Dict[str, Dict]) -> Dict[str, Any]:
+def singing(family: str, cases: Sequence[Case], table: Dict[str, Dict], max_line_v: float) -> List[set]:
+    """Per case, the settings whose constant run's steady command line exceeds ``max_line_v`` (V):
+    a loop that sings is no candidate, however small its error (the bench issue's rule)."""
+    if max_line_v <= 0.0:
+        return [set() for _ in cases]
+    names = list(table)
+    logged = run_pairs(family, cases, [(n, n) for n in names], table, log=True)
+    return [{n for n, m in zip(names, per) if m["oscillation_v"] > max_line_v} for per in logged]
+
+
+def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0) -> Dict[str, Any]:
     cases = suite_cases(family, "validation")
     names = list(table)
     pairs = [(a, b) for a in names for b in names]
     runs = run_pairs(family, cases, pairs, table)
+    loud = singing(family, cases, table, max_line_v)
     chosen = []
-    for case, per in zip(cases, runs):
-        const, _ = best(per, pairs, lambda p: p[0] == p[1])
-        sched, _ = best(per, pairs, lambda p: True)
-        chosen.append({"case": case[0], "constant": const, "schedule": sched})
+    for case, per, bad in zip(cases, runs, loud):
+        const, _ = best(per, pairs, lambda p: p[0] == p[1] and p[0] not in bad)
+        sched, _ = best(per, pairs, lambda p: p[0] not in bad and p[1] not in bad)
+        chosen.append({"case": case[0], "constant": const, "schedule": sched, "singing": sorted(bad)})
     # the chosen runs again with a full log, for the oscillation line
     out_cases = []
     all_logged = run_pairs(family, cases, [[("tuned", "tuned"), c["constant"], c["schedule"]] for c in chosen], table,
                            log=True)
     for case, c, logged in zip(cases, chosen, all_logged):
-        out_cases.append({"case": case[0], "tuned": summary(logged[0]),
+        out_cases.append({"case": case[0], "tuned": summary(logged[0]), "singing": c["singing"],
                           "best_constant": dict(summary(logged[1]), setting=c["constant"][0]),
                           "schedule": dict(summary(logged[2]), settings=list(c["schedule"]))})
     result = {"cases": out_cases}
@@ -264,21 +281,30 @@ def report(results: Dict[str, Any]) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--out", default=OUT)
+    add_out_arguments(p)
     p.add_argument("--families", nargs="*", default=list(FAMILIES))
+    p.add_argument("--grid", choices=("narrow", "wide"), default="narrow",
+                   help="the settings: narrow (six, up to the tuned gains' a, b x2) or wide (four stiffer ones more)")
+    p.add_argument("--max-line-v", type=float, default=0.0,
+                   help="V: drop, per case, the settings whose constant run's command line exceeds it (0: none)")
     args = p.parse_args(argv)
-    table = settings()
-    results = {"settings": table, "max_saturation": MAX_SATURATION, "decision_s": DECISION_S, "families": {}}
+    bad = [f for f in args.families if f not in FAMILIES]
+    if bad:
+        p.error(f"--families {bad}: each must be one of {list(FAMILIES)}")
+    if not 0.0 <= args.max_line_v <= 10.0:
+        p.error(f"--max-line-v = {args.max_line_v!r} must be in [0, 10] V")
+    record = open_record(p, args, module="benchmarks.studies.family_headroom", argv=argv, seeds={"noise_seed": 0})
+    table = settings(wide=args.grid == "wide")
+    results = {"settings": table, "max_saturation": MAX_SATURATION, "max_line_v": args.max_line_v,
+               "decision_s": DECISION_S, "families": {}}
     for fam in args.families:
-        results["families"][fam] = family_study(fam, table)
-        print(fam, f"headroom {results['families'][fam]['headroom_pct']:.1f} %", flush=True)
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "family_headroom.json"), "w") as f:
-        json.dump(results, f, indent=1)
+        results["families"][fam] = family_study(fam, table, args.max_line_v)
+        record.print(f"{fam}: headroom {results['families'][fam]['headroom_pct']:.1f} %")
     text = report(results)
-    with open(os.path.join(args.out, "report.md"), "w") as f:
-        f.write(text)
-    print(text)
+    record.print(text)
+    record.add_json("family_headroom.json", results)
+    record.add_text("report.md", text)
+    record.write()
     return 0
 
 

@@ -30,3 +30,18 @@ class ReferencePolicy(ConstantPolicy):
     def for_env(cls, env: Union[gym.Env, VectorEnv]) -> "ReferencePolicy":
         space = getattr(env, "single_action_space", None) or env.action_space
         return cls(space.shape[-1])
+
+
+class RandomPolicy:
+    """Uniform random actions in [-1, 1]^n, from its own seeded generator (a run of the same
+    policy on the same case is reproducible): the floor every learning result must clear."""
+
+    def __init__(self, action_size: int, seed: int = 0) -> None:
+        self.action_size = int(action_size)
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, observation: np.ndarray, state: Optional[Any] = None, episode_start: Optional[Any] = None,
+                deterministic: bool = True) -> Tuple[np.ndarray, Optional[Any]]:
+        obs = np.asarray(observation)
+        shape = (obs.shape[0], self.action_size) if obs.ndim == 2 else (self.action_size,)
+        return self.rng.uniform(-1.0, 1.0, shape).astype(np.float32), state

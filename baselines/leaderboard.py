@@ -1,0 +1,164 @@
+"""The leaderboard: the baselines that matter, per scenario family, ranked by rliable's IQM.
+
+    python -m baselines.leaderboard --headroom DIR --out DIR [--seeds 3] [--reps 2000] [--force]
+        [--page docs/results/leaderboard.md]
+
+On each family's validation suite (the test suites are for the final report only:
+docs/protocol.md), every row of the issue's list:
+
+* random: uniform random actions on the v1 task (seeded), the floor;
+* zero action: the paper's gains (``reference``);
+* tuned: the shipped tuned gains (tuned on Randomized-v3-like training scenarios, not on the
+  family: the budget column says so);
+* best per-run preset: per case, the best constant gain setting of the headroom study
+  (hindsight, an upper bound for any agent that picks one setting per run from that grid);
+* hand-written schedule (machining): the classical rule of the headroom study;
+* hindsight two-class schedule: the best pair of settings per case, switched at the best
+  class boundary in hindsight, the ceiling of a two-setting scheduler.
+
+The first three run here (``baselines.evaluation.evaluate``, evaluation seeds 0..seeds-1,
+bench); the last three come from the headroom study's folder (one noise seed, the same cases).
+Score: eps*_ave per case divided by the tuned gains' mean on that case; per row the IQM over
+runs x cases with its 95 % stratified-bootstrap interval (``baselines.statistics``, rliable),
+beside the mean eps*_ave, eps*_max, the command's largest line (oscillation) and the
+saturation share, and the budget that made the row (tuner trials, the oracle's search size).
+Rows are ranked by IQM, lowest (best) first. Writes DIR/leaderboard.json, leaderboard.md and
+meta.json; ``--page`` also writes the markdown whole to that file (the results page).
+"""
+import argparse
+import json
+import os
+import sys
+from typing import Any, Dict, List, Optional, Sequence
+
+import numpy as np
+
+from baselines.statistics import interval_estimates, score_matrix
+from baselines.study_record import add_out_arguments, open_record
+from contour_gym.output_folder import write_file_whole
+
+MODULE = "baselines.leaderboard"
+FAMILIES = {"machining": "machining-val", "disturbances": "disturbances-val", "unknown-plant": "unknown-plant-val"}
+RUN_HERE = {"random": "random", "zero action (paper's gains)": "reference", "tuned gains": "tuned"}
+ORACLES = {"best per-run preset": "best_constant", "hindsight two-class schedule": "schedule"}
+KEY = "contour_error_ave_um"
+TUNED = "tuned gains"
+
+
+def oracle_rows(headroom: Dict[str, Any], family: str) -> List[Dict]:
+    """The headroom study's per-case runs of one family as evaluation rows (one seed)."""
+    fam = headroom["families"][family]
+    rows = []
+    for label, key in ORACLES.items():
+        for c in fam["cases"]:
+            rows.append({"policy": label, "contour": c["case"], "seed": 0, "metrics": dict(c[key])})
+    hand = fam.get("hand_schedule")
+    if hand:
+        for c in hand["cases"]:
+            rows.append({"policy": "hand-written schedule", "contour": c["case"], "seed": 0,
+                         "metrics": {k: v for k, v in c.items() if k != "case"}})
+    return rows
+
+
+def budgets(headroom: Dict[str, Any], family: str, tuned: Dict[str, Any], seeds: int) -> Dict[str, str]:
+    """What made each row: the search behind it, in runs of the family's cases or tuner trials."""
+    n_set = len(headroom["settings"])
+    n_case = len(headroom["families"][family]["cases"])
+    out = {"random": "none", "zero action (paper's gains)": "none (the paper's hand tuning)",
+           TUNED: f"{tuned.get('trials', '?')} tuner trials on {tuned.get('scenarios', '?')} training scenarios "
+                  f"({tuned.get('simulated_seconds_total', 0.0) / 3600:.2f} h simulated), not on this family",
+           "best per-run preset": f"oracle: {n_set} settings x {n_case} cases, chosen per case on the case itself",
+           "hindsight two-class schedule": f"oracle: {n_set ** 2} setting pairs x {n_case} cases, chosen per case "
+                                           "on the case itself"}
+    hand = headroom["families"][family].get("hand_schedule")
+    if hand:
+        out["hand-written schedule"] = (f"a rule; its pair chosen from {n_set ** 2} on {hand['train_n']} "
+                                        f"training draws (seed {hand['train_seed']})")
+    return {k: v + (f"; {seeds} evaluation seeds" if k in RUN_HERE else "") for k, v in out.items()}
+
+
+def family_table(rows: List[Dict], budget: Dict[str, str], reps: int) -> List[Dict]:
+    """Per row of the leaderboard: IQM of eps*_ave / tuned's with its interval, means, budget."""
+    labels = sorted({r["policy"] for r in rows}, key=lambda p: list(budget).index(p) if p in budget else 99)
+    cases = sorted({r["contour"] for r in rows if r["policy"] == TUNED})
+    scores = {p: score_matrix(rows, [p], KEY, TUNED, cases)[0] for p in labels}
+    stats = interval_estimates(scores, TUNED, reps=reps)
+    table = []
+    for p in labels:
+        mine = [r["metrics"] for r in rows if r["policy"] == p]
+        table.append(dict(stats[p], policy=p, budget=budget.get(p, ""),
+                          eps_ave_um=float(np.mean([m[KEY] for m in mine])),
+                          eps_max_um=float(np.mean([m["contour_error_max_um"] for m in mine])),
+                          oscillation_v=float(np.max([m.get("oscillation_v") or 0.0 for m in mine])),
+                          saturation=float(np.max([m["saturation_fraction"] for m in mine]))))
+    return sorted(table, key=lambda e: e["iqm"])
+
+
+def markdown(tables: Dict[str, List[Dict]], headroom: Dict[str, Any], seeds: int) -> str:
+    lines = ["# Leaderboard: the baselines per scenario family (validation suites)", "",
+             "Generated by `python -m baselines.leaderboard` from the results JSON (do not edit by hand). "
+             "Score: eps*_ave per case / the tuned gains' on that case; IQM over runs x cases with its 95 % "
+             "stratified-bootstrap interval (rliable), lowest first. Oscillation: the largest steady command "
+             "line over the suite (V); saturation: the largest share of axis-samples at the rail. "
+             f"Fixed policies run {seeds} evaluation seeds; the oracles and the rule come from the headroom study "
+             "(one noise seed). The test suites are not looked at (docs/protocol.md).", ""]
+    for family, table in tables.items():
+        fam = headroom["families"][family]
+        lines += [f"## {family}", "",
+                  f"Headroom (hindsight schedule against the best per-run constant): {fam['headroom_pct']:.1f} %.", "",
+                  "| rank | policy | IQM eps*_ave / tuned [95 % CI] | eps*_ave um | eps*_max um | oscillation V "
+                  "| saturation | budget |", "|---|---|---|---|---|---|---|---|"]
+        for i, e in enumerate(table, 1):
+            lines.append(f"| {i} | {e['policy']} | {e['iqm']:.3f} [{e['iqm_low']:.3f}, {e['iqm_high']:.3f}] | "
+                         f"{e['eps_ave_um']:.3g} | {e['eps_max_um']:.3g} | {e['oscillation_v']:.3g} | "
+                         f"{e['saturation']:.2g} | {e['budget']} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    from baselines.evaluation import evaluate
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--headroom", required=True, help="a folder of benchmarks.studies.family_headroom")
+    parser.add_argument("--seeds", type=int, default=3, help="evaluation seeds of the fixed policies, in [1, 20]")
+    parser.add_argument("--reps", type=int, default=2000, help="bootstrap repetitions, in [100, 50000]")
+    parser.add_argument("--page", default=None, help="also write the markdown to this file (the results page)")
+    add_out_arguments(parser)
+    args = parser.parse_args(argv)
+    source = os.path.join(args.headroom, "family_headroom.json")
+    if not os.path.isfile(source):
+        parser.error(f"--headroom {args.headroom!r} holds no family_headroom.json")
+    if not 1 <= args.seeds <= 20:
+        parser.error(f"--seeds = {args.seeds!r} must be in [1, 20]")
+    if not 100 <= args.reps <= 50000:
+        parser.error(f"--reps = {args.reps!r} must be in [100, 50000]")
+    with open(source, encoding="utf-8") as fh:
+        headroom = json.load(fh)
+    missing = [f for f in FAMILIES if f not in headroom["families"]]
+    if missing:
+        parser.error(f"--headroom {args.headroom!r} lacks the families {missing}")
+    from baselines.policies import SHIPPED_DIR
+
+    with open(os.path.join(SHIPPED_DIR, "tuned_gains.json"), encoding="utf-8") as fh:
+        tuned = json.load(fh)
+    record = open_record(parser, args, module=MODULE, argv=argv, seeds={"evaluation_seeds": args.seeds},
+                         inputs=[source])
+    tables = {}
+    for family, suite in FAMILIES.items():
+        rows, _ = evaluate(list(RUN_HERE.values()), suite=suite, seeds=args.seeds)
+        names = {v: k for k, v in RUN_HERE.items()}
+        rows = [dict(r, policy=names[r["policy"]]) for r in rows] + oracle_rows(headroom, family)
+        tables[family] = family_table(rows, budgets(headroom, family, tuned, args.seeds), args.reps)
+        record.print(f"{family}: " + ", ".join(f"{e['policy']} {e['iqm']:.3f}" for e in tables[family]))
+    text = markdown(tables, headroom, args.seeds)
+    record.add_json("leaderboard.json", {"tables": tables, "headroom_source": source, "seeds": args.seeds})
+    record.add_text("leaderboard.md", text)
+    record.write()
+    if args.page:
+        write_file_whole(args.page, text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

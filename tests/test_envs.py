@@ -426,12 +426,16 @@ def test_random_bench_plant_is_centred_on_the_bench_within_the_documented_ranges
         assert all(getattr(p, field) == getattr(bench, field) for p in plants), field
 
 
-@pytest.mark.parametrize("env_id", sorted(i for i in ENV_IDS if i.endswith("-v1")))  # Toolpath-v0 is new
+# the names that had a v0 (Toolpath, RandomizedPrograms and RandomizedLoads began later)
+V0_NAMES = ("Contouring", "Circle", "Astroid", "PaperSuite", "Randomized")
+
+
+@pytest.mark.parametrize("env_id", [f"contour_gym/{n}-v1" for n in V0_NAMES])
 def test_the_v0_ids_are_gone_with_a_pointer_to_v1(env_id):
     old = env_id.replace("-v1", "-v0")
-    assert env_id.endswith("-v1") and old not in gym.registry
-    # Gymnasium names the newest version (Randomized has a v2 and a v3)
-    with pytest.raises(gym.error.DeprecatedEnv, match=r"-v[123]` instead"):
+    assert env_id in ENV_IDS and old not in gym.registry
+    # Gymnasium names the newest version (v2 under MDP v2; Randomized's is v4)
+    with pytest.raises(gym.error.DeprecatedEnv, match=r"-v[1234]` instead"):
         gym.make(old)
 
 

@@ -1,4 +1,6 @@
 """Gymnasium environments for online gain tuning; importing this module registers the ids."""
+import warnings
+
 from gymnasium.envs.registration import register, registry
 
 from .action import ActionConfig
@@ -22,7 +24,31 @@ ENV_IDS = {
     "contour_gym/Randomized-v2": {"suite": "randomized", "toolpath_share": 0.2},
     "contour_gym/Randomized-v3": {"suite": "randomized", "toolpath_share": 0.2, "load_share": 0.3},
     "contour_gym/Toolpath-v0": {"suite": "toolpath"},
+    # MDP v2 (envs/mdp.py; the card's Version History): the same tasks, a new version each
+    "contour_gym/Contouring-v2": {"mdp": "v2"},
+    "contour_gym/Circle-v2": {"contour": "circle", "mdp": "v2"},
+    "contour_gym/Astroid-v2": {"contour": "astroid", "mdp": "v2"},
+    "contour_gym/PaperSuite-v2": {"suite": "paper", "mdp": "v2"},
+    "contour_gym/Randomized-v4": {"suite": "randomized", "mdp": "v2"},
+    "contour_gym/Toolpath-v1": {"suite": "toolpath", "mdp": "v2"},
+    # tasks with other draws get other names: Randomized-v2's draws (with programs) and -v3's (with
+    # loads); the old ids stay, as the v1 versions' old names
+    "contour_gym/RandomizedPrograms-v1": {"suite": "randomized", "toolpath_share": 0.2},
+    "contour_gym/RandomizedPrograms-v2": {"suite": "randomized", "toolpath_share": 0.2, "mdp": "v2"},
+    "contour_gym/RandomizedLoads-v1": {"suite": "randomized", "toolpath_share": 0.2, "load_share": 0.3},
+    "contour_gym/RandomizedLoads-v2": {"suite": "randomized", "toolpath_share": 0.2, "load_share": 0.3, "mdp": "v2"},
 }
+
+#: the old ids of tasks that were renamed (their draws differ from Randomized-v1's): the id each is
+#: the old name of. Gymnasium's registry would point them at Randomized's newest version, a task
+#: with other draws; that warning is silenced (below) and the card names the new ids.
+RENAMED_IDS = {"contour_gym/Randomized-v2": "contour_gym/RandomizedPrograms-v1",
+               "contour_gym/Randomized-v3": "contour_gym/RandomizedLoads-v1"}
+
+# Gymnasium warns that an id is out of date whenever its name has a higher version
+# (gymnasium/envs/registration.py, _find_spec); for the renamed ids that version is another task
+for _old in RENAMED_IDS:
+    warnings.filterwarnings("ignore", message=f".*The environment {_old} is out of date", category=DeprecationWarning)
 
 
 def register_envs() -> None:
@@ -39,4 +65,5 @@ def register_envs() -> None:
 
 register_envs()
 
-__all__ = ["ActionConfig", "ContouringEnv", "ContouringVectorEnv", "RewardConfig", "ENV_IDS", "register_envs"]
+__all__ = ["ActionConfig", "ContouringEnv", "ContouringVectorEnv", "RewardConfig", "ENV_IDS", "RENAMED_IDS",
+           "register_envs"]

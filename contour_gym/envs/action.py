@@ -25,12 +25,15 @@ import numpy as np
 from ..kernels import env_step as E
 from ..validation import check_choice, check_range
 from .gain_line import GainLine, check_ends_shape, checked_levels
-from .gains import ACTION_MODES, DEFAULT_HOLD_BAND, DEFAULT_SPAN, GAIN_COLUMNS, GAIN_NAMES, GainMap, checked_span, \
-    checked_tuned
+from .gains import ACTION_MODES, DEFAULT_HOLD_BAND, DEFAULT_SPAN, GAIN_COLUMNS, GAIN_NAMES, PAPER_GAINS, GainMap, \
+    checked_span, checked_tuned
+
+#: the most parameter sets action_mode "sets" takes (a drive's usual 2 to 8)
+MAX_SETS = 8
 
 #: the env keyword arguments an ActionConfig holds (its fields, by the same names)
 ACTION_KWARGS = ("tuned_gains", "gain_span", "action_mode", "hold_band", "target_deadband", "preset_gains",
-                 "gain_line", "gain_line_levels")
+                 "gain_line", "gain_line_levels", "parameter_sets")
 
 
 def default_tuned(controller_kind: str) -> Tuple[str, ...]:
@@ -52,6 +55,7 @@ class ActionConfig:
     | preset_gains | False | target mode: the episode's first action sets the gains at once, at no rate cost |
     | gain_line | None | two gain settings (dicts of the tuned gains, their units), a line's ends; needs preset_gains |
     | gain_line_levels | 0 | with gain_line: 0 a continuous line, K in [2, 101] that many settings along it |
+    | parameter_sets | None | action_mode "sets": K in [2, 8] gain settings (dicts of the tuned gains); None: the paper's and the tuned |
 
     The gains move at most the reward's ``gain_rate_limit`` in ln(gain) per decision (``max_move``
     converts it to action units). ``from_env_kwargs`` builds one from an env's keyword arguments,
@@ -65,6 +69,7 @@ class ActionConfig:
     preset_gains: bool = False
     gain_line: Optional[Tuple[Dict[str, float], Dict[str, float]]] = None
     gain_line_levels: int = 0
+    parameter_sets: Optional[Tuple[Dict[str, float], ...]] = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__  # frozen: the checked values replace the given ones
@@ -93,6 +98,14 @@ class ActionConfig:
                              f"settings on it")
         else:
             set_(self, "gain_line_levels", 0)
+        if self.action_mode == "sets":
+            if self.preset_gains or self.gain_line is not None:
+                raise ValueError("action_mode = 'sets' takes neither preset_gains nor gain_line: every switch, the "
+                                 "first included, is instant and bumpless")
+            set_(self, "parameter_sets", checked_sets(self.parameter_sets, self.tuned_gains))
+        elif self.parameter_sets is not None:
+            raise ValueError(f"parameter_sets = {self.parameter_sets!r} needs action_mode = 'sets', not "
+                             f"{self.action_mode!r}")
 
     # ------------------------------------------------------------------ the env's arguments
     @classmethod
@@ -112,6 +125,7 @@ class ActionConfig:
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         out["tuned_gains"] = list(self.tuned_gains)
         out["gain_line"] = None if self.gain_line is None else [dict(end) for end in self.gain_line]
+        out["parameter_sets"] = None if self.parameter_sets is None else [dict(s) for s in self.parameter_sets]
         return out
 
     def check_controller(self, controller_kind: str) -> None:
@@ -129,8 +143,14 @@ class ActionConfig:
 
     @property
     def size(self) -> int:
-        """Entries of the env's action: one on a gain line, else one per tuned gain."""
-        return 1 if self.gain_line is not None else len(self.tuned_gains)
+        """Entries of the env's action: one on a gain line or with parameter sets (the set's index),
+        else one per tuned gain."""
+        return 1 if (self.gain_line is not None or self.parameter_sets is not None) else len(self.tuned_gains)
+
+    @property
+    def n_sets(self) -> int:
+        """K, the parameter sets of action_mode "sets" (0 otherwise)."""
+        return 0 if self.parameter_sets is None else len(self.parameter_sets)
 
     def max_move(self, gain_rate_limit: float) -> float:
         """The gain-rate limit (ln(gain) per decision, RewardConfig.gain_rate_limit) in action
@@ -162,7 +182,9 @@ class ActionConfig:
         columns, source = self.columns()
         row = np.zeros(E.action_row_size(len(columns)))
         row[E.AC_LOG_SPAN] = self.log_span
-        row[E.AC_MAX_MOVE] = self.max_move(gain_rate_limit)
+        # parameter sets switch at once (the box is 2 action units wide): bumpless by re-initialising
+        # the controller's integral states (kernels/bumpless.py), not by a rate limit
+        row[E.AC_MAX_MOVE] = 2.0 if self.action_mode == "sets" else self.max_move(gain_rate_limit)
         row[E.AC_INCREMENT] = 1.0 if self.action_mode == "increment" else 0.0
         row[E.AC_HOLD_BAND] = self.hold_band
         row[E.AC_DEADBAND] = 0.0 if self.gain_line is not None else self.target_deadband
@@ -170,6 +192,53 @@ class ActionConfig:
         row[E.AC_COLUMNS::E.AC_FIELDS] = columns
         row[E.AC_COLUMNS + 1::E.AC_FIELDS] = source
         return row
+
+
+def default_parameter_sets(tuned: Tuple[str, ...]) -> Tuple[Dict[str, float], ...]:
+    """Action mode "sets"'s default K = 2: the paper's gains and the fixed-gain tuner's
+    (contour_gym/shipped/tuned_gains.json), restricted to the tuned gains."""
+    import json
+    import os
+
+    path = os.path.join(os.path.dirname(os.path.dirname(__file__)), "shipped", "tuned_gains.json")
+    with open(path) as f:
+        tuned_gains = json.load(f)["gains"]
+    return tuple({g: float(src[g]) for g in tuned} for src in (PAPER_GAINS, tuned_gains))
+
+
+def checked_sets(sets: Any, tuned: Tuple[str, ...]) -> Tuple[Dict[str, float], ...]:
+    """The parameter sets as a tuple of dicts: K in [2, 8] dicts naming exactly the tuned gains, each
+    value finite and > 0 (else ValueError); None is default_parameter_sets. The box is checked
+    by the task, around its centre (check_sets_in_box)."""
+    if sets is None:
+        return default_parameter_sets(tuned)
+    if not isinstance(sets, (list, tuple)) or not 2 <= len(sets) <= MAX_SETS:
+        raise ValueError(f"parameter_sets = {sets!r} must be a list of 2 to {MAX_SETS} gain settings (dicts of "
+                         f"{', '.join(tuned)})")
+    out = []
+    for i, s in enumerate(sets):
+        if not isinstance(s, Mapping) or sorted(s) != sorted(tuned):
+            raise ValueError(f"parameter_sets[{i}] = {s!r} must be a dict of exactly the tuned gains "
+                             f"{', '.join(tuned)}")
+        for g, v in s.items():
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0.0:
+                raise ValueError(f"parameter_sets[{i}][{g!r}] = {v!r} must be a finite gain > 0")
+        out.append({g: float(s[g]) for g in tuned})
+    return tuple(out)
+
+
+def check_sets_in_box(sets: Tuple[Dict[str, float], ...], gain_map: GainMap) -> np.ndarray:
+    """The sets in action units (K, n) around the map's centre; a set outside the box is a
+    ValueError naming it, the gain and the box."""
+    bounds = gain_map.bounds()
+    for i, s in enumerate(sets):
+        for g, v in s.items():
+            lo, hi = bounds[g]
+            if not lo * (1.0 - 1e-12) <= v <= hi * (1.0 + 1e-12):
+                raise ValueError(f"parameter_sets[{i}][{g!r}] = {v!r} lies outside the gain box [{lo:g}, {hi:g}] "
+                                 f"around the controller's gains (gain_span {gain_map.span:g})")
+    acts = np.array([[s[g] for g in gain_map.tuned] for s in sets])
+    return np.clip(gain_map.action(acts), -1.0, 1.0)
 
 
 def as_action(action: Any) -> ActionConfig:
@@ -183,4 +252,5 @@ def as_action(action: Any) -> ActionConfig:
                      f"from {', '.join(GAIN_NAMES)})")
 
 
-__all__ = ["ACTION_KWARGS", "ActionConfig", "as_action", "default_tuned"]
+__all__ = ["ACTION_KWARGS", "ActionConfig", "MAX_SETS", "as_action", "check_sets_in_box", "checked_sets",
+           "default_parameter_sets", "default_tuned"]

@@ -22,6 +22,13 @@ def info_metric_keys(task: Any) -> Tuple[str, ...]:
     return INFO_METRIC_KEYS + (TRACE_KEYS if task.trace_metrics else ())
 
 
+def action_space(task: Any) -> spaces.Space:
+    """One stage's action space: Discrete(K) with parameter sets, else Box(-1, 1, (n,))."""
+    if task.n_sets:
+        return spaces.Discrete(task.n_sets)
+    return spaces.Box(-1.0, 1.0, (task.action_size,), dtype=np.float32)
+
+
 class ContouringEnv(gym.Env):
     """
     ## Description
@@ -112,7 +119,7 @@ class ContouringEnv(gym.Env):
     | 6, 7 | mean and max of the exact contour error over the last window | 10 um |
     | 8, 9 | feedrate and bounded curvature kappa R0 / (1 + abs(kappa) R0), R0 = 10 mm, at the reference point | 100 mm/s, - |
     | 10 .. | feedrate and curvature at each preview point, one decision period apart | as above |
-    | next 5 | gains in force: log(g / paper) / log(span) for gamma, a, b, kappa, mu (0 if not tuned) | - |
+    | next 5 | gains in force: log(g / centre) / log(span) for gamma, a, b, kappa, mu, relative to the controller's gains (the zero action's; the paper's by default), 0 if not tuned | - |
     | next 2 | drive commands | 10 V |
     | last n | where the tuned gains are, in action units (the clipped last action once the rate limit has reached it) | - |
     | last 3, with `program_preview` | the run's peak feedrate, peak bounded curvature and peak normal acceleration v^2 kappa | 100 mm/s, -, 1000 mm/s^2 |
@@ -124,6 +131,43 @@ class ContouringEnv(gym.Env):
     from a slow one, or a cusped path from a smooth one, barely at all; a `preset_gains`
     policy that must choose its gains there is blind without it. It describes the program,
     never the plant.
+
+    ### MDP v2 (`mdp="v2"`: Contouring-v2, Circle-v2, Astroid-v2, PaperSuite-v2, Randomized-v4, Toolpath-v1, RandomizedPrograms-v2, RandomizedLoads-v2)
+
+    `Box(-10, 10, (14 + 3 preview + n + 2 + m (+ 3),))` (48 with the defaults), every scale
+    measured (`benchmarks/calibration/observation_scales.py` writes
+    `contour_gym/shipped/observation_scales.json`; each the 99.9 % quantile of the entry on
+    Randomized draws with the zero action and random actions, over 5, rounded up to 1-2-5), so
+    no entry clips on 1 % of training steps (tests/test_mdp_v2.py measures it):
+
+    | index | observation | scale |
+    |-------|-------------|-------|
+    | 0 | CEE magnitude, signed by the side of the reference normal | 5 um |
+    | 1 | rate of the CEE along that normal | 0.2 mm/s |
+    | 2, 3 | axis tracking errors r - p | 50 um |
+    | 4, 5 | sliding variables sigma | 10 mm/s |
+    | 6, 7 | mean and max of the exact contour error over the last window | 2 um |
+    | 8, 9 | feedrate and bounded curvature at the reference point | 50 mm/s, - |
+    | 10 | engaged: 1 while the tool cuts (a program's cutting pieces through its feed plan, `envs.engagement_obs`), else 0 | - |
+    | 11 | time to go: the run's remaining time | 1 s |
+    | 12 .. | per preview point, 25 ms apart (8 by default: 200 ms ahead): feedrate, curvature, engaged | as above |
+    | next n | the tuned gains in force, log(g / centre) / log(span), centre the controller's gains | - |
+    | next 2 | drive commands | 2 V |
+    | next m | only where the action differs from the gains in force: target mode's target (n), increment mode's move (n), a gain line's target coordinate (1); none with parameter sets | - |
+    | last 3, with `program_preview` | as above | |
+
+    Episode end: a finished program is `terminated` (a `max_episode_steps` truncates); a crash is
+    terminated and charged 5 windows at the clip, once (`envs.mdp.crash_charge_v2` says why
+    crashing still does not pay). Reward: v1's terms without the flat price per gain move
+    (`gain_rate_weight` 0): a move is priced by what it does, through the chatter, saturation,
+    lag and contour-error terms; `step_cost_max` 10. `action_mode="sets"` with
+    `parameter_sets` (K in [2, 8] dicts of the tuned gains, inside the box; default the paper's
+    gains and the fixed-gain tuner's, `contour_gym/shipped/tuned_gains.json`: the zero action's
+    setting and the best fixed one, so the agent can only gain by switching between them) makes
+    the action `Discrete(K)`, the set in force; a switch is instant at the decision boundary and
+    bumpless: the ISMC's integral state q and disturbance estimate d_hat are re-initialised so
+    the command's gain-dependent part is unchanged (`kernels/bumpless.py`), as a drive switches
+    parameter sets. The continuous rate-limited modes stay (target, increment, gain line).
 
     ## Rewards
 
@@ -228,7 +272,7 @@ class ContouringEnv(gym.Env):
     | decision_period | 0.01 | seconds between actions (whole samples of 0.1 ms) |
     | tuned_gains | all for mf-ismc | subset of gamma, a, b, kappa, mu (gamma only with mf-ismc) |
     | gain_span | 8 | factor between the centre's gain and an end of the action range |
-    | action_mode | "target" | "target" (the gains head for the action) or "increment" (the action moves them) |
+    | action_mode | "target" | "target" (the gains head for the action), "increment" (the action moves them) or "sets" (Discrete(K): the parameter set in force) |
     | hold_band | 0.5 | increment mode: entries within this of 0 hold their gain, in [0, 0.95] |
     | target_deadband | 0 | target mode: a target within this (action units) of the gains holds them, in [0, 1] |
     | preset_gains | False | target mode: the episode's first action sets the gains at once (the drive configured at rest) |
@@ -244,9 +288,11 @@ class ContouringEnv(gym.Env):
     | trace_metrics | False | add path deviation and the command's largest line to the last info["metrics"] |
     | blend_tolerance, feedrate_override | 0.01 mm, 1 | Toolpath-v0: corner blending; scale of the programmed F |
     | cutting_load | None | Toolpath-v0: a load while the tool cuts, a material ("aluminium", "brass", "mild steel", "stainless steel", "wood/mdf", "plastic") or a dict of the force model's parameters (`sim.cutting`); the reset's info reports `engaged_share` and `cutting_load` |
+    | mdp | "v1" | "v1" or "v2" (see MDP v2); the ids name theirs |
+    | parameter_sets | None | action_mode "sets": K in [2, 8] gain settings; None: the paper's and the tuned gains |
     | render_mode | None | "rgb_array" or "human" |
 
-    The eight action arguments, `tuned_gains` to `gain_line_levels`, make one
+    The nine action arguments, `tuned_gains` to `gain_line_levels` and `parameter_sets`, make one
     `contour_gym.envs.action.ActionConfig`: the env builds it from them, checks them there (a
     bad value is a ValueError naming the argument, its value and the allowed range), and
     `env.unwrapped.task.action` holds it. Its units: gain settings in the gains' own (gamma -,
@@ -262,6 +308,16 @@ class ContouringEnv(gym.Env):
     stable-baselines3.
 
     ## Version History
+
+    * MDP v2 (envs/mdp.py): Contouring-v2, Circle-v2, Astroid-v2, PaperSuite-v2, Toolpath-v1 and
+      Randomized-v4 are v1's tasks (the same draws) with `mdp="v2"`: the program's end is
+      terminated, a crash costs 5 windows at the clip (10), no flat price per gain move, the
+      observation above, `action_mode="sets"`. Randomized-v2's draws are renamed
+      RandomizedPrograms (v1 = MDP v1, v2 = MDP v2) and Randomized-v3's RandomizedLoads (v1, v2):
+      tasks with other draws get other names, so a deprecation warning never points at another
+      task (Randomized-v1 points at Randomized-v4, its draws on MDP v2). The ids Randomized-v2 and
+      -v3 still work, as the old names of RandomizedPrograms-v1 and RandomizedLoads-v1, without
+      Gymnasium's warning (which would name Randomized-v4). Every v1 id is unchanged.
 
     * Randomized-v3: new, v2's draws with loads (`load_share` 0.3); v1's and v2's draws are
       unchanged. v1 (revised in place, behaviour unchanged by default): `stop_time` added, and
@@ -294,8 +350,7 @@ class ContouringEnv(gym.Env):
         self.render_mode = render_mode
         self._kwargs = dict(kwargs)
         self.task = task_for_env(1, render_mode is not None, kwargs)
-        n = self.task.action_size
-        self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
+        self.action_space = action_space(self.task)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.task.obs_dim,), dtype=np.float32)
         self._renderer = Renderer(self.task) if render_mode else None
         self._needs_reset = True
@@ -318,7 +373,7 @@ class ContouringEnv(gym.Env):
         term = bool(terminated[0])
         trunc = bool(truncated[0])
         info = task.step_info(0)
-        info["diverged"] = term
+        info["diverged"] = bool(task.diverged[0])
         if term or trunc:
             self._needs_reset = True
             metrics = task.episode_metrics(0)

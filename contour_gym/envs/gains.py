@@ -25,8 +25,9 @@ GAIN_COLUMNS: Dict[str, Tuple[int, ...]] = {
 GAIN_NAMES = tuple(PAPER_GAINS)
 #: the action box's factor each way from the centre gains (see ContouringEnv's card)
 DEFAULT_SPAN = 8.0
-#: what an action means: where the gains head ("target"), or a move of them ("increment")
-ACTION_MODES = ("target", "increment")
+#: what an action means: where the gains head ("target"), a move of them ("increment"), or which of
+#: K named parameter sets is in force ("sets", a Discrete(K) action, switched bumplessly)
+ACTION_MODES = ("target", "increment", "sets")
 #: increment mode's band around 0 that holds a gain exactly (see ContouringEnv's card)
 DEFAULT_HOLD_BAND = 0.5
 

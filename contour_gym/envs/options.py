@@ -12,7 +12,8 @@ from .action import default_tuned as action_default_tuned
 from .gains import DEFAULT_HOLD_BAND, DEFAULT_SPAN
 from .suites import (CaseDraw, FixedDraw, PaperSuiteDraw, RandomizedDraw, heldout_cases, paper_cases,
                      robustness_cases, validation_cases)
-from .task import ContouringTask, RewardConfig
+from .mdp import checked_mdp, reward_fields
+from .task import PREVIEW_V2, ContouringTask, RewardConfig
 from .toolpaths import MAX_RUN_S, check_toolpath_args, heldout_toolpath_cases, program_cases, training_toolpath_cases
 
 SUITES = ("fixed", "paper", "randomized", "validation", "test", "heldout", "paper-cases", "toolpath", "toolpath-test",
@@ -145,7 +146,7 @@ def build_task(
     reward: Union[None, RewardConfig, Mapping] = None,
     tracking_weight: Optional[float] = None,
     chatter_weight: Optional[float] = None,
-    preview: int = 2,
+    preview: Optional[int] = None,
     gcode: Optional[str] = None,
     pass_index: int = 0,
     blend_tolerance: float = 0.01,
@@ -155,6 +156,8 @@ def build_task(
     stop_time: float = 0.0,
     cutting_load: Union[None, str, Mapping] = None,
     trace_metrics: bool = False,
+    parameter_sets: Optional[Sequence[Mapping]] = None,
+    mdp: str = "v1",
     log_every: int = 0,
 ) -> ContouringTask:
     """The task of the env arguments (ContouringEnv's card). ``plant`` None is the calibrated
@@ -230,17 +233,22 @@ def build_task(
             curve = make_contour("circle" if contour is None else contour, contour_kwargs, radius)
             feed = make_feed(curve, feedrate, omega, revolutions, stop_time)
             draw = FixedDraw(curve.name, curve, feed, plant_cfg)
+    mdp = checked_mdp(mdp)
+    if preview is None:  # v1: 2 points one decision apart; v2: 8 points 25 ms apart, 200 ms ahead
+        preview = 2 if mdp == "v1" else PREVIEW_V2
     if not isinstance(preview, int) or not 0 <= preview <= 10:
         raise ValueError(f"preview = {preview!r} must be an integer in [0, 10]")
+    if mdp == "v2" and not isinstance(reward, RewardConfig):  # v2's reward defaults under the given fields
+        reward = reward_fields(mdp, reward or {})
     reward_cfg = make_reward(reward, {"tracking_weight": tracking_weight, "chatter_weight": chatter_weight})
     # the action's arguments, validated in one place (envs.action.ActionConfig)
     action = ActionConfig.from_env_kwargs(
         {"tuned_gains": tuned_gains, "gain_span": gain_span, "action_mode": action_mode, "hold_band": hold_band,
          "target_deadband": target_deadband, "preset_gains": preset_gains, "gain_line": gain_line,
-         "gain_line_levels": gain_line_levels}, ctrl.kind)
+         "gain_line_levels": gain_line_levels, "parameter_sets": parameter_sets}, ctrl.kind)
     return ContouringTask(num_stages, draw, ctrl, action, decision_period=decision_period, reward=reward_cfg,
                           n_preview=preview, program_preview=program_preview, log_every=log_every,
-                          trace_metrics=trace_metrics, cutting_load=cut_model)
+                          trace_metrics=trace_metrics, cutting_load=cut_model, mdp=mdp)
 
 
 #: build_task's arguments that the envs set themselves (the stage count, the render log)

@@ -12,14 +12,19 @@ import numpy as np
 from ..sim.config import ControllerConfig, PlantConfig
 from ..kernels import layout as K
 from ..kernels.env_step import NI, after_step, before_step, step_stages
+from ..kernels.bumpless import bumpless_switch
 from ..kernels.observe import observe
+from ..kernels.observe_v2 import observe_v2
 from ..kernels.program_features import N_PROGRAM_FEATURES, PROGRAM_FEATURE_NAMES, program_features
 from ..sim.metrics import metrics_from_accumulators
 from ..sim.batch import Batch, StageSpec, metric_contour
 from ..sim.trace_metrics import trace_metrics as metrics_of_trace
 from ..validation import check_range
 from ..sim.cutting import CuttingModel
-from .action import ActionConfig, as_action
+from .action import ActionConfig, as_action, check_sets_in_box
+from .engagement_obs import engagement_windows_of
+from .mdp import checked_mdp, crash_charge_v2
+from .observation_scales import observation_scales
 from .cutting_load import cutting_info
 from .gains import GAIN_NAMES
 from .reward import RewardConfig
@@ -29,6 +34,32 @@ PARKED = -1.0  # a status the kernel skips: a stage reset in this step does not 
 
 
 PROGRAM_POINTS = 2000  # times at which the run's reference is read for its peaks (1-3 ms apart)
+
+
+PREVIEW_DT_V2 = 0.025  # s between MDP v2's preview points (8 of them by default: 200 ms ahead)
+PREVIEW_V2 = 8
+
+
+def extra_names(action: ActionConfig) -> List[str]:
+    """MDP v2's last-action entries, only where the action differs from the gains in force: the
+    target of target mode (the gains glide to it at the rate limit), the move asked in increment
+    mode, the line coordinate's target on a gain line; none with parameter sets."""
+    if action.action_mode == "sets":
+        return []
+    if action.gain_line is not None:
+        return ["target_line"]
+    prefix = "target_" if action.action_mode == "target" else "move_"
+    return [prefix + g for g in action.tuned_gains]
+
+
+def observation_names_v2(action: ActionConfig, n_preview: int, with_program: bool = False) -> List[str]:
+    """The names of MDP v2's observation entries (kernels/observe_v2.py's columns)."""
+    names = ["cee_signed", "cee_rate", "track_err_x", "track_err_y", "sigma_x", "sigma_y",
+             "window_contour_err_mean", "window_contour_err_max", "feedrate", "curvature", "engaged", "time_to_go"]
+    for k in range(n_preview):
+        names += [f"feedrate_ahead_{k + 1}", f"curvature_ahead_{k + 1}", f"engaged_ahead_{k + 1}"]
+    names += [f"gain_{g}" for g in action.tuned_gains] + ["command_x", "command_y"] + extra_names(action)
+    return names + (list(PROGRAM_FEATURE_NAMES) if with_program else [])
 
 
 def observation_names(tuned: Sequence[str], n_preview: int, with_program: bool = False) -> List[str]:
@@ -77,7 +108,8 @@ class ContouringTask:
     def __init__(self, num_stages: int, draw: Union[Draw, Sequence[Draw]], controller: ControllerConfig,
                  action: Union[ActionConfig, Sequence[str]], decision_period: float = 0.01,
                  reward: RewardConfig = RewardConfig(), n_preview: int = 2, program_preview: bool = False,
-                 log_every: int = 0, trace_metrics: bool = False, cutting_load: Optional[CuttingModel] = None) -> None:
+                 log_every: int = 0, trace_metrics: bool = False, cutting_load: Optional[CuttingModel] = None,
+                 mdp: str = "v1") -> None:
         check_range("decision_period", decision_period, K.TAU_S, 10.0)
         self.samples_per_step = int(round(decision_period / K.TAU_S))
         if abs(self.samples_per_step * K.TAU_S - decision_period) > 1e-9:
@@ -105,7 +137,18 @@ class ContouringTask:
         if not isinstance(program_preview, bool):
             raise ValueError(f"program_preview = {program_preview!r} must be True or False")
         self.program_preview = program_preview
-        self.obs_names = observation_names(self.gain_map.tuned, self.n_preview, program_preview)
+        self.mdp = checked_mdp(mdp)
+        if self.mdp == "v1":
+            self.obs_names = observation_names(self.gain_map.tuned, self.n_preview, program_preview)
+        else:
+            self.obs_names = observation_names_v2(self.action, self.n_preview, program_preview)
+            self.obs_scales = observation_scales()
+            self._extra = np.zeros((num_stages, len(extra_names(self.action))))
+            self._windows = np.zeros((num_stages, 1, 2))
+            self._n_windows = np.zeros(num_stages, dtype=np.int64)
+        self.n_sets = self.action.n_sets
+        self.set_index = np.zeros(num_stages, dtype=np.int64)  # each stage's parameter set in force
+        self.switch_residual = np.zeros(num_stages)  # the command jump a switch's projection left (V)
         self.obs_dim = len(self.obs_names)
         self._tuned_gain_index = np.array([GAIN_NAMES.index(g) for g in self.gain_map.tuned], dtype=np.int64)
         self._reward_cfg = reward.row()
@@ -116,9 +159,14 @@ class ContouringTask:
         self._action_row = self.action.packed(reward.gain_rate_limit)
         # with a gain line the action is one coordinate along it (envs.gain_line)
         self.gain_line = self.action.line(self.gain_map, reward.gain_rate_limit)
+        # with parameter sets the action is the index of one (K, n tuned: the sets in action units)
+        self.set_actions = (None if self.action.parameter_sets is None
+                            else check_sets_in_box(self.action.parameter_sets, self.gain_map))
         self.action_size = self.gain_map.size if self.gain_line is None else self.gain_line.size
         # the shapes an action may have: (B, n), and (n,) for one stage
         self._action_shapes = ((self.num_stages, self.action_size),) + (((self.action_size,),) if self.num_stages == 1 else ())
+        if self.set_actions is not None:  # Discrete(K): (B,) indices, () for one stage
+            self._action_shapes += ((self.num_stages,),) + (((),) if self.num_stages == 1 else ())
         self.line_x = np.zeros(self.num_stages)  # each stage's place on the gain line (action units of x)
         self._gain_change = np.zeros(num_stages)
         self._reward = np.zeros(num_stages)
@@ -137,6 +185,11 @@ class ContouringTask:
         self.noise_rngs: List[Optional[np.random.Generator]] = [None] * self.num_stages
         self.last_action = np.zeros((self.num_stages, self.gain_map.size))
         self.obs = np.zeros((self.num_stages, self.obs_dim), dtype=np.float32)
+        # the v1 observation the whole-step kernel writes: the observation itself under v1, a
+        # scratch row under v2 (whose observation observe_v2 writes after the step)
+        self._obs_v1 = self.obs if self.mdp == "v1" else np.zeros(
+            (self.num_stages, len(observation_names(self.gain_map.tuned, self.n_preview, program_preview))),
+            dtype=np.float32)
         if program_preview:
             for i in range(self.num_stages):
                 self._read_program(i)
@@ -165,6 +218,11 @@ class ContouringTask:
             self._read_program(index)
         self.last_action[index] = 0.0
         self.line_x[index] = 0.0
+        self.set_index[index] = -1  # the controller's gains until the first action picks a set
+        self.switch_residual[index] = 0.0
+        if self.mdp == "v2":
+            self._extra[index] = 0.0
+            self._set_windows(index, engagement_windows_of(scenario))
         self.steps[index] = 0
         self._episode_steps[index] = self.episode_steps(index)
         self.logs[index] = []
@@ -209,10 +267,53 @@ class ContouringTask:
 
         Returns (reward, terminated, truncated) arrays; the observation is in self.obs."""
         a = self.checked_actions(actions)
-        batch = self.batch
-        gm = self.gain_map
         preset = (self.steps == 0) if self.action.preset_gains else self._no_preset
         moving = self._all_active if active is None else active
+        raw = a
+        if self.set_actions is not None:  # the sets' gains, switched at once and bumplessly
+            a = self._switch_sets(a, moving)
+        if self.mdp == "v2":
+            return self._finish_v2(self._step_v1(a, actions, raw, moving, preset, active), raw, moving)
+        return self._step_v1(a, actions, raw, moving, preset, active)
+
+    def _switch_sets(self, index: np.ndarray, moving: np.ndarray) -> np.ndarray:
+        """The action units of each stage's chosen set (B, n); a running stage that changes its set
+        has its ISMC's integral states re-initialised first (kernels/bumpless.py), so its command
+        does not jump; at rest (step 0) every error is zero and the switch is plain."""
+        a = self.set_actions[index]
+        cols, source = self.action.columns()
+        C = self.batch.C
+        for b in np.flatnonzero(moving & (index != self.set_index)):
+            if self.steps[b] > 0:
+                row = C[b].copy()
+                row[cols] = self.gain_map.base[source] * np.exp(self.gain_map.log_span * a[b, source])
+                self.switch_residual[b] = bumpless_switch(C[b], row, self.batch.S[b], self.batch.P[b])
+            self.set_index[b] = index[b]
+        return a
+
+    def _finish_v2(self, out: Tuple[np.ndarray, np.ndarray, np.ndarray], raw: np.ndarray,
+                   moving: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """MDP v2's episode end, crash charge and observation on the v1 step's results (envs/mdp.py):
+        the program's end terminates, a crash is charged CRASH_WINDOWS windows at the clip."""
+        reward, terminated, truncated = out
+        crashed = self.diverged
+        reward[crashed] = crash_charge_v2(self.reward_config.step_cost_max)
+        terminated[:] = crashed | truncated
+        truncated[:] = False
+        if self._extra.shape[1]:  # where the action differs from the gains: its target (or move)
+            self._extra[moving] = np.clip(raw[moving], -1.0, 1.0)
+        self._observe()
+        return reward, terminated, truncated
+
+    @property
+    def diverged(self) -> np.ndarray:
+        """Each stage: its run stopped by divergence (the 1 mm limit) or a non-finite state."""
+        return self.batch.S[:, K.S_STATUS] != K.STATUS_RUNNING
+
+    def _step_v1(self, a: np.ndarray, actions: np.ndarray, raw: np.ndarray, moving: np.ndarray,
+                 preset: np.ndarray, active: Optional[np.ndarray]) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        batch = self.batch
+        gm = self.gain_map
         if self.gain_line is not None:
             if not np.isfinite(a).all():  # before x moves: a bad action changes nothing
                 raise _not_finite(actions)
@@ -228,7 +329,7 @@ class ContouringTask:
                                self.samples_per_step, batch.G, batch.GL, batch.F, batch.P, batch.C, batch.S, batch.A,
                                batch.rng, log, self.log_every, self._reward_cfg, self.steps, self._episode_steps,
                                reward, terminated, truncated, self.decision_period, self.n_preview,
-                               self._tuned_gain_index, self.obs, self._info_rows):
+                               self._tuned_gain_index, self._obs_v1, self._info_rows):
                 raise _not_finite(actions)
             if self.log_every > 0:
                 self._keep_log(log, active)
@@ -275,8 +376,15 @@ class ContouringTask:
 
     def checked_actions(self, actions: np.ndarray) -> np.ndarray:
         """The actions as a (B, n) float64 array: real numbers shaped (B, n), or (n,) or (1, n)
-        for one stage; anything else is a ValueError naming the shape or the type."""
+        for one stage; anything else is a ValueError naming the shape or the type. With parameter
+        sets: (B,) int64 set indices from (B,) or (B, 1), or () for one stage."""
         raw = np.asarray(actions)
+        if self.set_actions is not None and raw.shape in self._action_shapes:
+            index = raw.reshape(self.num_stages)
+            if raw.dtype.kind not in "iuf" or not np.all(np.isfinite(index)) or np.any(index != np.round(index)) \
+                    or np.any(index < 0) or np.any(index >= self.n_sets):
+                raise ValueError(f"action = {raw!r} must be set indices, integers in [0, {self.n_sets - 1}]")
+            return index.astype(np.int64)
         if raw.dtype.kind not in "iuf":
             raise ValueError(f"action of dtype {raw.dtype} must be real numbers in [-1, 1] (a complex action "
                              f"is not cut to its real part)")
@@ -296,8 +404,22 @@ class ContouringTask:
         program_features(b.G[index], b.F[index], self.scenarios[index].feed.n_samples, PROGRAM_POINTS, peaks)
         self.obs[index, -N_PROGRAM_FEATURES:] = peaks
 
+    def _set_windows(self, index: int, windows: Sequence[Tuple[float, float]]) -> None:
+        """Stage ``index``'s engagement windows (s) for MDP v2's observation."""
+        if len(windows) > self._windows.shape[1]:
+            grown = np.zeros((self.num_stages, len(windows), 2))
+            grown[:, :self._windows.shape[1]] = self._windows
+            self._windows = grown
+        self._n_windows[index] = len(windows)
+        if len(windows):
+            self._windows[index, :len(windows)] = np.asarray(windows, dtype=np.float64)
+
     def _observe(self) -> None:
         b = self.batch
+        if self.mdp == "v2":
+            observe_v2(b.G, b.F, b.S, b.A, self.obs_scales, PREVIEW_DT_V2, self.n_preview, self._windows,
+                       self._n_windows, self.last_action, self._extra, self.obs)
+            return
         observe(b.G, b.F, b.S, b.A, self.decision_period, self.n_preview, self.last_action,
                 self._tuned_gain_index, self.obs)
 

@@ -8,7 +8,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..kernels import layout as K
 from ..kernels.observe import OBS_BOUND
-from .contouring_env import ContouringEnv, info_metric_keys
+from .contouring_env import ContouringEnv, action_space, info_metric_keys
 from .options import task_for_env
 from .render import Renderer
 
@@ -42,8 +42,7 @@ class ContouringVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
         self.task = task_for_env(self.num_envs, render_mode is not None, kwargs)
-        n = self.task.action_size
-        self.single_action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
+        self.single_action_space = action_space(self.task)
         self.single_observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self.task.obs_dim,), dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -97,7 +96,7 @@ class ContouringVectorEnv(VectorEnv):
 
     def _step_infos(self, active: np.ndarray, terminated: np.ndarray, done: np.ndarray) -> Dict:
         task = self.task
-        info: Dict[str, Any] = dict(task.window_arrays(), diverged=terminated.copy())
+        info: Dict[str, Any] = dict(task.window_arrays(), diverged=task.diverged & active)
         for key in list(info):
             info["_" + key] = active.copy()
         C = task.batch.C

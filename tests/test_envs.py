@@ -8,11 +8,11 @@ import pytest
 
 import contour_gym
 from contour_gym.sim.config import ControllerConfig
-from contour_gym.envs import ENV_IDS, ContouringEnv, ContouringVectorEnv
+from contour_gym.envs import ENV_IDS, FAMILY_ENV_IDS, ContouringEnv, ContouringVectorEnv
 from contour_gym.kernels import layout as K
 from contour_gym.sim.batch import Batch, StageSpec
 
-IDS = list(ENV_IDS)
+IDS = list(ENV_IDS) + list(FAMILY_ENV_IDS)
 
 
 def run_episode(env, actions, seed):
@@ -29,7 +29,8 @@ def run_episode(env, actions, seed):
 @pytest.mark.parametrize("env_id,kwargs", [(i, {}) for i in IDS] +
                          [("contour_gym/Randomized-v1", {"action_mode": "increment"}),
                           ("contour_gym/Randomized-v1", {"preset_gains": True, "target_deadband": 0.3}),
-                          ("contour_gym/Toolpath-v0", {"preset_gains": True, "program_preview": True})])
+                          ("contour_gym/Toolpath-v0", {"preset_gains": True, "program_preview": True}),
+                          ("contour_gym/Machining-v0", {"action_mode": "sets"})])
 def test_gymnasium_and_sb3_checkers_pass(env_id, kwargs):
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env

@@ -104,3 +104,28 @@ def test_evaluate_accepts_the_new_suite_names():
     cases = EVALUATION_CASES["disturbances-val"]()
     assert len(cases) == S.SIZES["validation"]
     assert os.path.basename(S.suite_file("machining", "test")) == "machining-test.json"
+
+
+def test_the_family_ids_are_registered_frozen_on_mdp_v2_and_end_a_run_terminated():
+    """Each family id: its kwargs fixed, MDP v2, a time limit above its longest run, so a run's
+    end is a termination (the program finished), never a truncation."""
+    import gymnasium as gym
+    import numpy as np
+
+    from contour_gym.envs import FAMILY_ENV_IDS
+
+    assert set(FAMILY_ENV_IDS) == {"contour_gym/Machining-v0", "contour_gym/Disturbances-v0",
+                                   "contour_gym/UnknownPlant-v0"}
+    for env_id, spec in FAMILY_ENV_IDS.items():
+        assert gym.spec(env_id).max_episode_steps == spec["max_episode_steps"]
+        env = gym.make(env_id)
+        assert env.unwrapped.task.mdp == "v2"
+        env.reset(seed=11)
+        steps = 0
+        while True:
+            _, _, term, trunc, info = env.step(np.zeros(env.action_space.shape, np.float32))
+            steps += 1
+            if term or trunc:
+                break
+        assert term and not trunc and not info["diverged"], env_id
+        assert steps <= spec["max_episode_steps"]

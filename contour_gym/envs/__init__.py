@@ -5,6 +5,7 @@ from gymnasium.envs.registration import register, registry
 
 from .action import ActionConfig
 from .contouring_env import ContouringEnv
+from .families import FAMILY_IDS
 from .task import RewardConfig
 from .vector_env import ContouringVectorEnv
 
@@ -51,19 +52,28 @@ for _old in RENAMED_IDS:
     warnings.filterwarnings("ignore", message=f".*The environment {_old} is out of date", category=DeprecationWarning)
 
 
+#: the scenario families with in-run change (envs/families.py, docs/protocol.md), frozen tasks on
+#: MDP v2: their kwargs fixed, a run's end terminated, max_episode_steps above the longest draw
+FAMILY_ENV_IDS = {env_id: {"kwargs": dict(spec["kwargs"], mdp="v2"), "max_episode_steps": spec["max_episode_steps"]}
+                  for env_id, spec in FAMILY_IDS.items()}
+
+
 def register_envs() -> None:
-    for env_id, kwargs in ENV_IDS.items():
+    specs = {env_id: {"kwargs": kwargs} for env_id, kwargs in ENV_IDS.items()}
+    specs.update(FAMILY_ENV_IDS)
+    for env_id, spec in specs.items():
         if env_id in registry:
             continue
         register(
             id=env_id,
             entry_point="contour_gym.envs.contouring_env:ContouringEnv",
             vector_entry_point="contour_gym.envs.vector_env:ContouringVectorEnv",
-            kwargs=dict(kwargs),
+            kwargs=dict(spec["kwargs"]),
+            max_episode_steps=spec.get("max_episode_steps"),
         )
 
 
 register_envs()
 
-__all__ = ["ActionConfig", "ContouringEnv", "ContouringVectorEnv", "RewardConfig", "ENV_IDS", "RENAMED_IDS",
-           "register_envs"]
+__all__ = ["ActionConfig", "ContouringEnv", "ContouringVectorEnv", "RewardConfig", "ENV_IDS", "FAMILY_ENV_IDS",
+           "RENAMED_IDS", "register_envs"]

@@ -33,7 +33,7 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from baselines.statistics import interval_estimates, score_matrix
+from baselines.statistics import interval_estimates
 from baselines.study_record import add_out_arguments, open_record
 from contour_gym.output_folder import write_file_whole
 
@@ -77,11 +77,23 @@ def budgets(headroom: Dict[str, Any], family: str, tuned: Dict[str, Any], seeds:
     return {k: v + (f"; {seeds} evaluation seeds" if k in RUN_HERE else "") for k, v in out.items()}
 
 
+def runs_by_cases(rows: List[Dict], policy: str, cases: Sequence[str]) -> np.ndarray:
+    """(runs x cases) of eps*_ave of ``policy`` over the tuned gains' mean on each case: each of the
+    policy's own evaluation seeds is a run (the oracles have one, the fixed policies --seeds)."""
+    ref = {c: np.mean([r["metrics"][KEY] for r in rows if r["policy"] == TUNED and r["contour"] == c]) for c in cases}
+    seeds = sorted({r["seed"] for r in rows if r["policy"] == policy})
+    mine = {(r["contour"], r["seed"]): r["metrics"][KEY] for r in rows if r["policy"] == policy}
+    missing = [(c, s) for c in cases for s in seeds if (c, s) not in mine]
+    if missing:
+        raise ValueError(f"policy {policy!r} has no run of case {missing[0][0]!r} at seed {missing[0][1]}")
+    return np.array([[mine[(c, s)] / ref[c] for c in cases] for s in seeds], dtype=float)
+
+
 def family_table(rows: List[Dict], budget: Dict[str, str], reps: int) -> List[Dict]:
     """Per row of the leaderboard: IQM of eps*_ave / tuned's with its interval, means, budget."""
     labels = sorted({r["policy"] for r in rows}, key=lambda p: list(budget).index(p) if p in budget else 99)
     cases = sorted({r["contour"] for r in rows if r["policy"] == TUNED})
-    scores = {p: score_matrix(rows, [p], KEY, TUNED, cases)[0] for p in labels}
+    scores = {p: runs_by_cases(rows, p, cases) for p in labels}
     stats = interval_estimates(scores, TUNED, reps=reps)
     table = []
     for p in labels:

@@ -39,6 +39,7 @@ import numpy as np
 
 from baselines.policies import load_tuned_gains
 from baselines.study_record import add_out_arguments, open_record
+from contour_gym.envs.reward import RewardConfig
 from contour_gym.envs.families import FAMILIES, Case, case_of_record, draw_records
 from contour_gym.envs.family_suites import suite_cases
 from contour_gym.kernels import layout as K
@@ -160,15 +161,32 @@ def run_pairs(family: str, cases: Sequence[Case], pairs: Sequence[Tuple[str, str
     return results
 
 
+def run_cost(m: Dict[str, Any]) -> float:
+    """The env reward's cost per decision of a run as a whole, from its metrics (envs.reward
+    RewardConfig defaults, MDP v2: no price per gain move; the lag term left out): contour error,
+    tracking, chatter and saturation, in units of 10 um of mean contour error."""
+    r = RewardConfig()
+    return (1e-3 * m["contour_error_ave_um"] / r.contour_scale
+            + r.tracking_weight * 1e-3 * m["tracking_rms_um"] / r.tracking_scale
+            + r.chatter_weight * m["chatter_v_per_sample"] / r.chatter_scale
+            + r.saturation_weight * m["saturation_fraction"])
+
+
+#: what a run is judged by when the best constant and the best schedule are chosen (--criterion)
+CRITERIA = {"eps": lambda m: m["contour_error_ave_um"], "cost": run_cost}
+CRITERION = {"key": "eps"}
+
+
 def acceptable(m: Dict[str, Any]) -> bool:
     return not m["diverged"] and m["saturation_fraction"] <= MAX_SATURATION
 
 
 def best(runs: List[Dict[str, Any]], pairs: Sequence[Tuple[str, str]], which) -> Tuple[Tuple[str, str], Dict]:
     """The pair (of those ``which`` admits) with the lowest eps*_ave among acceptable runs."""
-    cand = [(m["contour_error_ave_um"], i) for i, m in enumerate(runs) if which(pairs[i]) and acceptable(m)]
+    score = CRITERIA[CRITERION["key"]]
+    cand = [(score(m), i) for i, m in enumerate(runs) if which(pairs[i]) and acceptable(m)]
     if not cand:
-        cand = [(m["contour_error_ave_um"], i) for i, m in enumerate(runs) if which(pairs[i])]
+        cand = [(score(m), i) for i, m in enumerate(runs) if which(pairs[i])]
     i = min(cand)[1]
     return pairs[i], runs[i]
 
@@ -184,7 +202,7 @@ KEYS = ("contour_error_ave_um", "contour_error_max_um", "oscillation_v", "satura
 
 
 def summary(m: Dict[str, Any]) -> Dict[str, Any]:
-    return {k: float(m[k]) for k in KEYS}
+    return dict({k: float(m[k]) for k in KEYS}, cost=run_cost(m))
 
 
 def singing(family: str, cases: Sequence[Case], table: Dict[str, Dict], max_line_v: float) -> List[set]:
@@ -219,7 +237,10 @@ def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0) -
     result = {"cases": out_cases}
     for key in ("tuned", "best_constant", "schedule"):
         result[f"iqm_{key}_um"] = iqm([c[key]["contour_error_ave_um"] for c in out_cases])
+    for key in ("tuned", "best_constant", "schedule"):
+        result[f"iqm_{key}_cost"] = iqm([c[key]["cost"] for c in out_cases])
     result["headroom_pct"] = 100.0 * (1.0 - result["iqm_schedule_um"] / result["iqm_best_constant_um"])
+    result["headroom_cost_pct"] = 100.0 * (1.0 - result["iqm_schedule_cost"] / result["iqm_best_constant_cost"])
     result["headroom_vs_tuned_pct"] = 100.0 * (1.0 - result["iqm_schedule_um"] / result["iqm_tuned_um"])
     if family == "machining":
         result["hand_schedule"] = hand_schedule(cases, out_cases, table, pairs)
@@ -238,7 +259,8 @@ def hand_schedule(cases: Sequence[Case], val: List[Dict], table: Dict[str, Dict]
     for i, pair in enumerate(pairs):
         ms = [per[i] for per in runs]
         ok = all(acceptable(m) for m in ms)
-        score.append((not ok, float(np.mean([math.log(m["contour_error_ave_um"]) for m in ms])), i))
+        crit = CRITERIA[CRITERION["key"]]
+        score.append((not ok, float(np.mean([math.log(crit(m)) for m in ms])), i))
     pair = pairs[min(score)[2]]
     logged = run_pairs("machining", cases, [pair], table, class_of=hand_class, log=True)
     per_case = [dict(summary(per[0]), case=c[0]) for per, c in zip(logged, cases)]
@@ -247,6 +269,9 @@ def hand_schedule(cases: Sequence[Case], val: List[Dict], table: Dict[str, Dict]
     return {"rule": HAND_RULE, "settings": list(pair), "train_seed": HAND_TRAIN_SEED, "train_n": HAND_TRAIN_N,
             "cases": per_case, "iqm_um": hand_iqm, "iqm_best_preset_um": preset_iqm,
             "below_best_preset_pct": 100.0 * (1.0 - hand_iqm / preset_iqm),
+            "criterion": CRITERION["key"],
+            "iqm_cost": iqm([c["cost"] for c in per_case]),
+            "iqm_best_preset_cost": iqm([c["best_constant"]["cost"] for c in val]),
             "oscillation_v_max": max(c["oscillation_v"] for c in per_case),
             "best_preset_oscillation_v_max": max(c["best_constant"]["oscillation_v"] for c in val),
             "saturation_max": max(c["saturation_fraction"] for c in per_case),
@@ -264,16 +289,22 @@ def report(results: Dict[str, Any]) -> str:
                          f"{c['best_constant']['contour_error_ave_um']:.3g} ({c['best_constant']['setting']}) | "
                          f"{s['contour_error_ave_um']:.3g} ({' / '.join(s['settings'])}) | "
                          f"{s['contour_error_max_um']:.3g} | {s['oscillation_v']:.3g} | {s['saturation_fraction']:.3g} |")
-    lines += ["", "| family | IQM tuned um | IQM best constant um | IQM schedule um | headroom vs best constant % | "
-              "vs tuned % |", "|---|---|---|---|---|---|"]
+    lines += ["", f"Chosen by {results.get('criterion', 'eps')}; settings whose constant run's line exceeds "
+                  f"{results.get('max_line_v', 0.0):g} V excluded per case (0: none).", "",
+              "| family | IQM tuned um | IQM best constant um | IQM schedule um | headroom vs best constant % | "
+              "vs tuned % | IQM cost best constant | IQM cost schedule | headroom in cost % |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for fam, r in results["families"].items():
         lines.append(f"| {fam} | {r['iqm_tuned_um']:.4g} | {r['iqm_best_constant_um']:.4g} | {r['iqm_schedule_um']:.4g} "
-                     f"| {r['headroom_pct']:.1f} | {r['headroom_vs_tuned_pct']:.1f} |")
+                     f"| {r['headroom_pct']:.1f} | {r['headroom_vs_tuned_pct']:.1f} | {r['iqm_best_constant_cost']:.4g} "
+                     f"| {r['iqm_schedule_cost']:.4g} | {r['headroom_cost_pct']:.1f} |")
     h = results["families"].get("machining", {}).get("hand_schedule")
     if h:
         lines += ["", f"Hand-written schedule (machining): {h['rule']}; settings {h['settings']}: IQM "
                       f"{h['iqm_um']:.4g} um against the best per-run preset's {h['iqm_best_preset_um']:.4g} um: "
-                      f"{h['below_best_preset_pct']:.1f} % below (target >= 10 %); oscillation max "
+                      f"{h['below_best_preset_pct']:.1f} % below (target >= 10 %; the pair and the preset both chosen "
+                      f"by {h.get('criterion', 'eps')}; in cost {h.get('iqm_cost', float('nan')):.4g} against "
+                      f"{h.get('iqm_best_preset_cost', float('nan')):.4g}); oscillation max "
                       f"{h['oscillation_v_max']:.3g} V (preset {h['best_preset_oscillation_v_max']:.3g}), saturation "
                       f"max {h['saturation_max']:.3g} (preset {h['best_preset_saturation_max']:.3g})."]
     return "\n".join(lines) + "\n"
@@ -285,6 +316,9 @@ def main(argv=None) -> int:
     p.add_argument("--families", nargs="*", default=list(FAMILIES))
     p.add_argument("--grid", choices=("narrow", "wide"), default="narrow",
                    help="the settings: narrow (six, up to the tuned gains' a, b x2) or wide (four stiffer ones more)")
+    p.add_argument("--criterion", choices=tuple(CRITERIA), default="eps",
+                   help="what picks the best constant and schedule per case: eps (eps*_ave) or cost (the env "
+                        "reward's cost per decision: contour error, tracking, chatter, saturation)")
     p.add_argument("--max-line-v", type=float, default=0.0,
                    help="V: drop, per case, the settings whose constant run's command line exceeds it (0: none)")
     args = p.parse_args(argv)
@@ -294,12 +328,15 @@ def main(argv=None) -> int:
     if not 0.0 <= args.max_line_v <= 10.0:
         p.error(f"--max-line-v = {args.max_line_v!r} must be in [0, 10] V")
     record = open_record(p, args, module="benchmarks.studies.family_headroom", argv=argv, seeds={"noise_seed": 0})
+    CRITERION["key"] = args.criterion
     table = settings(wide=args.grid == "wide")
     results = {"settings": table, "max_saturation": MAX_SATURATION, "max_line_v": args.max_line_v,
+               "criterion": args.criterion,
                "decision_s": DECISION_S, "families": {}}
     for fam in args.families:
         results["families"][fam] = family_study(fam, table, args.max_line_v)
-        record.print(f"{fam}: headroom {results['families'][fam]['headroom_pct']:.1f} %")
+        r = results["families"][fam]
+        record.print(f"{fam}: headroom {r['headroom_pct']:.1f} % in eps*_ave, {r['headroom_cost_pct']:.1f} % in cost")
     text = report(results)
     record.print(text)
     record.add_json("family_headroom.json", results)

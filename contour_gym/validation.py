@@ -1,6 +1,6 @@
 """Checks that raise a ValueError naming the field, the value and the allowed range."""
 import math
-from typing import Any, Iterable, Tuple
+from typing import Any, Iterable, Sequence, Tuple
 
 
 def check_finite(field: str, value: Any) -> float:
@@ -58,3 +58,31 @@ def check_pair(field: str, value: Any, low: float = -math.inf, high: float = mat
     if len(items) != 2:
         raise ValueError(f"{field} = {value!r} must have one value per axis (2)")
     return tuple(check_range(f"{field}[{i}]", v, low, high, low_open=low_open) for i, v in enumerate(items))
+
+
+def check_time_windows(field: str, value: Any, max_count: int,
+                       levels: Sequence[Tuple[str, float, float]] = ()) -> Tuple[Tuple[float, ...], ...]:
+    """``value`` as a tuple of windows (t_on s, t_off s, then one number per ``levels`` entry
+    (name, low, high)), at most ``max_count`` of them, 0 <= t_on < t_off <= 1e6 s; a ValueError
+    names the window, the value and the allowed range otherwise (load windows, cutting windows)."""
+    shape = ", ".join(("t_on s", "t_off s") + tuple(name for name, _, _ in levels))
+    try:
+        windows = tuple(value)
+    except TypeError:
+        raise ValueError(f"{field} = {value!r} must be a sequence of ({shape})") from None
+    if len(windows) > max_count:
+        raise ValueError(f"{field} holds {len(windows)} windows; the allowed number is 0 to {max_count}")
+    out = []
+    for i, w in enumerate(windows):
+        try:
+            items = tuple(w)
+        except TypeError:
+            raise ValueError(f"{field}[{i}] = {w!r} must be ({shape})") from None
+        if len(items) != 2 + len(levels):
+            raise ValueError(f"{field}[{i}] = {w!r} must have {2 + len(levels)} numbers ({shape})")
+        t_on = check_range(f"{field}[{i}].t_on", items[0], 0.0, 1e6)
+        t_off = check_range(f"{field}[{i}].t_off", items[1], t_on, 1e6, low_open=True)
+        rest = [check_range(f"{field}[{i}].{name.split()[0]}", items[2 + j], lo, hi)
+                for j, (name, lo, hi) in enumerate(levels)]
+        out.append((t_on, t_off, *rest))
+    return tuple(out)

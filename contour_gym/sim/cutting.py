@@ -34,7 +34,7 @@ from typing import Any, Dict, Mapping, Tuple, Union
 import numpy as np
 
 from ..kernels.layout import MAX_CUT_WINDOWS
-from ..validation import check_int, check_pair, check_range
+from ..validation import check_int, check_pair, check_range, check_time_windows
 
 #: name -> (k_c1 N/mm^2 at h = 1 mm, m_c, the range of k_c1 the handbooks give, what it stands for):
 #: representative values of the Kienzle tables (tool makers' milling handbooks, e.g. Sandvik
@@ -179,24 +179,7 @@ def cutting_model(spec: Union[str, Mapping, CuttingModel]) -> CuttingModel:
 def check_cutting_windows(value: Any) -> Tuple[Tuple[float, float], ...]:
     """``cutting_windows`` as a tuple of (t_on s, t_off s), at most MAX_CUT_WINDOWS, each
     0 <= t_on < t_off <= 1e6 s; a ValueError names the window, the value and the range otherwise."""
-    try:
-        windows = tuple(value)
-    except TypeError:
-        raise ValueError(f"cutting_windows = {value!r} must be a sequence of (t_on, t_off)") from None
-    if len(windows) > MAX_CUT_WINDOWS:
-        raise ValueError(f"cutting_windows holds {len(windows)} windows; the allowed number is 0 to {MAX_CUT_WINDOWS}")
-    out = []
-    for i, w in enumerate(windows):
-        try:
-            items = tuple(w)
-        except TypeError:
-            raise ValueError(f"cutting_windows[{i}] = {w!r} must be (t_on s, t_off s)") from None
-        if len(items) != 2:
-            raise ValueError(f"cutting_windows[{i}] = {w!r} must have 2 numbers (t_on s, t_off s)")
-        t_on = check_range(f"cutting_windows[{i}].t_on", items[0], 0.0, 1e6)
-        t_off = check_range(f"cutting_windows[{i}].t_off", items[1], t_on, 1e6, low_open=True)
-        out.append((t_on, t_off))
-    return tuple(out)
+    return check_time_windows("cutting_windows", value, MAX_CUT_WINDOWS)
 
 
 def cutting_load_at(plant: Any, t: np.ndarray, d1x: np.ndarray, d1y: np.ndarray) -> np.ndarray:

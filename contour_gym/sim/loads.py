@@ -19,7 +19,7 @@ from typing import Any, Dict, Tuple
 import numpy as np
 
 from ..kernels.layout import MAX_LOAD_WINDOWS
-from ..validation import check_range
+from ..validation import check_range, check_time_windows
 
 Window = Tuple[float, float, float, float]
 
@@ -51,26 +51,8 @@ def check_load_windows(value: Any) -> Tuple[Window, ...]:
     """``load_windows`` as a tuple of (t_on s, t_off s, level_x V, level_y V), at most
     MAX_LOAD_WINDOWS of them, 0 <= t_on < t_off <= 1e6 s, |level| <= 100 V; a ValueError
     names the window, the value and the allowed range otherwise."""
-    try:
-        windows = tuple(value)
-    except TypeError:
-        raise ValueError(f"load_windows = {value!r} must be a sequence of (t_on, t_off, level_x, level_y)") from None
-    if len(windows) > MAX_LOAD_WINDOWS:
-        raise ValueError(f"load_windows holds {len(windows)} windows; the allowed number is 0 to {MAX_LOAD_WINDOWS}")
-    out = []
-    for i, w in enumerate(windows):
-        try:
-            items = tuple(w)
-        except TypeError:
-            raise ValueError(f"load_windows[{i}] = {w!r} must be (t_on, t_off, level_x, level_y)") from None
-        if len(items) != 4:
-            raise ValueError(f"load_windows[{i}] = {w!r} must have 4 numbers (t_on s, t_off s, level_x V, level_y V)")
-        t_on = check_range(f"load_windows[{i}].t_on", items[0], 0.0, 1e6)
-        t_off = check_range(f"load_windows[{i}].t_off", items[1], t_on, 1e6, low_open=True)
-        levels = [check_range(f"load_windows[{i}].level_{a}", items[2 + j], -100.0, 100.0)
-                  for j, a in enumerate("xy")]
-        out.append((t_on, t_off, levels[0], levels[1]))
-    return tuple(out)
+    return check_time_windows("load_windows", value, MAX_LOAD_WINDOWS,
+                              (("level_x V", -100.0, 100.0), ("level_y V", -100.0, 100.0)))
 
 
 def load_at(plant: Any, t: np.ndarray) -> np.ndarray:

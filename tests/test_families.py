@@ -129,3 +129,17 @@ def test_the_family_ids_are_registered_frozen_on_mdp_v2_and_end_a_run_terminated
                 break
         assert term and not trunc and not info["diverged"], env_id
         assert steps <= spec["max_episode_steps"]
+
+
+def test_the_headroom_studys_run_cost_is_the_reward_s_cost_without_lag_and_moves():
+    """family_headroom.run_cost against RewardConfig.terms on the same window figures (mm, V)."""
+    import pytest
+
+    from benchmarks.studies.family_headroom import run_cost
+    from contour_gym.envs.reward import RewardConfig
+
+    m = {"contour_error_ave_um": 3.0, "tracking_rms_um": 40.0, "chatter_v_per_sample": 0.3, "saturation_fraction": 0.01}
+    terms = RewardConfig().terms({"window_contour_error_ave": 3e-3, "window_tracking_rms": 40e-3,
+                                  "window_chatter": 0.3, "window_saturation_fraction": 0.01,
+                                  "window_lag_rms": 0.0, "gain_change": 0.0})
+    assert run_cost(m) == pytest.approx(sum(terms.values()), rel=1e-12)

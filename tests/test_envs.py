@@ -321,7 +321,8 @@ def test_reset_info_carries_the_feasibility(env_id):
     assert isinstance(peak, list) and len(peak) == 2 and all(isinstance(v, float) and v > 0 for v in peak)
     assert isinstance(ok, bool)
     s = env.unwrapped.task.scenarios[0]
-    stride = 10 if "Randomized" in env_id else 1  # Randomized-v1 screens its draws at 1 kHz
+    # Randomized and the scenario families screen their draws at 1 kHz
+    stride = 10 if "Randomized" in env_id or env_id in FAMILY_ENV_IDS else 1
     assert peak == feasibility(s.contour, s.feed, s.plant, stride=stride)["peak_feedforward_v"]
     venv = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
     _, vinfo = venv.reset(seed=3)

@@ -143,3 +143,23 @@ def test_the_headroom_studys_run_cost_is_the_reward_s_cost_without_lag_and_moves
                                   "window_chatter": 0.3, "window_saturation_fraction": 0.01,
                                   "window_lag_rms": 0.0, "gain_change": 0.0})
     assert run_cost(m) == pytest.approx(sum(terms.values()), rel=1e-12)
+
+
+def test_the_vector_env_keeps_an_ids_time_limit():
+    """gym.make_vec passes an id's max_episode_steps to the native vector env, which truncates a
+    stage there as TimeLimit truncates the single env."""
+    import gymnasium as gym
+    import numpy as np
+
+    venv = gym.make_vec("contour_gym/Machining-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    assert venv.unwrapped.max_episode_steps == gym.spec("contour_gym/Machining-v0").max_episode_steps
+    from contour_gym.envs import ContouringVectorEnv
+
+    short = ContouringVectorEnv(num_envs=2, max_episode_steps=3, suite="machining", mdp="v2")
+    short.reset(seed=0)
+    for k in range(3):
+        _, _, term, trunc, _ = short.step(np.zeros((2, 5), np.float32))
+        assert not term.any()
+        assert trunc.all() == (k == 2)
+    _, reward, term, trunc, _ = short.step(np.zeros((2, 5), np.float32))  # the autoreset step
+    assert not (term | trunc).any() and (reward == 0).all()

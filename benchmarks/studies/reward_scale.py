@@ -4,13 +4,13 @@ Steps Randomized training draws (Randomized-v1's draws: v1 on MDP v1, Randomized
 the zero action and with uniform random actions through SB3's VecNormalize (norm_reward, gamma
 0.99, its defaults) and prints, per MDP and policy, the raw step cost's median, the return std
 VecNormalize divides by at the end, and the normalised reward's median and 5-95 % range, and the
-crash share. Writes benchmarks/results/reward_scale/reward_scale.json.
+crash share. Writes DIR/reward_scale.json, report.txt and meta.json (the figures quoted are in
+benchmarks/results/reward_scale).
 
-    PYTHONPATH=$PWD python -m benchmarks.studies.reward_scale [--steps 4000]
+    python -m benchmarks.studies.reward_scale --out DIR [--force] [--steps 4000]
 """
 import argparse
-import json
-import os
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -18,6 +18,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 import contour_gym  # noqa: F401
 from agents.sb3_vec_env import SB3VecEnv
+from baselines.study_record import add_out_arguments, open_record
 
 IDS = {"v1": "contour_gym/Randomized-v1", "v2": "contour_gym/Randomized-v4"}
 
@@ -43,23 +44,27 @@ def spread(env_id: str, policy: str, steps: int, seed: int) -> dict:
             "episodes_ended": ends, "crashes": crashes, "steps": int(raw.size)}
 
 
-def main() -> None:
+def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=4000)
+    parser.add_argument("--steps", type=int, default=4000, help="env steps per MDP and policy, in [80, 10**6]")
     parser.add_argument("--seed", type=int, default=11)
-    args = parser.parse_args()
+    add_out_arguments(parser)
+    args = parser.parse_args(argv)
+    if not 80 <= args.steps <= 10 ** 6:
+        parser.error(f"--steps = {args.steps!r} must be in [80, 10**6]")
+    record = open_record(parser, args, module="benchmarks.studies.reward_scale", argv=argv, seeds={"seed": args.seed})
     out = {}
     for mdp, env_id in IDS.items():
         for policy in ("zero", "random"):
             r = out[f"{mdp}_{policy}"] = spread(env_id, policy, args.steps, args.seed)
-            print(f"MDP {mdp} {policy:6s}: raw cost median {r['raw_cost_median']:.3f}, return std "
-                  f"{r['return_std']:.2f}, normalised median {r['normalised_median']:.4f} "
-                  f"(5-95 %: {r['normalised_p5']:.4f} .. {r['normalised_p95']:.4f}), "
-                  f"{r['crashes']} crashes in {r['episodes_ended']} runs")
-    os.makedirs("benchmarks/results/reward_scale", exist_ok=True)
-    with open("benchmarks/results/reward_scale/reward_scale.json", "w") as f:
-        json.dump({"steps": args.steps, "seed": args.seed, "ids": IDS, "results": out}, f, indent=1)
+            record.print(f"MDP {mdp} {policy:6s}: raw cost median {r['raw_cost_median']:.3f}, return std "
+                         f"{r['return_std']:.2f}, normalised median {r['normalised_median']:.4f} "
+                         f"(5-95 %: {r['normalised_p5']:.4f} .. {r['normalised_p95']:.4f}), "
+                         f"{r['crashes']} crashes in {r['episodes_ended']} runs")
+    record.add_json("reward_scale.json", {"steps": args.steps, "seed": args.seed, "ids": IDS, "results": out})
+    record.write()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -34,9 +34,17 @@ class ContouringVectorEnv(VectorEnv):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, render_mode: Optional[str] = None, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, render_mode: Optional[str] = None, max_episode_steps: Optional[int] = None,
+                 **kwargs: Any) -> None:
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r} must be an integer >= 1")
+        # an id's time limit (gym.make_vec passes its max_episode_steps here): a stage whose
+        # episode reaches it is truncated, as TimeLimit truncates the single env
+        if max_episode_steps is not None and (not isinstance(max_episode_steps, (int, np.integer))
+                                              or isinstance(max_episode_steps, bool) or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps = {max_episode_steps!r} must be None or an integer >= 1")
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self._steps = np.zeros(int(num_envs), dtype=np.int64)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r} is not one of None, 'rgb_array'")
         self.num_envs = int(num_envs)
@@ -64,6 +72,7 @@ class ContouringVectorEnv(VectorEnv):
                 raise ValueError(f"seed = {seed!r} must be an int or a list of {self.num_envs} seeds")
         infos = [self.task.reset_stage(i, s) for i, s in enumerate(seeds)]
         self._prev_done[:] = False
+        self._steps[:] = 0
         self._started = True
         return self.task.obs.copy(), self._stack(infos)
 
@@ -82,6 +91,10 @@ class ContouringVectorEnv(VectorEnv):
         reward[resetting] = 0.0
         terminated = terminated & active
         truncated = truncated & active
+        self._steps[resetting] = 0
+        self._steps[active] += 1
+        if self.max_episode_steps is not None:
+            truncated = truncated | (active & ~terminated & (self._steps >= self.max_episode_steps))
         done = terminated | truncated
         self._prev_done = done
         infos = self._step_infos(active, terminated, done)

@@ -81,7 +81,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     try:
         result = tune(args.trials, storage=args.storage, study_name=args.study, out_dir=args.out,
                       n_scenarios=args.scenarios, seed=args.seed, show_progress=not args.no_progress,
-                      plant=args.plant)
+                      plant=args.plant, family=args.family)
     except Exception as exc:  # a storage password is never printed, whatever raised (a traceback included)
         import traceback
 
@@ -107,6 +107,9 @@ def register_tune_gains(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plant", default="bench",
                    help="the training scenarios' plant: bench (default), lab, ideal, or randomized "
                         "(Randomized-v1's own plant draws around the bench preset)")
+    p.add_argument("--family", default=None,
+                   help="tune on a scenario family's training draws instead (machining, disturbances, unknown-plant; "
+                        "docs/protocol.md), recorded in the study; its plants are drawn around the bench")
     p.add_argument("--seed", type=int, default=0, help="the sampler's seed (mixed with the host and process id, so workers differ)")
     p.add_argument("--out", default="tune_out", help="folder of the study's result tuned_gains[_STUDY].json (and of the default journal study, tune.journal)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -1,15 +1,16 @@
 """The leaderboard: the baselines that matter, per scenario family, ranked by rliable's IQM.
 
     python -m baselines.leaderboard --headroom DIR --out DIR [--seeds 3] [--reps 2000] [--force]
-        [--page docs/results/leaderboard.md]
+        [--tuned-dir DIR] [--page docs/results/leaderboard.md]
 
 On each family's validation suite (the test suites are for the final report only:
 docs/protocol.md), every row of the issue's list:
 
 * random: uniform random actions on the v1 task (seeded), the floor;
 * zero action: the paper's gains (``reference``);
-* tuned: the shipped tuned gains (tuned on Randomized-v3-like training scenarios, not on the
-  family: the budget column says so);
+* tuned: with ``--tuned-dir`` the gains tuned on the family's training draws (`contour-gym
+  tune-gains --family FAMILY`), beside the shipped tuned gains (tuned on Randomized-like
+  training scenarios, not on the family); without it the shipped ones (the budget column says so);
 * best per-run preset: per case, the best constant gain setting of the headroom study
   (hindsight, an upper bound for any agent that picks one setting per run from that grid);
 * hand-written schedule (machining): the classical rule of the headroom study;
@@ -43,6 +44,7 @@ RUN_HERE = {"random": "random", "zero action (paper's gains)": "reference", "tun
 ORACLES = {"best per-run preset": "best_constant", "hindsight two-class schedule": "schedule"}
 KEY = "contour_error_ave_um"
 TUNED = "tuned gains"
+SHIPPED = "shipped tuned gains (not this family)"
 
 
 def oracle_rows(headroom: Dict[str, Any], family: str) -> List[Dict]:
@@ -135,6 +137,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("--headroom", required=True, help="a folder of benchmarks.studies.family_headroom")
     parser.add_argument("--seeds", type=int, default=3, help="evaluation seeds of the fixed policies, in [1, 20]")
     parser.add_argument("--reps", type=int, default=2000, help="bootstrap repetitions, in [100, 50000]")
+    parser.add_argument("--tuned-dir", default=None,
+                        help="a folder of FAMILY/tuned_gains.json (tune-gains --family): the tuned row is then the "
+                             "gains tuned on that family, and the shipped tuned gains another row")
     parser.add_argument("--page", default=None, help="also write the markdown to this file (the results page)")
     add_out_arguments(parser)
     args = parser.parse_args(argv)
@@ -147,6 +152,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         parser.error(f"--reps = {args.reps!r} must be in [100, 50000]")
     with open(source, encoding="utf-8") as fh:
         headroom = json.load(fh)
+    if args.tuned_dir:
+        absent = [f for f in FAMILIES if not os.path.isfile(os.path.join(args.tuned_dir, f, "tuned_gains.json"))]
+        if absent:
+            parser.error(f"--tuned-dir {args.tuned_dir!r} lacks FAMILY/tuned_gains.json for {absent}")
     missing = [f for f in FAMILIES if f not in headroom["families"]]
     if missing:
         parser.error(f"--headroom {args.headroom!r} lacks the families {missing}")
@@ -158,10 +167,19 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                          inputs=[source])
     tables = {}
     for family, suite in FAMILIES.items():
-        rows, _ = evaluate(list(RUN_HERE.values()), suite=suite, seeds=args.seeds)
         names = {v: k for k, v in RUN_HERE.items()}
+        budget = budgets(headroom, family, tuned, args.seeds)
+        own = os.path.join(args.tuned_dir, family, "tuned_gains.json") if args.tuned_dir else None
+        if own is not None:  # the tuned gains of this family are the reference; the shipped ones a row
+            with open(own, encoding="utf-8") as fh:
+                mine = json.load(fh)
+            names.update({f"tuned:{own}": TUNED, "tuned": SHIPPED})
+            budget[SHIPPED] = budget[TUNED]
+            budget[TUNED] = (f"{mine['trials']} tuner trials on {mine['scenarios']} of this family's training draws "
+                             f"({mine['simulated_seconds_total'] / 3600:.2f} h simulated); {args.seeds} evaluation seeds")
+        rows, _ = evaluate(list(names), suite=suite, seeds=args.seeds)
         rows = [dict(r, policy=names[r["policy"]]) for r in rows] + oracle_rows(headroom, family)
-        tables[family] = family_table(rows, budgets(headroom, family, tuned, args.seeds), args.reps)
+        tables[family] = family_table(rows, budget, args.reps)
         record.print(f"{family}: " + ", ".join(f"{e['policy']} {e['iqm']:.3f}" for e in tables[family]))
     text = markdown(tables, headroom, args.seeds)
     record.add_json("leaderboard.json", {"tables": tables, "headroom_source": source, "seeds": args.seeds})

@@ -59,12 +59,24 @@ TUNE_PLANTS = ("bench", "lab", "ideal", "randomized")
 
 
 def training_scenarios(n: int = DEFAULT_SCENARIOS, seed: int = 2024, plant: str = "bench",
-                       load_share: float = TUNE_LOAD_SHARE) -> List:
+                       load_share: float = TUNE_LOAD_SHARE, family: Optional[str] = None) -> List:
     """n fixed draws of the training distribution (Randomized-v1's contours and feeds, a
     ``load_share`` of them with a load within the run), each feasible; ``plant`` a preset name
     puts every scenario on that preset (a contour and feed infeasible on it is redrawn),
-    "randomized" keeps Randomized-v1's own plant draws."""
+    "randomized" keeps Randomized-v1's own plant draws. ``family`` (a scenario family's name,
+    envs.families: its plants drawn around the bench, so ``plant`` must be "bench") draws the
+    family's training scenarios instead: gains tuned on the family they are compared on."""
     check_choice("plant", plant, TUNE_PLANTS)
+    if family is not None:
+        from contour_gym.envs.families import FAMILIES, family_draw
+
+        check_choice("family", family, tuple(FAMILIES))
+        if plant != "bench":
+            raise ValueError(f"plant = {plant!r}: family = {family!r} draws its plants around the bench; the allowed "
+                             "plant is 'bench'")
+        draw = family_draw(family)
+        rng = np.random.default_rng(seed)
+        return [draw(rng) for _ in range(n)]
     plant_kw = {} if plant == "randomized" else {"plant": plant_preset(plant)}
     draw = RandomizedDraw(load_share=load_share, **plant_kw)
     rng = np.random.default_rng(seed)
@@ -144,7 +156,7 @@ def result_file(study_name: str) -> str:
     return "tuned_gains.json" if study_name == DEFAULT_STUDY else f"tuned_gains_{study_name}.json"
 
 
-def objective_record(plant: str, n_scenarios: int) -> Dict:
+def objective_record(plant: str, n_scenarios: int, family: Optional[str] = None) -> Dict:
     """What a study's trials measure, recorded in the study when it is created: two workers
     whose records differ are not running one study (tune_storage.check_objective)."""
     from dataclasses import asdict
@@ -165,6 +177,8 @@ def objective_record(plant: str, n_scenarios: int) -> Dict:
         "reward": asdict(RewardConfig()),
         "search_box": {"gains": list(GAIN_NAMES), "span": SPAN, "centre": dict(PAPER_GAINS), "action": [-1.0, 1.0]},
     }
+    if family is not None:  # only then: the studies recorded before families keep their record
+        record["family"] = family
     return json.loads(json.dumps(record))  # as the storage gives it back (lists, floats)
 
 
@@ -192,7 +206,7 @@ def _check_result_file(path: str, study_name: str, storage_label: str) -> None:
 
 def tune(trials: int, storage: Optional[str] = None, study_name: str = DEFAULT_STUDY,
          out_dir: str = "tune_out", n_scenarios: int = DEFAULT_SCENARIOS, seed: int = 0,
-         show_progress: bool = False, plant: str = "bench") -> Dict:
+         show_progress: bool = False, plant: str = "bench", family: Optional[str] = None) -> Dict:
     """Run (or continue) the study for ``trials`` more trials; write its result in out_dir
     (``result_file``: tuned_gains.json for the default study name).
 
@@ -207,6 +221,8 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = DEFAULT_S
     if isinstance(n_scenarios, bool) or not isinstance(n_scenarios, int) or not 1 <= n_scenarios <= 1000:
         raise ValueError(f"scenarios = {n_scenarios!r} must be an integer in [1, 1000]")
     check_choice("plant", plant, TUNE_PLANTS)
+    if family is not None:
+        training_scenarios(0, plant=plant, family=family)  # the family and its plant checked before any write
     if not isinstance(study_name, str) or not STUDY_NAME.fullmatch(study_name):
         raise ValueError(f"study = {study_name!r} must be 1 to 100 characters of letters, digits, '.', '_' and '-', "
                          f"starting with a letter or digit (it names the result file {result_file('NAME')})")
@@ -222,7 +238,7 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = DEFAULT_S
         backend, storage_label = None, f"journal:{os.path.join(os.path.abspath(out_dir), JOURNAL)}"
     out_path = os.path.join(out_dir, result_file(study_name))
     _check_result_file(out_path, study_name, storage_label)
-    record = objective_record(plant, n_scenarios)
+    record = objective_record(plant, n_scenarios, family)
     if backend is None:  # the journal lives in --out; a torn last line is repaired, with a message
         os.makedirs(out_dir, exist_ok=True)
         backend = local_storage(out_dir)
@@ -234,7 +250,8 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = DEFAULT_S
     else:  # the paper's gains first; another objective refused, dead workers' trials failed
         study = join_study(backend, study_name, sampler, {g: 0.0 for g in GAIN_NAMES}, record)
     os.makedirs(out_dir, exist_ok=True)  # a database study: --out made only once the study is joined
-    objective = FixedGainObjective(training_scenarios(n_scenarios, seed=SCENARIO_SEED, plant=plant), seed=NOISE_SEED)
+    objective = FixedGainObjective(training_scenarios(n_scenarios, seed=SCENARIO_SEED, plant=plant, family=family),
+                                   seed=NOISE_SEED)
     box = GainMap(GAIN_NAMES, SPAN, paper=PAPER_GAINS)
     me = worker_identity()
 
@@ -276,6 +293,7 @@ def tune(trials: int, storage: Optional[str] = None, study_name: str = DEFAULT_S
         "storage": storage_label,
         "scenarios": n_scenarios,
         "plant": plant,
+        "family": family,
         "study_objective": record,
         "simulated_seconds_per_trial": objective.trial_seconds,
         "simulated_seconds_total": objective.trial_seconds * len(study.trials),

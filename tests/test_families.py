@@ -163,3 +163,21 @@ def test_the_vector_env_keeps_an_ids_time_limit():
         assert trunc.all() == (k == 2)
     _, reward, term, trunc, _ = short.step(np.zeros((2, 5), np.float32))  # the autoreset step
     assert not (term | trunc).any() and (reward == 0).all()
+
+
+def test_the_tuner_draws_a_familys_training_scenarios_and_records_the_family():
+    import pytest
+
+    from baselines.tune import objective_record, training_scenarios
+    from contour_gym.envs.families import case_of_record, draw_records
+
+    scenarios = training_scenarios(3, seed=5, family="machining")
+    # the family's own draw from the same seed: the same cases, in order, each feasible
+    assert [s.name for s in scenarios] == [case_of_record(r)[0] for r in draw_records("machining", 5, 3)]
+    assert all(s.feasibility["feasible"] for s in scenarios)
+    assert objective_record("bench", 16, "machining")["family"] == "machining"
+    assert "family" not in objective_record("bench", 16)  # the studies recorded before families keep their record
+    with pytest.raises(ValueError, match="plant = 'lab'.*allowed plant is 'bench'"):
+        training_scenarios(2, plant="lab", family="machining")
+    with pytest.raises(ValueError, match="family = 'milling' is not one of"):
+        training_scenarios(2, family="milling")

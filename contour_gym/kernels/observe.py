@@ -67,6 +67,17 @@ def _reference_features(g, F, t):
     return np.sqrt(speed_sq) * abs(theta_dot), bounded_curvature(kappa), nx, ny
 
 
+@njit_leaf
+def cee_along_normal(s_row, nx, ny):
+    """(|eps| signed by the side of the unit normal (nx, ny) mm, the CEE's rate along it mm/s) of a
+    stage's state row: the observations' first two entries before scaling (v1 and v2)."""
+    ex = s_row[S_EPS]
+    ey = s_row[S_EPS + 1]
+    proj = ex * nx + ey * ny
+    mag = np.sqrt(ex * ex + ey * ey)
+    return (mag if proj >= 0.0 else -mag), s_row[S_EPSD] * nx + s_row[S_EPSD + 1] * ny
+
+
 @njit(cache=True)
 def observe(G, F, S, A, preview_dt, n_preview, last_action, tuned_gain_index, out):
     """Fill the first N_BASE + 2 n_preview + 5 + 2 + n_tuned columns of out; any after them
@@ -78,12 +89,9 @@ def observe(G, F, S, A, preview_dt, n_preview, last_action, tuned_gain_index, ou
     for b in range(G.shape[0]):
         t = S[b, S_M] * TAU_S
         feedrate, curv, nx, ny = _reference_features(G[b], F[b], t)
-        ex = S[b, S_EPS]
-        ey = S[b, S_EPS + 1]
-        proj = ex * nx + ey * ny
-        mag = np.sqrt(ex * ex + ey * ey)
-        out[b, 0] = _clip((mag if proj >= 0.0 else -mag) / CONTOUR_SCALE)
-        out[b, 1] = _clip((S[b, S_EPSD] * nx + S[b, S_EPSD + 1] * ny) / RATE_SCALE)
+        cee, rate = cee_along_normal(S[b], nx, ny)
+        out[b, 0] = _clip(cee / CONTOUR_SCALE)
+        out[b, 1] = _clip(rate / RATE_SCALE)
         out[b, 2] = _clip(S[b, S_PERR] / TRACK_SCALE)
         out[b, 3] = _clip(S[b, S_PERR + 1] / TRACK_SCALE)
         out[b, 4] = _clip(S[b, S_SIGMA] / SIGMA_SCALE)

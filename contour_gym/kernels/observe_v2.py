@@ -12,12 +12,10 @@ Columns (envs/task.observation_names_v2 names them):
   then the tuned gains in force in action units (log(g / centre) / log(span), n_gains entries)
   then the 2 commands / SC_U (V), then ``extra`` (the last action where it differs from the gains).
 """
-import numpy as np
 from numba import njit
 
-from .layout import A_WIN_COUNT, A_WIN_ESTAR_MAX, A_WIN_ESTAR_SUM, S_EPS, S_EPSD, S_M, S_M_END, S_PERR, S_SIGMA, \
-    S_U, TAU_S
-from .observe import OBS_BOUND, _clip, _reference_features
+from .layout import A_WIN_COUNT, A_WIN_ESTAR_MAX, A_WIN_ESTAR_SUM, S_M, S_M_END, S_PERR, S_SIGMA, S_U, TAU_S
+from .observe import OBS_BOUND, _clip, _reference_features, cee_along_normal
 
 SC_CEE = 0
 SC_RATE = 1
@@ -56,12 +54,9 @@ def observe_v2(G, F, S, A, scales, preview_dt, n_preview, windows, n_windows, ga
     for b in range(G.shape[0]):
         t = S[b, S_M] * TAU_S
         feedrate, curv, nx, ny = _reference_features(G[b], F[b], t)
-        ex = S[b, S_EPS]
-        ey = S[b, S_EPS + 1]
-        proj = ex * nx + ey * ny
-        mag = np.sqrt(ex * ex + ey * ey)
-        out[b, 0] = _clip((mag if proj >= 0.0 else -mag) / scales[SC_CEE])
-        out[b, 1] = _clip((S[b, S_EPSD] * nx + S[b, S_EPSD + 1] * ny) / scales[SC_RATE])
+        cee, rate = cee_along_normal(S[b], nx, ny)
+        out[b, 0] = _clip(cee / scales[SC_CEE])
+        out[b, 1] = _clip(rate / scales[SC_RATE])
         out[b, 2] = _clip(S[b, S_PERR] / scales[SC_TRACK])
         out[b, 3] = _clip(S[b, S_PERR + 1] / scales[SC_TRACK])
         out[b, 4] = _clip(S[b, S_SIGMA] / scales[SC_SIGMA])

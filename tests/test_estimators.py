@@ -8,7 +8,7 @@ from contour_gym import contours
 from contour_gym.sim.bounds import leaf_table
 from contour_gym.sim.config import ControllerConfig, NewtonConfig
 from contour_gym.kernels import layout as K
-from contour_gym.kernels.estimators import exact_contour_error, newton_iterate, static_cee
+from contour_gym.kernels.estimators import NO_WINDOW, exact_contour_error, newton_iterate, static_cee
 
 
 def brute_force_foot(curve, p, theta_lo, theta_hi, n=200_001):
@@ -52,7 +52,7 @@ def test_newton_converges_to_the_brute_force_foot_point(curve, hessian):
         normal = np.array([-d1[1], d1[0]]) / np.hypot(*d1)
         p = curve.point(theta0) + rng.uniform(-0.2, 0.2) * normal
         start = theta0 + rng.uniform(-0.02, 0.02)
-        th, ex, ey = newton_iterate(g, p[0], p[1], start, start, 50, hessian == 1, 1.0, 1e-6, 0.1, 0.0)
+        th, ex, ey = newton_iterate(g, p[0], p[1], start, start, 50, hessian == 1, 1.0, 1e-6, 0.1, NO_WINDOW)
         t_bf, d_bf = brute_force_foot(curve, p, theta0 - 0.1, theta0 + 0.1)
         assert abs(math.hypot(ex, ey) - d_bf) < 1e-9
         assert abs(th - t_bf) < 1e-6
@@ -63,7 +63,7 @@ def test_newton_converges_to_the_brute_force_foot_point(curve, hessian):
 def test_newton_cee_vector_points_from_the_position_to_the_foot():
     curve = contours.make("circle", radius=10.0)
     p = np.array([10.5 * math.cos(1.0), 10.5 * math.sin(1.0)])
-    th, ex, ey = newton_iterate(curve.packed(), p[0], p[1], 0.9, 0.9, 20, False, 1.0, 1e-6, 0.1, 0.0)
+    th, ex, ey = newton_iterate(curve.packed(), p[0], p[1], 0.9, 0.9, 20, False, 1.0, 1e-6, 0.1, NO_WINDOW)
     assert abs(th - 1.0) < 1e-12
     assert np.allclose([ex, ey], -0.5 * np.array([math.cos(1.0), math.sin(1.0)]), atol=1e-12)
 
@@ -131,7 +131,7 @@ def test_newton_stays_finite_and_moving_at_the_astroid_cusps():
         theta_ref = m * math.pi * 1e-4
         p = curve.point(theta_ref)
         r = curve.point(theta_ref)
-        th, _, ex, ey, _ = newton_cee(g, C, p[0], p[1], th, 0.0, theta_ref, math.pi, r[0], r[1], 0.0)
+        th, _, ex, ey, _ = newton_cee(g, C, p[0], p[1], th, 0.0, theta_ref, math.pi, r[0], r[1], NO_WINDOW)
         assert math.isfinite(th) and math.isfinite(ex) and math.isfinite(ey)
     assert abs(th - theta_ref) < 1e-3  # not stuck at a cusp while the reference moved on
 
@@ -240,7 +240,7 @@ def test_step_fraction_damps_each_newton_iteration_by_one_minus_beta(beta, full)
     g = contours.make("circle", radius=R).packed()
     start = phi + 2e-3
     ref = _damped_newton_on_circle(R, p, start, beta, 8, full)
-    got = [newton_iterate(g, p[0], p[1], start, start, n, full, beta, 1e-12, 0.1, 0.0)[0] for n in range(1, 9)]
+    got = [newton_iterate(g, p[0], p[1], start, start, n, full, beta, 1e-12, 0.1, NO_WINDOW)[0] for n in range(1, 9)]
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14)  # newton_iterate(n) ends at the n-th iterate
     errors = [start - phi] + [t - phi for t in ref]
     factor = (1.0 - beta) if full else (1.0 - beta * rho / R)
@@ -264,7 +264,7 @@ def test_newton_cee_warm_start_option_starts_where_it_says(warm_start):
     p = (10.1 * math.cos(1.01), 10.1 * math.sin(1.01))
     ref_theta = 1.005
     r = curve.point(ref_theta)
-    th, _, ex, ey, _ = newton_cee(g, C, p[0], p[1], theta_prev, 0.0, ref_theta, theta_dot, r[0], r[1], 0.0)
+    th, _, ex, ey, _ = newton_cee(g, C, p[0], p[1], theta_prev, 0.0, ref_theta, theta_dot, r[0], r[1], NO_WINDOW)
     start = theta_prev + (theta_dot * K.TAU_S if warm_start == "advance" else 0.0)
     want = _damped_newton_on_circle(R, p, start, beta, n, False)[-1]
     assert abs(th - want) < 1e-14

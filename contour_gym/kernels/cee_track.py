@@ -2,7 +2,7 @@
 import numpy as np
 from numba import njit
 
-from .estimators import cee_dispatch, window_parameter
+from .estimators import cee_dispatch, window_args
 from .geometry import contour_eval
 from .layout import C_WINDOW
 
@@ -20,7 +20,7 @@ def cee_over_trajectory(kind, g, C, theta_ref, theta_dot, px, py, theta_hat0):
     filt = 0.0
     for m in range(n):
         rx, ry, d1x, d1y, d2x, d2y = contour_eval(g, theta_ref[m])
-        win = window_parameter(C[C_WINDOW], d1x, d1y, d2x, d2y)
+        win = window_args(C[C_WINDOW], d1x, d1y, d2x, d2y)
         th, filt, ex, ey, _ = cee_dispatch(kind, g, C, px[m], py[m], th, filt, theta_ref[m], theta_dot[m], rx, ry,
                                            win)
         out[m, 0] = ex

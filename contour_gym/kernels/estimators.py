@@ -56,23 +56,56 @@ def window_parameter(window_mm, d1x, d1y, d2x, d2y):
     Solves s1 w + s2 w^2 / 2 = window_mm with s1 = |r'|, s2 = |r''| at the reference point:
     the window bounds the arc length to second order, so it means the same on any contour
     size and stays finite at a cusp (s1 = 0). 0 = no window."""
+    return _window_of(window_mm, d1x * d1x + d1y * d1y, d2x * d2x + d2y * d2y)
+
+
+@njit_leaf
+def window_args(window_mm, d1x, d1y, d2x, d2y):
+    """What the Newton CEE takes for its window: (window_mm, |r'|^2, |r''|^2) at the reference
+    point (mm, mm^2/rad^2, mm^2/rad^4). The window in rad (three square roots and a division,
+    about a tenth of a circle's sample) is formed only where a clamp could act (_clamp_parameter)."""
+    return window_mm, d1x * d1x + d1y * d1y, d2x * d2x + d2y * d2y
+
+
+#: window_args of no window
+NO_WINDOW = (0.0, 0.0, 0.0)
+
+
+@njit_leaf
+def _window_of(window_mm, q1, q2):
+    """window_parameter from |r'|^2 = q1 and |r''|^2 = q2 (the same operations)."""
     if window_mm <= 0.0:
         return 0.0
-    s1 = np.sqrt(d1x * d1x + d1y * d1y)
-    s2 = np.sqrt(d2x * d2x + d2y * d2y)
+    s1 = np.sqrt(q1)
+    s2 = np.sqrt(q2)
     den = s1 + np.sqrt(s1 * s1 + 2.0 * s2 * window_mm)
     if den > 0.0:
         return 2.0 * window_mm / den
     return np.inf
 
 
+#: |theta - theta_ref| is surely inside the window when (s1 d)^2 + (s2 d^2 / 2)^2 is at most this
+#: times window_mm^2: then s1 d + s2 d^2 / 2 <= sqrt(2 * 0.45) window_mm < 0.95 window_mm, and d is
+#: at least 2.5 % inside the window, far beyond any rounding of the window or of theta_ref + window
+_SURELY_INSIDE = 0.45
+
+
 @njit_leaf
 def _clamp_parameter(g, theta, theta_ref, window):
-    if window > 0.0:
-        if theta > theta_ref + window:
-            theta = theta_ref + window
-        elif theta < theta_ref - window:
-            theta = theta_ref - window
+    """theta clamped to the window (window_args) around theta_ref and, on an open curve, to [0, period].
+
+    The window in rad is computed only when the cheap test above cannot tell that theta is inside:
+    the clamp is then the one of the window in rad, so the result is the same either way."""
+    window_mm, q1, q2 = window
+    if window_mm > 0.0:
+        d = theta - theta_ref
+        d2 = d * d
+        if q1 * d2 + 0.25 * q2 * d2 * d2 > _SURELY_INSIDE * window_mm * window_mm:
+            w = _window_of(window_mm, q1, q2)
+            if theta > theta_ref + w:
+                theta = theta_ref + w
+            elif theta < theta_ref - w:
+                theta = theta_ref - w
     if g[G_CLOSED] < 0.5:  # an open curve ends at 0 and at its period
         if theta < 0.0:
             theta = 0.0
@@ -140,7 +173,7 @@ def newton_cee(g, C, px, py, theta_prev, filt_prev, theta_ref, theta_dot, rx, ry
     """Newton CEE of one sample; returns (theta_hat, filter_state, eps_x, eps_y, switched).
 
     (rx, ry) is the reference point r(theta_ref), which the loop has already evaluated;
-    ``window`` (rad) is this sample's window_parameter. ``switched`` is True when the
+    ``window`` is this sample's window_args. ``switched`` is True when the
     second start won: the estimate jumped to another branch, which the loop does not
     differentiate (a bumpless hand-over of the CEE's derivative filter).
     """

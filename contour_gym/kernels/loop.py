@@ -29,7 +29,7 @@ from numba import njit, prange
 
 from .controllers import ismc_axis_pre, ismc_coefficients
 from .certificate import NCERT, certified_contour_error_pair
-from .estimators import cee_dispatch, window_parameter
+from .estimators import cee_dispatch, window_args
 from .feed_schedule import feed, rest_parameter
 from .geometry import contour_eval, metric_offset
 from .jit import njit_leaf
@@ -298,7 +298,7 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             vx = vel0
             vy = vel1
         # 3. estimates
-        win = window_parameter(window_mm, d1x, d1y, d2x, d2y)
+        win = window_args(window_mm, d1x, d1y, d2x, d2y)
         th_hat, filt, ex, ey, switched = cee_dispatch(
             cee_kind, g, C, px, py, theta_hat, newton_filt, theta, theta_dot, rx, ry, win
         )

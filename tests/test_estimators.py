@@ -270,3 +270,23 @@ def test_newton_cee_warm_start_option_starts_where_it_says(warm_start):
     assert abs(th - want) < 1e-14
     other = theta_prev + (0.0 if warm_start == "advance" else theta_dot * K.TAU_S)
     assert abs(th - _damped_newton_on_circle(R, p, other, beta, n, False)[-1]) > 1e-5
+
+
+def test_circle_turn_stays_within_a_few_ulp_of_sin_and_cos():
+    """Newton's iterates on a circle turn (cos, sin) instead of evaluating them: over ten turns of
+    random size (all below and some above the series' limit) the pair stays within 4 ulp of libm's
+    cos and sin of the end parameter, and a large turn evaluates afresh (exactly libm's)."""
+    from contour_gym.kernels.estimators import TURN_SERIES_MAX, circle_turn
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for _ in range(2000):
+        theta = rng.uniform(-50.0, 50.0)
+        c, s = math.cos(theta), math.sin(theta)
+        for _ in range(10):
+            new = theta + rng.choice([-1.0, 1.0]) * 10.0 ** rng.uniform(-17.0, -3.0)
+            c, s = circle_turn(c, s, theta, new)
+            theta = new
+        for got, want in ((c, math.cos(theta)), (s, math.sin(theta))):
+            worst = max(worst, abs(got - want) / np.spacing(1.0))  # ulp of the unit circle's scale
+    assert worst <= 4.0, worst
+    assert circle_turn(1.0, 0.0, 0.0, 2 * TURN_SERIES_MAX) == (math.cos(2e-3), math.sin(2e-3))

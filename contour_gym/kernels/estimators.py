@@ -114,6 +114,25 @@ def _clamp_parameter(g, theta, theta_ref, window):
     return theta
 
 
+#: below this turn (rad) circle_turn rotates; the series' first omitted terms, d^6 / 720 and
+#: d^7 / 5040, are then under 1.4e-21 of the result, far below its last bit (1.1e-16)
+TURN_SERIES_MAX = 1e-3
+
+
+@njit_leaf
+def circle_turn(c, s, theta, theta_new):
+    """(cos, sin) of theta_new (rad) from (c, s) = (cos, sin) of theta: turned by d = theta_new - theta
+    with cos d and sin d from their series when |d| < TURN_SERIES_MAX (about 1 ulp of rounding per
+    turn), evaluated afresh otherwise. The plain-Python twin does the same arithmetic."""
+    d = theta_new - theta
+    if abs(d) < TURN_SERIES_MAX:
+        d2 = d * d
+        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0))
+        sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0)))
+        return c * cd - s * sd, s * cd + c * sd
+    return np.cos(theta_new), np.sin(theta_new)
+
+
 @njit_leaf
 def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_floor, step_max, window):
     """Run n_iter guarded Newton steps on J = |r(theta) - p|^2 / 2 from theta.
@@ -124,6 +143,15 @@ def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_fl
     worse than its start.
     """
     theta = _clamp_parameter(g, theta, theta_ref, window)
+    # on a circle each iterate's (cos, sin) is the last one's turned by the step (circle_turn):
+    # the iterations wait on each other, and a sin and cos of their own were most of an iteration
+    circle = int(g[G_KIND]) == KIND_CIRCLE
+    R = g[G_P0]
+    c = 0.0
+    s = 0.0
+    if circle:
+        c = np.cos(theta)
+        s = np.sin(theta)
     best_t = theta
     best_j = np.inf
     best_ex = 0.0
@@ -133,7 +161,10 @@ def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_fl
     fixed = False
     theta_back = np.nan  # the iterate before the current one
     for _ in range(n_iter):
-        x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
+        if circle:
+            x, y, dx, dy, ddx, ddy = R * c, R * s, -R * s, R * c, -R * c, -R * s
+        else:
+            x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
         ex = x - px
         ey = y - py
         j = ex * ex + ey * ey
@@ -156,12 +187,18 @@ def newton_iterate(g, px, py, theta, theta_ref, n_iter, full_hessian, beta, h_fl
             # iterations would only repeat these, and (ex, ey) already belong to theta
             fixed = True
             break
+        if circle:
+            c, s = circle_turn(c, s, theta, theta_new)
         theta_back = theta
         theta = theta_new
     if not fixed:
-        x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
-        ex = x - px
-        ey = y - py
+        if circle:
+            ex = R * c - px
+            ey = R * s - py
+        else:
+            x, y, dx, dy, ddx, ddy = contour_eval(g, theta)
+            ex = x - px
+            ey = y - py
     # the last iterate stands unless an earlier one is clearly nearer (not by round-off)
     if ex * ex + ey * ey <= best_j * (1.0 + 1e-6):
         return theta, ex, ey

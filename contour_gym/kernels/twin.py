@@ -345,6 +345,20 @@ def newton_window(W: float, geo_ref: Sequence[float]) -> float:
     return 0.0  # W == 0: no window (W < 0 is not in the spec; config forbids it)
 
 
+def circle_turn(cs: Tuple[float, float], th: float, th_new: float) -> Tuple[float, float]:
+    """(cos, sin) of th_new from cs = (cos, sin) of th (spec "CEE", Newton on a circle): turned by
+    d = th_new - th, cos d = 1 - d^2 (1/2 - d^2 / 24) and sin d = d (1 - d^2 (1/6 - d^2 / 120)) when
+    |d| < 1e-3 (the series' first omitted terms are under 1.4e-21 there), evaluated afresh otherwise."""
+    d = th_new - th
+    if abs(d) < 1e-3:
+        d2 = d * d
+        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0))
+        sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0)))
+        c, s = cs
+        return c * cd - s * sd, s * cd + c * sd
+    return _cos(th_new), _sin(th_new)
+
+
 def newton_cee(g: Sequence[float], C: Sequence[float], px: float, py: float, theta: float, theta_dot: float,
                geo_ref: Sequence[float], th_state: float, filt_state: float,
                win: float) -> Tuple[float, float, float, float, bool]:
@@ -364,12 +378,20 @@ def newton_cee(g: Sequence[float], C: Sequence[float], px: float, py: float, the
             th = min(max(th, 0.0), period)
         return th
 
+    circle = int(g[G_KIND]) == KIND_CIRCLE
+    R = g[G_P0]
+
+    def evaluate(cs):  # a circle's iterate from its (cos, sin), the other kinds' from th
+        c, s = cs
+        return R * c, R * s, -R * s, R * c, -R * c, -R * s
+
     def iterate(th0):
         th = clamp(th0)
+        cs = (_cos(th), _sin(th)) if circle else None  # spec: a circle's iterates turn (cos, sin)
         best = (math.inf, th, 0.0, 0.0)  # (J, th, ex, ey) of the nearest iterate so far
         th_back = math.nan
         for _ in range(N):
-            x, y, dx, dy, ddx, ddy = contour_eval(g, th)
+            x, y, dx, dy, ddx, ddy = evaluate(cs) if circle else contour_eval(g, th)
             ex, ey = x - px, y - py  # e = r(th) - p
             if ex * ex + ey * ey < best[0]:
                 best = (ex * ex + ey * ey, th, ex, ey)
@@ -382,9 +404,11 @@ def newton_cee(g: Sequence[float], C: Sequence[float], px: float, py: float, the
             th_new = clamp(th - step)
             if th_new == th or th_new == th_back:  # a float64 fixed point or 2-cycle
                 break
+            if circle:
+                cs = circle_turn(cs, th, th_new)
             th_back = th
             th = th_new
-        x, y = contour_eval(g, th)[:2]
+        x, y = (evaluate(cs) if circle else contour_eval(g, th))[:2]
         ex, ey = x - px, y - py
         if ex * ex + ey * ey <= best[0] * (1.0 + 1e-6):  # spec: the last stands unless clearly worse
             return th, ex, ey

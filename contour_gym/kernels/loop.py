@@ -129,6 +129,7 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     vg = kind == CTRL_VG
     cee_kind = int(C[C_CEE])
     mon_kind = int(C[C_MON_CEE])
+    mon_none = mon_kind == CEE_NONE
     gamma = C[C_GAMMA] if kind == CTRL_ISMC else 0.0
     umax = P[P_UMAX]
     n_log = L.shape[0]
@@ -405,7 +406,8 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 estar_max = max(estar_max, estar)
                 delta_sum += delta
                 delta_max = max(delta_max, delta)
-                dmon = abs(np.sqrt(mx * mx + my * my) - estar)
+                # no monitor (the default) leaves (mx, my) = (0, 0): |0 - estar| is estar itself
+                dmon = estar if mon_none else abs(np.sqrt(mx * mx + my * my) - estar)
                 dmon_sum += dmon
                 dmon_max = max(dmon_max, dmon)
                 trk_sq0 += trk_x

@@ -93,10 +93,12 @@ def classes(family: str, case: Case, n_decisions: int) -> Any:
         for a, b in changes.get("cutting_windows", ()):
             on |= (t0 + DECISION_S > a) & (t0 < b)
         return on
-    if family == "disturbances":
+    if family in ("disturbances", "disturbances-v1"):
         plant = bench_plant().replace(**changes)
         t = (t0[:, None] + np.linspace(0.0, DECISION_S, 5, endpoint=False)[None, :]).ravel()
         active = (np.abs(load_at(plant, t)).sum(axis=1) > 0) | (np.abs(friction_factor_at(plant, t) - 1).sum(axis=1) > 0)
+        for start, _, _ in getattr(feed, "changes", ()):  # Disturbances-v1: from an override change on
+            active |= t >= start
         return active.reshape(n_decisions, -1).any(axis=1)
     grid = np.linspace(0.0, contour.period if contour.closed else 1.0, 721)
     threshold = float(np.median(np.abs(contour.curvature(grid))))

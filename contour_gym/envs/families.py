@@ -20,8 +20,18 @@ envs/suites.py) and redrawn whole when it fails (at most MAX_REDRAWS times).
   family probabilities and sizes) run for two passes, on a plant drawn around the bench,
   with one to three loads at random times (sim/loads.random_load): each of a load step,
   intermittent loads and a friction change present with probability 1/2, at least one.
-  Feed-override changes within a run are left out: the kernel's feed schedule has no
-  in-run rate change (docs/protocol.md).
+  (Disturbances-v0: it leaves feed-override changes out; v1 adds them, below.)
+- disturbances with override changes (:class:`DisturbanceOverrideFamily`, Disturbances-v1):
+  v0's curves, plants and loads plus a fourth change kind, feed-override changes at random
+  times: each of the four kinds present with probability 1/2, at least one (when none is, one
+  of the four, uniformly), so the override changes with probability 1/2 + 1/64 before the
+  screen. Present, it changes once or twice (equally likely), each change to a setting of
+  OVERRIDE_KNOB other than the one in force (uniformly), the first starting U[the start
+  ramp's end, the time the reference reaches RANDOM_LATEST_START of the passes], the second
+  U[the first's end, the same share at the new speed]; the loads are then timed on the
+  planned run (its duration and start ramp). The feed is the planned profile of
+  contours/feed_override.py: from rest an S-curve to F (the curve's top speed at the drawn
+  rate), each change a jerk-limited S-curve to F x setting within the planner's A and J.
 - unknown plant (:class:`UnknownPlantFamily`): the Randomized curves (one pass) on a
   plant drawn widely: k x U[0.6, 1.5] and tau x U[0.8, 1.2] of the bench's per axis, then
   a payload: a mass factor r log-uniform on PAYLOAD_FACTOR (0.5: half the calibrated
@@ -40,10 +50,11 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 from .. import contours
+from ..contours.feed_override import override_profile, latest_start
 from ..sim.config import BENCH_EFFECTS, FeedConfig, PlantConfig, bench_plant
 from ..sim.cutting import MATERIALS, cutting_model
 from ..sim.feasibility import LIMIT_FRACTION, feasibility
-from ..sim.loads import LOAD_KINDS, random_load
+from ..sim.loads import LOAD_KINDS, RANDOM_LATEST_START, random_load
 from ..sim.cases import REFERENCE_SETS
 from .suites import MAX_REDRAWS, SCREEN_MARGIN, Scenario, random_bench_plant
 
@@ -56,6 +67,15 @@ CUT_RANGES = {"a_p": (0.5, 1.5), "a_e": (0.5, 1.5), "f_z": (0.005, 0.015)}
 #: the unknown plant's k factor range and payload mass factor range (log-uniform)
 WIDE_K = (0.6, 1.5)
 PAYLOAD_FACTOR = (0.5, 2.5)
+#: the override knob's settings a Disturbances-v1 change picks from: a machine panel's rotary
+#: switch in 10 % detents (a Fanuc-style dial runs 0-150 %, 0 % being a feed hold, a stop);
+#: 50-150 % keeps a two-pass run within about twice its length at 100 % and is the range an
+#: operator turns to while a part runs (slowing into a hard stretch, speeding up an air cut)
+OVERRIDE_KNOB = tuple(round(0.1 * k, 1) for k in range(5, 16))
+#: a Disturbances-v1 draw's override changes, when present: 1 to this many, equally likely
+MAX_OVERRIDE_CHANGES = 2
+#: the change kinds of Disturbances-v1: v0's loads and the override changes
+DISTURBANCE_V1_KINDS = LOAD_KINDS + ("override",)
 #: disturbance runs last this many passes of their curve (room for a change after the ramp)
 DISTURBANCE_PASSES = 2.0
 #: the plant fields a drawn plant changes (from the bench preset)
@@ -130,8 +150,13 @@ def machining_passes(override: float) -> Tuple[Tuple[str, int, Any, Any], ...]:
     return tuple(out)
 
 
-def _curve_case(record: Record) -> Tuple[Any, FeedConfig]:
+def _curve_case(record: Record) -> Tuple[Any, Any]:
+    """A curve record's contour and feed: a rate feed, or (Disturbances-v1's records, with
+    "override_changes") the planned feed with its override changes."""
     contour = contours.make(record["contour"], **record["params"])
+    if "override_changes" in record:
+        changes = [tuple(c) for c in record["override_changes"]]
+        return contour, override_profile(contour, record["omega"], record["revolutions"], changes)
     return contour, FeedConfig(omega=record["omega"], revolutions=record["revolutions"])
 
 
@@ -231,6 +256,47 @@ class DisturbanceFamily(Family):
                     load=_plain(load))
 
 
+def draw_override_changes(rng: np.random.Generator, contour: Any, omega: float, passes: float) -> List[List[float]]:
+    """One or two override changes [time s, setting] of a run (module docstring): each after the
+    previous change (or the start ramp) ends, starting before RANDOM_LATEST_START of the passes."""
+    changes: List[List[float]] = []
+    setting = 1.0
+    for _ in range(int(rng.integers(1, MAX_OVERRIDE_CHANGES + 1))):
+        plan = override_profile(contour, omega, passes, changes)
+        free = plan.changes[-1][1] if plan.changes else plan.ramp_time
+        start = float(rng.uniform(free, max(free, latest_start(plan, RANDOM_LATEST_START))))
+        others = [r for r in OVERRIDE_KNOB if r != setting]
+        setting = others[int(rng.integers(len(others)))]
+        changes.append([start, setting])
+    return changes
+
+
+class DisturbanceOverrideFamily(Family):
+    """Disturbances-v0's draw with feed-override changes as a fourth change kind (module docstring)."""
+
+    name = "disturbances-v1"
+
+    def draw_once(self, rng: np.random.Generator) -> Record:
+        record = draw_curve(rng, DISTURBANCE_PASSES)
+        plant = random_bench_plant(rng)
+        kinds = DISTURBANCE_V1_KINDS
+        present = rng.random(len(kinds)) < 0.5
+        if not present.any():
+            present[int(rng.integers(len(kinds)))] = True
+        contour = contours.make(record["contour"], **record["params"])
+        changes = draw_override_changes(rng, contour, record["omega"], record["revolutions"]) if present[-1] else []
+        feed = override_profile(contour, record["omega"], record["revolutions"], changes)
+        load: Dict[str, Any] = {}
+        for kind, on in zip(LOAD_KINDS, present):
+            if on:
+                load.update(random_load(rng, feed.duration, feed.ramp_time, kind))
+        names = [k for k, on in zip(LOAD_KINDS, present) if on]
+        if changes:
+            names.append("override " + " ".join(f"x{r:g}" for _, r in changes))
+        return dict(record, name=f"{record['name']} + {' + '.join(names)}", plant=plant_changes(plant),
+                    load=_plain(load), override_changes=_plain(changes))
+
+
 class UnknownPlantFamily(Family):
     """Randomized curves on a widely drawn plant with a payload (module docstring)."""
 
@@ -251,7 +317,8 @@ class UnknownPlantFamily(Family):
 
 
 FAMILIES: Dict[str, Callable[[], Family]] = {"machining": MachiningFamily, "disturbances": DisturbanceFamily,
-                                             "unknown-plant": UnknownPlantFamily}
+                                             "unknown-plant": UnknownPlantFamily,
+                                             "disturbances-v1": DisturbanceOverrideFamily}
 
 
 def family_draw(name: str) -> Family:
@@ -277,16 +344,39 @@ def longest_run_s(name: str) -> float:
     curve (0.5 pi rad/s, or a circle's slowest reference rate) over its passes plus the ramp."""
     if name == "machining":
         return max(feed.duration for o in OVERRIDES for *_, feed in machining_passes(o))
+    if name == "disturbances-v1":
+        return max(_slowest_override_run(c, omega) for c, omega in _override_extremes())
     passes = DISTURBANCE_PASSES if name == "disturbances" else 1.0
     slowest = min([0.5 * math.pi] + [omega for members in REFERENCE_SETS.values() for _, omega, _ in members])
     return FeedConfig(omega=slowest, revolutions=passes).duration
+
+
+def _override_extremes() -> List[Tuple[Any, float]]:
+    """The curves of draw_curve among which the longest override run is: every circle at its
+    rate, and the astroid and hypocycloids at the slowest rate at both ends of their size range
+    (the run at a fixed rate is the passes at half speed less half the change's duration, so it
+    is monotone in the size)."""
+    out = [(contours.make("circle", radius=float(radius)), float(omega))
+           for members in REFERENCE_SETS.values() for _, omega, radius in members]
+    omega = 0.5 * math.pi
+    for size in (20.0, 40.0):
+        out.append((contours.make("astroid", a=size), omega))
+        out += [(contours.make("hypocycloid", r=size / n, n=n), omega) for n in (3, 6)]
+    return out
+
+
+def _slowest_override_run(contour: Any, omega: float) -> float:
+    """The longest Disturbances-v1 run (s) of a curve: the knob turned to its lowest setting the
+    moment the start ramp ends (a change runs faster than its lower speed, a later one is shorter)."""
+    ramp = override_profile(contour, omega, DISTURBANCE_PASSES).ramp_time
+    return override_profile(contour, omega, DISTURBANCE_PASSES, [(ramp, min(OVERRIDE_KNOB))]).duration
 
 
 def family_ids() -> Dict[str, Dict[str, Any]]:
     """The registered ids of the families: fixed kwargs and max_episode_steps (the longest run's
     decisions and one spare), for envs/__init__.py to register."""
     ids = {"contour_gym/Machining-v0": "machining", "contour_gym/Disturbances-v0": "disturbances",
-           "contour_gym/UnknownPlant-v0": "unknown-plant"}
+           "contour_gym/UnknownPlant-v0": "unknown-plant", "contour_gym/Disturbances-v1": "disturbances-v1"}
     return {env_id: {"kwargs": {"suite": name, "decision_period": FAMILY_DECISION_PERIOD},
                      "max_episode_steps": int(math.ceil(longest_run_s(name) / FAMILY_DECISION_PERIOD)) + 1}
             for env_id, name in ids.items()}
@@ -299,6 +389,8 @@ FAMILY_IDS = {
                                     "max_episode_steps": 814},
     "contour_gym/UnknownPlant-v0": {"kwargs": {"suite": "unknown-plant", "decision_period": FAMILY_DECISION_PERIOD},
                                     "max_episode_steps": 414},
+    "contour_gym/Disturbances-v1": {"kwargs": {"suite": "disturbances-v1", "decision_period": FAMILY_DECISION_PERIOD},
+                                    "max_episode_steps": 1599},
 }
 """The ids the lead registers (gymnasium.register(id, entry_point, kwargs=..., max_episode_steps=...)); typed
 out so importing envs/__init__ plans no program; tests/test_families.py checks it equals family_ids()."""

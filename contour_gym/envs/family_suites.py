@@ -7,9 +7,10 @@ numpy's default_rng(seed) with the family's own draw:
     machining       2410 (8)                  2411 (16)
     disturbances    2420 (8)                  2421 (16)
     unknown-plant   2430 (8)                  2431 (16)
+    disturbances-v1 2440 (8)                  2441 (16)
 
 The records (plain data) are written to benchmarks/results/suites/FAMILY-SPLIT.json by
-``python -m contour_gym.envs.family_suites --write``; a suite's cases are built from that
+``python -m contour_gym.envs.family_suites --write [--family NAME ...]``; a suite's cases are built from that
 file when it exists (the frozen definition; tests/test_families.py checks it equals a fresh
 draw from the seed), from the seeded draw otherwise. The test suites are for the final
 report only (docs/protocol.md): nothing is chosen on them.
@@ -23,7 +24,8 @@ from .families import FAMILIES, Case, Record, case_of_record, draw_records
 
 SEEDS = {"machining": {"validation": 2410, "test": 2411},
          "disturbances": {"validation": 2420, "test": 2421},
-         "unknown-plant": {"validation": 2430, "test": 2431}}
+         "unknown-plant": {"validation": 2430, "test": 2431},
+         "disturbances-v1": {"validation": 2440, "test": 2441}}
 SIZES = {"validation": 8, "test": 16}
 #: the suite names `evaluate --suite` takes: FAMILY-val and FAMILY-test
 SPLIT_SUFFIX = {"validation": "val", "test": "test"}
@@ -91,9 +93,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p = argparse.ArgumentParser(description="Write the families' frozen suites (JSON).")
     p.add_argument("--write", action="store_true", help="draw every suite from its seed and write it")
     p.add_argument("--dir", default=None)
+    p.add_argument("--family", nargs="+", choices=list(FAMILIES), default=list(FAMILIES),
+                   help="write only these families' suites (the others' files stay as they are)")
     args = p.parse_args(argv)
     if args.write:
-        for path in write_suites(args.dir):
+        for path in write_suites(args.dir, args.family):
             print(path)
     return 0
 

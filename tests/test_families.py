@@ -115,7 +115,7 @@ def test_the_family_ids_are_registered_frozen_on_mdp_v2_and_end_a_run_terminated
     from contour_gym.envs import FAMILY_ENV_IDS
 
     assert set(FAMILY_ENV_IDS) == {"contour_gym/Machining-v0", "contour_gym/Disturbances-v0",
-                                   "contour_gym/UnknownPlant-v0"}
+                                   "contour_gym/UnknownPlant-v0", "contour_gym/Disturbances-v1"}
     for env_id, spec in FAMILY_ENV_IDS.items():
         assert gym.spec(env_id).max_episode_steps == spec["max_episode_steps"]
         env = gym.make(env_id)
@@ -181,3 +181,94 @@ def test_the_tuner_draws_a_familys_training_scenarios_and_records_the_family():
         training_scenarios(2, plant="lab", family="machining")
     with pytest.raises(ValueError, match="family = 'milling' is not one of"):
         training_scenarios(2, family="milling")
+
+
+def test_disturbances_v0_records_have_no_override_and_equal_their_frozen_json():
+    """Disturbances-v0 is kept bit for bit: its draw gives rate feeds and no override field, and
+    its frozen suites are a fresh draw of its own (unchanged) family."""
+    from contour_gym.sim.config import FeedConfig
+
+    for split in S.SIZES:
+        with open(S.suite_file("disturbances", split)) as f:
+            doc = json.load(f)
+        assert doc["family"] == "disturbances"
+        assert doc["records"] == json.loads(json.dumps(F.draw_records("disturbances", doc["seed"], S.SIZES[split],
+                                                                      F.DisturbanceFamily())))
+        assert all("override_changes" not in r for r in doc["records"])
+        assert all(type(F.case_of_record(r)[2]) is FeedConfig for r in doc["records"])
+
+
+def test_disturbances_v1_draws_override_changes_on_the_knob_within_the_run():
+    """Over training draws: about half with override changes (1/2 + 1/64 before the screen), each
+    a knob setting other than the one in force, after the start ramp or the previous change's end
+    and before the passes end; the name says so; a seed repeats its draw."""
+    from contour_gym.contours.feed_override import OverrideProfile
+
+    records = F.draw_records("disturbances-v1", 5, 120)
+    assert records == F.draw_records("disturbances-v1", 5, 120)
+    with_override = [r for r in records if r["override_changes"]]
+    assert 0.3 < len(with_override) / len(records) < 0.7
+    assert {len(r["override_changes"]) for r in with_override} == {1, 2}
+    for r in with_override:
+        feed = F.case_of_record(r)[2]
+        assert isinstance(feed, OverrideProfile) and "override" in r["name"]
+        setting, free = 1.0, feed.ramp_time
+        for (t, ratio), (start, end, r_k) in zip(r["override_changes"], feed.changes):
+            assert ratio in F.OVERRIDE_KNOB and ratio != setting and (t, ratio) == (start, r_k)
+            assert free <= start < end < feed.duration
+            setting, free = ratio, end
+    assert all(not r["override_changes"] and "override" not in r["name"] for r in records if r not in with_override)
+
+
+def test_an_override_change_shows_in_the_envs_reference_speed():
+    """On a circle (|r'| = R) the observed feedrate is the sigma rate: before a change F, after it
+    F x the knob's setting, whatever the observation's scale."""
+    import gymnasium as gym
+
+    env = gym.make("contour_gym/Disturbances-v1")
+    for seed in range(200):
+        env.reset(seed=seed)
+        s = env.unwrapped.task.scenarios[0]
+        if s.contour.name == "circle" and getattr(s.feed, "changes", ()):
+            break
+    else:
+        pytest.fail("no circle with an override change in 200 resets")
+    start, end, ratio = s.feed.changes[0]
+    next_start = s.feed.changes[1][0] if len(s.feed.changes) > 1 else s.feed.duration
+    i = env.unwrapped.task.obs_names.index("feedrate")
+    dt = F.FAMILY_DECISION_PERIOD
+    seen = {}
+    k = 0
+    while True:
+        obs, _, term, trunc, _ = env.step(np.zeros(env.action_space.shape, np.float32))
+        k += 1
+        seen[k * dt] = float(obs[i])
+        if term or trunc:
+            break
+    before = [v for t, v in seen.items() if s.feed.ramp_time + dt < t < start - dt]
+    after = [v for t, v in seen.items() if end + dt < t < next_start - dt]
+    assert before and after
+    assert np.ptp(before) <= 1e-6 * max(before) and np.ptp(after) <= 1e-6 * max(after)
+    assert np.mean(after) / np.mean(before) == pytest.approx(ratio, rel=1e-5)
+
+
+def test_the_headroom_class_is_one_from_an_override_change_on():
+    """Disturbances-v1's class: the loads' class (the same plant without the override) or any
+    decision from the one the first override change starts in on."""
+    import dataclasses
+
+    from benchmarks.studies.family_headroom import DECISION_S, classes
+
+    changed = 0
+    for record in S.suite_records("disturbances-v1", "validation"):
+        name, contour, feed, changes = F.case_of_record(record)
+        n = int(np.ceil(feed.duration / DECISION_S))
+        on = classes("disturbances-v1", (name, contour, feed, changes), n)
+        loads_only = classes("disturbances-v1", (name, contour, dataclasses.replace(feed, changes=()), changes), n)
+        expected = loads_only.copy()
+        if feed.changes:
+            changed += 1
+            first = int(feed.changes[0][0] // DECISION_S)  # the decision the change starts in
+            expected[first:] = True
+        assert np.array_equal(on, expected), name
+    assert changed > 0

@@ -309,6 +309,11 @@ class ContouringEnv(gym.Env):
 
     ## Version History
 
+    * Disturbances-v1: new, Disturbances-v0's draw plus feed-override changes at random times as
+      a fourth change kind (envs/families.DisturbanceOverrideFamily, docs/protocol.md): the feed is
+      a planned profile, from rest an S-curve to F and each change an S-curve to F x the knob's
+      setting; suites disturbances-v1-val/-test (seeds 2440, 2441). Disturbances-v0 is unchanged
+      (its draws and frozen suites bit for bit).
     * MDP v2 (envs/mdp.py): Contouring-v2, Circle-v2, Astroid-v2, PaperSuite-v2, Toolpath-v1 and
       Randomized-v4 are v1's tasks (the same draws) with `mdp="v2"`: the program's end is
       terminated, a crash costs 5 windows at the clip (10), no flat price per gain move, the

@@ -55,8 +55,9 @@ def register_evaluate(sub: argparse._SubParsersAction) -> None:
                    "(the suite that chooses models), toolpath (the held-out G-code programs), paper, robustness "
                    "(the test cases unloaded, under a 1 V load step at 1 s and with friction x1.5 from 1 s), "
                    "all (paper and test), validation-2 (the old test suite, a second validation suite), or a "
-                   "family's suite, machining-val, disturbances-val, unknown-plant-val and, for the final report "
-                   "only (docs/protocol.md), machining-test, disturbances-test, unknown-plant-test")
+                   "family's suite, machining-val, disturbances-val, unknown-plant-val, disturbances-v1-val and, for the "
+                   "final report only (docs/protocol.md), machining-test, disturbances-test, unknown-plant-test, "
+                   "disturbances-v1-test")
     p.add_argument("--stop-time", type=float, default=0.0,
                    help="s: end each run with a stop (the feed decelerating to rest over this time, then 0.25 s "
                         "at rest), scored by its overshoot and settling time; 0 (default) ends at full feed")
@@ -108,7 +109,8 @@ def register_tune_gains(sub: argparse._SubParsersAction) -> None:
                    help="the training scenarios' plant: bench (default), lab, ideal, or randomized "
                         "(Randomized-v1's own plant draws around the bench preset)")
     p.add_argument("--family", default=None,
-                   help="tune on a scenario family's training draws instead (machining, disturbances, unknown-plant; "
+                   help="tune on a scenario family's training draws instead (machining, disturbances, unknown-plant, "
+                        "disturbances-v1; "
                         "docs/protocol.md), recorded in the study; its plants are drawn around the bench")
     p.add_argument("--seed", type=int, default=0, help="the sampler's seed (mixed with the host and process id, so workers differ)")
     p.add_argument("--out", default="tune_out", help="folder of the study's result tuned_gains[_STUDY].json (and of the default journal study, tune.journal)")

@@ -55,9 +55,8 @@ def register_evaluate(sub: argparse._SubParsersAction) -> None:
                    "(the suite that chooses models), toolpath (the held-out G-code programs), paper, robustness "
                    "(the test cases unloaded, under a 1 V load step at 1 s and with friction x1.5 from 1 s), "
                    "all (paper and test), validation-2 (the old test suite, a second validation suite), or a "
-                   "family's suite, machining-val, disturbances-val, unknown-plant-val, disturbances-v1-val and, for the "
-                   "final report only (docs/protocol.md), machining-test, disturbances-test, unknown-plant-test, "
-                   "disturbances-v1-test")
+                   "family's suite, FAMILY-val (machining, disturbances, unknown-plant, disturbances-v1) and, for the "
+                   "final report only (docs/protocol.md), FAMILY-test")
     p.add_argument("--stop-time", type=float, default=0.0,
                    help="s: end each run with a stop (the feed decelerating to rest over this time, then 0.25 s "
                         "at rest), scored by its overshoot and settling time; 0 (default) ends at full feed")

@@ -33,12 +33,14 @@ import argparse
 import json
 import math
 import os
-from typing import Any, Dict, List, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from baselines.policies import load_tuned_gains
 from baselines.study_record import add_out_arguments, open_record
+from benchmarks.studies.gain_grid import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, RICH_FACTORS, below_floor,
+                                          check_floor, rich_grid, setting_margins)
 from contour_gym.envs.reward import RewardConfig
 from contour_gym.envs.families import FAMILIES, Case, case_of_record, draw_records
 from contour_gym.envs.family_suites import suite_cases
@@ -63,11 +65,22 @@ GAINS = ("gamma", "a", "b", "kappa", "mu")
 COLUMNS = {"gamma": [K.C_GAMMA], "a": [K.C_A, K.C_A + 1], "b": [K.C_B, K.C_B + 1], "kappa": [K.C_KAPPA, K.C_KAPPA + 1],
            "mu": [K.C_MU, K.C_MU + 1]}
 GAIN_COLS = np.array([c for g in GAINS for c in COLUMNS[g]])
+#: runs per batch: without a log, and with one (a log holds every sample of every run)
+MAX_STAGES = 2048
+MAX_LOGGED_STAGES = 48
+#: where the margin floor reads a setting's margins: the bench preset, or each case's own plant
+MARGIN_PLANTS = ("bench", "case")
 
 
-def settings(wide: bool = False) -> Dict[str, Dict[str, float]]:
-    """The named gain settings of the module docstring (``wide``: and WIDE's stiffer ones)."""
+def settings(wide: bool = False, rich: Optional[Sequence[float]] = None) -> Dict[str, Dict[str, float]]:
+    """The named gain settings of the module docstring (``wide``: and WIDE's stiffer ones; ``rich``:
+    instead the tuned gains with every gain scaled by each of these factors, jointly, gain_grid.rich_grid,
+    the tuned gains themselves named "tuned")."""
     tuned = load_tuned_gains(TUNED)
+    if rich is not None:
+        grid = rich_grid(tuned, rich)
+        grid.pop("x1", None)
+        return {k: {g: float(v[g]) for g in GAINS} for k, v in dict({"tuned": tuned}, **grid).items()}
     with open(AGENT) as f:
         soft, stiff = json.load(f)["env_kwargs"]["gain_line"]
     out = {"tuned": tuned, "soft": soft, "stiff": stiff}
@@ -113,26 +126,49 @@ def lead(on: np.ndarray, steps: int) -> np.ndarray:
 
 def run_pairs(family: str, cases: Sequence[Case], pairs: Sequence[Tuple[str, str]], table: Dict[str, Dict],
               class_of=None, log: bool = False) -> List[List[Dict[str, Any]]]:
-    """Per case, per pair (class 0's setting, class 1's): the run's report metrics."""
+    """Per case, per pair (class 0's setting, class 1's): the run's report metrics, with
+    ``class_eps_ave_um`` (eps*_ave over class 0's and class 1's samples after the ramp, um; None for
+    a class with no sample) and, with ``log``, the steady command line ``oscillation_v`` (V).
+    ``pairs``: one list for every case, or a list per case. Runs go in batches of at most
+    MAX_STAGES (MAX_LOGGED_STAGES with a log, which holds every sample)."""
     per_case = [list(p) for p in pairs] if pairs and isinstance(pairs[0], list) else [list(pairs)] * len(cases)
+    jobs = [(i, pair) for i, ps in enumerate(per_case) for pair in ps]
+    size = MAX_LOGGED_STAGES if log else MAX_STAGES
+    flat: List[Dict[str, Any]] = []
+    for start in range(0, len(jobs), size):
+        flat += _run_jobs(family, cases, jobs[start:start + size], table, class_of, log)
+    out, k = [], 0
+    for ps in per_case:
+        out.append(flat[k:k + len(ps)])
+        k += len(ps)
+    return out
+
+
+def _run_jobs(family: str, cases: Sequence[Case], jobs: Sequence[Tuple[int, Tuple[str, str]]],
+              table: Dict[str, Dict], class_of, log: bool) -> List[Dict[str, Any]]:
+    """One batch of (case index, pair) runs: their report metrics in order (run_pairs)."""
     specs, rows, plans = [], [], []
-    for case, pairs in zip(cases, per_case):
-        name, contour, feed, changes = case
+    cls_cache: Dict[int, Any] = {}
+    for i, pair in jobs:
+        name, contour, feed, changes = cases[i]
         plant = bench_plant().replace(**changes)
-        n_dec = int(math.ceil(feed.n_samples / CHUNK))
-        cls = class_of(case, n_dec) if class_of else classes(family, case, n_dec)
-        for pair in pairs:
-            cfgs = [ControllerConfig(**table[p]) for p in pair]
-            spec = StageSpec(contour, feed, plant, cfgs[0], seed=0)
-            specs.append(spec)
-            rows.append(np.stack([controller_row(StageSpec(contour, feed, plant, c, seed=0)) for c in cfgs]))
-            plans.append((len(specs) - 1, cls))
+        if i not in cls_cache:
+            n_dec = int(math.ceil(feed.n_samples / CHUNK))
+            cls_cache[i] = class_of(cases[i], n_dec) if class_of else classes(family, cases[i], n_dec)
+        cfgs = [ControllerConfig(**table[p]) for p in pair]
+        spec = StageSpec(contour, feed, plant, cfgs[0], seed=0)
+        specs.append(spec)
+        rows.append(np.stack([controller_row(StageSpec(contour, feed, plant, c, seed=0)) for c in cfgs]))
+        plans.append((len(specs) - 1, cls_cache[i]))
     batch = Batch(specs, parallel=True)
     rows = np.stack(rows)  # (B, 2, NC)
     n_each = np.array([s.feed.n_samples for s in specs], dtype=float)
     batch.S[:, K.S_M_END] = n_each
     total = int(n_each.max())
     logs = []
+    sums = np.zeros((len(specs), 2))
+    counts = np.zeros((len(specs), 2))
+    every = np.arange(len(specs))
     k = 0
     while k * CHUNK < total:
         which = np.zeros(len(specs), dtype=int)
@@ -141,23 +177,24 @@ def run_pairs(family: str, cases: Sequence[Case], pairs: Sequence[Tuple[str, str
                 which[b] = int(cls(batch.S[b, K.S_THETA_REF]))
             else:
                 which[b] = int(cls[min(k, len(cls) - 1)])
-        batch.C[:, GAIN_COLS] = rows[np.arange(len(specs)), which][:, GAIN_COLS]
+        batch.C[:, GAIN_COLS] = rows[every, which][:, GAIN_COLS]
+        before = batch.A[:, [K.A_ESTAR_SUM, K.A_COUNT]].copy()
         out = batch.advance(min(CHUNK, total - k * CHUNK), log_every=1 if log else 0)
+        moved = batch.A[:, [K.A_ESTAR_SUM, K.A_COUNT]] - before
+        sums[every, which] += moved[:, 0]
+        counts[every, which] += moved[:, 1]
         if log:
             logs.append(out)
         k += 1
     full = np.concatenate(logs, axis=1) if log else None
-    results, b = [], 0
-    for case, pairs in zip(cases, per_case):
-        per = []
-        for _ in pairs:
-            m = report_metrics(batch.metrics()[b])
-            if log:
-                spec = specs[b]
-                m["oscillation_v"] = steady_oscillation(full[b][: spec.feed.n_samples], spec.feed)["oscillation_v"]
-            per.append(m)
-            b += 1
-        results.append(per)
+    results = []
+    for b, m_raw in enumerate(batch.metrics()):
+        m = report_metrics(m_raw)
+        m["class_eps_ave_um"] = [1e3 * s / c if c > 0 else None for s, c in zip(sums[b], counts[b])]
+        if log:
+            spec = specs[b]
+            m["oscillation_v"] = steady_oscillation(full[b][: spec.feed.n_samples], spec.feed)["oscillation_v"]
+        results.append(m)
     return results
 
 
@@ -205,36 +242,93 @@ def summary(m: Dict[str, Any]) -> Dict[str, Any]:
     return dict({k: float(m[k]) for k in KEYS}, cost=run_cost(m))
 
 
+def singing_of(names: Sequence[str], logged: List[Dict[str, Any]], max_line_v: float) -> set:
+    """The settings whose constant run's steady command line exceeds ``max_line_v`` (V): a loop that
+    sings is no candidate, however small its error (the bench issue's rule; 0: none)."""
+    if max_line_v <= 0.0:
+        return set()
+    return {n for n, m in zip(names, logged) if m["oscillation_v"] > max_line_v}
+
+
 def singing(family: str, cases: Sequence[Case], table: Dict[str, Dict], max_line_v: float) -> List[set]:
-    """Per case, the settings whose constant run's steady command line exceeds ``max_line_v`` (V):
-    a loop that sings is no candidate, however small its error (the bench issue's rule)."""
+    """Per case, singing_of the settings' constant runs."""
     if max_line_v <= 0.0:
         return [set() for _ in cases]
     names = list(table)
     logged = run_pairs(family, cases, [(n, n) for n in names], table, log=True)
-    return [{n for n, m in zip(names, per) if m["oscillation_v"] > max_line_v} for per in logged]
+    return [singing_of(names, per, max_line_v) for per in logged]
 
 
-def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0) -> Dict[str, Any]:
+def case_margins(cases: Sequence[Case], table: Dict[str, Dict], margin_plant: str) -> List[Dict[str, Dict]]:
+    """Per case, every setting's worst-loop margins (gain_grid.setting_margins) on the bench
+    (``margin_plant`` "bench", computed once) or on the case's own plant ("case")."""
+    if margin_plant not in MARGIN_PLANTS:
+        raise ValueError(f"margin_plant = {margin_plant!r} must be one of {MARGIN_PLANTS}")
+    if margin_plant == "bench":
+        return [setting_margins(table, bench_plant())] * len(cases)
+    return [setting_margins(table, bench_plant().replace(**c[3])) for c in cases]
+
+
+def class_rank(names: Sequence[str], runs: List[Dict[str, Any]], cls: int) -> List[str]:
+    """Settings ordered by their constant run's eps*_ave over class ``cls``'s samples (a class
+    without samples: by the whole run's)."""
+    def key(i: int) -> Tuple[float, float]:
+        v = runs[i]["class_eps_ave_um"][cls]
+        return (math.inf if v is None else v, runs[i]["contour_error_ave_um"])
+    return [names[i] for i in sorted(range(len(names)), key=key)]
+
+
+def schedule_pairs(names: Sequence[str], runs: List[Dict[str, Any]], bad: set, shortlist: int) -> List[Tuple[str, str]]:
+    """The ordered pairs a case's schedule is chosen from: every pair of candidates (settings not in
+    ``bad``), or with ``shortlist`` > 0 the shortlist best candidates in class 0 (by their constant
+    runs' class eps*_ave, acceptable runs only) times the shortlist best in class 1."""
+    ok = [i for i, n in enumerate(names) if n not in bad]
+    if not shortlist:
+        return [(names[a], names[b]) for a in ok for b in ok]
+    good = [i for i in ok if acceptable(runs[i])] or ok
+    sub = [names[i] for i in good]
+    sub_runs = [runs[i] for i in good]
+    zero, one = class_rank(sub, sub_runs, 0)[:shortlist], class_rank(sub, sub_runs, 1)[:shortlist]
+    return [(a, b) for a in zero for b in one]
+
+
+def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0,
+                 floor: Optional[Tuple[float, float]] = None, margin_plant: str = "bench",
+                 shortlist: int = 0) -> Dict[str, Any]:
+    """A family's headroom on its validation suite (module docstring). ``floor``: (dB, deg), the
+    settings below it on ``margin_plant`` dropped per case (None: no floor); ``shortlist`` > 0: the
+    schedules from the shortlist best per class (schedule_pairs), 0: every ordered pair."""
     cases = suite_cases(family, "validation")
     names = list(table)
-    pairs = [(a, b) for a in names for b in names]
-    runs = run_pairs(family, cases, pairs, table)
-    loud = singing(family, cases, table, max_line_v)
+    margins = case_margins(cases, table, margin_plant)
+    low = [set(below_floor(m, *floor)) if floor else set() for m in margins]
+    consts = run_pairs(family, cases, [(n, n) for n in names], table, log=max_line_v > 0.0)
+    loud = [singing_of(names, per, max_line_v) for per in consts]
+    per_pairs = [schedule_pairs(names, per, lo | bad, shortlist) for per, lo, bad in zip(consts, low, loud)]
+    others = [[p for p in ps if p[0] != p[1]] for ps in per_pairs]
+    sched_runs = run_pairs(family, cases, others, table)
     chosen = []
-    for case, per, bad in zip(cases, runs, loud):
-        const, _ = best(per, pairs, lambda p: p[0] == p[1] and p[0] not in bad)
-        sched, _ = best(per, pairs, lambda p: p[0] not in bad and p[1] not in bad)
-        chosen.append({"case": case[0], "constant": const, "schedule": sched, "singing": sorted(bad)})
+    for case, per, ps, runs, lo, bad in zip(cases, consts, others, sched_runs, low, loud):
+        excluded = lo | bad
+        cpairs = [(n, n) for n in names]
+        const, _ = best(per, cpairs, lambda p: p[0] not in excluded)
+        sched, _ = best(per + runs, cpairs + ps, lambda p: p[0] not in excluded and p[1] not in excluded)
+        chosen.append({"case": case[0], "constant": const, "schedule": sched, "singing": sorted(bad),
+                       "below_floor": sorted(lo), "pairs_tried": len(ps) + len(names)})
     # the chosen runs again with a full log, for the oscillation line
     out_cases = []
     all_logged = run_pairs(family, cases, [[("tuned", "tuned"), c["constant"], c["schedule"]] for c in chosen], table,
                            log=True)
-    for case, c, logged in zip(cases, chosen, all_logged):
-        out_cases.append({"case": case[0], "tuned": summary(logged[0]), "singing": c["singing"],
-                          "best_constant": dict(summary(logged[1]), setting=c["constant"][0]),
-                          "schedule": dict(summary(logged[2]), settings=list(c["schedule"]))})
+    for case, c, logged, m in zip(cases, chosen, all_logged, margins):
+        const, sched = c["constant"][0], list(c["schedule"])
+        out_cases.append({"case": case[0], "tuned": dict(summary(logged[0]), margins=m["tuned"]),
+                          "singing": c["singing"], "below_floor": c["below_floor"], "pairs_tried": c["pairs_tried"],
+                          "best_constant": dict(summary(logged[1]), setting=const, margins=m[const]),
+                          "schedule": dict(summary(logged[2]), settings=sched, margins=[m[s] for s in sched],
+                                           class_eps_ave_um=logged[2]["class_eps_ave_um"])})
     result = {"cases": out_cases}
+    if margin_plant == "bench":
+        result["margins"] = margins[0]
     for key in ("tuned", "best_constant", "schedule"):
         result[f"iqm_{key}_um"] = iqm([c[key]["contour_error_ave_um"] for c in out_cases])
     for key in ("tuned", "best_constant", "schedule"):
@@ -243,7 +337,7 @@ def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0) -
     result["headroom_cost_pct"] = 100.0 * (1.0 - result["iqm_schedule_cost"] / result["iqm_best_constant_cost"])
     result["headroom_vs_tuned_pct"] = 100.0 * (1.0 - result["iqm_schedule_um"] / result["iqm_tuned_um"])
     if family == "machining":
-        result["hand_schedule"] = hand_schedule(cases, out_cases, table, pairs)
+        result["hand_schedule"] = hand_schedule(cases, out_cases, table, max_line_v, floor, margin_plant, shortlist)
     return result
 
 
@@ -251,22 +345,47 @@ def hand_class(case: Case, n_dec: int) -> np.ndarray:
     return lead(classes("machining", case, n_dec), int(round(LEAD_S / DECISION_S)))
 
 
-def hand_schedule(cases: Sequence[Case], val: List[Dict], table: Dict[str, Dict], pairs) -> Dict[str, Any]:
-    """The hand-written rule: its pair chosen on fresh training draws, then run on the validation suite."""
-    train = [case_of_record(r) for r in draw_records("machining", HAND_TRAIN_SEED, HAND_TRAIN_N)]
+def hand_schedule(cases: Sequence[Case], val: List[Dict], table: Dict[str, Dict], max_line_v: float = 0.0,
+                  floor: Optional[Tuple[float, float]] = None, margin_plant: str = "bench", shortlist: int = 0,
+                  train: Optional[Sequence[Case]] = None) -> Dict[str, Any]:
+    """The hand-written rule: its pair chosen on fresh training draws (``train``, default
+    HAND_TRAIN_N draws of seed HAND_TRAIN_SEED) among the settings that clear the margin floor and
+    do not sing on any of them (with ``shortlist``: the shortlist best per class by the mean log of
+    their constant runs' class eps*_ave), then run on the validation suite ``cases``."""
+    if train is None:
+        train = [case_of_record(r) for r in draw_records("machining", HAND_TRAIN_SEED, HAND_TRAIN_N)]
+    names = list(table)
+    margins = case_margins(train, table, margin_plant)
+    out_names = set().union(*[set(below_floor(m, *floor)) for m in margins]) if floor else set()
+    consts = run_pairs("machining", train, [(n, n) for n in names], table, class_of=hand_class, log=max_line_v > 0.0)
+    for per in consts:
+        out_names |= singing_of(names, per, max_line_v)
+    crit = CRITERIA[CRITERION["key"]]
+    ok = [i for i, n in enumerate(names) if n not in out_names]
+    if shortlist:
+        good = [i for i in ok if all(acceptable(per[i]) for per in consts)] or ok
+
+        def mean_log(i: int, cls: int) -> float:
+            v = [per[i]["class_eps_ave_um"][cls] for per in consts]
+            v = [x for x in v if x is not None]
+            return float(np.mean(np.log(v))) if v else math.inf
+        zero = sorted(good, key=lambda i: mean_log(i, 0))[:shortlist]
+        one = sorted(good, key=lambda i: mean_log(i, 1))[:shortlist]
+        pairs = [(names[a], names[b]) for a in zero for b in one]
+    else:
+        pairs = [(names[a], names[b]) for a in ok for b in ok]
     runs = run_pairs("machining", train, pairs, table, class_of=hand_class)
     score = []
     for i, pair in enumerate(pairs):
         ms = [per[i] for per in runs]
-        ok = all(acceptable(m) for m in ms)
-        crit = CRITERIA[CRITERION["key"]]
-        score.append((not ok, float(np.mean([math.log(crit(m)) for m in ms])), i))
+        score.append((not all(acceptable(m) for m in ms), float(np.mean([math.log(crit(m)) for m in ms])), i))
     pair = pairs[min(score)[2]]
     logged = run_pairs("machining", cases, [pair], table, class_of=hand_class, log=True)
     per_case = [dict(summary(per[0]), case=c[0]) for per, c in zip(logged, cases)]
     hand_iqm = iqm([c["contour_error_ave_um"] for c in per_case])
     preset_iqm = iqm([c["best_constant"]["contour_error_ave_um"] for c in val])
-    return {"rule": HAND_RULE, "settings": list(pair), "train_seed": HAND_TRAIN_SEED, "train_n": HAND_TRAIN_N,
+    return {"rule": HAND_RULE, "settings": list(pair), "train_seed": HAND_TRAIN_SEED, "train_n": len(train),
+            "pairs_tried": len(pairs), "excluded_on_training": sorted(out_names),
             "cases": per_case, "iqm_um": hand_iqm, "iqm_best_preset_um": preset_iqm,
             "below_best_preset_pct": 100.0 * (1.0 - hand_iqm / preset_iqm),
             "criterion": CRITERION["key"],
@@ -281,16 +400,29 @@ def hand_schedule(cases: Sequence[Case], val: List[Dict], table: Dict[str, Dict]
 def report(results: Dict[str, Any]) -> str:
     lines = ["# Family headroom (validation suites, bench base, seed 0)", "",
              "| family | case | tuned eps*_ave | best const (setting) | schedule (settings) | sched eps*_max | "
-             "sched osc V | sched sat |", "|---|---|---|---|---|---|---|---|"]
+             "sched osc V | sched sat | margins const; sched (dB/deg) |", "|---|---|---|---|---|---|---|---|---|"]
+
+    def mg(m: Optional[Dict[str, float]]) -> str:
+        return "-" if m is None else f"{m['gain_margin_db']:.1f}/{m['phase_margin_deg']:.0f}"
     for fam, r in results["families"].items():
         for c in r["cases"]:
             s = c["schedule"]
             lines.append(f"| {fam} | {c['case']} | {c['tuned']['contour_error_ave_um']:.3g} | "
                          f"{c['best_constant']['contour_error_ave_um']:.3g} ({c['best_constant']['setting']}) | "
                          f"{s['contour_error_ave_um']:.3g} ({' / '.join(s['settings'])}) | "
-                         f"{s['contour_error_max_um']:.3g} | {s['oscillation_v']:.3g} | {s['saturation_fraction']:.3g} |")
+                         f"{s['contour_error_max_um']:.3g} | {s['oscillation_v']:.3g} | {s['saturation_fraction']:.3g} | "
+                         f"{mg(c['best_constant'].get('margins'))}; "
+                         f"{', '.join(mg(m) for m in s.get('margins', [None]))} |")
+    floor = results.get("margin_floor")
+    floor_text = ("no margin floor" if not floor else
+                  f"settings whose worst linearised axis loop on the {results.get('margin_plant', 'bench')} plant has "
+                  f"under {floor['gain_margin_db']:g} dB of gain margin or {floor['phase_margin_deg']:g} deg of phase "
+                  "margin excluded")
     lines += ["", f"Chosen by {results.get('criterion', 'eps')}; settings whose constant run's line exceeds "
-                  f"{results.get('max_line_v', 0.0):g} V excluded per case (0: none).", "",
+                  f"{results.get('max_line_v', 0.0):g} V excluded per case (0: none); {floor_text}; "
+                  f"{len(results['settings'])} settings, schedules "
+                  + (f"from the {results['shortlist']} best per class." if results.get("shortlist") else
+                     "from every ordered pair."), "",
               "| family | IQM tuned um | IQM best constant um | IQM schedule um | headroom vs best constant % | "
               "vs tuned % | IQM cost best constant | IQM cost schedule | headroom in cost % |",
               "|---|---|---|---|---|---|---|---|---|"]
@@ -314,27 +446,55 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     add_out_arguments(p)
     p.add_argument("--families", nargs="*", default=list(FAMILIES))
-    p.add_argument("--grid", choices=("narrow", "wide"), default="narrow",
-                   help="the settings: narrow (six, up to the tuned gains' a, b x2) or wide (four stiffer ones more)")
+    p.add_argument("--grid", choices=("narrow", "wide", "rich"), default="narrow",
+                   help="the settings: narrow (six, up to the tuned gains' a, b x2), wide (four stiffer ones more) "
+                        "or rich (each gain of the tuned gains x each of --factors, jointly)")
+    p.add_argument("--factors", type=float, nargs="+", default=list(RICH_FACTORS),
+                   help="the rich grid's factors on each gain")
+    p.add_argument("--shortlist", type=int, default=None,
+                   help="schedules from the SHORTLIST best settings per class (0: every ordered pair; "
+                        "default 0 for narrow and wide, 8 for rich)")
     p.add_argument("--criterion", choices=tuple(CRITERIA), default="eps",
                    help="what picks the best constant and schedule per case: eps (eps*_ave) or cost (the env "
                         "reward's cost per decision: contour error, tracking, chatter, saturation)")
     p.add_argument("--max-line-v", type=float, default=0.0,
                    help="V: drop, per case, the settings whose constant run's command line exceeds it (0: none)")
+    p.add_argument("--min-gain-margin-db", type=float, default=None,
+                   help=f"dB: drop the settings whose worst linearised axis loop has a smaller gain margin "
+                        f"(gain_grid; default {MIN_GAIN_MARGIN_DB:g} when a floor is on, see --no-margin-floor)")
+    p.add_argument("--min-phase-margin-deg", type=float, default=None,
+                   help=f"deg: the same for the phase margin (default {MIN_PHASE_MARGIN_DEG:g})")
+    p.add_argument("--no-margin-floor", action="store_true",
+                   help="no margin floor (the studies before round 10 had none)")
+    p.add_argument("--margin-plant", choices=MARGIN_PLANTS, default="bench",
+                   help="the plant the margins are read on: the bench preset (the controller's nominal) or "
+                        "each case's own drawn plant")
     args = p.parse_args(argv)
     bad = [f for f in args.families if f not in FAMILIES]
     if bad:
         p.error(f"--families {bad}: each must be one of {list(FAMILIES)}")
     if not 0.0 <= args.max_line_v <= 10.0:
         p.error(f"--max-line-v = {args.max_line_v!r} must be in [0, 10] V")
+    shortlist = args.shortlist if args.shortlist is not None else (8 if args.grid == "rich" else 0)
+    if not 0 <= shortlist <= 64:
+        p.error(f"--shortlist = {shortlist!r} must be in [0, 64]")
+    floor = None
+    if not args.no_margin_floor:
+        floor = (MIN_GAIN_MARGIN_DB if args.min_gain_margin_db is None else args.min_gain_margin_db,
+                 MIN_PHASE_MARGIN_DEG if args.min_phase_margin_deg is None else args.min_phase_margin_deg)
+        try:
+            check_floor(*floor)
+        except ValueError as e:
+            p.error(str(e))
     record = open_record(p, args, module="benchmarks.studies.family_headroom", argv=argv, seeds={"noise_seed": 0})
     CRITERION["key"] = args.criterion
-    table = settings(wide=args.grid == "wide")
+    table = settings(wide=args.grid == "wide", rich=args.factors if args.grid == "rich" else None)
     results = {"settings": table, "max_saturation": MAX_SATURATION, "max_line_v": args.max_line_v,
-               "criterion": args.criterion,
+               "criterion": args.criterion, "shortlist": shortlist, "margin_plant": args.margin_plant,
+               "margin_floor": None if floor is None else {"gain_margin_db": floor[0], "phase_margin_deg": floor[1]},
                "decision_s": DECISION_S, "families": {}}
     for fam in args.families:
-        results["families"][fam] = family_study(fam, table, args.max_line_v)
+        results["families"][fam] = family_study(fam, table, args.max_line_v, floor, args.margin_plant, shortlist)
         r = results["families"][fam]
         record.print(f"{fam}: headroom {r['headroom_pct']:.1f} % in eps*_ave, {r['headroom_cost_pct']:.1f} % in cost")
     text = report(results)

@@ -181,3 +181,107 @@ def test_the_tuner_draws_a_familys_training_scenarios_and_records_the_family():
         training_scenarios(2, plant="lab", family="machining")
     with pytest.raises(ValueError, match="family = 'milling' is not one of"):
         training_scenarios(2, family="milling")
+
+
+def test_the_margin_floor_drops_a_setting_whose_linearised_loop_is_unstable():
+    """gain_grid.below_floor against sim.margins directly: the tuned gains with a, b x4 have a
+    linearised axis loop with a closed-loop pole outside the unit circle (negative margins) and are
+    dropped at any floor at or above 0 dB / 0 deg; the tuned gains (every loop stable, margins
+    above the default floor) are kept; a floor of -inf keeps both."""
+    import math
+
+    import pytest
+
+    from baselines.policies import load_tuned_gains
+    from benchmarks.studies.family_headroom import TUNED
+    from benchmarks.studies.gain_grid import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, below_floor, check_floor,
+                                              setting_margins)
+    from contour_gym.sim.config import ControllerConfig, bench_plant
+    from contour_gym.sim.margins import axis_margins, closed_loop_radius, axis_loop
+
+    tuned = load_tuned_gains(TUNED)
+    table = {"tuned": tuned, "stiff": dict(tuned, a=4 * tuned["a"], b=4 * tuned["b"])}
+    plant = bench_plant()
+    # the truth independent of the margin search: the closed loops' pole radii
+    radius = {n: max(closed_loop_radius(axis_loop(ControllerConfig(**s), plant, ax, lp))
+                     for ax in ("x", "y") for lp in ("normal", "tangent")) for n, s in table.items()}
+    assert radius["stiff"] > 1.0 > radius["tuned"]
+    margins = setting_margins(table, plant)
+    for n, s in table.items():
+        loops = [m for per in axis_margins(ControllerConfig(**s), plant).values() for m in per.values()]
+        assert margins[n]["gain_margin_db"] == min(m["gain_margin_db"] for m in loops)
+    assert margins["stiff"]["gain_margin_db"] < 0.0 and margins["stiff"]["phase_margin_deg"] < 0.0
+    assert below_floor(margins, 0.0, 0.0) == ["stiff"]
+    assert below_floor(margins, MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG) == ["stiff"]
+    assert below_floor(margins, -math.inf, -math.inf) == []
+    # a floor above the tuned gains' own margins drops them too, by either margin alone
+    assert "tuned" in below_floor(margins, margins["tuned"]["gain_margin_db"] + 0.1, -math.inf)
+    assert "tuned" in below_floor(margins, -math.inf, margins["tuned"]["phase_margin_deg"] + 0.1)
+    with pytest.raises(ValueError, match="min_gain_margin_db"):
+        check_floor(100.0, 0.0)
+    with pytest.raises(ValueError, match="min_phase_margin_deg"):
+        check_floor(0.0, 120.0)
+
+
+def test_the_rich_grid_scales_each_gain_separately_and_jointly():
+    import itertools
+
+    from benchmarks.studies.gain_grid import GAINS, rich_grid
+
+    base = {"gamma": 2.0, "a": 100.0, "b": 50.0, "kappa": 0.5, "mu": 0.02}
+    grid = rich_grid(base, (0.5, 1.0, 3.0))
+    assert len(grid) == 3 ** 5 and grid["x1"] == base
+    assert grid["a x3 kappa x0.5"] == dict(base, a=300.0, kappa=0.25)
+    # every product of the factors is there once (brute force over the named points)
+    seen = {tuple(round(grid_s[g] / base[g], 12) for g in GAINS) for grid_s in grid.values()}
+    assert seen == set(itertools.product((0.5, 1.0, 3.0), repeat=5))
+
+
+def test_the_headroom_runs_class_errors_add_up_to_the_runs_error_and_the_floor_binds_the_circle_rules():
+    """run_pairs' per-class eps*_ave, weighted by the class samples, is the run's eps*_ave (the
+    kernel's own accumulator); the class-1 samples are those of the load window past the ramp
+    (10 kHz); switch_circle's '+ margins' rule admits no setting below the floor."""
+    import pytest
+
+    from benchmarks.studies import family_headroom as fh
+    from benchmarks.studies.gain_grid import below_floor, setting_margins
+    from benchmarks.studies.switch_circle import T_OFF, T_ON, candidates, circle_case
+    from contour_gym.kernels import layout as K
+    from contour_gym.sim.config import bench_plant
+
+    table = fh.settings(wide=True)
+    names = ["tuned", "tuned ab x4", "soft"]
+    case = circle_case()
+    runs = fh.run_pairs("machining", [case], [(n, n) for n in names] + [("tuned", "tuned ab x4")], table)[0]
+    for m in runs:
+        (e0, e1), (n0, n1) = m["class_eps_ave_um"], m["class_samples"]
+        assert (e0 * n0 + e1 * n1) / (n0 + n1) == pytest.approx(m["contour_error_ave_um"], rel=1e-9)
+        assert n1 == round((T_OFF - T_ON) / K.TAU_S)
+    margins = setting_margins({n: table[n] for n in names}, bench_plant())
+    for m in runs[:3]:
+        m["oscillation_v"] = 0.0
+    ok = candidates(names, runs[:3], margins, "+ line + margins", 0.15, (3.0, 15.0))
+    assert ok and not set(ok) & set(below_floor(margins, 3.0, 15.0))
+    assert set(below_floor(margins, 3.0, 15.0)) == {"tuned ab x4", "soft"}
+
+
+def test_the_class_lines_read_a_sine_only_in_the_class_that_carries_it():
+    """family_headroom.class_lines on a synthetic log: a 200 Hz sine of 0.3 V on the x command in
+    class 0's stretch only reads 0.3 V there (to the spectrum's 1 %) and nothing in class 1's."""
+    import numpy as np
+    import pytest
+
+    from benchmarks.studies.family_headroom import CHUNK, class_lines
+    from contour_gym.kernels import layout as K
+    from contour_gym.sim.config import FeedConfig
+
+    feed = FeedConfig(ramp_time=0.25)
+    n = int(round(2.0 / K.TAU_S))
+    t = np.arange(n) * K.TAU_S
+    decision = (np.arange(-(-n // CHUNK)) * CHUNK * K.TAU_S >= 1.0).astype(int)
+    log = np.zeros((n, K.NL))
+    log[:, K.LOG_T] = t
+    log[:, K.LOG_U1] = np.where(t < 1.0, 0.3 * np.sin(2 * np.pi * 200.0 * t), 0.0) + 0.5 * t  # a ramp: no line
+    air, cut = class_lines(log, feed, decision)
+    assert air == pytest.approx(0.3, rel=0.02)
+    assert cut < 1e-9

@@ -49,7 +49,8 @@ from contour_gym.sim.batch import Batch, StageSpec, controller_row
 from contour_gym.sim.config import ControllerConfig, bench_plant
 from contour_gym.sim.loads import friction_factor_at, load_at
 from contour_gym.sim.metrics import report_metrics
-from contour_gym.sim.trace_metrics import steady_oscillation
+from contour_gym.sim.spectrum import oscillation
+from contour_gym.sim.trace_metrics import constant_feed_window, steady_oscillation
 
 TUNED = os.path.join("contour_gym", "shipped", "tuned_gains.json")
 AGENT = os.path.join("contour_gym", "shipped", "agent", "config.json")
@@ -68,6 +69,8 @@ GAIN_COLS = np.array([c for g in GAINS for c in COLUMNS[g]])
 #: runs per batch: without a log, and with one (a log holds every sample of every run)
 MAX_STAGES = 2048
 MAX_LOGGED_STAGES = 48
+#: the shortest stretch of one class a class line is read over (s): several periods of the 50 Hz band edge
+LINE_STRETCH_S = 0.1
 #: where the margin floor reads a setting's margins: the bench preset, or each case's own plant
 MARGIN_PLANTS = ("bench", "case")
 
@@ -128,7 +131,7 @@ def run_pairs(family: str, cases: Sequence[Case], pairs: Sequence[Tuple[str, str
               class_of=None, log: bool = False) -> List[List[Dict[str, Any]]]:
     """Per case, per pair (class 0's setting, class 1's): the run's report metrics, with
     ``class_eps_ave_um`` (eps*_ave over class 0's and class 1's samples after the ramp, um; None for
-    a class with no sample) and, with ``log``, the steady command line ``oscillation_v`` (V).
+    a class with no sample), ``class_samples`` (how many) and, with ``log``, the steady command line ``oscillation_v`` (V).
     ``pairs``: one list for every case, or a list per case. Runs go in batches of at most
     MAX_STAGES (MAX_LOGGED_STAGES with a log, which holds every sample)."""
     per_case = [list(p) for p in pairs] if pairs and isinstance(pairs[0], list) else [list(pairs)] * len(cases)
@@ -169,6 +172,7 @@ def _run_jobs(family: str, cases: Sequence[Case], jobs: Sequence[Tuple[int, Tupl
     sums = np.zeros((len(specs), 2))
     counts = np.zeros((len(specs), 2))
     every = np.arange(len(specs))
+    class_trace = np.zeros((len(specs), int(math.ceil(total / CHUNK))), dtype=int)
     k = 0
     while k * CHUNK < total:
         which = np.zeros(len(specs), dtype=int)
@@ -181,6 +185,8 @@ def _run_jobs(family: str, cases: Sequence[Case], jobs: Sequence[Tuple[int, Tupl
         before = batch.A[:, [K.A_ESTAR_SUM, K.A_COUNT]].copy()
         out = batch.advance(min(CHUNK, total - k * CHUNK), log_every=1 if log else 0)
         moved = batch.A[:, [K.A_ESTAR_SUM, K.A_COUNT]] - before
+        if log:
+            class_trace[:, k] = which
         sums[every, which] += moved[:, 0]
         counts[every, which] += moved[:, 1]
         if log:
@@ -191,11 +197,33 @@ def _run_jobs(family: str, cases: Sequence[Case], jobs: Sequence[Tuple[int, Tupl
     for b, m_raw in enumerate(batch.metrics()):
         m = report_metrics(m_raw)
         m["class_eps_ave_um"] = [1e3 * s / c if c > 0 else None for s, c in zip(sums[b], counts[b])]
+        m["class_samples"] = [int(c) for c in counts[b]]
         if log:
             spec = specs[b]
             m["oscillation_v"] = steady_oscillation(full[b][: spec.feed.n_samples], spec.feed)["oscillation_v"]
+            m["class_line_v"] = class_lines(full[b][: spec.feed.n_samples], spec.feed, class_trace[b])
         results.append(m)
     return results
+
+
+def class_lines(log: np.ndarray, feed: Any, decision_class: np.ndarray) -> List[Optional[float]]:
+    """Per class, the largest steady command line (V) over the stretches of the constant-feed part
+    in that class (decisions of DECISION_S), each stretch of at least LINE_STRETCH_S taken alone (a
+    spectrum across a gap would see the jump); None for a class with no such stretch."""
+    t = log[:, K.LOG_T]
+    start, end = constant_feed_window(feed)
+    if not math.isfinite(start):
+        return [None, None]
+    cls = decision_class[np.minimum((np.arange(len(t)) // CHUNK), len(decision_class) - 1)]
+    inside = (t >= start) & (t < end) & np.isfinite(log[:, K.LOG_U1])
+    out: List[Optional[float]] = []
+    for c in (0, 1):
+        mask = inside & (cls == c)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+        lines = [oscillation(log[a:b][:, [K.LOG_U1, K.LOG_U2]], K.TAU_S)["oscillation_v"]
+                 for a, b in zip(edges[::2], edges[1::2]) if (b - a) * K.TAU_S >= LINE_STRETCH_S]
+        out.append(float(max(lines)) if lines else None)
+    return out
 
 
 def run_cost(m: Dict[str, Any]) -> float:

@@ -39,6 +39,7 @@ import numpy as np
 
 from baselines.policies import load_tuned_gains
 from baselines.study_record import add_out_arguments, open_record
+from benchmarks.studies.machining_variants import VARIANTS, variant_cases
 from benchmarks.studies.gain_grid import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, RICH_FACTORS, below_floor,
                                           check_floor, rich_grid, setting_margins)
 from contour_gym.envs.reward import RewardConfig
@@ -69,10 +70,12 @@ GAIN_COLS = np.array([c for g in GAINS for c in COLUMNS[g]])
 #: runs per batch: without a log, and with one (a log holds every sample of every run)
 MAX_STAGES = 2048
 MAX_LOGGED_STAGES = 48
-#: the shortest stretch of one class a class line is read over (s): several periods of the 50 Hz band edge
+#: the window a class line is read on (s): five periods of the 50 Hz band edge
 LINE_STRETCH_S = 0.1
 #: where the margin floor reads a setting's margins: the bench preset, or each case's own plant
 MARGIN_PLANTS = ("bench", "case")
+#: the line rule read on the whole constant-feed part of a run, or on each class's stretches
+LINE_RULES = ("whole", "class")
 
 
 def settings(wide: bool = False, rich: Optional[Sequence[float]] = None) -> Dict[str, Dict[str, float]]:
@@ -207,9 +210,11 @@ def _run_jobs(family: str, cases: Sequence[Case], jobs: Sequence[Tuple[int, Tupl
 
 
 def class_lines(log: np.ndarray, feed: Any, decision_class: np.ndarray) -> List[Optional[float]]:
-    """Per class, the largest steady command line (V) over the stretches of the constant-feed part
-    in that class (decisions of DECISION_S), each stretch of at least LINE_STRETCH_S taken alone (a
-    spectrum across a gap would see the jump); None for a class with no such stretch."""
+    """Per class, the largest steady command line (V) over the constant-feed part's stretches in that
+    class (decisions of DECISION_S), read on windows of LINE_STRETCH_S laid end to end in each
+    stretch (the rest of a stretch left out): one window length for both classes, as a wandering
+    limit cycle reads higher on a shorter window, and no spectrum across a gap (it would see the
+    jump); None for a class with no stretch as long as a window."""
     t = log[:, K.LOG_T]
     start, end = constant_feed_window(feed)
     if not math.isfinite(start):
@@ -220,8 +225,9 @@ def class_lines(log: np.ndarray, feed: Any, decision_class: np.ndarray) -> List[
     for c in (0, 1):
         mask = inside & (cls == c)
         edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
-        lines = [oscillation(log[a:b][:, [K.LOG_U1, K.LOG_U2]], K.TAU_S)["oscillation_v"]
-                 for a, b in zip(edges[::2], edges[1::2]) if (b - a) * K.TAU_S >= LINE_STRETCH_S]
+        w = int(round(LINE_STRETCH_S / K.TAU_S))
+        lines = [oscillation(log[i:i + w][:, [K.LOG_U1, K.LOG_U2]], K.TAU_S)["oscillation_v"]
+                 for a, b in zip(edges[::2], edges[1::2]) for i in range(a, b - w + 1, w)]
         out.append(float(max(lines)) if lines else None)
     return out
 
@@ -306,42 +312,83 @@ def class_rank(names: Sequence[str], runs: List[Dict[str, Any]], cls: int) -> Li
     return [names[i] for i in sorted(range(len(names)), key=key)]
 
 
-def schedule_pairs(names: Sequence[str], runs: List[Dict[str, Any]], bad: set, shortlist: int) -> List[Tuple[str, str]]:
-    """The ordered pairs a case's schedule is chosen from: every pair of candidates (settings not in
-    ``bad``), or with ``shortlist`` > 0 the shortlist best candidates in class 0 (by their constant
-    runs' class eps*_ave, acceptable runs only) times the shortlist best in class 1."""
-    ok = [i for i, n in enumerate(names) if n not in bad]
-    if not shortlist:
-        return [(names[a], names[b]) for a in ok for b in ok]
-    good = [i for i in ok if acceptable(runs[i])] or ok
-    sub = [names[i] for i in good]
-    sub_runs = [runs[i] for i in good]
-    zero, one = class_rank(sub, sub_runs, 0)[:shortlist], class_rank(sub, sub_runs, 1)[:shortlist]
-    return [(a, b) for a in zero for b in one]
+def schedule_pairs(names: Sequence[str], runs: List[Dict[str, Any]], bad: Any, shortlist: int) -> List[Tuple[str, str]]:
+    """The ordered pairs a case's schedule is chosen from: every pair of candidates (class 0's setting
+    not in ``bad``'s first set, class 1's not in its second; one set: the same for both), or with
+    ``shortlist`` > 0 the shortlist best candidates in class 0 (by their constant runs' class
+    eps*_ave, acceptable runs only) times the shortlist best in class 1."""
+    bad0, bad1 = (bad, bad) if isinstance(bad, set) else bad
+    picks = []
+    for cls, excluded in ((0, bad0), (1, bad1)):
+        ok = [i for i, n in enumerate(names) if n not in excluded]
+        if shortlist:
+            good = [i for i in ok if acceptable(runs[i])] or ok
+            ok_names = class_rank([names[i] for i in good], [runs[i] for i in good], cls)[:shortlist]
+        else:
+            ok_names = [names[i] for i in ok]
+        picks.append(ok_names)
+    return [(a, b) for a in picks[0] for b in picks[1]]
+
+
+def class_singing(names: Sequence[str], logged: List[Dict[str, Any]], max_line_v: float) -> Tuple[set, set]:
+    """Per class, the settings whose constant run's line over that class's stretches exceeds
+    ``max_line_v`` (V; a class with no stretch long enough: the whole constant-feed part's line)."""
+    out: Tuple[set, set] = (set(), set())
+    if max_line_v <= 0.0:
+        return out
+    for n, m in zip(names, logged):
+        for c in (0, 1):
+            v = m["class_line_v"][c]
+            if (m["oscillation_v"] if v is None else v) > max_line_v:
+                out[c].add(n)
+    return out
+
+
+def quiet_in_classes(m: Dict[str, Any], max_line_v: float) -> bool:
+    """Whether a (logged) run's line is at most max_line_v (V) in each class (class_singing's reading)."""
+    if max_line_v <= 0.0:
+        return True
+    return all((m["oscillation_v"] if v is None else v) <= max_line_v for v in m["class_line_v"])
 
 
 def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0,
                  floor: Optional[Tuple[float, float]] = None, margin_plant: str = "bench",
-                 shortlist: int = 0) -> Dict[str, Any]:
+                 shortlist: int = 0, line_rule: str = "whole", cases: Optional[Sequence[Case]] = None,
+                 train: Optional[Sequence[Case]] = None) -> Dict[str, Any]:
     """A family's headroom on its validation suite (module docstring). ``floor``: (dB, deg), the
     settings below it on ``margin_plant`` dropped per case (None: no floor); ``shortlist`` > 0: the
-    schedules from the shortlist best per class (schedule_pairs), 0: every ordered pair."""
-    cases = suite_cases(family, "validation")
+    schedules from the shortlist best per class (schedule_pairs), 0: every ordered pair;
+    ``line_rule`` "whole": the line rule on the constant run's whole constant-feed part, "class": on
+    each class's stretches (a setting may serve in the class where it is quiet; a schedule's own
+    run must be quiet in both). ``cases``: instead of the validation suite (a draw variant's fresh
+    draws); ``train``: the hand schedule's training draws instead of HAND_TRAIN_SEED's."""
+    if line_rule not in LINE_RULES:
+        raise ValueError(f"line_rule = {line_rule!r} must be one of {LINE_RULES}")
+    cases = suite_cases(family, "validation") if cases is None else list(cases)
     names = list(table)
     margins = case_margins(cases, table, margin_plant)
     low = [set(below_floor(m, *floor)) if floor else set() for m in margins]
     consts = run_pairs(family, cases, [(n, n) for n in names], table, log=max_line_v > 0.0)
-    loud = [singing_of(names, per, max_line_v) for per in consts]
-    per_pairs = [schedule_pairs(names, per, lo | bad, shortlist) for per, lo, bad in zip(consts, low, loud)]
+    if line_rule == "whole":
+        loud = [(singing_of(names, per, max_line_v),) * 2 for per in consts]
+    else:
+        loud = [class_singing(names, per, max_line_v) for per in consts]
+    per_pairs = [schedule_pairs(names, per, (lo | bad[0], lo | bad[1]), shortlist)
+                 for per, lo, bad in zip(consts, low, loud)]
     others = [[p for p in ps if p[0] != p[1]] for ps in per_pairs]
-    sched_runs = run_pairs(family, cases, others, table)
+    by_class = line_rule == "class" and max_line_v > 0.0
+    sched_runs = run_pairs(family, cases, others, table, log=by_class)
     chosen = []
     for case, per, ps, runs, lo, bad in zip(cases, consts, others, sched_runs, low, loud):
-        excluded = lo | bad
+        excluded = lo | bad[0] | bad[1]
         cpairs = [(n, n) for n in names]
         const, _ = best(per, cpairs, lambda p: p[0] not in excluded)
-        sched, _ = best(per + runs, cpairs + ps, lambda p: p[0] not in excluded and p[1] not in excluded)
-        chosen.append({"case": case[0], "constant": const, "schedule": sched, "singing": sorted(bad),
+        keep = [i for i, m in enumerate(runs) if not by_class or quiet_in_classes(m, max_line_v)]
+        sched, _ = best(per + [runs[i] for i in keep], cpairs + [ps[i] for i in keep],
+                        lambda p: p[0] not in lo | bad[0] and p[1] not in lo | bad[1] and (p[0] != p[1]
+                                                                                          or p[0] not in excluded))
+        chosen.append({"case": case[0], "constant": const, "schedule": sched, "singing": sorted(bad[0] | bad[1]),
+                       "singing_by_class": [sorted(bad[0]), sorted(bad[1])],
                        "below_floor": sorted(lo), "pairs_tried": len(ps) + len(names)})
     # the chosen runs again with a full log, for the oscillation line
     out_cases = []
@@ -349,11 +396,16 @@ def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0,
                            log=True)
     for case, c, logged, m in zip(cases, chosen, all_logged, margins):
         const, sched = c["constant"][0], list(c["schedule"])
-        out_cases.append({"case": case[0], "tuned": dict(summary(logged[0]), margins=m["tuned"]),
-                          "singing": c["singing"], "below_floor": c["below_floor"], "pairs_tried": c["pairs_tried"],
-                          "best_constant": dict(summary(logged[1]), setting=const, margins=m[const]),
+        out_cases.append({"case": case[0], "tuned": dict(summary(logged[0]), margins=m["tuned"],
+                                                        class_samples=logged[0]["class_samples"],
+                                                        class_eps_ave_um=logged[0]["class_eps_ave_um"]),
+                          "singing": c["singing"], "singing_by_class": c["singing_by_class"],
+                          "below_floor": c["below_floor"], "pairs_tried": c["pairs_tried"],
+                          "best_constant": dict(summary(logged[1]), setting=const, margins=m[const],
+                                                class_eps_ave_um=logged[1]["class_eps_ave_um"]),
                           "schedule": dict(summary(logged[2]), settings=sched, margins=[m[s] for s in sched],
-                                           class_eps_ave_um=logged[2]["class_eps_ave_um"])})
+                                           class_eps_ave_um=logged[2]["class_eps_ave_um"],
+                                           class_line_v=logged[2]["class_line_v"])})
     result = {"cases": out_cases}
     if margin_plant == "bench":
         result["margins"] = margins[0]
@@ -365,7 +417,8 @@ def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0,
     result["headroom_cost_pct"] = 100.0 * (1.0 - result["iqm_schedule_cost"] / result["iqm_best_constant_cost"])
     result["headroom_vs_tuned_pct"] = 100.0 * (1.0 - result["iqm_schedule_um"] / result["iqm_tuned_um"])
     if family == "machining":
-        result["hand_schedule"] = hand_schedule(cases, out_cases, table, max_line_v, floor, margin_plant, shortlist)
+        result["hand_schedule"] = hand_schedule(cases, out_cases, table, max_line_v, floor, margin_plant, shortlist,
+                                                train=train, line_rule=line_rule)
     return result
 
 
@@ -375,45 +428,54 @@ def hand_class(case: Case, n_dec: int) -> np.ndarray:
 
 def hand_schedule(cases: Sequence[Case], val: List[Dict], table: Dict[str, Dict], max_line_v: float = 0.0,
                   floor: Optional[Tuple[float, float]] = None, margin_plant: str = "bench", shortlist: int = 0,
-                  train: Optional[Sequence[Case]] = None) -> Dict[str, Any]:
+                  train: Optional[Sequence[Case]] = None, line_rule: str = "whole") -> Dict[str, Any]:
     """The hand-written rule: its pair chosen on fresh training draws (``train``, default
     HAND_TRAIN_N draws of seed HAND_TRAIN_SEED) among the settings that clear the margin floor and
-    do not sing on any of them (with ``shortlist``: the shortlist best per class by the mean log of
-    their constant runs' class eps*_ave), then run on the validation suite ``cases``."""
+    do not sing on any of them (``line_rule`` "class": per class, and the pair's own runs quiet in
+    both; with ``shortlist``: the shortlist best per class by the mean log of their constant runs'
+    class eps*_ave), then run on the validation suite ``cases``."""
     if train is None:
         train = [case_of_record(r) for r in draw_records("machining", HAND_TRAIN_SEED, HAND_TRAIN_N)]
     names = list(table)
     margins = case_margins(train, table, margin_plant)
-    out_names = set().union(*[set(below_floor(m, *floor)) for m in margins]) if floor else set()
+    low = set().union(*[set(below_floor(m, *floor)) for m in margins]) if floor else set()
     consts = run_pairs("machining", train, [(n, n) for n in names], table, class_of=hand_class, log=max_line_v > 0.0)
+    out0, out1 = set(low), set(low)
     for per in consts:
-        out_names |= singing_of(names, per, max_line_v)
+        loud = class_singing(names, per, max_line_v) if line_rule == "class" else (singing_of(names, per, max_line_v),) * 2
+        out0 |= loud[0]
+        out1 |= loud[1]
+    out_names = out0 | out1
     crit = CRITERIA[CRITERION["key"]]
-    ok = [i for i, n in enumerate(names) if n not in out_names]
-    if shortlist:
-        good = [i for i in ok if all(acceptable(per[i]) for per in consts)] or ok
+    picks = []
+    for cls, excluded in ((0, out0), (1, out1)):
+        ok = [i for i, n in enumerate(names) if n not in excluded]
+        if shortlist:
+            good = [i for i in ok if all(acceptable(per[i]) for per in consts)] or ok
 
-        def mean_log(i: int, cls: int) -> float:
-            v = [per[i]["class_eps_ave_um"][cls] for per in consts]
-            v = [x for x in v if x is not None]
-            return float(np.mean(np.log(v))) if v else math.inf
-        zero = sorted(good, key=lambda i: mean_log(i, 0))[:shortlist]
-        one = sorted(good, key=lambda i: mean_log(i, 1))[:shortlist]
-        pairs = [(names[a], names[b]) for a in zero for b in one]
-    else:
-        pairs = [(names[a], names[b]) for a in ok for b in ok]
-    runs = run_pairs("machining", train, pairs, table, class_of=hand_class)
+            def mean_log(i: int) -> float:
+                v = [per[i]["class_eps_ave_um"][cls] for per in consts]
+                v = [x for x in v if x is not None]
+                return float(np.mean(np.log(v))) if v else math.inf
+            ok = sorted(good, key=mean_log)[:shortlist]
+        picks.append(ok)
+    pairs = [(names[a], names[b]) for a in picks[0] for b in picks[1]
+             if a != b or names[a] not in out_names]
+    by_class = line_rule == "class" and max_line_v > 0.0
+    runs = run_pairs("machining", train, pairs, table, class_of=hand_class, log=by_class)
     score = []
     for i, pair in enumerate(pairs):
         ms = [per[i] for per in runs]
-        score.append((not all(acceptable(m) for m in ms), float(np.mean([math.log(crit(m)) for m in ms])), i))
+        fit = all(acceptable(m) and (not by_class or quiet_in_classes(m, max_line_v)) for m in ms)
+        score.append((not fit, float(np.mean([math.log(crit(m)) for m in ms])), i))
     pair = pairs[min(score)[2]]
     logged = run_pairs("machining", cases, [pair], table, class_of=hand_class, log=True)
-    per_case = [dict(summary(per[0]), case=c[0]) for per, c in zip(logged, cases)]
+    per_case = [dict(summary(per[0]), case=c[0], class_line_v=per[0]["class_line_v"]) for per, c in zip(logged, cases)]
     hand_iqm = iqm([c["contour_error_ave_um"] for c in per_case])
     preset_iqm = iqm([c["best_constant"]["contour_error_ave_um"] for c in val])
     return {"rule": HAND_RULE, "settings": list(pair), "train_seed": HAND_TRAIN_SEED, "train_n": len(train),
             "pairs_tried": len(pairs), "excluded_on_training": sorted(out_names),
+            "excluded_on_training_by_class": [sorted(out0), sorted(out1)],
             "cases": per_case, "iqm_um": hand_iqm, "iqm_best_preset_um": preset_iqm,
             "below_best_preset_pct": 100.0 * (1.0 - hand_iqm / preset_iqm),
             "criterion": CRITERION["key"],
@@ -487,6 +549,15 @@ def main(argv=None) -> int:
                         "reward's cost per decision: contour error, tracking, chatter, saturation)")
     p.add_argument("--max-line-v", type=float, default=0.0,
                    help="V: drop, per case, the settings whose constant run's command line exceeds it (0: none)")
+    p.add_argument("--variant", choices=sorted(VARIANTS), default=None,
+                   help="machining only: instead of the validation suite, --variant-n fresh draws of a draw "
+                        "variant (machining_variants) from --variant-seed, the hand schedule trained on its "
+                        "draws from HAND_TRAIN_SEED")
+    p.add_argument("--variant-seed", type=int, default=7301)
+    p.add_argument("--variant-n", type=int, default=8)
+    p.add_argument("--line-rule", choices=LINE_RULES, default="whole",
+                   help="where --max-line-v is read: on the constant run's whole constant-feed part, or on each "
+                        "class's stretches (a setting may serve in the class where it is quiet)")
     p.add_argument("--min-gain-margin-db", type=float, default=None,
                    help=f"dB: drop the settings whose worst linearised axis loop has a smaller gain margin "
                         f"(gain_grid; default {MIN_GAIN_MARGIN_DB:g} when a floor is on, see --no-margin-floor)")
@@ -518,11 +589,23 @@ def main(argv=None) -> int:
     CRITERION["key"] = args.criterion
     table = settings(wide=args.grid == "wide", rich=args.factors if args.grid == "rich" else None)
     results = {"settings": table, "max_saturation": MAX_SATURATION, "max_line_v": args.max_line_v,
-               "criterion": args.criterion, "shortlist": shortlist, "margin_plant": args.margin_plant,
+               "criterion": args.criterion, "shortlist": shortlist, "line_rule": args.line_rule, "margin_plant": args.margin_plant,
                "margin_floor": None if floor is None else {"gain_margin_db": floor[0], "phase_margin_deg": floor[1]},
                "decision_s": DECISION_S, "families": {}}
+    cases = train = None
+    if args.variant:
+        if args.families != ["machining"]:
+            p.error(f"--variant {args.variant!r} is a machining draw: give --families machining")
+        if not 1 <= args.variant_n <= 64:
+            p.error(f"--variant-n = {args.variant_n!r} must be in [1, 64]")
+        if args.variant_seed in (HAND_TRAIN_SEED,):
+            p.error(f"--variant-seed = {args.variant_seed!r} is the hand schedule's training seed")
+        cases = variant_cases(args.variant, args.variant_seed, args.variant_n)
+        train = variant_cases(args.variant, HAND_TRAIN_SEED, HAND_TRAIN_N)
+        results.update(variant=args.variant, variant_seed=args.variant_seed, variant_n=args.variant_n)
     for fam in args.families:
-        results["families"][fam] = family_study(fam, table, args.max_line_v, floor, args.margin_plant, shortlist)
+        results["families"][fam] = family_study(fam, table, args.max_line_v, floor, args.margin_plant, shortlist,
+                                                args.line_rule, cases=cases, train=train)
         r = results["families"][fam]
         record.print(f"{fam}: headroom {r['headroom_pct']:.1f} % in eps*_ave, {r['headroom_cost_pct']:.1f} % in cost")
     text = report(results)

@@ -81,11 +81,12 @@ def entry(name: Any, m: Dict[str, Any], margins: Dict[str, Dict]) -> Dict[str, A
 
 def study(factors, shortlist: int, max_line_v: float, floor, load_v: float = LOAD_V, kind: str = "cutting") -> Dict[str, Any]:
     case = circle_case(load_v, kind=kind)
+    family = "machining" if kind == "cutting" else "disturbances"  # the class: the window's load on
     tuned = load_tuned_gains(fh.TUNED)
     table = rich_grid(tuned, factors)
     names = list(table)
     margins = setting_margins(table, bench_plant())
-    const = fh.run_pairs("machining", [case], [(n, n) for n in names], table, log=True)[0]
+    const = fh.run_pairs(family, [case], [(n, n) for n in names], table, log=True)[0]
     by_name = dict(zip(names, const))
     out: Dict[str, Any] = {"case": case[0], "load_v": load_v, "load_kind": kind, "t_on_s": T_ON, "t_off_s": T_OFF,
                            "factors": list(factors), "n_settings": len(names), "shortlist": shortlist,
@@ -106,14 +107,14 @@ def study(factors, shortlist: int, max_line_v: float, floor, load_v: float = LOA
         air = sorted(ok_air, key=lambda n: by_name[n]["class_eps_ave_um"][0])[:shortlist]
         cut = sorted(ok_cut, key=lambda n: by_name[n]["class_eps_ave_um"][1])[:shortlist]
         pairs = [(a, c) for a in air for c in cut if a != c]
-        runs = fh.run_pairs("machining", [case], pairs, table, log=True)[0] if pairs else []
+        runs = fh.run_pairs(family, [case], pairs, table, log=True)[0] if pairs else []
         # a schedule's own run must pass the rule's line test in both classes too
         pool = [((best_c, best_c), by_name[best_c])] + [
             (p, m) for p, m in zip(pairs, runs)
             if fh.acceptable(m) and ("per class" not in rule or (quiet(m, rule, max_line_v, 0)
                                                                 and quiet(m, rule, max_line_v, 1)))]
         pair, _ = min(pool, key=lambda pm: pm[1]["contour_error_ave_um"])
-        logged = fh.run_pairs("machining", [case], [pair], table, log=True)[0][0]
+        logged = fh.run_pairs(family, [case], [pair], table, log=True)[0][0]
         sched = entry(pair, logged, margins)
         best = entry(best_c, by_name[best_c], margins)
         out["rules"][rule] = {
@@ -181,8 +182,9 @@ def main(argv=None) -> int:
     except ValueError as e:
         p.error(str(e))
     record = open_record(p, args, module="benchmarks.studies.switch_circle", argv=argv, seeds={"noise_seed": 0})
-    if not 0.0 < args.load_v <= 9.0:
-        p.error(f"--load-v = {args.load_v!r} must be in (0, 9] V (the rail is 10 V)")
+    if not 0.0 <= args.load_v <= 9.0:
+        p.error(f"--load-v = {args.load_v!r} must be in [0, 9] V (the rail is 10 V; 0: the control, the "
+                "same windows and classes without the load)")
     r = study(args.factors, args.shortlist, args.max_line_v, (args.min_gain_margin_db, args.min_phase_margin_deg),
               args.load_v, args.load_kind)
     text = report(r)

@@ -67,6 +67,8 @@ GAINS = ("gamma", "a", "b", "kappa", "mu")
 COLUMNS = {"gamma": [K.C_GAMMA], "a": [K.C_A, K.C_A + 1], "b": [K.C_B, K.C_B + 1], "kappa": [K.C_KAPPA, K.C_KAPPA + 1],
            "mu": [K.C_MU, K.C_MU + 1]}
 GAIN_COLS = np.array([c for g in GAINS for c in COLUMNS[g]])
+#: the gains the rich grid scales by default (mu: see --rich-gains)
+RICH_GAINS = ("gamma", "a", "b", "kappa")
 #: runs per batch: without a log, and with one (a log holds every sample of every run)
 MAX_STAGES = 2048
 MAX_LOGGED_STAGES = 48
@@ -78,13 +80,14 @@ MARGIN_PLANTS = ("bench", "case")
 LINE_RULES = ("whole", "class")
 
 
-def settings(wide: bool = False, rich: Optional[Sequence[float]] = None) -> Dict[str, Dict[str, float]]:
+def settings(wide: bool = False, rich: Optional[Sequence[float]] = None,
+             rich_gains: Sequence[str] = GAINS) -> Dict[str, Dict[str, float]]:
     """The named gain settings of the module docstring (``wide``: and WIDE's stiffer ones; ``rich``:
-    instead the tuned gains with every gain scaled by each of these factors, jointly, gain_grid.rich_grid,
+    instead the tuned gains with each of ``rich_gains`` scaled by each of these factors, jointly, gain_grid.rich_grid,
     the tuned gains themselves named "tuned")."""
     tuned = load_tuned_gains(TUNED)
     if rich is not None:
-        grid = rich_grid(tuned, rich)
+        grid = rich_grid(tuned, rich, rich_gains)
         grid.pop("x1", None)
         return {k: {g: float(v[g]) for g in GAINS} for k, v in dict({"tuned": tuned}, **grid).items()}
     with open(AGENT) as f:
@@ -351,6 +354,21 @@ def quiet_in_classes(m: Dict[str, Any], max_line_v: float) -> bool:
     return all((m["oscillation_v"] if v is None else v) <= max_line_v for v in m["class_line_v"])
 
 
+def split_bound(names: Sequence[str], runs: List[Dict[str, Any]], bad0: set, bad1: set) -> Optional[float]:
+    """The eps*_ave (um) a schedule would have if each class's samples had the error the best
+    candidate constant has there (class eps*_ave of acceptable constant runs, weighted by the class
+    samples): what switching can win when the switch itself costs nothing. None without candidates."""
+    best_c = []
+    for cls, bad in ((0, bad0), (1, bad1)):
+        vals = [m["class_eps_ave_um"][cls] for n, m in zip(names, runs) if n not in bad and acceptable(m)]
+        vals = [v for v in vals if v is not None]
+        best_c.append(min(vals) if vals else None)
+    counts = runs[0]["class_samples"] if runs else [0, 0]
+    if any(c > 0 and b is None for b, c in zip(best_c, counts)) or sum(counts) == 0:
+        return None
+    return float(sum((b or 0.0) * c for b, c in zip(best_c, counts)) / sum(counts))
+
+
 def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0,
                  floor: Optional[Tuple[float, float]] = None, margin_plant: str = "bench",
                  shortlist: int = 0, line_rule: str = "whole", cases: Optional[Sequence[Case]] = None,
@@ -365,9 +383,12 @@ def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0,
     if line_rule not in LINE_RULES:
         raise ValueError(f"line_rule = {line_rule!r} must be one of {LINE_RULES}")
     cases = suite_cases(family, "validation") if cases is None else list(cases)
-    names = list(table)
     margins = case_margins(cases, table, margin_plant)
     low = [set(below_floor(m, *floor)) if floor else set() for m in margins]
+    # a setting below the floor on every case's plant can never be chosen: not run (the tuned gains,
+    # the reference row, always are)
+    never = set.intersection(*low) - {"tuned"} if low else set()
+    names = [n for n in table if n not in never]
     consts = run_pairs(family, cases, [(n, n) for n in names], table, log=max_line_v > 0.0)
     if line_rule == "whole":
         loud = [(singing_of(names, per, max_line_v),) * 2 for per in consts]
@@ -387,7 +408,9 @@ def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0,
         sched, _ = best(per + [runs[i] for i in keep], cpairs + [ps[i] for i in keep],
                         lambda p: p[0] not in lo | bad[0] and p[1] not in lo | bad[1] and (p[0] != p[1]
                                                                                           or p[0] not in excluded))
+        split = split_bound(names, per, lo | bad[0], lo | bad[1])
         chosen.append({"case": case[0], "constant": const, "schedule": sched, "singing": sorted(bad[0] | bad[1]),
+                       "split_bound_um": split,
                        "singing_by_class": [sorted(bad[0]), sorted(bad[1])],
                        "below_floor": sorted(lo), "pairs_tried": len(ps) + len(names)})
     # the chosen runs again with a full log, for the oscillation line
@@ -399,6 +422,7 @@ def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0,
         out_cases.append({"case": case[0], "tuned": dict(summary(logged[0]), margins=m["tuned"],
                                                         class_samples=logged[0]["class_samples"],
                                                         class_eps_ave_um=logged[0]["class_eps_ave_um"]),
+                          "split_bound_um": c["split_bound_um"],
                           "singing": c["singing"], "singing_by_class": c["singing_by_class"],
                           "below_floor": c["below_floor"], "pairs_tried": c["pairs_tried"],
                           "best_constant": dict(summary(logged[1]), setting=const, margins=m[const],
@@ -414,6 +438,12 @@ def family_study(family: str, table: Dict[str, Dict], max_line_v: float = 0.0,
     for key in ("tuned", "best_constant", "schedule"):
         result[f"iqm_{key}_cost"] = iqm([c[key]["cost"] for c in out_cases])
     result["headroom_pct"] = 100.0 * (1.0 - result["iqm_schedule_um"] / result["iqm_best_constant_um"])
+    bounds = [c["split_bound_um"] for c in out_cases if c["split_bound_um"] is not None]
+    result["iqm_split_bound_um"] = iqm(bounds) if len(bounds) == len(out_cases) else None
+    if result["iqm_split_bound_um"] is not None:
+        result["split_bound_headroom_pct"] = 100.0 * (1.0 - result["iqm_split_bound_um"] / result["iqm_best_constant_um"])
+    result["class1_share"] = float(np.mean([c["tuned"]["class_samples"][1] / max(sum(c["tuned"]["class_samples"]), 1)
+                                            for c in out_cases]))
     result["headroom_cost_pct"] = 100.0 * (1.0 - result["iqm_schedule_cost"] / result["iqm_best_constant_cost"])
     result["headroom_vs_tuned_pct"] = 100.0 * (1.0 - result["iqm_schedule_um"] / result["iqm_tuned_um"])
     if family == "machining":
@@ -436,9 +466,9 @@ def hand_schedule(cases: Sequence[Case], val: List[Dict], table: Dict[str, Dict]
     class eps*_ave), then run on the validation suite ``cases``."""
     if train is None:
         train = [case_of_record(r) for r in draw_records("machining", HAND_TRAIN_SEED, HAND_TRAIN_N)]
-    names = list(table)
     margins = case_margins(train, table, margin_plant)
     low = set().union(*[set(below_floor(m, *floor)) for m in margins]) if floor else set()
+    names = [n for n in table if n not in low]
     consts = run_pairs("machining", train, [(n, n) for n in names], table, class_of=hand_class, log=max_line_v > 0.0)
     out0, out1 = set(low), set(low)
     for per in consts:
@@ -520,6 +550,12 @@ def report(results: Dict[str, Any]) -> str:
         lines.append(f"| {fam} | {r['iqm_tuned_um']:.4g} | {r['iqm_best_constant_um']:.4g} | {r['iqm_schedule_um']:.4g} "
                      f"| {r['headroom_pct']:.1f} | {r['headroom_vs_tuned_pct']:.1f} | {r['iqm_best_constant_cost']:.4g} "
                      f"| {r['iqm_schedule_cost']:.4g} | {r['headroom_cost_pct']:.1f} |")
+    lines += ["", "| family | class 1's share of the samples | IQM split bound um (each class at its best constant) | "
+                  "split bound vs best constant % |", "|---|---|---|---|"]
+    for fam, r in results["families"].items():
+        sb = r.get("iqm_split_bound_um")
+        lines.append(f"| {fam} | {r.get('class1_share', float('nan')):.2f} | {'-' if sb is None else f'{sb:.4g}'} | "
+                     f"{'-' if sb is None else format(r['split_bound_headroom_pct'], '.1f')} |")
     h = results["families"].get("machining", {}).get("hand_schedule")
     if h:
         lines += ["", f"Hand-written schedule (machining): {h['rule']}; settings {h['settings']}: IQM "
@@ -541,6 +577,10 @@ def main(argv=None) -> int:
                         "or rich (each gain of the tuned gains x each of --factors, jointly)")
     p.add_argument("--factors", type=float, nargs="+", default=list(RICH_FACTORS),
                    help="the rich grid's factors on each gain")
+    p.add_argument("--rich-gains", nargs="+", choices=GAINS, default=list(RICH_GAINS),
+                   help="the gains the rich grid scales (the others stay the tuned gains'); default all but mu, "
+                        "which moves eps*_ave by under 2 %% and the margins not at all on the issue's circle "
+                        "(benchmarks/results/switch_circle)")
     p.add_argument("--shortlist", type=int, default=None,
                    help="schedules from the SHORTLIST best settings per class (0: every ordered pair; "
                         "default 0 for narrow and wide, 8 for rich)")
@@ -587,7 +627,8 @@ def main(argv=None) -> int:
             p.error(str(e))
     record = open_record(p, args, module="benchmarks.studies.family_headroom", argv=argv, seeds={"noise_seed": 0})
     CRITERION["key"] = args.criterion
-    table = settings(wide=args.grid == "wide", rich=args.factors if args.grid == "rich" else None)
+    table = settings(wide=args.grid == "wide", rich=args.factors if args.grid == "rich" else None,
+                     rich_gains=args.rich_gains)
     results = {"settings": table, "max_saturation": MAX_SATURATION, "max_line_v": args.max_line_v,
                "criterion": args.criterion, "shortlist": shortlist, "line_rule": args.line_rule, "margin_plant": args.margin_plant,
                "margin_floor": None if floor is None else {"gain_margin_db": floor[0], "phase_margin_deg": floor[1]},

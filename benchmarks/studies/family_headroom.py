@@ -1,20 +1,34 @@
 """Each family's headroom for online tuning, measured before anyone trains: on its validation
 suite, the best per-run constant gain setting against the hindsight two-class schedule.
 
-    python -m benchmarks.studies.family_headroom --out DIR [--force] [--families ...] [--grid wide]
-        [--max-line-v 0.15]
+    python -m benchmarks.studies.family_headroom --out DIR [--force] [--families ...]
+        [--grid narrow|wide|rich [--factors 0.5 1 2 3] [--rich-gains gamma a b kappa]]
+        [--shortlist K] [--max-line-v 0.15 [--line-rule whole|class]]
+        [--min-gain-margin-db 3 --min-phase-margin-deg 15 | --no-margin-floor] [--margin-plant bench|case]
+        [--variant heavy --variant-seed S --variant-n N]
 
 Settings (SETTINGS): the tuned gains (contour_gym/shipped/tuned_gains.json), the soft and
 the stiff end of the shipped preset agent's gain line and its midpoint (x = 0 in log-gain
-space), and the tuned gains with a and b x2 and x0.5.
+space), and the tuned gains with a and b x2 and x0.5 (narrow; wide adds a, b x3, x4 and two
+variants of x3); rich: the tuned gains with each of --rich-gains scaled by each of --factors,
+jointly (gain_grid.rich_grid; 256 settings by default).
 Every case of a family's validation suite (bench base, noise seed 0) runs once per ordered
-pair of settings (class 0's, class 1's): 36 runs, the 6 constants among them. The gains
+pair of settings (class 0's, class 1's), or, with --shortlist K (the rich grid's default 8),
+every constant and then the K best settings in class 0 times the K best in class 1 (ranked by
+the constants' eps*_ave over each class's samples). The gains
 switch instantly at 10 ms decision boundaries: the study writes the batch's controller gain
 columns (kernels/layout C_GAMMA, C_A, C_B, C_KAPPA, C_MU) between steps. The class of a
 decision: machining, the tool engaged (a cutting window overlaps the decision); disturbances,
 a load on (a step past its time, a window open, friction changed); unknown plant, the
 curvature at the reference point above the case's median |curvature| (the plant does not
 change in a run, so the curvature is the only in-run signal).
+
+Candidates: a setting whose constant run's steady command line exceeds --max-line-v (the
+bench issue's rule for a loop that sings; --line-rule class reads it per class on 0.1 s
+windows: a setting may serve where it is quiet) is dropped per case, and so is one whose worst
+linearised axis loop (sim/margins, on the bench or the case's plant) is below the margin floor
+(gain_grid: default 3 dB and 15 deg, on by default since round 10; --no-margin-floor gives the
+earlier studies' figures).
 
 Per case: the tuned gains, the best constant and the best two-class schedule in hindsight
 (lowest eps*_ave among runs that did not diverge and saturate on at most MAX_SATURATION of
@@ -27,6 +41,10 @@ LEAD_S before the program engages the tool to the moment it leaves (a CNC reads 
 engagement ahead in its program), the two settings chosen once on HAND_TRAIN_N fresh
 training draws (seed HAND_TRAIN_SEED, not a suite) as the pair with the lowest mean of
 log eps*_ave, then run on the validation suite against the best per-run preset.
+The split bound: per case, each class's samples at the error of the candidate constant best
+in that class (what a free switch could win at most, transients aside).
+--variant: instead of the validation suite, fresh draws of a machining draw variant
+(machining_variants; never a frozen suite), the hand pair trained on its HAND_TRAIN_SEED draws.
 Writes OUT/family_headroom.json and OUT/report.md.
 """
 import argparse

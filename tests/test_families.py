@@ -285,3 +285,23 @@ def test_the_class_lines_read_a_sine_only_in_the_class_that_carries_it():
     air, cut = class_lines(log, feed, decision)
     assert air == pytest.approx(0.3, rel=0.02)
     assert cut < 1e-9
+
+
+def test_the_shortlisted_schedule_pairs_and_the_split_bound_by_hand():
+    """schedule_pairs and split_bound on made-up constant runs (um): the shortlist takes the best
+    per class among the settings each class admits, and the split bound is the sample-weighted
+    mean of the classes' best errors, worked out by hand."""
+    import pytest
+
+    from benchmarks.studies.family_headroom import schedule_pairs, split_bound
+
+    def run(air, cut, sat=0.0):
+        return {"class_eps_ave_um": [air, cut], "class_samples": [300, 100], "contour_error_ave_um": 0.75 * air + 0.25 * cut,
+                "diverged": False, "saturation_fraction": sat}
+    names = ["p", "q", "r", "s"]
+    runs = [run(1.0, 4.0), run(2.0, 1.0), run(0.5, 9.0), run(0.1, 0.1, sat=0.5)]  # s saturates: no candidate
+    assert schedule_pairs(names, runs, set(), 1) == [("r", "q")]
+    assert schedule_pairs(names, runs, ({"r"}, set()), 2) == [("p", "q"), ("p", "p"), ("q", "q"), ("q", "p")]
+    assert len(schedule_pairs(names, runs, {"s"}, 0)) == 9  # every ordered pair of p, q, r
+    assert split_bound(names, runs, set(), set()) == pytest.approx((0.5 * 300 + 1.0 * 100) / 400)
+    assert split_bound(names, runs, {"r"}, {"q"}) == pytest.approx((1.0 * 300 + 4.0 * 100) / 400)

@@ -23,7 +23,7 @@ margin floor, gain_grid). The best constant must pass a rule in both classes.
 Writes OUT/switch_circle.json and OUT/report.md.
 """
 import argparse
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from baselines.policies import load_tuned_gains
 from baselines.study_record import add_out_arguments, open_record
@@ -66,7 +66,7 @@ def quiet(m: Dict[str, Any], rule: str, max_line_v: float, cls: int) -> bool:
 
 
 def candidates(names: List[str], runs: List[Dict[str, Any]], margins: Dict[str, Dict], rule: str,
-               max_line_v: float, floor, cls: int = 0) -> List[str]:
+               max_line_v: float, floor: Tuple[float, float], cls: int = 0) -> List[str]:
     """The settings a rule admits in class ``cls`` (module docstring)."""
     low = set(below_floor(margins, *floor)) if "margins" in rule else set()
     return [n for n, m in zip(names, runs) if fh.acceptable(m) and quiet(m, rule, max_line_v, cls) and n not in low]
@@ -79,7 +79,8 @@ def entry(name: Any, m: Dict[str, Any], margins: Dict[str, Dict]) -> Dict[str, A
                 margins=[margins[n] for n in names])
 
 
-def study(factors, shortlist: int, max_line_v: float, floor, load_v: float = LOAD_V, kind: str = "cutting") -> Dict[str, Any]:
+def study(factors: Sequence[float], shortlist: int, max_line_v: float, floor: Tuple[float, float],
+          load_v: float = LOAD_V, kind: str = "cutting") -> Dict[str, Any]:
     case = circle_case(load_v, kind=kind)
     family = "machining" if kind == "cutting" else "disturbances"  # the class: the window's load on
     tuned = load_tuned_gains(fh.TUNED)
@@ -161,7 +162,7 @@ def report(r: Dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv=None) -> int:
+def main(argv: Optional[Sequence[str]] = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     add_out_arguments(p)
     p.add_argument("--factors", type=float, nargs="+", default=list(RICH_FACTORS))

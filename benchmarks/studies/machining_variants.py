@@ -6,9 +6,6 @@ never registered, never a frozen suite (contour_gym/envs/families.py stays as it
   falls back to the variant's lightest a_p and a_e (as the family's does to its own), and the
   family's feasibility screen (loads included) redraws what is still infeasible. Aluminium at
   a_p 2 mm, a_e 3 mm is about 6 V per axis, against the family's 0.03-3 V.
-- ``metal``: ``heavy``'s cuts in the metals only (aluminium, brass, mild and stainless steel):
-  loads of several volts, many at the rail's fallback; the cut then takes a large share of the
-  drive's 10 V, where a stiff setting's transients at engagement meet the rail.
 
 Everything else (programs, overrides, materials, plants around the bench) is the family's draw.
 Units: mm, V.
@@ -25,10 +22,9 @@ from contour_gym.sim.cutting import MATERIALS, cutting_model
 #: name -> the cut ranges (a_p, a_e, f_z in mm) of a variant
 VARIANTS: Dict[str, Dict[str, Tuple[float, float]]] = {
     "heavy": {"a_p": (1.0, 2.5), "a_e": (1.5, 3.0), "f_z": (0.005, 0.015)},
-    "metal": {"a_p": (1.0, 2.5), "a_e": (1.5, 3.0), "f_z": (0.005, 0.015)},
 }
 #: name -> the materials a variant draws from (sim/cutting.MATERIALS names; default all)
-VARIANT_MATERIALS: Dict[str, Tuple[str, ...]] = {"metal": ("aluminium", "brass", "mild steel", "stainless steel")}
+VARIANT_MATERIALS: Dict[str, Tuple[str, ...]] = {}
 
 
 class VariantMachining(MachiningFamily):

@@ -305,3 +305,22 @@ def test_the_shortlisted_schedule_pairs_and_the_split_bound_by_hand():
     assert len(schedule_pairs(names, runs, {"s"}, 0)) == 9  # every ordered pair of p, q, r
     assert split_bound(names, runs, set(), set()) == pytest.approx((0.5 * 300 + 1.0 * 100) / 400)
     assert split_bound(names, runs, {"r"}, {"q"}) == pytest.approx((1.0 * 300 + 4.0 * 100) / 400)
+
+
+def test_the_heavy_machining_variant_draws_its_own_cut_ranges():
+    import numpy as np
+    import pytest
+
+    from benchmarks.studies.machining_variants import VARIANTS, VariantMachining
+    from contour_gym.envs.families import draw_records
+
+    ranges = VARIANTS["heavy"]
+    records = draw_records("machining", 11, 4, family=VariantMachining("heavy"))
+    assert records == draw_records("machining", 11, 4, family=VariantMachining("heavy"))
+    for r in records:
+        for k in ("a_p", "a_e", "f_z"):
+            assert ranges[k][0] <= r["cut"][k] <= ranges[k][1], (k, r["cut"])
+    # heavier than the family's own draw from the same seed (its a_e is at most 1.5 mm)
+    assert np.mean([r["cut"]["a_e"] for r in records]) > max(r["cut"]["a_e"] for r in draw_records("machining", 11, 4))
+    with pytest.raises(ValueError, match="variant"):
+        VariantMachining("feather")

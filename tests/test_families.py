@@ -194,7 +194,7 @@ def test_the_margin_floor_drops_a_setting_whose_linearised_loop_is_unstable():
 
     from baselines.policies import load_tuned_gains
     from benchmarks.studies.family_headroom import TUNED
-    from benchmarks.studies.gain_grid import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, below_floor, check_floor,
+    from benchmarks.studies.helpers.gain_grid import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, below_floor, check_floor,
                                               setting_margins)
     from contour_gym.sim.config import ControllerConfig, bench_plant
     from contour_gym.sim.margins import axis_margins, closed_loop_radius, axis_loop
@@ -226,7 +226,7 @@ def test_the_margin_floor_drops_a_setting_whose_linearised_loop_is_unstable():
 def test_the_rich_grid_scales_each_gain_separately_and_jointly():
     import itertools
 
-    from benchmarks.studies.gain_grid import GAINS, rich_grid
+    from benchmarks.studies.helpers.gain_grid import GAINS, rich_grid
 
     base = {"gamma": 2.0, "a": 100.0, "b": 50.0, "kappa": 0.5, "mu": 0.02}
     grid = rich_grid(base, (0.5, 1.0, 3.0))
@@ -244,7 +244,7 @@ def test_the_headroom_runs_class_errors_add_up_to_the_runs_error_and_the_floor_b
     import pytest
 
     from benchmarks.studies import family_headroom as fh
-    from benchmarks.studies.gain_grid import below_floor, setting_margins
+    from benchmarks.studies.helpers.gain_grid import below_floor, setting_margins
     from benchmarks.studies.switch_circle import T_OFF, T_ON, candidates, circle_case
     from contour_gym.kernels import layout as K
     from contour_gym.sim.config import bench_plant
@@ -311,7 +311,7 @@ def test_the_heavy_machining_variant_draws_its_own_cut_ranges():
     import numpy as np
     import pytest
 
-    from benchmarks.studies.machining_variants import VARIANTS, VariantMachining
+    from benchmarks.studies.helpers.machining_variants import VARIANTS, VariantMachining
     from contour_gym.envs.families import draw_records
 
     ranges = VARIANTS["heavy"]

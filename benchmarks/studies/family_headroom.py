@@ -57,9 +57,9 @@ import numpy as np
 
 from baselines.policies import load_tuned_gains
 from baselines.study_record import add_out_arguments, open_record
-from benchmarks.studies.machining_variants import VARIANTS, variant_cases
-from benchmarks.studies.gain_grid import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, RICH_FACTORS, below_floor,
-                                          check_floor, rich_grid, setting_margins)
+from benchmarks.studies.helpers.machining_variants import VARIANTS, variant_cases
+from benchmarks.studies.helpers.gain_grid import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, RICH_FACTORS,
+                                                  below_floor, check_floor, rich_grid, setting_margins)
 from contour_gym.envs.reward import RewardConfig
 from contour_gym.envs.families import FAMILIES, Case, case_of_record, draw_records
 from contour_gym.envs.family_suites import suite_cases

@@ -28,8 +28,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 from baselines.policies import load_tuned_gains
 from baselines.study_record import add_out_arguments, open_record
 from benchmarks.studies import family_headroom as fh
-from benchmarks.studies.gain_grid import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, RICH_FACTORS, below_floor,
-                                          check_floor, rich_grid, setting_margins)
+from benchmarks.studies.helpers.gain_grid import (MIN_GAIN_MARGIN_DB, MIN_PHASE_MARGIN_DEG, RICH_FACTORS,
+                                                  below_floor, check_floor, rich_grid, setting_margins)
 from contour_gym import contours
 from contour_gym.sim.config import FeedConfig, bench_plant
 

@@ -596,9 +596,9 @@ def main(argv=None) -> int:
     p.add_argument("--factors", type=float, nargs="+", default=list(RICH_FACTORS),
                    help="the rich grid's factors on each gain")
     p.add_argument("--rich-gains", nargs="+", choices=GAINS, default=list(RICH_GAINS),
-                   help="the gains the rich grid scales (the others stay the tuned gains'); default all but mu, "
-                        "which moves eps*_ave by under 2 %% and the margins not at all on the issue's circle "
-                        "(benchmarks/results/switch_circle)")
+                   help="the gains the rich grid scales (the others stay the tuned gains'); default all but mu "
+                        "(x4 the run time; mu never moves the linearised margins, and on the issue's circle, "
+                        "benchmarks/results/switch_circle, it moves eps*_ave alike in the cut and in the air)")
     p.add_argument("--shortlist", type=int, default=None,
                    help="schedules from the SHORTLIST best settings per class (0: every ordered pair; "
                         "default 0 for narrow and wide, 8 for rich)")

@@ -39,7 +39,8 @@ from baselines.study_record import add_out_arguments, open_record
 from contour_gym.output_folder import write_file_whole
 
 MODULE = "baselines.leaderboard"
-FAMILIES = {"machining": "machining-val", "disturbances": "disturbances-val", "unknown-plant": "unknown-plant-val"}
+FAMILIES = {"machining": "machining-val", "disturbances": "disturbances-val", "disturbances-v1": "disturbances-v1-val",
+            "unknown-plant": "unknown-plant-val"}
 RUN_HERE = {"random": "random", "zero action (paper's gains)": "reference", "tuned gains": "tuned"}
 ORACLES = {"best per-run preset": "best_constant", "hindsight two-class schedule": "schedule"}
 KEY = "contour_error_ave_um"

@@ -386,3 +386,21 @@ def test_twin_matches_kernel_with_a_cutting_load():
         _compare(arrays, f"cutting circle/{controller}")
     path = contours.from_gcode("G1 X2 F1800\nG1 X3 Y0.5\nG3 X3 Y4.5 I0 J2\nG1 X0\n")
     _compare(_arrays(path, plant, CONTROLLERS["ismc"](), feed=plan_feed(path)), "cutting toolpath/ismc")
+
+
+def test_twin_matches_kernel_with_a_fixed_spindle_cutting_load():
+    """The velocity-dependent cutting load (P_CUT_EXP, P_CUT_VNOM): on the circle, with the table's
+    velocity along the tangent below and above the nominal feed (the ramp, then the steady rate)."""
+    circle = CONTOURS["circle"]()
+    v_nom = FEED.omega * circle.length() / (2.0 * math.pi)
+    plant = bench_plant().replace(cutting_level=(1.2, 0.8), cutting_windows=((0.0, 0.07), (0.09, 0.2)),
+                                  cutting_exponent=0.75, cutting_feed=0.9 * v_nom)
+    for controller in sorted(CONTROLLERS):
+        arrays = _arrays(circle, plant, CONTROLLERS[controller]())
+        assert arrays[3][0, K.P_CUT_EXP] == 0.75
+        _compare(arrays, f"fixed-spindle circle/{controller}")
+        # the option changes the run (the agreement covers the power's code)
+        Sk, Ak, _, _ = _run(advance_serial, arrays)
+        Sc, Ac, _, _ = _run(advance_serial, _arrays(circle, plant.replace(cutting_exponent=0.0),
+                                                     CONTROLLERS[controller]()))
+        assert Ak[0, K.A_ABSU_SUM] != Ac[0, K.A_ABSU_SUM]

@@ -10,7 +10,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
 
 from ..contours.engagement import engaged_share, toolpath_windows
 from ..sim.config import PlantConfig
-from ..sim.cutting import CuttingModel, cutting_model
+from ..sim.cutting import CuttingModel, cutting_model, pass_feed
 
 CuttingSpec = Union[None, str, Mapping, CuttingModel]
 
@@ -33,7 +33,10 @@ def loaded_case(case: Tuple, plant: PlantConfig, model: CuttingModel) -> Tuple:
         windows = toolpath_windows(path, feed)
     except ValueError as exc:
         raise ValueError(f"cutting_load: {name}: {exc}") from None
-    return name, path, feed, {"cutting_level": model.level(plant), "cutting_windows": tuple(windows)}
+    changes = model.plant_changes(plant, pass_feed(feed, windows))  # a fixed spindle: v_nom from the plan
+    if changes.get("cutting_feed", 1.0) <= 0.0:  # no engaged sample: a constant level, which never acts
+        changes = {"cutting_level": changes["cutting_level"]}
+    return name, path, feed, dict(changes, cutting_windows=tuple(windows))
 
 
 def loaded_cases(cases: List[Tuple], plant: PlantConfig, model: CuttingModel) -> List[Tuple]:
@@ -44,6 +47,7 @@ def cutting_info(model: CuttingModel, plant: PlantConfig, duration: float) -> Di
     """What a reset reports of the load: the model, its level (V), the windows (s), the engaged share."""
     windows = plant.cutting_windows
     info = dict(model.describe(), level_v=list(plant.cutting_level), windows_s=[list(w) for w in windows],
+                nominal_feed_mm_s=plant.cutting_feed,
                 engaged_share=engaged_share(windows, duration))
     if not windows:
         info["note"] = "the pass has no cutting pieces: the tool never engages and the load is zero"

@@ -151,6 +151,8 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
     n_cut = int(P[P_CUT_N])
     cut_level0 = P[P_CUT_LEVEL]
     cut_level1 = P[P_CUT_LEVEL + 1]
+    cut_exp = P[P_CUT_EXP]
+    cut_vnom = P[P_CUT_VNOM]
     fric_change = P[P_FRIC_FACTOR] != 1.0 or P[P_FRIC_FACTOR + 1] != 1.0
     # a stopping run scores the true position against its end point r(theta_rest), past it along
     # the path's direction there (the chord of the last STOP_CHORD_RAD: finite at a cusp too)
@@ -367,8 +369,14 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             if cutting:
                 speed = np.sqrt(d1x * d1x + d1y * d1y)
                 if speed > 0.0:
-                    u_cut0 = -cut_level0 * (d1x / speed)
-                    u_cut1 = -cut_level1 * (d1y / speed)
+                    if cut_exp > 0.0:  # a fixed spindle: F ~ v^e, v the table's speed along T (held over the sample)
+                        v_t = (tvel0 * d1x + tvel1 * d1y) / speed
+                        scale = (v_t / cut_vnom) ** cut_exp if v_t > 0.0 else 0.0
+                        u_cut0 = -(cut_level0 * scale) * (d1x / speed)
+                        u_cut1 = -(cut_level1 * scale) * (d1y / speed)
+                    else:
+                        u_cut0 = -cut_level0 * (d1x / speed)
+                        u_cut1 = -cut_level1 * (d1y / speed)
                 else:  # no direction (a cusp): no feed force
                     cutting = False
         pm_new0, vm_new0, yt_new0, vt_new0, ud_new0 = _plant_axis(

@@ -759,6 +759,10 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         engaged = any(P[K.P_CUT_WIN + 2 * j] <= t < P[K.P_CUT_WIN + 2 * j + 1] for j in range(n_cut))
         r1_norm = _sqrt(r1[0] * r1[0] + r1[1] * r1[1])
         engaged = engaged and r1_norm > 0.0
+        cut_scale = 1.0  # a fixed spindle: the level times (max(v_t, 0) / v_nom)^e, v_t the table's along T
+        if engaged and P[K.P_CUT_EXP] > 0.0:
+            v_t = (S[K.S_TABLE_VEL] * r1[0] + S[K.S_TABLE_VEL + 1] * r1[1]) / r1_norm
+            cut_scale = (v_t / P[K.P_CUT_VNOM]) ** P[K.P_CUT_EXP] if v_t > 0.0 else 0.0
         for i in range(2):
             if delay == 0:
                 ua = u[i]
@@ -783,7 +787,8 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
                 if P[o] <= t < P[o + 1]:
                     uin = uin + P[o + 2 + i]
             if engaged:
-                uin = uin + -P[K.P_CUT_LEVEL + i] * (r1[i] / r1_norm)
+                level = P[K.P_CUT_LEVEL + i] if P[K.P_CUT_EXP] == 0.0 else P[K.P_CUT_LEVEL + i] * cut_scale
+                uin = uin + -level * (r1[i] / r1_norm)
             f_pos = P[K.P_FPOS + i] * (1.0 + P[K.P_FRIC_RIP + i] * w_f)
             f_neg = P[K.P_FNEG + i] * (1.0 + P[K.P_FRIC_RIP + i] * w_f)
             if fric_change and t >= P[K.P_FRIC_TIME + i]:  # the friction change

@@ -24,6 +24,8 @@ Pair = Tuple[float, float]
 #: the paper's identified axis models (31)-(32)
 NOMINAL_K: Pair = (28.2, 41.8)  # mm/(V s)
 NOMINAL_TAU: Pair = (0.11, 0.17)  # s
+#: the lowest nominal feed of a velocity-dependent cutting load (mm/s, 6 mm/min)
+MIN_CUTTING_FEED = 0.1
 
 
 @dataclass(frozen=True)
@@ -42,7 +44,9 @@ class PlantConfig:
     ``friction_change_factor`` from ``friction_change_time``). A cutting load (sim/cutting.py):
     ``cutting_level`` V per axis against the reference's direction while one of
     ``cutting_windows`` (up to 16 (t_on s, t_off s), on for t_on <= t < t_off: the tool engaged,
-    contours/engagement.py) is on. The defaults are no load.
+    contours/engagement.py) is on; with ``cutting_exponent`` e > 0 (a fixed spindle speed) the
+    level is times (max(v_t, 0) / ``cutting_feed``)^e, v_t the table's velocity along the path
+    (mm/s) and cutting_feed the nominal feed (mm/s) it holds at. The defaults are no load.
     """
 
     k: Pair = NOMINAL_K  # DC gain (mm/(V s))
@@ -71,6 +75,8 @@ class PlantConfig:
     friction_change_time: Pair = (0.0, 0.0)  # s
     cutting_level: Pair = (0.0, 0.0)  # V at the drive input, against the feed while engaged (sim/cutting.py)
     cutting_windows: Tuple[Tuple[float, float], ...] = ()  # (t_on s, t_off s): the tool engaged
+    cutting_exponent: float = 0.0  # e = 1 - m_c with a fixed spindle speed (-); 0 = a constant level
+    cutting_feed: float = 0.0  # nominal feed v_nom (mm/s) the level holds at; needed when e > 0
 
     def __post_init__(self) -> None:
         _set(self, "k", check_pair("k", self.k, 0.0, 1e6, low_open=True))
@@ -105,6 +111,11 @@ class PlantConfig:
         _set(self, "friction_change_time", check_pair("friction_change_time", self.friction_change_time, 0.0, 1e6))
         _set(self, "cutting_level", check_pair("cutting_level", self.cutting_level, 0.0, 100.0))
         _set(self, "cutting_windows", check_cutting_windows(self.cutting_windows))
+        _set(self, "cutting_exponent", check_range("cutting_exponent", self.cutting_exponent, 0.0, 1.0))
+        _set(self, "cutting_feed", check_range("cutting_feed", self.cutting_feed, 0.0, 1e4))
+        if self.cutting_exponent > 0.0 and not self.cutting_feed >= MIN_CUTTING_FEED:
+            raise ValueError(f"cutting_feed = {self.cutting_feed!r} mm/s must be in [{MIN_CUTTING_FEED!r}, 1e4] mm/s "
+                             f"with cutting_exponent = {self.cutting_exponent!r} > 0: the nominal feed the level holds at")
 
     def replace(self, **changes: Any) -> "PlantConfig":
         return dataclasses.replace(self, **changes)
@@ -145,6 +156,9 @@ class PlantConfig:
             row[K.P_CUT_N] = len(self.cutting_windows)
             for w, window in enumerate(self.cutting_windows):
                 row[K.P_CUT_WIN + 2 * w:K.P_CUT_WIN + 2 * w + 2] = window
+            if self.cutting_exponent > 0.0:
+                row[K.P_CUT_EXP] = self.cutting_exponent
+                row[K.P_CUT_VNOM] = self.cutting_feed
         return row
 
     def as_dict(self) -> Dict[str, Any]:

@@ -13,9 +13,25 @@ The force (the specific-cutting-force form of the mean cutting force, e.g. Altin
 (F times the cutting speed is k_c times the removal rate a_p a_e v_f: the spindle's power.)
 The model takes F as the force opposing the feed, a simplification: the resultant of a real
 cut also has a component normal to the path (its side set by up or down milling) and a
-once-per-tooth ripple, both left out; F is held while the tool is engaged, at the given
-feed per tooth (a spindle whose speed follows the feed), so the slow-downs of the plan and
-its corner stops do not lower it.
+once-per-tooth ripple, both left out.
+
+The spindle (``spindle``): "follows-feed" (the default, today's model) holds F while the tool
+is engaged, at the given feed per tooth (a spindle whose speed follows the feed), so the
+slow-downs of the plan and its corner stops do not lower it. "fixed" is the usual case, an S
+word: the spindle turns at a fixed n, so the feed per tooth f_z = v_f / (n z) follows the tool's
+actual feed velocity v_f relative to the workpiece, and F = k_c a_p h_m z_e with k_c ~ h_m^(-m_c)
+and h_m ~ f_z gives F proportional to v_f^(1 - m_c):
+
+    F(v_f) = F (max(v_f, 0) / v_nom)^e,   e = 1 - m_c            (feed_exponent)
+
+with F the force at the given f_z, which the programmed feed v_nom (mm/s) gives at that n. The
+cut then adds a velocity-dependent force, process damping dF/dv = e F / v_nom at v_nom; the
+Kienzle tables' m_c of 0.15-0.35 (MATERIALS: 0.18-0.30) give e = 0.65-0.85. On the axis
+tau x'' + x' = k u a drive-input load U(v) with slope c = dU/dv makes tau x'' + (1 + k c) x' =
+k u - ..., the plant tau' = tau / (1 + k c), k' = k / (1 + k c) in the cut (sim/margins.py's
+cut_plant). v_nom: a program's pass, the highest speed its feed plan reaches while engaged (its
+programmed F times the override wherever the plan cruises in the cut: pass_feed); a named curve,
+its mean path speed omega L / (2 pi) at the steady rate (curve_feed; exact on a circle).
 
 The conversion to the drive input: the axis model tau x'' + x' = k u (the paper's (31)-(32),
 k in m/(V s) here, tau in s) moves a mass m (kg, the axis's moving mass with the motor's and
@@ -33,8 +49,8 @@ from typing import Any, Dict, Mapping, Tuple, Union
 
 import numpy as np
 
-from ..kernels.layout import MAX_CUT_WINDOWS
-from ..validation import check_int, check_pair, check_range, check_time_windows
+from ..kernels.layout import MAX_CUT_WINDOWS, TAU_S
+from ..validation import check_choice, check_int, check_pair, check_range, check_time_windows
 
 #: name -> (k_c1 N/mm^2 at h = 1 mm, m_c, the range of k_c1 the handbooks give, what it stands for):
 #: representative values of the Kienzle tables (tool makers' milling handbooks, e.g. Sandvik
@@ -63,6 +79,8 @@ PARAMETERS: Dict[str, Tuple[float, Tuple[float, float], str, str]] = {
     "m_c": (MATERIALS["aluminium"][1], (0.0, 0.6), "-", "Kienzle exponent"),
     "mass": (20.0, (5.0, 40.0), "kg", "moving mass of each axis (a pair, or one for both)"),
 }
+#: ``spindle``: the force follows the feed velocity (fixed) or not (follows-feed, the default)
+SPINDLES = ("follows-feed", "fixed")
 
 
 @dataclass(frozen=True)
@@ -78,8 +96,10 @@ class CuttingModel:
     k_c1: float = PARAMETERS["k_c1"][0]
     m_c: float = PARAMETERS["m_c"][0]
     mass: Tuple[float, float] = (PARAMETERS["mass"][0], PARAMETERS["mass"][0])
+    spindle: str = SPINDLES[0]
 
     def __post_init__(self) -> None:
+        check_choice("cutting_load.spindle", self.spindle, SPINDLES)
         for name in ("f_z", "a_p", "a_e", "k_c1"):
             low, high = PARAMETERS[name][1]
             object.__setattr__(self, name, check_range(f"cutting_load.{name}", getattr(self, name), low, high,
@@ -117,6 +137,19 @@ class CuttingModel:
         z_engaged = self.flutes * self.engagement_angle / (2.0 * math.pi)
         return self.specific_force * self.a_p * self.mean_chip_thickness * z_engaged
 
+    @property
+    def feed_exponent(self) -> float:
+        """e (-): F goes as v_f^e, 1 - m_c with a fixed spindle speed, 0 (constant F) otherwise."""
+        return 1.0 - self.m_c if self.spindle == "fixed" else 0.0
+
+    def plant_changes(self, plant: Any, feed: float) -> Dict[str, Any]:
+        """The PlantConfig fields of this load (cutting_level V, and with a fixed spindle
+        cutting_exponent and cutting_feed, the nominal feed ``feed`` mm/s), windows left out."""
+        changes: Dict[str, Any] = {"cutting_level": self.level(plant)}
+        if self.feed_exponent > 0.0:
+            changes.update(cutting_exponent=self.feed_exponent, cutting_feed=float(feed))
+        return changes
+
     def level(self, plant: Any) -> Tuple[float, float]:
         """The load's magnitude at each axis's drive input (V): F tau / (m k), k in m/(V s), for
         the plant's (a PlantConfig's) true k (mm/(V s)) and tau (s). A magnitude that reaches
@@ -138,6 +171,7 @@ class CuttingModel:
         """The parameters, and the force and k_c they give (mm, N, N/mm^2, kg)."""
         d = asdict(self)
         d["mass"] = list(self.mass)
+        d["feed_exponent"] = self.feed_exponent
         d.update(force_n=self.force, k_c=self.specific_force, mean_chip_thickness=self.mean_chip_thickness)
         return d
 
@@ -163,10 +197,10 @@ def cutting_model(spec: Union[str, Mapping, CuttingModel]) -> CuttingModel:
         raise ValueError(f"cutting_load = {spec!r} must be None, a material name ({', '.join(MATERIALS)}) or a dict "
                          f"of the model's parameters ({', '.join(['material'] + list(PARAMETERS))})")
     params = dict(spec)
-    unknown = sorted(set(params) - set(PARAMETERS) - {"material"})
+    unknown = sorted(set(params) - set(PARAMETERS) - {"material", "spindle"})
     if unknown:
         raise ValueError(f"cutting_load parameter {unknown[0]!r} is not one of "
-                         f"{', '.join(['material'] + list(PARAMETERS))}")
+                         f"{', '.join(['material', 'spindle'] + list(PARAMETERS))}")
     material = material_name(params.pop("material", "aluminium"))
     k_c1, m_c, _, _ = MATERIALS[material]
     params.setdefault("k_c1", k_c1)
@@ -194,3 +228,21 @@ def cutting_load_at(plant: Any, t: np.ndarray, d1x: np.ndarray, d1y: np.ndarray)
     on &= speed > 0.0
     safe = np.where(on, speed, 1.0)
     return np.stack([np.where(on, -plant.cutting_level[ax] * (d / safe), 0.0) for ax, d in enumerate((d1x, d1y))])
+
+
+def pass_feed(profile: Any, windows: Any) -> float:
+    """A program pass's nominal feed v_nom (mm/s): the highest speed its feed profile (a
+    FeedProfile) reaches at the kernel's samples inside the engagement windows (s): the
+    programmed F times the override where the plan cruises in the cut. 0 without windows."""
+    top = 0.0
+    for t_on, t_off in windows:
+        m = np.arange(math.ceil(t_on / TAU_S), math.ceil(t_off / TAU_S))
+        if len(m):
+            top = max(top, float(np.max(profile.state(m * TAU_S)[:, 1])))
+    return top
+
+
+def curve_feed(contour: Any, omega: float) -> float:
+    """A named curve's nominal feed v_nom (mm/s) at the rate omega (rad/s): the mean path speed
+    omega L / (2 pi) over a revolution (exact on a circle, whose speed is constant)."""
+    return float(omega) * float(contour.length()) / (2.0 * math.pi)

@@ -47,8 +47,9 @@ def cutting_info(model: CuttingModel, plant: PlantConfig, duration: float) -> Di
     """What a reset reports of the load: the model, its level (V), the windows (s), the engaged share."""
     windows = plant.cutting_windows
     info = dict(model.describe(), level_v=list(plant.cutting_level), windows_s=[list(w) for w in windows],
-                nominal_feed_mm_s=plant.cutting_feed,
                 engaged_share=engaged_share(windows, duration))
+    if plant.cutting_exponent > 0.0:  # a fixed spindle: the feed the level holds at
+        info["nominal_feed_mm_s"] = plant.cutting_feed
     if not windows:
         info["note"] = "the pass has no cutting pieces: the tool never engages and the load is zero"
     return info

@@ -75,7 +75,7 @@ P_FRIC_TIME = P_FRIC_FACTOR + 2  # time the friction change acts from (s), 2 col
 P_CUT_LEVEL = P_FRIC_TIME + 2  # its magnitude at each axis's drive input (V, >= 0), 2 columns
 P_CUT_N = P_CUT_LEVEL + 2  # number of engagement windows (0..MAX_CUT_WINDOWS); 0 = no cutting load
 P_CUT_WIN = P_CUT_N + 1  # per window w at P_CUT_WIN + 2 w: t_on (s), t_off (s); on for t_on <= t < t_off
-# a fixed spindle speed: the level times (max(v_t, 0) / P_CUT_VNOM)^P_CUT_EXP, v_t the table's velocity
+# a fixed spindle speed: the level times (max(v_t, 0) / P_CUT_VNOM)^P_CUT_EXP, v_t the motor's velocity
 # along T at the sample start; P_CUT_EXP = 0 is a constant level (the kernel skips the power)
 P_CUT_EXP = P_CUT_WIN + 2 * MAX_CUT_WINDOWS  # the exponent e = 1 - m_c (-), 0 = constant
 P_CUT_VNOM = P_CUT_EXP + 1  # the nominal feed v_nom the level holds at (mm/s, > 0 when e > 0)

@@ -369,8 +369,8 @@ def advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
             if cutting:
                 speed = np.sqrt(d1x * d1x + d1y * d1y)
                 if speed > 0.0:
-                    if cut_exp > 0.0:  # a fixed spindle: F ~ v^e, v the table's speed along T (held over the sample)
-                        v_t = (tvel0 * d1x + tvel1 * d1y) / speed
+                    if cut_exp > 0.0:  # a fixed spindle: F ~ v^e, v the motor's along T (where the load acts), held
+                        v_t = (vel0 * d1x + vel1 * d1y) / speed
                         scale = (v_t / cut_vnom) ** cut_exp if v_t > 0.0 else 0.0
                         u_cut0 = -(cut_level0 * scale) * (d1x / speed)
                         u_cut1 = -(cut_level1 * scale) * (d1y / speed)

@@ -759,9 +759,9 @@ def _advance_stage(n, g, leaves, F, P, C, S, A, rng, b, L, log_every):
         engaged = any(P[K.P_CUT_WIN + 2 * j] <= t < P[K.P_CUT_WIN + 2 * j + 1] for j in range(n_cut))
         r1_norm = _sqrt(r1[0] * r1[0] + r1[1] * r1[1])
         engaged = engaged and r1_norm > 0.0
-        cut_scale = 1.0  # a fixed spindle: the level times (max(v_t, 0) / v_nom)^e, v_t the table's along T
+        cut_scale = 1.0  # a fixed spindle: level (max(v_t, 0) / v_nom)^e, v_t the motor's along T
         if engaged and P[K.P_CUT_EXP] > 0.0:
-            v_t = (S[K.S_TABLE_VEL] * r1[0] + S[K.S_TABLE_VEL + 1] * r1[1]) / r1_norm
+            v_t = (S[K.S_VEL] * r1[0] + S[K.S_VEL + 1] * r1[1]) / r1_norm
             cut_scale = (v_t / P[K.P_CUT_VNOM]) ** P[K.P_CUT_EXP] if v_t > 0.0 else 0.0
         for i in range(2):
             if delay == 0:

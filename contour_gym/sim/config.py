@@ -24,8 +24,10 @@ Pair = Tuple[float, float]
 #: the paper's identified axis models (31)-(32)
 NOMINAL_K: Pair = (28.2, 41.8)  # mm/(V s)
 NOMINAL_TAU: Pair = (0.11, 0.17)  # s
-#: the lowest nominal feed of a velocity-dependent cutting load (mm/s, 6 mm/min)
-MIN_CUTTING_FEED = 0.1
+#: the lowest nominal feed of a velocity-dependent cutting load (mm/s, 60 mm/min): the kernel holds
+#: the load over a sample, whose step (TAU_S / tau)(1 + k e level / v_nom) stays below 1 at v_nom for
+#: a level below the rail there (tests/test_cut_damping.py checks the bench's ranges)
+MIN_CUTTING_FEED = 1.0
 
 
 @dataclass(frozen=True)
@@ -45,7 +47,7 @@ class PlantConfig:
     ``cutting_level`` V per axis against the reference's direction while one of
     ``cutting_windows`` (up to 16 (t_on s, t_off s), on for t_on <= t < t_off: the tool engaged,
     contours/engagement.py) is on; with ``cutting_exponent`` e > 0 (a fixed spindle speed) the
-    level is times (max(v_t, 0) / ``cutting_feed``)^e, v_t the table's velocity along the path
+    level is times (max(v_t, 0) / ``cutting_feed``)^e, v_t the motor's velocity along the path
     (mm/s) and cutting_feed the nominal feed (mm/s) it holds at. The defaults are no load.
     """
 

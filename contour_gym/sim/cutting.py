@@ -171,7 +171,10 @@ class CuttingModel:
         """The parameters, and the force and k_c they give (mm, N, N/mm^2, kg)."""
         d = asdict(self)
         d["mass"] = list(self.mass)
-        d["feed_exponent"] = self.feed_exponent
+        if self.feed_exponent > 0.0:  # (a follows-feed model reports what it did before)
+            d["feed_exponent"] = self.feed_exponent
+        else:
+            d.pop("spindle")
         d.update(force_n=self.force, k_c=self.specific_force, mean_chip_thickness=self.mean_chip_thickness)
         return d
 

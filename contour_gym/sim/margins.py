@@ -40,6 +40,7 @@ import numpy as np
 
 from ..kernels import layout as K
 from .config import ControllerConfig, PlantConfig
+from .cutting import CuttingModel
 
 #: frequency grid of the crossover search (Hz): a tenth of a hertz to the 5 kHz Nyquist limit
 F_LOW_HZ = 0.1
@@ -307,3 +308,23 @@ def margin_summary(margins: Dict[str, Dict[str, Dict[str, float]]]) -> Dict[str,
     return {"gain_margin_db": float(min(m["gain_margin_db"] for m in loops)),
             "phase_margin_deg": float(worst_phase["phase_margin_deg"]),
             "crossover_hz": float(worst_phase["crossover_hz"])}
+
+
+def cut_plant(plant: PlantConfig, model: CuttingModel, feed: float, direction: Optional[float] = None) -> PlantConfig:
+    """The plant as the axis loops see it in the cut (sim/cutting.py, a fixed spindle): the load
+    U_i(v) = level_i (v_t / v_nom)^e T_i, linearised at v_t = ``feed`` = v_nom (mm/s), adds the slope
+    c_i = e level_i T_i^2 / v_nom (V s/mm) to tau x'' + x' = k u, so tau' = tau / (1 + k c),
+    k' = k / (1 + k c) per axis. ``direction`` (rad) is the path's (T = (cos, sin)); None: each
+    axis fed along itself (T_i^2 = 1, its tangent loop, the most damping). The cross terms
+    e level_i T_i T_j / v_nom of a slanted path are left out; a follows-feed model (e = 0) gives
+    the plant itself. Use it as ``axis_margins(controller, cut_plant(...))``."""
+    if not isinstance(model, CuttingModel):
+        raise ValueError(f"model = {model!r} must be a CuttingModel (sim.cutting.cutting_model)")
+    if not (math.isfinite(feed) and feed > 0.0):
+        raise ValueError(f"feed = {feed!r} mm/s must be in (0, inf): the operating feed v_nom")
+    share = (1.0, 1.0) if direction is None else (math.cos(direction) ** 2, math.sin(direction) ** 2)
+    level = model.level(plant)
+    slope = [model.feed_exponent * level[i] * share[i] / feed for i in range(2)]
+    factor = [1.0 + plant.k[i] * slope[i] for i in range(2)]
+    return plant.replace(k=tuple(plant.k[i] / factor[i] for i in range(2)),
+                         tau=tuple(plant.tau[i] / factor[i] for i in range(2)))

@@ -146,3 +146,41 @@ def test_nominal_feeds_and_the_option_validated():
     changes = fixed.plant_changes(bench_plant(), 12.0)
     assert changes["cutting_exponent"] == fixed.feed_exponent and changes["cutting_feed"] == 12.0
     assert set(cutting_model("brass").plant_changes(bench_plant(), 12.0)) == {"cutting_level"}
+
+
+def test_toolpath_v0_fixed_spindle_takes_the_pass_feed(monkeypatch):
+    """Toolpath-v0 with cutting_load spindle="fixed": the plant row holds e = 1 - m_c and v_nom =
+    the pass's programmed 10 mm/s (the plan cruises in the cut), and the info reports the feed."""
+    import gymnasium as gym
+
+    from contour_gym.contours.toolpath import Toolpath
+    from contour_gym.envs import options
+
+    path = Toolpath([{"type": "line", "start": [0.0, 0.0], "end": [5.0, 0.0], "feed": 10.0},
+                     {"type": "line", "start": [5.0, 0.0], "end": [20.0, 0.0], "feed": 10.0, "cutting": True},
+                     {"type": "line", "start": [20.0, 0.0], "end": [30.0, 0.0], "feed": 10.0}], 0.0)
+    prof = plan_feed(path)
+    monkeypatch.setattr(options, "program_cases", lambda *a, **k: [("cut line", path, prof)])
+    env = gym.make("contour_gym/Toolpath-v0", gcode="G1 X1 F600",
+                   cutting_load={"material": "aluminium", "spindle": "fixed"})
+    _, info = env.reset(seed=0)
+    P = env.unwrapped.task.batch.P[0]
+    assert P[K.P_CUT_EXP] == pytest.approx(1.0 - MATERIALS["aluminium"][1], rel=1e-15)
+    assert P[K.P_CUT_VNOM] == pytest.approx(10.0, rel=1e-12)
+    assert info["cutting_load"]["nominal_feed_mm_s"] == P[K.P_CUT_VNOM]
+    assert info["cutting_load"]["spindle"] == "fixed"
+
+
+def test_feasibility_load_follows_the_reference_speed():
+    from contour_gym.sim.cutting import cutting_load_at
+
+    plant = bench_plant().replace(cutting_level=(1.0, 0.5), cutting_windows=((0.0, 1.0),), cutting_exponent=0.75,
+                                  cutting_feed=10.0)
+    t = np.array([0.1, 0.2])
+    d1 = np.array([[3.0, 0.0], [4.0, 2.0]])  # |r'| = 5 and 2 mm/rad
+    rate = np.array([4.0, 10.0])  # 20 and 20 mm/s: twice v_nom
+    load = cutting_load_at(plant, t, d1[0], d1[1], rate)
+    s = 2.0 ** 0.75
+    np.testing.assert_allclose(load, [[-0.6 * s, 0.0], [-0.4 * s, -0.5 * s]], rtol=1e-14)
+    const = cutting_load_at(plant.replace(cutting_exponent=0.0), t, d1[0], d1[1], rate)
+    np.testing.assert_allclose(const, [[-0.6, 0.0], [-0.4, -0.5]], rtol=1e-14)

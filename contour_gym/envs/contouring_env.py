@@ -287,7 +287,7 @@ class ContouringEnv(gym.Env):
     | stop_time | 0 | s: end each run of a named contour with a stop (the feed decelerating to rest over it, then 0.25 s at rest); 0 ends at full feed |
     | trace_metrics | False | add path deviation and the command's largest line to the last info["metrics"] |
     | blend_tolerance, feedrate_override | 0.01 mm, 1 | Toolpath-v0: corner blending; scale of the programmed F |
-    | cutting_load | None | Toolpath-v0: a load while the tool cuts, a material ("aluminium", "brass", "mild steel", "stainless steel", "wood/mdf", "plastic") or a dict of the force model's parameters (`sim.cutting`); the reset's info reports `engaged_share` and `cutting_load` |
+    | cutting_load | None | Toolpath-v0: a load while the tool cuts, a material ("aluminium", "brass", "mild steel", "stainless steel", "wood/mdf", "plastic") or a dict of the force model's parameters (`sim.cutting`; `"spindle": "fixed"` makes the force follow the feed velocity, F ~ v^(1 - m_c), at the pass's programmed feed); the reset's info reports `engaged_share` and `cutting_load` |
     | mdp | "v1" | "v1" or "v2" (see MDP v2); the ids name theirs |
     | parameter_sets | None | action_mode "sets": K in [2, 8] gain settings; None: the paper's and the tuned gains |
     | render_mode | None | "rgb_array" or "human" |

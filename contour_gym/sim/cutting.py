@@ -219,10 +219,13 @@ def check_cutting_windows(value: Any) -> Tuple[Tuple[float, float], ...]:
     return check_time_windows("cutting_windows", value, MAX_CUT_WINDOWS)
 
 
-def cutting_load_at(plant: Any, t: np.ndarray, d1x: np.ndarray, d1y: np.ndarray) -> np.ndarray:
+def cutting_load_at(plant: Any, t: np.ndarray, d1x: np.ndarray, d1y: np.ndarray,
+                    rate: Any = None) -> np.ndarray:
     """The cutting load (V, shape (2, n)) of a PlantConfig at the times t (s), where the
     reference's r' is (d1x, d1y) (mm/rad): -cutting_level_i r'_i / |r'| while a window holds t
-    (t_on <= t < t_off) and |r'| > 0, zero otherwise (as kernels/loop.py applies it)."""
+    (t_on <= t < t_off) and |r'| > 0, zero otherwise (as kernels/loop.py applies it). With a
+    fixed spindle (cutting_exponent e > 0) and the reference's parameter rate ``rate`` (rad/s)
+    given, the level is times (max(|r'| rate, 0) / cutting_feed)^e: the stage at the reference's speed."""
     t = np.asarray(t, dtype=np.float64).ravel()
     on = np.zeros(len(t), dtype=bool)
     for t_on, t_off in plant.cutting_windows:
@@ -230,7 +233,12 @@ def cutting_load_at(plant: Any, t: np.ndarray, d1x: np.ndarray, d1y: np.ndarray)
     speed = np.hypot(d1x, d1y)
     on &= speed > 0.0
     safe = np.where(on, speed, 1.0)
-    return np.stack([np.where(on, -plant.cutting_level[ax] * (d / safe), 0.0) for ax, d in enumerate((d1x, d1y))])
+    scale = 1.0
+    if plant.cutting_exponent > 0.0 and rate is not None:
+        scale = (np.maximum(speed * np.asarray(rate, dtype=np.float64), 0.0) / plant.cutting_feed) \
+            ** plant.cutting_exponent
+    return np.stack([np.where(on, -(plant.cutting_level[ax] * scale) * (d / safe), 0.0)
+                     for ax, d in enumerate((d1x, d1y))])
 
 
 def pass_feed(profile: Any, windows: Any) -> float:

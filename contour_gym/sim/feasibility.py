@@ -163,7 +163,7 @@ def feedforward(contour: Contour, feed: FeedConfig, plant: Union[PlantConfig, st
     loaded = bool(plant.load_windows) or any(x != 0.0 for x in plant.disturbance_level)
     load = load_at(plant, t) if loaded else None
     fric_factor = friction_factor_at(plant, t) if any(x != 1.0 for x in plant.friction_change_factor) else None
-    cut = cutting_load_at(plant, t, e[2], e[3]) if any(plant.cutting_level) and plant.cutting_windows else None
+    cut = cutting_load_at(plant, t, e[2], e[3], rate) if any(plant.cutting_level) and plant.cutting_windows else None
     for ax in range(2):  # per axis on contiguous 1-D arrays (much faster than broadcasting (n, 2) views)
         d1 = np.ascontiguousarray(e[2 + ax])
         d2 = np.ascontiguousarray(e[4 + ax])

@@ -52,6 +52,8 @@ def study(tuned: str, feed: float, factors: Sequence[float]) -> Dict[str, Any]:
     return {"feed_mm_s": feed, "model": model.describe(), "level_v": list(level), "slope_v_s_per_mm": slope,
             "k_c": [plant.k[i] * slope[i] for i in range(2)], "tau": list(plant.tau), "tau_cut": list(cut.tau),
             "tau_ratio": [cut.tau[i] / plant.tau[i] for i in range(2)], "k_cut": list(cut.k), "rows": rows,
+            "pole_hz_air": [1.0 / (2.0 * math.pi * plant.tau[i]) for i in range(2)],
+            "pole_hz_cut": [1.0 / (2.0 * math.pi * cut.tau[i]) for i in range(2)],
             "floor": {"gain_margin_db": MIN_GAIN_MARGIN_DB, "phase_margin_deg": MIN_PHASE_MARGIN_DEG}}
 
 
@@ -62,13 +64,17 @@ def report(r: Dict[str, Any]) -> str:
              f"e = 1 - m_c = {m['feed_exponent']:.3g}; level {r['level_v'][0]:.3g} / {r['level_v'][1]:.3g} V (x / y); "
              f"c = {r['slope_v_s_per_mm'][0]:.4g} / {r['slope_v_s_per_mm'][1]:.4g} V s/mm; k c = "
              f"{r['k_c'][0]:.3g} / {r['k_c'][1]:.3g}; tau'/tau = {r['tau_ratio'][0]:.3f} / {r['tau_ratio'][1]:.3f}",
+             f"k'/tau' = k/tau (the force per mass is the air's): the velocity pole moves from "
+             f"{r['pole_hz_air'][0]:.2f} / {r['pole_hz_air'][1]:.2f} Hz to {r['pole_hz_cut'][0]:.2f} / "
+             f"{r['pole_hz_cut'][1]:.2f} Hz, below the crossovers (last column)",
              "", "Worst loop gain margin (dB) / phase margin (deg); floor "
              f"{r['floor']['gain_margin_db']:g} dB / {r['floor']['phase_margin_deg']:g} deg", "",
-             "| a, b x | air (all) | air tangent | air normal | cut tangent | cut 45 deg (all) |",
-             "|---|---|---|---|---|---|"]
+             "| a, b x | air (all) | air tangent | air normal | cut tangent | cut 45 deg (all) | crossover air / cut "
+             "tangent (Hz) |", "|---|---|---|---|---|---|---|"]
     for row in r["rows"]:
         cells = [f"{row[k]['gain_margin_db']:.2f} / {row[k]['phase_margin_deg']:.1f}"
                  for k in ("air", "air_tangent", "air_normal", "cut_tangent", "cut_45deg")]
+        cells.append(f"{row['air_tangent']['crossover_hz']:.1f} / {row['cut_tangent']['crossover_hz']:.1f}")
         lines.append(f"| {row['factor']:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

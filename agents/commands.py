@@ -87,7 +87,8 @@ def _cmd_train(args: argparse.Namespace) -> int:
                     resume=args.resume,
                     checkpoint_freq=getattr(args, "checkpoint_freq", None), eval_freq=getattr(args, "eval_freq", None),
                     progress_bar=not args.no_progress, max_minutes=getattr(args, "max_minutes", None),
-                    force=args.force, command_line=getattr(args, "command_line", None))
+                    force=args.force, command_line=getattr(args, "command_line", None),
+                    history=getattr(args, "history", None))
     print(json.dumps({k: summary[k] for k in ("algo", "env_id", "num_timesteps", "command")}, indent=1))
     stopped_by = summary.get("stopped_by")
     if stopped_by in ("SIGINT", "SIGTERM"):  # stopped cleanly, but short of its target: the shell's code
@@ -111,11 +112,15 @@ def register(subparsers: Any) -> None:
                         "only as agents/hyperparams/ALGO.toml (default: agents/hyperparams/ALGO.toml). The options "
                         "below override the file's values; config.json records which")
     p.add_argument("--algo", default=unset,
-                   help="ppo, sac or td3 (default: the configuration's, else ppo; another algorithm than the "
-                        "configuration's runs its agents/hyperparams/ALGO.toml)")
+                   help="ppo, sac, td3 or recurrent_ppo (sb3-contrib's RecurrentPPO, an LSTM policy) (default: the "
+                        "configuration's, else ppo; another algorithm than the configuration's runs its "
+                        "agents/hyperparams/ALGO.toml)")
     p.add_argument("--env", default=unset,
                    help="the registered env id to train on (default: the configuration's, else "
                         "contour_gym/Randomized-v1)")
+    p.add_argument("--history", type=int, default=unset,
+                   help="the agent sees its last K observations side by side, oldest first, zeros before a run's "
+                        "start (agents/history.py) (default: the configuration's, else 1: the present one only)")
     p.add_argument("--timesteps", type=int, default=unset,
                    help="environment steps in all (default: the configuration's, else 100,000; on --resume, the "
                         "run's own target)")
@@ -127,7 +132,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--resume", default=None,
                    help="a run folder to continue from its newest checkpoint, with its own configuration: "
                         "--timesteps (a new target) and --max-minutes (this session's limit) may be given, an "
-                        "option that would change the run (--config, --algo, --env, --env-kwargs, --n-envs, --seed, "
+                        "option that would change the run (--config, --algo, --env, --history, --env-kwargs, --n-envs, --seed, "
                         "--checkpoint-freq, --eval-freq, another --out) is refused")
     p.add_argument("--force", action="store_true",
                    help="replace the run in --out; only a folder contour-gym wrote (it holds .contour-gym.json)")

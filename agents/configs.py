@@ -5,8 +5,10 @@ Two forms of TOML file:
 agents/configs/NAME.toml, a named training configuration: everything a run needs but its seed
 and its folder, so that ``contour-gym train --config NAME --seed 1 --out DIR`` trains it::
 
-    algo = "ppo"                          # ppo, sac or td3 (required)
+    algo = "ppo"                          # ppo, sac, td3 or recurrent_ppo (required)
     env_id = "contour_gym/Randomized-v1"  # the registered env id
+    history = 4                           # optional: the agent sees its last 4 observations
+                                          #   (agents/history.py; default 1, the present one)
     n_envs = 8                            # the training budget and its bookkeeping, each optional:
     timesteps = 20_000_000                #   stages of the vector env, env steps in all,
     max_minutes = 8.0                     #   the wall-clock limit,
@@ -25,7 +27,8 @@ and its folder, so that ``contour-gym train --config NAME --seed 1 --out DIR`` t
 
 Every configuration the results pages report is one of these files (the probes' as
 probe_NAME.toml); tests/test_agent_configs.py checks each against the recorded runs'
-summary.json under benchmarks/results. Options given with it (``--algo``, ``--env``,
+summary.json under benchmarks/results (those not yet trained are listed there). Options given
+with it (``--algo``, ``--env``, ``--history``,
 ``--env-kwargs``, ``--n-envs``, ``--timesteps``, ``--max-minutes``, ``--checkpoint-freq``,
 ``--eval-freq``; keyword arguments of ``agents.train.train``) override the file: the top-level
 keys of ``--env-kwargs`` replace the file's (as the zoo's ``--env-kwargs``), and ``--algo``
@@ -46,6 +49,7 @@ import os
 import tomllib
 from typing import Any, Dict, List, Optional, Tuple
 
+from agents.history import check_history
 from agents.models import ALGOS
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -53,14 +57,16 @@ HYPERPARAMS_DIR = os.path.join(HERE, "hyperparams")
 CONFIGS_DIR = os.path.join(HERE, "configs")
 
 #: what `train` runs when neither a configuration file nor an option says otherwise (timesteps:
-#: 100,000 for a new run, set in agents.train.train)
-DEFAULTS: Dict[str, Any] = {"algo": "ppo", "env_id": "contour_gym/Randomized-v1", "n_envs": 8, "timesteps": None,
-                            "max_minutes": None, "checkpoint_freq": 20_000, "eval_freq": 20_000}
+#: 100,000 for a new run, set in agents.train.train; history: None, no window, the present
+#: observation only, and config.json then has no history key, as before the key existed)
+DEFAULTS: Dict[str, Any] = {"algo": "ppo", "env_id": "contour_gym/Randomized-v1", "history": None, "n_envs": 8,
+                            "timesteps": None, "max_minutes": None, "checkpoint_freq": 20_000, "eval_freq": 20_000}
 #: the keys of a named training configuration
-CONFIG_KEYS = ("algo", "env_id", "hyperparams", "env_kwargs", "n_envs", "timesteps", "max_minutes",
+CONFIG_KEYS = ("algo", "env_id", "history", "hyperparams", "env_kwargs", "n_envs", "timesteps", "max_minutes",
                "checkpoint_freq", "eval_freq")
 #: the command-line option of each overridable key
-OPTIONS = {"algo": "--algo", "env_id": "--env", "env_kwargs": "--env-kwargs", "n_envs": "--n-envs",
+OPTIONS = {"algo": "--algo", "env_id": "--env", "history": "--history", "env_kwargs": "--env-kwargs",
+           "n_envs": "--n-envs",
            "timesteps": "--timesteps", "max_minutes": "--max-minutes", "checkpoint_freq": "--checkpoint-freq",
            "eval_freq": "--eval-freq"}
 
@@ -114,6 +120,7 @@ class TrainingConfig:
     hyperparams: Optional[Dict[str, Any]]
     env_kwargs: Optional[Dict[str, Any]]
     settings: Dict[str, Any]
+    history: Optional[int] = None
 
 
 def _read(path: str) -> Tuple[Dict[str, Any], str]:
@@ -144,11 +151,17 @@ def load_config(config: str) -> TrainingConfig:
     for key in ("hyperparams", "env_kwargs"):
         if key in data and not isinstance(data[key], dict):
             raise ValueError(f"config file {path!r}: {key} must be a table")
+    if "history" in data:
+        try:
+            check_history(data["history"])
+        except ValueError as exc:
+            raise ValueError(f"config file {path!r}: {exc}") from None
     name = os.path.basename(path)[:-len(".toml")] if path.endswith(".toml") else os.path.basename(path)
     budget = ("n_envs", "timesteps", "max_minutes", "checkpoint_freq", "eval_freq")
     settings = {k: data[k] for k in budget if k in data}
     return TrainingConfig(name=name, path=path, sha256=sha, algo=algo, env_id=data.get("env_id"),
-                          hyperparams=data.get("hyperparams"), env_kwargs=data.get("env_kwargs"), settings=settings)
+                          hyperparams=data.get("hyperparams"), env_kwargs=data.get("env_kwargs"), settings=settings,
+                          history=data.get("history"))
 
 
 def _shown_path(path: str) -> str:
@@ -160,7 +173,7 @@ def _shown_path(path: str) -> str:
 
 def resolve_config(config: Optional[str], given: Dict[str, Any]) -> Tuple[Dict[str, Any], Optional[Dict[str, Any]]]:
     """(values, record) of a new run. ``given``: the options set by the caller (None: not given),
-    keys among OPTIONS. ``values``: algo, env_id, hyperparams, env_kwargs and the budget keys,
+    keys among OPTIONS. ``values``: algo, env_id, history, hyperparams, env_kwargs and the budget keys,
     each from ``given``, else the configuration file, else DEFAULTS. ``record``: what config.json
     keeps of a named configuration (name, path, sha256, overrides: the options that changed a
     value of the file), or None without one; ``values`` also names the file the hyperparameters
@@ -187,6 +200,8 @@ def resolve_config(config: Optional[str], given: Dict[str, Any]) -> Tuple[Dict[s
     from_file = dict(DEFAULTS, algo=named.algo, **named.settings)
     if named.env_id is not None:
         from_file["env_id"] = named.env_id
+    if named.history is not None:
+        from_file["history"] = named.history
     values = dict(from_file)
     overrides = []
     for key in OPTIONS:  # in the options' order, whatever the caller's

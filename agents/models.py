@@ -4,12 +4,21 @@ from typing import Any, Dict, Mapping, Optional, Tuple, Type
 
 import numpy as np
 
-#: the algorithms `contour-gym train` runs
-ALGOS = ("ppo", "sac", "td3")
+#: the algorithms `contour-gym train` runs (recurrent_ppo: sb3-contrib's RecurrentPPO, an LSTM
+#: policy whose state is carried through a run; the package `rl` extra's sb3-contrib)
+ALGOS = ("ppo", "sac", "td3", "recurrent_ppo")
+#: the algorithms that learn from rollouts (no replay buffer to checkpoint)
+ON_POLICY = ("ppo", "recurrent_ppo")
+#: the SB3 policy each algorithm is built with: MLPs on the flat observation
+POLICY_NAMES = {"ppo": "MlpPolicy", "sac": "MlpPolicy", "td3": "MlpPolicy", "recurrent_ppo": "MlpLstmPolicy"}
 
 
 def model_class(algo: str) -> Type:
-    """The SB3 class of ``algo`` (ppo, sac or td3)."""
+    """The SB3 class of ``algo`` (ppo, sac, td3, or recurrent_ppo from sb3-contrib)."""
+    if algo == "recurrent_ppo":  # imported only here: the env package, and the other algorithms, need no sb3-contrib
+        from sb3_contrib import RecurrentPPO
+
+        return RecurrentPPO
     from stable_baselines3 import PPO, SAC, TD3
 
     return {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
@@ -66,12 +75,13 @@ def _build(algo: str, env: Any, hp: Dict[str, Any], seed: int, tb_dir: Optional[
         std = float(hp.pop("action_noise_std", 0.1))
         n = env.action_space.shape[0]
         hp["action_noise"] = NormalActionNoise(np.zeros(n), std * np.ones(n))
-    return model_class(algo)("MlpPolicy", env, seed=seed, tensorboard_log=tb_dir, verbose=0, **hp)
+    return model_class(algo)(POLICY_NAMES[algo], env, seed=seed, tensorboard_log=tb_dir, verbose=0, **hp)
 
 
 def make_vec_env(env_id: str, n_envs: int, seed: int, env_kwargs: Optional[Dict[str, Any]] = None,
-                 suite: Optional[str] = None) -> Any:
-    """The SB3 view of a native ContouringVectorEnv."""
+                 suite: Optional[str] = None, history: Optional[int] = None) -> Any:
+    """The SB3 view of a native ContouringVectorEnv; with ``history`` K > 1, of the windows of
+    each stage's last K observations (agents/history.py)."""
     import gymnasium as gym
 
     from agents.sb3_vec_env import SB3VecEnv
@@ -81,7 +91,7 @@ def make_vec_env(env_id: str, n_envs: int, seed: int, env_kwargs: Optional[Dict[
         kwargs["suite"] = suite
     # an unknown keyword is the env's own ValueError, naming it (envs.options.task_for_env)
     venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
-    sb3 = SB3VecEnv(venv)
+    sb3 = SB3VecEnv(venv, history=1 if history is None else history)
     sb3.seed(seed)
     return sb3
 

@@ -15,9 +15,11 @@ planted in them, before any check. The safe format keeps only data:
                            norm_obs, read by np.load(allow_pickle=False)
 
 and policy.json, policy.pt, vecnormalize.npz for the final model (model.zip, vecnormalize.pkl).
-The policy is rebuilt from the JSON (SB3's ActorCriticPolicy for PPO, the SAC or TD3 actor) and
+The policy is rebuilt from the JSON (SB3's ActorCriticPolicy for PPO, the SAC or TD3 actor,
+sb3-contrib's RecurrentActorCriticPolicy for RecurrentPPO, with its LSTM's size in the kwargs) and
 predicts exactly as the pickled model does (tests/test_safe_agent.py checks bit-identical
-actions). The JSON is written last and holds the other two files' hashes, so a save cut short,
+actions; tests/test_recurrent.py a recurrent policy's over a run, its state carried: its
+``predict(obs, state, episode_start, deterministic)`` is sb3-contrib's own). The JSON is written last and holds the other two files' hashes, so a save cut short,
 or files of two saves mixed, is refused with a message rather than loaded.
 
 ``save_safe_agent`` writes the files (training calls it at each new best model and at the end);
@@ -48,12 +50,20 @@ PICKLE_FILES = {"best": ("best_model.zip", "best_vecnormalize.pkl"),
                 "final": ("model.zip", "vecnormalize.pkl")}
 
 #: the policy classes the safe format rebuilds, with the algorithm each belongs to
-POLICY_CLASSES = {"ActorCriticPolicy": "ppo", "SACActor": "sac", "TD3Actor": "td3"}
+POLICY_CLASSES = {"ActorCriticPolicy": "ppo", "SACActor": "sac", "TD3Actor": "td3",
+                  "RecurrentActorCriticPolicy": "recurrent_ppo"}
+_ACTOR_CRITIC_KWARGS = ("net_arch", "activation_fn", "log_std_init", "use_sde", "full_std", "use_expln",
+                        "squash_output", "ortho_init", "share_features_extractor", "normalize_images",
+                        "features_extractor_class")
+#: the LSTM's arguments of a RecurrentActorCriticPolicy (read off its modules: sb3-contrib's
+#: constructor parameters leave them out)
+LSTM_KWARGS = ("lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm", "lstm_kwargs")
+#: the torch.nn.LSTM arguments lstm_kwargs may hold (plain values that change no tensor layout)
+LSTM_MODULE_KWARGS = ("bias", "dropout")
 #: the constructor arguments each class takes from the JSON (every one required)
 POLICY_KWARGS = {
-    "ActorCriticPolicy": ("net_arch", "activation_fn", "log_std_init", "use_sde", "full_std", "use_expln",
-                          "squash_output", "ortho_init", "share_features_extractor", "normalize_images",
-                          "features_extractor_class"),
+    "ActorCriticPolicy": _ACTOR_CRITIC_KWARGS,
+    "RecurrentActorCriticPolicy": _ACTOR_CRITIC_KWARGS + LSTM_KWARGS,
     "SACActor": ("net_arch", "features_dim", "activation_fn", "use_sde", "log_std_init", "full_std", "use_expln",
                  "clip_mean", "normalize_images", "features_extractor_class"),
     "TD3Actor": ("net_arch", "features_dim", "activation_fn", "normalize_images", "features_extractor_class"),
@@ -197,7 +207,18 @@ def _algo_of(model: Any) -> str:
     for algo, cls in (("ppo", PPO), ("sac", SAC), ("td3", TD3)):
         if isinstance(model, cls):
             return algo
-    raise ValueError(f"the safe format takes PPO, SAC and TD3 models, not {type(model).__name__}")
+    if type(model).__module__.startswith("sb3_contrib."):  # imported only for its own models
+        from sb3_contrib import RecurrentPPO
+
+        if isinstance(model, RecurrentPPO):
+            return "recurrent_ppo"
+    raise ValueError(f"the safe format takes PPO, SAC, TD3 and RecurrentPPO models, not {type(model).__name__}")
+
+
+def _recurrent_policy_class() -> Any:
+    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+
+    return RecurrentActorCriticPolicy
 
 
 def _predicting_policy(model: Any) -> Tuple[str, Any]:
@@ -208,8 +229,10 @@ def _predicting_policy(model: Any) -> Tuple[str, Any]:
 
     algo = _algo_of(model)
     name, module = {"ppo": ("ActorCriticPolicy", model.policy), "sac": ("SACActor", getattr(model, "actor", None)),
-                    "td3": ("TD3Actor", getattr(model, "actor", None))}[algo]
-    cls = {"ActorCriticPolicy": ActorCriticPolicy, "SACActor": SACActor, "TD3Actor": TD3Actor}[name]
+                    "td3": ("TD3Actor", getattr(model, "actor", None)),
+                    "recurrent_ppo": ("RecurrentActorCriticPolicy", model.policy)}[algo]
+    cls = (_recurrent_policy_class() if algo == "recurrent_ppo" else
+           {"ActorCriticPolicy": ActorCriticPolicy, "SACActor": SACActor, "TD3Actor": TD3Actor}[name])
     if type(module) is not cls:  # a subclass could predict otherwise: refuse rather than save what would differ
         raise ValueError(f"the safe format takes SB3's {cls.__name__} for {algo}, not {type(module).__name__}")
     return name, module
@@ -233,10 +256,26 @@ def _kwargs_of(name: str, module: Any) -> Dict[str, Any]:
             kwargs[key] = act.__name__
         elif key == "share_features_extractor":
             kwargs[key] = bool(module.share_features_extractor)
+        elif key in LSTM_KWARGS:
+            kwargs[key] = _lstm_kwarg(module, key)
         else:
             kwargs[key] = params[key]
     json.dumps(kwargs, allow_nan=False)  # plain JSON, or refuse now
     return kwargs
+
+
+def _lstm_kwarg(module: Any, key: str) -> Any:
+    """An LSTM argument of a RecurrentActorCriticPolicy, from its actor LSTM and its flags."""
+    if key == "lstm_hidden_size":
+        return int(module.lstm_actor.hidden_size)
+    if key == "n_lstm_layers":
+        return int(module.lstm_actor.num_layers)
+    if key == "lstm_kwargs":
+        extra = dict(module.lstm_kwargs)
+        if not set(extra) <= set(LSTM_MODULE_KWARGS):
+            raise ValueError(f"the safe format takes lstm_kwargs of {', '.join(LSTM_MODULE_KWARGS)} only, not {extra}")
+        return extra
+    return bool(getattr(module, key))
 
 
 def _constant_schedule(_: float) -> float:
@@ -266,7 +305,7 @@ def build_policy(spec: Dict[str, Any], where: str) -> Any:
                          f"({POLICY_CLASSES[name]!r} does)")
     obs_space = space_from_json(spec.get("observation_space"), f"{where}: observation_space")
     act_space = space_from_json(spec.get("action_space"), f"{where}: action_space")
-    if name != "ActorCriticPolicy" and act_space.__class__.__name__ != "Box":
+    if name in ("SACActor", "TD3Actor") and act_space.__class__.__name__ != "Box":
         raise ValueError(f"{where}: {name} needs a Box action_space")
     if obs_space.__class__.__name__ != "Box":
         raise ValueError(f"{where}: the observation_space must be a Box")
@@ -286,11 +325,14 @@ def build_policy(spec: Dict[str, Any], where: str) -> Any:
     if kwargs.pop("features_extractor_class") not in FEATURES_EXTRACTORS:
         raise ValueError(f"{where}: features_extractor_class is not one of {', '.join(FEATURES_EXTRACTORS)}")
     _check_net_arch(kwargs["net_arch"], name, where)
+    if name == "RecurrentActorCriticPolicy":
+        _check_lstm_kwargs(kwargs, where)
     try:
-        if name == "ActorCriticPolicy":
+        if name in ("ActorCriticPolicy", "RecurrentActorCriticPolicy"):
             share = kwargs.pop("share_features_extractor")
-            policy = ActorCriticPolicy(obs_space, act_space, _constant_schedule, features_extractor_class=FlattenExtractor,
-                                       share_features_extractor=share, **kwargs)
+            cls = ActorCriticPolicy if name == "ActorCriticPolicy" else _recurrent_policy_class()
+            policy = cls(obs_space, act_space, _constant_schedule, features_extractor_class=FlattenExtractor,
+                         share_features_extractor=share, **kwargs)
         else:
             if kwargs["features_dim"] != get_flattened_obs_dim(obs_space):
                 raise ValueError(f"features_dim {kwargs['features_dim']!r} is not the observation's size "
@@ -302,15 +344,31 @@ def build_policy(spec: Dict[str, Any], where: str) -> Any:
     return policy.to("cpu")
 
 
+def _check_lstm_kwargs(kwargs: Dict[str, Any], where: str) -> None:
+    for key in ("lstm_hidden_size", "n_lstm_layers"):
+        n = kwargs[key]
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 65536:
+            raise ValueError(f"{where}: {key} {n!r} must be an integer in [1, 65536]")
+    for key in ("shared_lstm", "enable_critic_lstm"):
+        if not isinstance(kwargs[key], bool):
+            raise ValueError(f"{where}: {key} {kwargs[key]!r} must be true or false")
+    extra = kwargs["lstm_kwargs"]
+    if not isinstance(extra, dict) or not set(extra) <= set(LSTM_MODULE_KWARGS) or not all(
+            isinstance(v, (bool, int, float)) for v in extra.values()):
+        raise ValueError(f"{where}: lstm_kwargs {extra!r} must be an object of {', '.join(LSTM_MODULE_KWARGS)} "
+                         "(plain values)")
+
+
 def _check_net_arch(net_arch: Any, name: str, where: str) -> None:
     def sizes(x: Any) -> bool:
         return isinstance(x, list) and all(isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 65536 for n in x)
 
-    ok = sizes(net_arch) or (name == "ActorCriticPolicy" and isinstance(net_arch, dict)
+    actor_critic = name in ("ActorCriticPolicy", "RecurrentActorCriticPolicy")
+    ok = sizes(net_arch) or (actor_critic and isinstance(net_arch, dict)
                              and set(net_arch) <= {"pi", "vf"} and all(sizes(v) for v in net_arch.values()))
     if not ok:
         raise ValueError(f"{where}: net_arch {net_arch!r} must be a list of layer sizes"
-                         + (" (or {'pi': [...], 'vf': [...]})" if name == "ActorCriticPolicy" else ""))
+                         + (" (or {'pi': [...], 'vf': [...]})" if actor_critic else ""))
 
 
 def _first_line(exc: BaseException) -> str:

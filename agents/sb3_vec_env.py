@@ -5,12 +5,19 @@ already the next episode's first one and the last one goes in
 ``infos[i]["terminal_observation"]``. The native ContouringVectorEnv resets on the
 step after; this adapter performs that reset step itself, right away, so the
 trajectories are the same and SB3 sees its own convention.
+
+With ``history`` K > 1 it shows SB3 the window of each stage's last K observations
+(agents/history.py: oldest first, zeros before the run's start). The stacking is done here, not
+by a gymnasium wrapper, because the stages reset one by one inside this adapter: each ended
+stage's window is zeroed as it restarts, and its ``terminal_observation`` is its last window.
 """
 from typing import Any, List, Optional, Sequence, Type
 
 import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+
+from agents.history import HistoryWindow, check_history, history_space
 
 
 def _unstack(info: dict, index: int, n: int) -> dict:
@@ -31,11 +38,17 @@ def _unstack(info: dict, index: int, n: int) -> dict:
 
 
 class SB3VecEnv(VecEnv):
-    """stable-baselines3 view of a Gymnasium VectorEnv (e.g. ContouringVectorEnv)."""
+    """stable-baselines3 view of a Gymnasium VectorEnv (e.g. ContouringVectorEnv); with
+    ``history`` K > 1, of the windows of its last K observations."""
 
-    def __init__(self, vector_env) -> None:
+    def __init__(self, vector_env, history: int = 1) -> None:
         self.venv = vector_env
-        super().__init__(vector_env.num_envs, vector_env.single_observation_space, vector_env.single_action_space)
+        self.history = check_history(history)
+        single = vector_env.single_observation_space
+        super().__init__(vector_env.num_envs, history_space(single, self.history) if self.history > 1 else single,
+                         vector_env.single_action_space)
+        self._window = (HistoryWindow(self.num_envs, single.shape[0], self.history, single.dtype)
+                        if self.history > 1 else None)
         self._actions: Optional[np.ndarray] = None
         self._seeds: List[Optional[int]] = [None] * self.num_envs
 
@@ -44,6 +57,9 @@ class SB3VecEnv(VecEnv):
         seed = self._seeds if any(s is not None for s in self._seeds) else None
         obs, _ = self.venv.reset(seed=seed)
         self._seeds = [None] * self.num_envs
+        if self._window is not None:
+            self._window.start(np.ones(self.num_envs, dtype=bool), obs)
+            return self._window.windows.copy()
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -56,11 +72,16 @@ class SB3VecEnv(VecEnv):
         infos = [_unstack(info, i, n) for i in range(n)]
         for i in range(n):
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        if self._window is not None:  # every stage moves on, an ended one by its last observation
+            obs = self._window.push(obs)
         if done.any():
             terminal = obs.copy()
             # the next-step reset, done now: the ended stages restart, the others stand still
             # (they are parked for this call, so no sample of theirs is simulated)
             obs = self._reset_done(done)
+            if self._window is not None:  # the restarted stages' windows: zeros, then their first observation
+                self._window.start(done, obs)
+                obs = self._window.windows.copy()
             for i in np.flatnonzero(done):
                 infos[i]["terminal_observation"] = terminal[i]
         return obs, reward.astype(np.float32), done, infos

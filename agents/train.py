@@ -36,7 +36,8 @@ from agents.callbacks import (
     stop_on_request,
 )
 from agents.configs import CONFIGS_DIR, HYPERPARAMS_DIR, OPTIONS, load_hyperparams, resolve_config
-from agents.models import ALGOS, build_model, check_env_id, make_vec_env, model_class, validation_env_kwargs
+from agents.history import check_history
+from agents.models import ALGOS, ON_POLICY, build_model, check_env_id, make_vec_env, model_class, validation_env_kwargs
 from agents.run_folder import (
     RUN_DIRS,
     RUN_FILES,
@@ -71,7 +72,8 @@ def _default_command(config_record: Optional[Dict[str, Any]], summary: Dict[str,
     """The command line that trains this run, for a run started from Python (not the command line)."""
     s = summary
     if config_record is None:
-        return (f"contour-gym train --algo {s['algo']} --env {s['env_id']} --timesteps {s['timesteps']} "
+        window = f"--history {s['history']} " if s.get("history") is not None else ""
+        return (f"contour-gym train --algo {s['algo']} --env {s['env_id']} {window}--timesteps {s['timesteps']} "
                 f"--seed {s['seed']} --n-envs {s['n_envs']} --out {out}")
     words = ["contour-gym", "train", "--config", config_record["name"], "--seed", str(s["seed"])]
     overridden = [k for k in config_record["overrides"] if not k.startswith("env_kwargs.")]
@@ -85,7 +87,8 @@ def _default_command(config_record: Optional[Dict[str, Any]], summary: Dict[str,
 
 #: what a resume keeps from config.json: the option of each, refused when it would change the run
 #: (checkpoint_freq and eval_freq too: config.json records them once, and the resumed callbacks run them)
-RESUME_FIXED = {"algo": "--algo", "env_id": "--env", "n_envs": "--n-envs", "env_kwargs": "--env-kwargs",
+RESUME_FIXED = {"algo": "--algo", "env_id": "--env", "history": "--history", "n_envs": "--n-envs",
+                "env_kwargs": "--env-kwargs",
                 "seed": "--seed", "checkpoint_freq": "--checkpoint-freq", "eval_freq": "--eval-freq"}
 
 
@@ -125,6 +128,8 @@ def _check_resume(resume: str, given: Dict[str, Any], out: Optional[str], config
         ours = json.loads(json.dumps(value)) if key == "env_kwargs" else value
         if key == "env_kwargs" and not ours and not saved.get(key):
             continue
+        if key == "history" and check_history(value) == check_history(saved.get(key)):
+            continue  # 1 is no window, as a run without the key
         if ours != saved.get(key):
             changed.append(f"{option} {json.dumps(value) if key == 'env_kwargs' else value} "
                            f"(the run's: {json.dumps(saved.get(key))})")
@@ -193,7 +198,7 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
           config: Optional[str] = None, resume: Optional[str] = None, checkpoint_freq: Optional[int] = None,
           eval_freq: Optional[int] = None, progress_bar: bool = True, env_kwargs: Optional[Dict] = None,
           max_minutes: Optional[float] = None, force: bool = False,
-          command_line: Optional[str] = None) -> Dict[str, Any]:
+          command_line: Optional[str] = None, history: Optional[int] = None) -> Dict[str, Any]:
     """Train (or resume) one agent; returns the run's configuration and status (config.json,
     status.json). ``timesteps`` defaults to 100,000 for a new run and to the saved target on a
     resume; ``seed`` to 0; ``out`` to runs/ppo; ``force`` replaces a run that contour-gym wrote in
@@ -206,8 +211,11 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
     contour_gym/Randomized-v1, 8 envs, checkpoints and evaluations every 20,000 steps, no time
     limit (agents.configs.DEFAULTS). A resume takes all of these from the run's config.json and
     refuses an argument that would change them (``algo``, ``env_id``, ``n_envs``, ``env_kwargs``,
-    ``seed``, ``checkpoint_freq``, ``eval_freq`` other than the saved, ``config``, another ``out``);
-    it takes ``timesteps`` (a new target) and ``max_minutes`` (this session's limit).
+    ``seed``, ``checkpoint_freq``, ``eval_freq``, ``history`` other than the saved, ``config``, another
+    ``out``); it takes ``timesteps`` (a new target) and ``max_minutes`` (this session's limit).
+
+    ``history`` K > 1: the agent sees the window of its last K observations (agents/history.py),
+    in training, in the validation evaluations and in `evaluate` (config.json records it).
 
     Everything that can fail (the arguments, the folder's checks, the env, the validation env, the
     model or the checkpoint) is done before the disk is touched; then the folder is locked against
@@ -220,13 +228,13 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
     notes: List[str] = []
     config_record = None
     if resume:
-        saved = _check_resume(resume, {"algo": algo, "env_id": env_id, "n_envs": n_envs, "env_kwargs": env_kwargs,
-                                       "seed": seed, "checkpoint_freq": checkpoint_freq, "eval_freq": eval_freq},
+        saved = _check_resume(resume, {"algo": algo, "env_id": env_id, "history": history, "n_envs": n_envs,
+                                       "env_kwargs": env_kwargs, "seed": seed, "checkpoint_freq": checkpoint_freq, "eval_freq": eval_freq},
                               out, config, force)
         out = os.path.abspath(resume)
         _probe_lock(out, "train --resume", "--resume")
         algo, env_id, seed, n_envs = saved["algo"], saved["env_id"], saved["seed"], saved["n_envs"]
-        hp, env_kwargs = saved["hyperparams"], saved.get("env_kwargs")
+        hp, env_kwargs, history = saved["hyperparams"], saved.get("env_kwargs"), saved.get("history")
         hp_source = os.path.join(out, "config.json")
         timesteps = saved["timesteps"] if timesteps is None else timesteps
         checkpoint_freq, eval_freq = saved["checkpoint_freq"], saved["eval_freq"]
@@ -244,9 +252,11 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
             return dict(saved, timesteps=timesteps, **{k: v for k, v in status.items() if k != "timesteps"})
     else:
         values, config_record = resolve_config(config, {
-            "algo": algo, "env_id": env_id, "env_kwargs": env_kwargs, "n_envs": n_envs, "timesteps": timesteps,
+            "algo": algo, "env_id": env_id, "history": history, "env_kwargs": env_kwargs, "n_envs": n_envs,
+            "timesteps": timesteps,
             "max_minutes": max_minutes, "checkpoint_freq": checkpoint_freq, "eval_freq": eval_freq})
         algo, env_id, env_kwargs, hp = values["algo"], values["env_id"], values["env_kwargs"], values["hyperparams"]
+        history = values["history"]
         hp_source = values["hyperparams_file"]
         n_envs, max_minutes = values["n_envs"], values["max_minutes"]
         checkpoint_freq, eval_freq = values["checkpoint_freq"], values["eval_freq"]
@@ -264,14 +274,15 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
     if max_minutes is not None and not (isinstance(max_minutes, (int, float)) and 0 < max_minutes < 1e6):
         raise ValueError(f"max_minutes = {max_minutes!r} must be a number in (0, 1e6)")
     check_env_id(env_id)
+    window = check_history(history)
     # build everything that can fail before writing anything: the envs (a bad env kwarg), the
     # model (a bad hyperparameter) or the checkpoint; the folder is untouched until all stand
-    env = make_vec_env(env_id, n_envs, seed, env_kwargs)
+    env = make_vec_env(env_id, n_envs, seed, env_kwargs, history=window)
     # the evaluation runs the training's controller, gains, reward and decision period (everything
     # but the scenario), so its best model is the best by the objective trained on; the validation
     # suite chooses the best model, the test suite (heldout) stays unseen until evaluate
     eval_env = make_vec_env("contour_gym/Contouring-v1", N_EVAL, 10_000 + seed, validation_env_kwargs(env_kwargs),
-                            suite="validation")
+                            suite="validation", history=window)
     # episode returns and lengths for TensorBoard (rollout/ep_rew_mean) and the evaluation
     env = VecMonitor(env)
     eval_env = VecMonitor(eval_env)
@@ -287,6 +298,8 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
     summary = {"algo": algo, "env_id": env_id, "timesteps": timesteps, "seed": seed, "n_envs": n_envs,
                "hyperparams": hp, "env_kwargs": env_kwargs, "checkpoint_freq": checkpoint_freq,
                "eval_freq": eval_freq, "max_minutes": max_minutes}
+    if history is not None:  # a run without a window keeps config.json as before the key existed
+        summary["history"] = history
     if config_record is not None:
         summary["config_file"] = config_record
     requested: List[int] = []
@@ -340,7 +353,7 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
         save_every = max(checkpoint_freq // n_envs, 1)
         callbacks = CallbackList([stop_on_request(requested)] + extra + [
             CheckpointCallback(save_freq=save_every, save_path=os.path.join(out, "checkpoints"),
-                               save_replay_buffer=algo != "ppo", save_vecnormalize=True),
+                               save_replay_buffer=algo not in ON_POLICY, save_vecnormalize=True),
             evaluation,
             status_callback(write_status, [save_every, evaluation.eval_freq]),
         ])

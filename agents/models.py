@@ -102,13 +102,15 @@ def check_env_id(env_id: str) -> None:
 
     import contour_gym  # noqa: F401  (registers the ids)
 
-    from contour_gym.envs import ENV_IDS
+    from contour_gym.envs import ENV_IDS, FAMILY_ENV_IDS
 
-    # only the project's envs: SB3VecEnv wraps a native ContouringVectorEnv, and the evaluation
-    # runs the validation suite of contours, which another env (CartPole-v1, ...) has no use for
-    if env_id not in ENV_IDS:
+    # only the project's envs (the families' too): SB3VecEnv wraps a native ContouringVectorEnv, and
+    # the evaluation runs the validation suite of contours, which another env (CartPole-v1, ...)
+    # has no use for
+    ours = set(ENV_IDS) | set(FAMILY_ENV_IDS)
+    if env_id not in ours:
         what = "not one of the project's environments" if env_id in gym.registry else "not a registered environment"
-        raise ValueError(f"env = {env_id!r} is {what}; the project's are {', '.join(sorted(ENV_IDS))}")
+        raise ValueError(f"env = {env_id!r} is {what}; the project's are {', '.join(sorted(ours))}")
 
 
 def validation_env_kwargs(env_kwargs: Optional[Mapping[str, Any]]) -> Dict[str, Any]:

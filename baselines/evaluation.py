@@ -18,7 +18,7 @@ import csv
 import json
 import os
 import sys
-from typing import Callable, Dict, List, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Sequence, Tuple
 
 import numpy as np
 
@@ -59,8 +59,21 @@ PLOT_LOG_EVERY = 10
 
 
 def deterministic_actions(named: NamedPolicy, n: int) -> Callable[[np.ndarray], np.ndarray]:
-    """``act(obs)`` for ContouringTask.run_to_end: the policy's deterministic (n, entries) actions."""
-    return lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0], dtype=np.float64).reshape(n, -1)
+    """``act(obs)`` for ContouringTask.run_to_end: the policy's deterministic (n, entries) actions,
+    for the n stages run from their starts together (one ``act`` per batch of runs). The policy's
+    state (a recurrent agent's LSTM state, a history window: policies.AgentState) is carried from
+    call to call, with episode_start True for every stage at the first call only; a policy
+    without memory ignores both."""
+    state: Any = None
+    started = np.ones(n, dtype=bool)
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        nonlocal state, started
+        actions, state = named.policy.predict(obs, state=state, episode_start=started, deterministic=True)
+        started = np.zeros(n, dtype=bool)
+        return np.asarray(actions, dtype=np.float64).reshape(n, -1)
+
+    return act
 
 
 def run_seeded_draws(task: ContouringTask, act: Callable[[np.ndarray], np.ndarray],

@@ -13,11 +13,19 @@ A policy spec is a string:
     agent-pickle:PATH  the same from its pickle files (model.zip, .pkl): they run any code planted in
                     them, so only for your own runs (older runs: `contour-gym convert-agent RUN` once)
     pretrained      the agent shipped with the package (its safe files)
+
+An agent with memory, a recurrent one (algo recurrent_ppo) or one trained on a window of past
+observations (config.json's history K > 1, agents/history.py), keeps it in the state that
+``predict(obs, state, episode_start, deterministic)`` takes and returns, as SB3's recurrent
+policies do: the caller carries it from step to step of a run, and episode_start (one flag per
+stage) marks the steps that begin a run, where the LSTM state and the window start afresh
+(evaluation.deterministic_actions does this for every evaluation). Every other policy ignores
+both and returns the state it was given.
 """
 import json
 import os
 from dataclasses import dataclass, field
-from typing import Any, List, Optional, Sequence, Tuple
+from typing import Any, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -55,21 +63,71 @@ def load_tuned_gains(path: str) -> dict:
     return {g: float(gains[g]) for g in GAIN_NAMES}
 
 
+class AgentState(NamedTuple):
+    """What an agent with memory carries from step to step of its runs (one row per stage)."""
+
+    #: the recurrent policy's (hidden, cell) LSTM state, each (layers, stages, size); None without one
+    lstm: Optional[Tuple[np.ndarray, np.ndarray]]
+    #: the windows of past observations, (stages, K * d) raw (before normalisation); None without one
+    window: Optional[np.ndarray]
+
+
 class AgentPolicy:
     """A trained SB3 model with its observation normalisation (VecNormalize statistics), from the
-    folder's safe files, or from its pickles with ``allow_pickle`` (only for your own runs)."""
+    folder's safe files, or from its pickles with ``allow_pickle`` (only for your own runs).
+    ``recurrent`` and ``history`` say what memory it has (the module docstring: its state)."""
 
     def __init__(self, run_dir: str, allow_pickle: bool = False) -> None:
+        from agents.history import check_history
         from agents.train import load_agent
 
         self.model, self.normalizer, self.config = load_agent(run_dir, allow_pickle=allow_pickle)
+        self.recurrent = self.config.get("algo") == "recurrent_ppo"
+        try:
+            self.history = check_history(self.config.get("history"))
+        except ValueError as exc:
+            raise ValueError(f"agent folder {run_dir!r}: config.json's {exc}") from None
+        size = int(np.prod(self.model.observation_space.shape))
+        if size % self.history:
+            raise ValueError(f"agent folder {run_dir!r}: its policy's observation of {size} entries is no window of "
+                             f"history = {self.history} observations")
+        self.obs_size = size // self.history
 
     def predict(self, observation: np.ndarray, state: Optional[Any] = None, episode_start: Optional[Any] = None,
                 deterministic: bool = True) -> Tuple[np.ndarray, Optional[Any]]:
+        """The actions for ``observation`` (one stage's, or (stages, d)); with memory, and the
+        AgentState after this step (``state`` None, or episode_start True for a stage, starts
+        that stage's memory afresh: a zero LSTM state, a window of zeros before ``observation``)."""
         obs = np.asarray(observation, dtype=np.float32)
+        if not (self.recurrent or self.history > 1):  # no memory: as before, the state passed through
+            if self.normalizer is not None:
+                obs = self.normalizer.normalize_obs(obs)
+            return self.model.predict(obs, deterministic=deterministic)
+        from agents.history import HistoryWindow
+
+        batch = obs.reshape(1, -1) if obs.ndim == 1 else obs
+        n = len(batch)
+        if episode_start is None or state is None:
+            starts = np.full(n, state is None)
+        else:
+            starts = np.asarray(episode_start, dtype=bool).reshape(n)
+        window = None
+        if self.history > 1:
+            window = HistoryWindow(n, self.obs_size, self.history)
+            if state is not None and state.window is not None:
+                window.windows[:] = state.window
+            window.push(batch, ~starts)
+            window.start(starts, batch)
+            batch = window.windows.copy()
         if self.normalizer is not None:
-            obs = self.normalizer.normalize_obs(obs)
-        return self.model.predict(obs, deterministic=deterministic)
+            batch = self.normalizer.normalize_obs(batch)
+        if self.recurrent:
+            actions, lstm = self.model.predict(batch, state=None if state is None else state.lstm,
+                                               episode_start=starts, deterministic=deterministic)
+        else:
+            actions, lstm = self.model.predict(batch, deterministic=deterministic)
+        actions = actions[0] if obs.ndim == 1 else actions
+        return actions, AgentState(lstm if self.recurrent else None, None if window is None else window.windows.copy())
 
 
 def agent_task_kwargs(env_kwargs: dict) -> dict:

@@ -58,7 +58,7 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
                      ) -> Tuple[Dict, np.ndarray, "ContouringTask"]:
     """Run one pass of a program under a named policy; returns (result dict, trajectory rows, task).
     ``cutting_load`` (a material of sim/cutting.MATERIALS) loads the drive while the tool cuts."""
-    from baselines.evaluation import GAIN_COLUMNS, run_margins
+    from baselines.evaluation import GAIN_COLUMNS, deterministic_actions, run_margins
     from baselines.policies import make_policy
     from contour_gym.contours.gcode import program_notes
     from contour_gym.envs.options import build_task
@@ -78,8 +78,8 @@ def simulate_program(gcode: str, policy: str = "reference", plant: str = "bench"
                       **dict(policy_task_kwargs(named.task_kwargs), trace_metrics=True))
     info = task.reset_stage(0, seed)
     settings = []
-    task.run_to_end(lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0],
-                                           dtype=np.float64).reshape(1, -1),
+    # the run from its start: an agent's memory (LSTM state, history window) carried through it
+    task.run_to_end(deterministic_actions(named, 1),
                     lambda active: settings.append(task.batch.C[0, GAIN_COLUMNS].copy()))
     scenario = task.scenarios[0]
     log = every_nth_of_each_step(task.trajectory(0), task.samples_per_step, log_every)

@@ -22,6 +22,9 @@ BUDGET = ("n_envs", "timesteps", "max_minutes", "checkpoint_freq", "eval_freq")
 #: recorded runs whose budget differs from their configuration's file by an option given with it
 #: (the file's header says so)
 BUDGET_OVERRIDES = {"probes/cen3_ppo_s1": {"max_minutes": 20.0}}
+#: configurations written before any run of theirs is recorded (issue 25's agents with memory);
+#: each leaves this set when its first run's summary.json lands under benchmarks/results
+NOT_YET_TRAINED = {"machining_ppo", "machining_ppo_hist", "machining_rppo", "machining_sac"}
 
 
 def _json(path):
@@ -68,6 +71,7 @@ def test_each_recorded_run_is_its_named_configuration(where, name, recorded):
     assert os.path.isfile(os.path.join(CONFIGS_DIR, f"{name}.toml")), f"{where}: no agents/configs/{name}.toml"
     values, record = resolve_config(name, {})
     assert record["name"] == name and record["overrides"] == []
+    assert values["history"] == recorded.get("history"), f"{where}: history"  # both None without a window
     for key in ("algo", "env_id", "hyperparams", "env_kwargs"):
         assert values[key] == recorded[key], f"{where}: {key}"
         assert json.dumps(values[key], sort_keys=True) == json.dumps(recorded[key], sort_keys=True)  # 1 != 1.0 too
@@ -78,9 +82,37 @@ def test_each_recorded_run_is_its_named_configuration(where, name, recorded):
 
 def test_every_named_configuration_reproduces_some_recorded_run():
     used = {name for _, name, _ in RUNS}
-    assert set(config_names()) == used
+    assert not NOT_YET_TRAINED & used, "a configuration with a recorded run is no longer 'not yet trained'"
+    assert set(config_names()) == used | NOT_YET_TRAINED
     for name in config_names():
         assert load_config(name).name == name
+
+
+@pytest.mark.parametrize("name", sorted(NOT_YET_TRAINED))
+def test_a_configuration_not_yet_trained_builds_its_envs_and_model(name):
+    """Nothing recorded to compare with yet: the file resolves, its env and the validation env
+    it is evaluated on build with the same observation (the task's MDP), and its model builds."""
+    from agents.models import build_model, check_env_id, make_vec_env, validation_env_kwargs
+
+    values, record = resolve_config(name, {})
+    assert record["overrides"] == [] and values["env_id"] == "contour_gym/Machining-v0"
+    check_env_id(values["env_id"])  # as train does (it registers the ids)
+    assert values["timesteps"] == 200_000 and values["max_minutes"] is None
+    k = values["history"] or 1
+    env = make_vec_env(values["env_id"], 2, 0, values["env_kwargs"], history=k)
+    val = make_vec_env("contour_gym/Contouring-v1", 2, 0, validation_env_kwargs(values["env_kwargs"]),
+                       suite="validation", history=k)
+    assert env.observation_space == val.observation_space and env.action_space == val.action_space
+    build_model(values["algo"], env, values["hyperparams"], 0, None, source=name)
+    env.close()
+    val.close()
+
+
+def test_a_configuration_s_history_is_read_and_overridden():
+    values, record = resolve_config("machining_ppo_hist", {})
+    assert values["history"] == 16 and resolve_config("machining_ppo", {})[0]["history"] is None
+    values, record = resolve_config("machining_ppo_hist", {"history": 4})
+    assert values["history"] == 4 and record["overrides"] == ["history"]
 
 
 def test_the_shipped_agent_is_preset2_ppo():
@@ -136,6 +168,9 @@ def test_bad_configurations_get_clear_errors(tmp_path):
         resolve_config(str(bad), {})
     bad.write_text('algo = "ppo"\nenv_kwargs = 3\n')
     with pytest.raises(ValueError, match="env_kwargs must be a table"):
+        resolve_config(str(bad), {})
+    bad.write_text('algo = "ppo"\nenv_id = "contour_gym/Machining-v0"\nhistory = 0\n')
+    with pytest.raises(ValueError, match="history = 0 must be an integer in"):
         resolve_config(str(bad), {})
     bad.write_text('algo = "ppo\n')
     with pytest.raises(ValueError, match="not valid TOML"):

@@ -15,7 +15,7 @@ pytest.importorskip("stable_baselines3")
 pytest.importorskip("sb3_contrib")
 
 from agents import safe_agent  # noqa: E402
-from agents.configs import load_hyperparams, resolve_config  # noqa: E402
+from agents.configs import load_hyperparams  # noqa: E402
 from agents.history import check_history, history_env  # noqa: E402
 from agents.models import build_model, make_vec_env  # noqa: E402
 from baselines.policies import AgentPolicy, make_policy  # noqa: E402

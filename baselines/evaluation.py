@@ -63,7 +63,12 @@ def deterministic_actions(named: NamedPolicy, n: int) -> Callable[[np.ndarray], 
     for the n stages run from their starts together (one ``act`` per batch of runs). The policy's
     state (a recurrent agent's LSTM state, a history window: policies.AgentState) is carried from
     call to call, with episode_start True for every stage at the first call only; a policy
-    without memory ignores both."""
+    without memory ignores both, and one whose predict takes no episode_start (a plain
+    ``predict(obs, deterministic)``) is called as before, without them."""
+    import inspect
+
+    if "episode_start" not in inspect.signature(named.policy.predict).parameters:
+        return lambda obs: np.asarray(named.policy.predict(obs, deterministic=True)[0], dtype=np.float64).reshape(n, -1)
     state: Any = None
     started = np.ones(n, dtype=bool)
 

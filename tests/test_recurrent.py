@@ -229,3 +229,16 @@ def test_the_evaluation_passes_episode_start_at_the_first_step_only(runs):
     first, second = act(obs), act(obs)
     assert calls[0][0] and calls[0][1].all() and not calls[1][0] and not calls[1][1].any()
     assert first.shape == (2, 5) and not np.array_equal(first, second)  # the state moved on
+
+
+def test_the_train_command_passes_history_only_when_given(monkeypatch):
+    import agents.train
+    from agents import commands
+
+    seen = {}
+    monkeypatch.setattr(agents.train, "train", lambda *a, **k: seen.update(k) or
+                        {"algo": "ppo", "env_id": "e", "num_timesteps": 0, "command": "c"})
+    assert commands.main(["train", "--config", "machining_ppo_hist", "--out", "d"]) == 0
+    assert seen["history"] is None  # the file's 16 stands
+    assert commands.main(["train", "--config", "machining_ppo", "--history", "4", "--out", "d"]) == 0
+    assert seen["history"] == 4

@@ -49,6 +49,7 @@ from agents.run_folder import (
     save_checkpoint,
     versions,
 )
+from contour_gym.envs.options import evaluation_task
 from contour_gym.sim.metrics import upgrade_report_keys
 from contour_gym.output_folder import (
     check_out_dir,
@@ -281,8 +282,11 @@ def train(algo: Optional[str] = None, env_id: Optional[str] = None, timesteps: O
     # the evaluation runs the training's controller, gains, reward and decision period (everything
     # but the scenario), so its best model is the best by the objective trained on; the validation
     # suite chooses the best model, the test suite (heldout) stays unseen until evaluate
-    eval_env = make_vec_env("contour_gym/Contouring-v1", N_EVAL, 10_000 + seed, validation_env_kwargs(env_kwargs),
-                            suite="validation", history=window)
+    # (the task as the id registers it under env_kwargs: an MDP v2 or family id's own mdp and decision
+    # period; a family's task is validated on its own validation suite)
+    eval_id, task_kwargs, eval_suite = evaluation_task(env_id, env_kwargs)
+    eval_env = make_vec_env(eval_id, N_EVAL, 10_000 + seed, validation_env_kwargs(task_kwargs),
+                            suite=eval_suite, history=window)
     # episode returns and lengths for TensorBoard (rollout/ep_rew_mean) and the evaluation
     env = VecMonitor(env)
     eval_env = VecMonitor(eval_env)

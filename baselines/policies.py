@@ -30,7 +30,7 @@ from typing import Any, List, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from contour_gym.envs.gains import GAIN_NAMES
-from contour_gym.envs.options import split_env_kwargs
+from contour_gym.envs.options import evaluation_task, split_env_kwargs
 from contour_gym.envs.policies import ConstantPolicy, RandomPolicy
 
 SHIPPED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "contour_gym", "shipped")
@@ -169,8 +169,12 @@ def make_policy(spec: str) -> NamedPolicy:
         # the controller the agent was trained on: its gains are what the zero action means
         env_kwargs = agent.config.get("env_kwargs") or {}
         controller = env_kwargs.get("controller", "mf-ismc")
+        # the task as trained: its env id's registered kwargs (an MDP v2 or family id's mdp and
+        # decision period) under its env_kwargs
+        env_id = agent.config.get("env_id")
+        trained = evaluation_task(env_id, env_kwargs)[1] if env_id else env_kwargs
         return NamedPolicy(spec, controller, tuple(env_kwargs.get("tuned_gains", mf)), agent,
-                           agent_task_kwargs(env_kwargs))
+                           agent_task_kwargs(trained))
     raise ValueError(f"policy = {spec!r} is not one of {', '.join(POLICY_NAMES)}")
 
 

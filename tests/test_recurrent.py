@@ -242,3 +242,22 @@ def test_the_train_command_passes_history_only_when_given(monkeypatch):
     assert seen["history"] is None  # the file's 16 stands
     assert commands.main(["train", "--config", "machining_ppo", "--history", "4", "--out", "d"]) == 0
     assert seen["history"] == 4
+
+
+def test_a_family_task_is_validated_as_registered_on_its_own_validation_suite():
+    """Training on a family id without ``mdp`` in its env_kwargs: the validation env is MDP v2 on the
+    family's own validation suite, with the spaces the training env has (it ran MDP v1's 26-entry
+    observation against the policy's 48 before), and a v1 id is validated as it always was."""
+    from agents.models import make_vec_env, validation_env_kwargs
+    from contour_gym.envs.options import evaluation_task
+
+    eval_id, task, suite = evaluation_task("contour_gym/Machining-v0", {})
+    assert (eval_id, suite) == ("contour_gym/Contouring-v2", "machining-val")
+    assert task["mdp"] == "v2" and task["decision_period"] == 0.01
+    train_env = make_vec_env("contour_gym/Machining-v0", 1, 0, {})
+    eval_env = make_vec_env(eval_id, 1, 0, validation_env_kwargs(task), suite=suite)
+    assert eval_env.observation_space == train_env.observation_space
+    assert eval_env.action_space == train_env.action_space
+    assert evaluation_task("contour_gym/Randomized-v1", {"plant": "bench"})[0::2] == ("contour_gym/Contouring-v1",
+                                                                                      "validation")
+    assert evaluation_task("contour_gym/Disturbances-v1", {})[2] == "disturbances-v1-val"

@@ -310,3 +310,28 @@ def validation_env_kwargs(env_kwargs: Optional[Mapping[str, Any]], suite: str = 
     check_choice("suite", suite, EVALUATION_SUITES)
     _, task = split_env_kwargs(env_kwargs)
     return dict(task, suite=suite, plant=plant)
+
+
+def registered_env_kwargs(env_id: str) -> Dict[str, Any]:
+    """The kwargs an env id registers (gymnasium's registry: an MDP v2 or family id fixes ``mdp``,
+    its suite, its decision period), which a training's own ``env_kwargs`` then add to."""
+    import gymnasium as gym
+
+    from .. import envs  # noqa: F401  (registers the ids)
+
+    return dict(gym.spec(env_id).kwargs or {})
+
+
+def evaluation_task(env_id: str, env_kwargs: Optional[Mapping[str, Any]]) -> Tuple[str, Dict[str, Any], str]:
+    """How a training on ``env_id`` with ``env_kwargs`` is evaluated: (the evaluation env's id, the
+    task kwargs as trained: the id's registered ones under ``env_kwargs``, its validation suite). The
+    id is Contouring-v2 for an MDP v2 task (else Contouring-v1), so the observation and the reward
+    mean what they meant in training; the suite is a family's own validation suite for a family's
+    task (docs/protocol.md), else the validation suite of contours."""
+    from .family_suites import suite_name
+
+    merged = dict(registered_env_kwargs(env_id), **dict(env_kwargs or {}))
+    eval_id = "contour_gym/Contouring-v2" if merged.get("mdp") == "v2" else "contour_gym/Contouring-v1"
+    suite = merged.get("suite")
+    validation = suite_name(suite, "validation") if suite in FAMILIES else "validation"
+    return eval_id, merged, validation

@@ -87,11 +87,9 @@ class SB3VecEnv(VecEnv):
         return obs, reward.astype(np.float32), done, infos
 
     def _reset_done(self, done: np.ndarray) -> np.ndarray:
-        task = self.venv.task
-        for i in np.flatnonzero(done):
-            task.reset_stage(i)
-        self.venv._prev_done[:] = False
-        return task.obs.copy()
+        # the ended stages' time limits restart too (they kept counting: every episode after a
+        # stage's first max_episode_steps was truncated after one step)
+        return self.venv.restart_stages(done)
 
     def seed(self, seed: Optional[int] = None) -> Sequence[Optional[int]]:
         self._seeds = [None if seed is None else seed + i for i in range(self.num_envs)]

@@ -261,3 +261,26 @@ def test_a_family_task_is_validated_as_registered_on_its_own_validation_suite():
     assert evaluation_task("contour_gym/Randomized-v1", {"plant": "bench"})[0::2] == ("contour_gym/Contouring-v1",
                                                                                       "validation")
     assert evaluation_task("contour_gym/Disturbances-v1", {})[2] == "disturbances-v1-val"
+
+
+def test_an_id_time_limit_restarts_with_each_episode_of_the_sb3_adapter():
+    """Every episode under a time limit of 5 steps lasts 5 steps through the SB3 adapter's own
+    resets (before, a stage's limit kept counting across episodes, so after its first 5 steps
+    every episode was truncated after one)."""
+    import gymnasium as gym
+
+    from agents.sb3_vec_env import SB3VecEnv
+
+    venv = gym.make_vec("contour_gym/Circle-v2", num_envs=2, vectorization_mode="vector_entry_point",
+                        max_episode_steps=5)
+    env = SB3VecEnv(venv)
+    env.reset()
+    lengths, current = [], np.zeros(2, dtype=int)
+    for _ in range(23):
+        _, _, done, infos = env.step(np.zeros((2,) + env.action_space.shape, dtype=np.float32))
+        current += 1
+        for i in np.flatnonzero(done):
+            assert infos[i]["TimeLimit.truncated"]
+            lengths.append(int(current[i]))
+            current[i] = 0
+    assert lengths == [5] * 8

@@ -76,6 +76,16 @@ class ContouringVectorEnv(VectorEnv):
         self._started = True
         return self.task.obs.copy(), self._stack(infos)
 
+    def restart_stages(self, which: np.ndarray) -> np.ndarray:
+        """Reset the stages ``which`` (bool mask) now instead of at the next step (what an SB3 vector
+        env does at an episode's end): their pending resets are dropped and their time limit counts
+        again from 0. Returns every stage's observation."""
+        for i in np.flatnonzero(which):
+            self.task.reset_stage(i)
+        self._prev_done[:] = False
+        self._steps[which] = 0
+        return self.task.obs.copy()
+
     def step(self, actions: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Dict[str, Any]]:
         if not self._started:
             raise RuntimeError("call reset() before step()")

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import List, Optional, Tuple
 
 import numpy as np
@@ -123,10 +124,18 @@ class FeedProfile:
         """The peak parameter rate (rad/s), for code that reads a feed's omega."""
         return self.peak_feed / self.speed_per_rad
 
+    @cached_property
+    def _segment_array(self) -> np.ndarray:
+        # built once: engagement.first_times calls state() 60 times a window end, and forming
+        # this array from the tuples was most of a Machining-v0 reset
+        seg = np.array(self.segments)
+        seg.setflags(write=False)
+        return seg
+
     def state(self, t: ArrayLike) -> np.ndarray:
         """(k, 4) rows of sigma (mm), speed (mm/s), acceleration (mm/s^2), jerk (mm/s^3) at times t (s)."""
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
-        seg = np.array(self.segments)
+        seg = self._segment_array
         i = np.clip(np.searchsorted(seg[:, 0], t, side="right") - 1, 0, len(seg) - 1)
         tau = t - seg[i, 0]
         s0, v0, a0, j = seg[i, 1], seg[i, 2], seg[i, 3], seg[i, 4]

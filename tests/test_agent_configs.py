@@ -237,3 +237,14 @@ def test_kernel_threads_out_of_range_is_refused_before_anything_is_written(tmp_p
     assert _main(["train", "--config", "preset2_ppo", "--out", str(out), "--kernel-threads", "0"]) == 2
     assert "--kernel-threads = 0 must be in [1, 256]" in capsys.readouterr().err
     assert not out.exists()
+
+
+MACHINING_CONFIGS = ("machining_ppo", "machining_ppo_hist", "machining_rppo", "machining_sac")
+
+
+@pytest.mark.parametrize("name", MACHINING_CONFIGS)
+def test_a_machining_configuration_centres_its_box_on_the_machining_tuned_gains(name):
+    """The configuration's controller is a copy of the family tuner's result file, digit for
+    digit, so the zero action is the leaderboard's tuned-gains row."""
+    tuned = _json(os.path.join(ROOT, "benchmarks", "results", "tuned_family", "machining", "tuned_gains.json"))
+    assert load_config(name).env_kwargs["controller"] == tuned["gains"]

@@ -49,8 +49,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def register_evaluate(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="run policies over a suite of contours and seeds")
     p.add_argument("--policy", nargs="+", default=["reference"],
-                   help="reference, random, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH, agent-pickle:PATH or pretrained "
-                        "(several allowed). " + AGENT_HELP)
+                   help="reference, random, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH, agent-pickle:PATH, pretrained "
+                        "or frozen:PATH (several allowed). " + AGENT_HELP + "; frozen:PATH is agent:PATH frozen after "
+                        "each run's first decision (it repeats that action to the run's end: the ablation that says "
+                        "what moving the gains is worth)")
     p.add_argument("--suite", default="test", help="test (held out; heldout is another name for it), validation "
                    "(the suite that chooses models), toolpath (the held-out G-code programs), paper, robustness "
                    "(the test cases unloaded, under a 1 V load step at 1 s and with friction x1.5 from 1 s), "

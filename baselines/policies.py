@@ -13,18 +13,23 @@ A policy spec is a string:
     agent-pickle:PATH  the same from its pickle files (model.zip, .pkl): they run any code planted in
                     them, so only for your own runs (older runs: `contour-gym convert-agent RUN` once)
     pretrained      the agent shipped with the package (its safe files)
+    frozen:PATH     the freeze-after-first ablation of agent:PATH (the same safe files): each run's
+                    first decision is the agent's, every later one repeats it until the stage's next
+                    run starts (FrozenPolicy), so what moving the gains during a run is worth is
+                    agent:PATH's figures against these
 
 An agent with memory, a recurrent one (algo recurrent_ppo) or one trained on a window of past
 observations (config.json's history K > 1, agents/history.py), keeps it in the state that
 ``predict(obs, state, episode_start, deterministic)`` takes and returns, as SB3's recurrent
 policies do: the caller carries it from step to step of a run, and episode_start (one flag per
 stage) marks the steps that begin a run, where the LSTM state and the window start afresh
-(evaluation.deterministic_actions does this for every evaluation). Every other policy ignores
-both and returns the state it was given.
+(evaluation.deterministic_actions does this for every evaluation). FrozenPolicy (frozen:PATH)
+carries its agent's state and each stage's first action in a FrozenState. Every other policy
+ignores both and returns the state it was given.
 """
 import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
@@ -33,9 +38,14 @@ from contour_gym.envs.gains import GAIN_NAMES
 from contour_gym.envs.options import evaluation_task, split_env_kwargs
 from contour_gym.envs.policies import ConstantPolicy, RandomPolicy
 
+from .frozen_policy import FrozenPolicy
+
 SHIPPED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "contour_gym", "shipped")
 POLICY_NAMES = ("reference", "random", "ismc", "vg-ccc", "tuned", "tuned:PATH", "agent:PATH", "agent-pickle:PATH",
-                "pretrained")
+                "pretrained", "frozen:PATH")
+
+#: the gains an MF-ISMC policy tunes, in action order
+MF_TUNED = ("gamma", "a", "b", "kappa", "mu")
 
 
 @dataclass
@@ -143,7 +153,7 @@ def make_policy(spec: str) -> NamedPolicy:
     """A NamedPolicy from a spec string (see the module docstring)."""
     if not isinstance(spec, str) or not spec:
         raise ValueError(f"policy = {spec!r} must be one of {', '.join(POLICY_NAMES)}")
-    mf = ("gamma", "a", "b", "kappa", "mu")
+    mf = MF_TUNED
     if spec == "reference":
         return NamedPolicy(spec, "mf-ismc", mf, ConstantPolicy(np.zeros(5)))
     if spec == "random":
@@ -158,32 +168,41 @@ def make_policy(spec: str) -> NamedPolicy:
         # fixed from the first sample: the zero action of an env centred on the tuned gains
         return NamedPolicy(spec, load_tuned_gains(path), mf, ConstantPolicy(np.zeros(5)))
     if spec == "pretrained" or spec.startswith("agent:") or spec.startswith("agent-pickle:"):
-        allow_pickle = spec.startswith("agent-pickle:")
-        path = spec.split(":", 1)[1] if ":" in spec else os.path.join(SHIPPED_DIR, "agent")
-        if not os.path.exists(path):
-            if spec == "pretrained":
-                raise ValueError("policy = 'pretrained': no agent is shipped with this version yet; "
-                                 "train one with `contour-gym train` and use agent:PATH")
-            raise ValueError(f"agent folder {path!r} does not exist")
-        agent = AgentPolicy(path, allow_pickle=allow_pickle)
-        # the controller the agent was trained on: its gains are what the zero action means
-        env_kwargs = agent.config.get("env_kwargs") or {}
-        controller = env_kwargs.get("controller", "mf-ismc")
-        # the task as trained: its env id's registered kwargs (an MDP v2 or family id's mdp and
-        # decision period) under its env_kwargs
-        env_id = agent.config.get("env_id")
-        trained = evaluation_task(env_id, env_kwargs)[1] if env_id else env_kwargs
-        return NamedPolicy(spec, controller, tuple(env_kwargs.get("tuned_gains", mf)), agent,
-                           agent_task_kwargs(trained))
+        return _agent_policy(spec)
+    if spec.startswith("frozen:") and spec[len("frozen:"):]:
+        # the agent's own NamedPolicy (controller, tuned gains, task), its policy frozen after each run's first action
+        agent = _agent_policy("agent:" + spec[len("frozen:"):])
+        return replace(agent, name=spec, policy=FrozenPolicy(agent.policy))
     raise ValueError(f"policy = {spec!r} is not one of {', '.join(POLICY_NAMES)}")
+
+
+def _agent_policy(spec: str) -> NamedPolicy:
+    """The NamedPolicy of ``pretrained``, ``agent:PATH`` or ``agent-pickle:PATH``."""
+    allow_pickle = spec.startswith("agent-pickle:")
+    path = spec.split(":", 1)[1] if ":" in spec else os.path.join(SHIPPED_DIR, "agent")
+    if not os.path.exists(path):
+        if spec == "pretrained":
+            raise ValueError("policy = 'pretrained': no agent is shipped with this version yet; "
+                             "train one with `contour-gym train` and use agent:PATH")
+        raise ValueError(f"agent folder {path!r} does not exist")
+    agent = AgentPolicy(path, allow_pickle=allow_pickle)
+    # the controller the agent was trained on: its gains are what the zero action means
+    env_kwargs = agent.config.get("env_kwargs") or {}
+    controller = env_kwargs.get("controller", "mf-ismc")
+    # the task as trained: its env id's registered kwargs (an MDP v2 or family id's mdp and
+    # decision period) under its env_kwargs
+    env_id = agent.config.get("env_id")
+    trained = evaluation_task(env_id, env_kwargs)[1] if env_id else env_kwargs
+    return NamedPolicy(spec, controller, tuple(env_kwargs.get("tuned_gains", MF_TUNED)), agent,
+                       agent_task_kwargs(trained))
 
 
 def policy_inputs(specs: Sequence[str]) -> List[str]:
     """The files and folders the policies named by ``specs`` read (tuned:PATH, agent:PATH,
-    agent-pickle:PATH), so a command's output folder can be kept off them."""
+    agent-pickle:PATH, frozen:PATH), so a command's output folder can be kept off them."""
     paths = []
     for spec in specs:
-        for prefix in ("tuned:", "agent:", "agent-pickle:"):
+        for prefix in ("tuned:", "agent:", "agent-pickle:", "frozen:"):
             if isinstance(spec, str) and spec.startswith(prefix) and spec[len(prefix):]:
                 paths.append(spec[len(prefix):])
     return paths

@@ -5,11 +5,12 @@ so the numbers are those of the env and of the core for the same run (a test che
 Metrics are reported in micrometres and volts, named as in reproduce.json, with what a
 machinist reads: the path deviation (the two-sided distance of the traced and the programmed
 path, um) and the command's largest line between 50 Hz and 2 kHz (V, Hz) of each run
-(sim/trace_metrics.py), and the stability margins of its gains' linearised axis loops on the
-run's plant (sim/margins.py: gain_margin_db, phase_margin_deg and crossover_hz of the worst
-loop; for gains that move during a run, the least over up to MARGIN_DECISIONS of its decisions,
-evenly spaced, frozen in time). Each row also
-carries the case's feasibility on the plant (contour_gym.sim.feasibility): ``peak_feedforward_v``,
+(sim/trace_metrics.py), how often its gains start to move and when (gain_switches.py:
+gain_switches, gain_moving_share, gain_first_moved, gain_switch_times_s), and the stability
+margins of its gains' linearised axis loops on the run's plant (sim/margins.py:
+gain_margin_db, phase_margin_deg and crossover_hz of the worst loop; for gains that move
+during a run, the least over up to MARGIN_DECISIONS of its decisions, evenly spaced, frozen in
+time). Each row also carries the case's feasibility on the plant (contour_gym.sim.feasibility): ``peak_feedforward_v``,
 the worst-case drive voltage per axis the true plant needs to follow the reference, and
 ``feasible``, whether it stays within 90 % of u_max; ``evaluate`` warns of each infeasible case.
 The default plant is the calibrated bench preset.
@@ -34,6 +35,7 @@ from contour_gym.progress import Progress
 from contour_gym.sim.batch import metric_contour
 from contour_gym.validation import check_choice
 
+from .gain_switches import switch_summary
 from .policies import POLICY_NAMES, NamedPolicy, make_policy
 
 #: evaluate's suites and the task suites each runs; "heldout" is another name for "test" (the
@@ -108,6 +110,7 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     task = build_task(num_stages=n, suite=suite_part, plant=plant, controller=named.controller,
                       tuned_gains=named.tuned_gains, **stop, **dict(named.task_kwargs, trace_metrics=True))
     reset_infos = [task.reset_stage(i, int(seeds[i // n_cases])) for i in range(n)]
+    base = task.batch.C[:, GAIN_COLUMNS].copy()  # the gains at rest, before each run's first decision
     gains_log: List[List[np.ndarray]] = [[] for _ in range(n)]
     settings: List[List] = [[] for _ in range(n)]  # the gains in force (C columns) at each decision
     # gain_rate: mean |change of ln gain| per decision and tuned gain (the task's own gain_change)
@@ -128,11 +131,12 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     cost = task.run_to_end(deterministic_actions(named, n), each_step)
     rows, traces = [], []
     for i in range(n):
+        switches = switch_summary(np.array(settings[i]).reshape(-1, len(GAIN_COLUMNS)), base[i], task.decision_period)
         rows.append({"policy": named.name, "suite": SUITE_LABELS[suite_part],
                      "plant": plant, "contour": task.scenarios[i].name, "seed": int(seeds[i // n_cases]),
                      "metrics": dict(report_metrics(dict(task.episode_metrics(i), **run_margins(task, i, settings[i]))),
                                      gain_rate=float(rate_sum[i] / max(decisions[i], 1.0)),
-                                     cost_per_step=float(cost[i] / task.episode_steps(i))),
+                                     cost_per_step=float(cost[i] / task.episode_steps(i)), **switches),
                      "feasible": reset_infos[i]["feasible"],
                      "peak_feedforward_v": reset_infos[i]["peak_feedforward_v"]})
         if record:  # the plots' trajectory at 1 kHz, as before: the trace metrics took every sample
@@ -140,7 +144,8 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
                            "gain_names": task.gain_map.tuned, "gain_bounds": task.gain_map.bounds(),
                            # the path the contour error is measured against (a program's sharp path)
                            "contour": metric_contour(task.scenarios[i].contour),
-                           "decision_period": task.decision_period})
+                           "decision_period": task.decision_period,
+                           "gain_switch_times_s": switches["gain_switch_times_s"]})
     return rows, traces
 
 
@@ -218,8 +223,9 @@ def evaluate(policies: Sequence[str], suite: str = "test", plant: str = "bench",
 
 AGGREGATE_KEYS = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um",
                   "contour_error_true_max_um", "tracking_rms_um", "tracking_rms_true_um", "chatter_v_per_sample",
-                  "saturation_fraction", "u_peak_v", "gain_rate", "cost_per_step", "path_deviation_max_um",
-                  "path_deviation_mean_um", "oscillation_v", "gain_margin_db", "phase_margin_deg")
+                  "saturation_fraction", "u_peak_v", "gain_rate", "gain_switches", "gain_moving_share", "cost_per_step",
+                  "path_deviation_max_um", "path_deviation_mean_um", "oscillation_v", "gain_margin_db",
+                  "phase_margin_deg")
 
 
 def policy_aggregates(rows: List[Dict]) -> List[Dict]:
@@ -259,9 +265,9 @@ def summary_table(rows: List[Dict]) -> List[Dict]:
     out = []
     keys = ("contour_error_ave_um", "contour_error_max_um", "contour_error_true_ave_um", "contour_error_true_max_um",
             "delta_max_um", "delta_ave_um", "tracking_rms_um", "tracking_rms_true_um", "effort_v", "chatter_v_per_sample",
-            "saturation_fraction", "u_peak_v", "gain_rate", "cost_per_step", "path_deviation_max_um",
-            "path_deviation_mean_um", "oscillation_v", "oscillation_hz", "gain_margin_db", "phase_margin_deg",
-            "crossover_hz")
+            "saturation_fraction", "u_peak_v", "gain_rate", "gain_switches", "gain_moving_share", "cost_per_step",
+            "path_deviation_max_um", "path_deviation_mean_um", "oscillation_v", "oscillation_hz", "gain_margin_db",
+            "phase_margin_deg", "crossover_hz")
     keys += tuple(k for k in OPTIONAL_KEYS if rows and all(k in r["metrics"] for r in rows))
     for policy in dict.fromkeys(r["policy"] for r in rows):
         for contour in dict.fromkeys(r["contour"] for r in rows):
@@ -342,7 +348,7 @@ def print_summary(rows: List[Dict]) -> None:
               f"line {_num(f['oscillation_v'], '.3f')} V  chatter {a['chatter_v_per_sample']:6.3f} V/sample  "
               f"saturation {100 * a['saturation_fraction']:5.2f} %  "
               f"margins {_num(f['gain_margin_db'], '.1f')} dB {_num(f['phase_margin_deg'], '.1f')} deg  "
-              f"gain rate {a['gain_rate']:.3f}  cost/step {a['cost_per_step']:.4f}  "
+              f"gain rate {a['gain_rate']:.3f}  switches {_num(f['gain_switches'], '.1f')}  cost/step {a['cost_per_step']:.4f}  "
               f"diverged {a['diverged']}/{a['runs']}")
     if any(r["suite"] == "robustness" for r in rows):
         from .robustness import print_robustness

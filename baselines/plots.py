@@ -11,7 +11,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from contour_gym.envs.gains import GAIN_NAMES, PAPER_GAINS, GainMap
 from contour_gym.kernels import layout as K
-from contour_gym.viz.paths import plot_paths
+from contour_gym.viz.paths import PathMarks, plot_paths
 from contour_gym.viz.style import DPI
 
 #: y label (with units) per gain, as in contour_gym.envs.gains
@@ -132,6 +132,21 @@ def plot_gains(path_png: str, picks: Dict, styles: Dict[str, Dict], title: str) 
     plt.close(fig)
 
 
+def switch_marks(label: str, trace: Dict, style: Dict) -> Optional[PathMarks]:
+    """Where a run's gains began to move (its gain_switch_times_s): the reference position (mm)
+    at each switch's time, read from the run's log, in the policy's colour and marker; None for
+    a run without switches."""
+    times = np.asarray(trace.get("gain_switch_times_s") or [], dtype=float)
+    log = trace["log"]
+    ok = np.isfinite(log[:, K.LOG_T])
+    if not len(times) or not ok.any():
+        return None
+    t = log[ok, K.LOG_T]
+    xy = np.column_stack([np.interp(times, t, log[ok, K.LOG_XR]), np.interp(times, t, log[ok, K.LOG_YR])])
+    count = f"{len(times)} gain switch" + ("" if len(times) == 1 else "es")
+    return PathMarks(xy, f"{label} ({count}: where, on the reference)", style["color"], style["marker"])
+
+
 def period_label(seconds: float) -> str:
     """A decision period for a title: ms below a second, s from one up (10 ms, 0.1 s is 100 ms, 10 s)."""
     return f"{1e3 * seconds:g} ms" if seconds < 1.0 else f"{seconds:g} s"
@@ -148,8 +163,9 @@ def plot_evaluation(out_dir: str, traces: Dict) -> None:
         picks = {p: t for (p, c, s), t in traces.items() if c == contour and s == seed}
         curve = next(iter(picks.values()))["contour"]
         slug = _slug(contour)
+        marks = {p: m for p, t in picks.items() if (m := switch_marks(p, t, styles[p])) is not None}
         plot_paths(os.path.join(out_dir, f"paths_{slug}.png"), curve, {p: t["log"] for p, t in picks.items()},
-                   f"Paths: {contour}, seed {seed}")
+                   f"Paths: {contour}, seed {seed}", marks)
         plot_error(os.path.join(out_dir, f"error_{slug}.png"), picks, styles,
                    f"Contour error against time: {contour}, seed {seed}")
         plot_gains(os.path.join(out_dir, f"gains_{slug}.png"), picks, styles,

@@ -1,7 +1,9 @@
 """Paths with the contour error magnified about the nearest contour point (a 1-2-5 factor per
-panel, a scale bar of a round length in um), and errors against time. Positions in mm."""
+panel, a scale bar of a round length in um, optional marks such as where a run's gains began
+to move), and errors against time. Positions in mm."""
 import math
-from typing import Dict
+from dataclasses import dataclass
+from typing import Dict, Optional
 
 import numpy as np
 from matplotlib.lines import Line2D
@@ -63,9 +65,24 @@ def _nearest(contour, log: np.ndarray):
     return xy, contour.point(theta), dist
 
 
-def plot_paths(path_png: str, contour: Contour, logs: Dict[str, np.ndarray], title: str) -> None:
+@dataclass(frozen=True)
+class PathMarks:
+    """Points drawn on one panel of plot_paths, with one legend entry for them."""
+
+    #: (m, 2) positions (mm), drawn where they are (not magnified: put them on the contour)
+    xy_mm: np.ndarray
+    #: the legend's text
+    label: str
+    color: str
+    marker: str = "o"
+
+
+def plot_paths(path_png: str, contour: Contour, logs: Dict[str, np.ndarray], title: str,
+               marks: Optional[Dict[str, PathMarks]] = None) -> None:
     """Contour and actual paths, one panel per run, the error magnified about the nearest contour
-    points by a 1-2-5 factor chosen for that panel, with a scale bar of a round length in um."""
+    points by a 1-2-5 factor chosen for that panel, with a scale bar of a round length in um;
+    ``marks`` (by the runs' labels) adds points to a run's panel and an entry to the legend."""
+    marks = {label: m for label, m in (marks or {}).items() if label in logs and len(m.xy_mm)}
     near = {label: _nearest(contour, log) for label, log in logs.items()}
     curve = contour.point(np.linspace(0, contour.period, 2000))
     span = float(np.ptp(curve, axis=0).max())
@@ -103,6 +120,10 @@ def plot_paths(path_png: str, contour: Contour, logs: Dict[str, np.ndarray], tit
                 va="bottom")
         ax.set_xlim(lo[0] - margin, hi[0] + margin)
         ax.set_ylim(lo[1] - strip - margin, hi[1] + margin)
+        if label in marks:
+            m = marks[label]
+            ax.plot(m.xy_mm[:, 0], m.xy_mm[:, 1], ls="none", marker=m.marker, ms=7, color=m.color, mec="k",
+                    mew=0.8, zorder=5)
         ax.set_aspect("equal")
         stats = (f"error drawn x{factor:g}; eps* ave {1e3 * float(np.mean(dist)):.3g} um, "
                  f"max {1e3 * float(np.max(dist)):.3g} um") if len(dist) else "no samples"
@@ -113,6 +134,8 @@ def plot_paths(path_png: str, contour: Contour, logs: Dict[str, np.ndarray], tit
     handles = [Line2D([], [], color="k", lw=0.9, label="contour"),
                Line2D([], [], color="tab:red", lw=0.9, label="actual path, error magnified (factor per panel)"),
                Line2D([], [], color="tab:blue", lw=3, label="scale bar: error length in um")]
+    handles += [Line2D([], [], ls="none", marker=m.marker, ms=7, color=m.color, mec="k", mew=0.8, label=m.label)
+                for m in marks.values()]
     fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8, frameon=False)
     save_png(fig, path_png, title)
 

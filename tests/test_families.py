@@ -415,3 +415,26 @@ def test_the_heavy_machining_variant_draws_its_own_cut_ranges():
     assert np.mean([r["cut"]["a_e"] for r in records]) > max(r["cut"]["a_e"] for r in draw_records("machining", 11, 4))
     with pytest.raises(ValueError, match="variant"):
         VariantMachining("feather")
+
+
+def test_the_headroom_study_runs_the_test_suites_when_asked_and_refuses_a_variant_with_them(tmp_path, monkeypatch):
+    import pytest
+
+    from benchmarks.studies import family_headroom as fh
+    from contour_gym.envs.family_suites import suite_cases
+
+    class Seen(Exception):
+        pass
+
+    def capture(family, table, *args, cases=None, train=None):
+        raise Seen(family, cases)
+
+    monkeypatch.setattr(fh, "family_study", capture)
+    with pytest.raises(Seen) as seen:
+        fh.main(["--out", str(tmp_path / "t"), "--families", "machining", "--suite", "test"])
+    assert seen.value.args[0] == "machining"
+    assert [c[0] for c in seen.value.args[1]] == [c[0] for c in suite_cases("machining", "test")]
+    assert len(seen.value.args[1]) == 16
+    with pytest.raises(SystemExit):
+        fh.main(["--out", str(tmp_path / "v"), "--families", "machining", "--suite", "test", "--variant", "heavy"])
+    assert not (tmp_path / "v").exists()

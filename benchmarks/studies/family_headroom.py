@@ -5,7 +5,7 @@ suite, the best per-run constant gain setting against the hindsight two-class sc
         [--grid narrow|wide|rich [--factors 0.5 1 2 3] [--rich-gains gamma a b kappa]]
         [--shortlist K] [--max-line-v 0.15 [--line-rule whole|class]]
         [--min-gain-margin-db 3 --min-phase-margin-deg 15 | --no-margin-floor] [--margin-plant bench|case]
-        [--variant heavy --variant-seed S --variant-n N]
+        [--variant heavy --variant-seed S --variant-n N] [--suite validation|test]
 
 Settings (SETTINGS): the tuned gains (contour_gym/shipped/tuned_gains.json), the soft and
 the stiff end of the shipped preset agent's gain line and its midpoint (x = 0 in log-gain
@@ -45,6 +45,9 @@ The split bound: per case, each class's samples at the error of the candidate co
 in that class (what a free switch could win at most, transients aside).
 --variant: instead of the validation suite, fresh draws of a machining draw variant
 (machining_variants; never a frozen suite), the hand pair trained on its HAND_TRAIN_SEED draws.
+--suite test: the families' test suites instead (16 cases each): the oracles an agent's test
+report is measured against, run once, at the end (docs/protocol.md); nothing is chosen on it
+(the hand schedule's pair still comes from its training draws).
 Writes OUT/family_headroom.json and OUT/report.md.
 """
 import argparse
@@ -538,7 +541,7 @@ def hand_schedule(cases: Sequence[Case], val: List[Dict], table: Dict[str, Dict]
 
 
 def report(results: Dict[str, Any]) -> str:
-    lines = ["# Family headroom (validation suites, bench base, seed 0)", "",
+    lines = [f"# Family headroom ({results.get('suite', 'validation')} suites, bench base, seed 0)", "",
              "| family | case | tuned eps*_ave | best const (setting) | schedule (settings) | sched eps*_max | "
              "sched osc V | sched sat | margins const; sched (dB/deg) |", "|---|---|---|---|---|---|---|---|---|"]
 
@@ -613,6 +616,9 @@ def main(argv=None) -> int:
                    help="machining only: instead of the validation suite, --variant-n fresh draws of a draw "
                         "variant (machining_variants) from --variant-seed, the hand schedule trained on its "
                         "draws from HAND_TRAIN_SEED")
+    p.add_argument("--suite", choices=("validation", "test"), default="validation",
+                   help="the families' suite the oracles run on: validation (chooses things) or test (the final "
+                        "report's oracles, run once)")
     p.add_argument("--variant-seed", type=int, default=7301)
     p.add_argument("--variant-n", type=int, default=8)
     p.add_argument("--line-rule", choices=LINE_RULES, default="whole",
@@ -654,6 +660,9 @@ def main(argv=None) -> int:
                "margin_floor": None if floor is None else {"gain_margin_db": floor[0], "phase_margin_deg": floor[1]},
                "decision_s": DECISION_S, "families": {}}
     cases = train = None
+    results["suite"] = args.suite
+    if args.variant and args.suite != "validation":
+        p.error(f"--variant {args.variant!r} runs fresh draws, not a suite: drop --suite {args.suite!r}")
     if args.variant:
         if args.families != ["machining"]:
             p.error(f"--variant {args.variant!r} is a machining draw: give --families machining")
@@ -665,8 +674,9 @@ def main(argv=None) -> int:
         train = variant_cases(args.variant, HAND_TRAIN_SEED, HAND_TRAIN_N)
         results.update(variant=args.variant, variant_seed=args.variant_seed, variant_n=args.variant_n)
     for fam in args.families:
+        mine = cases if args.variant or args.suite == "validation" else suite_cases(fam, args.suite)
         results["families"][fam] = family_study(fam, table, args.max_line_v, floor, args.margin_plant, shortlist,
-                                                args.line_rule, cases=cases, train=train)
+                                                args.line_rule, cases=mine, train=train)
         r = results["families"][fam]
         record.print(f"{fam}: headroom {r['headroom_pct']:.1f} % in eps*_ave, {r['headroom_cost_pct']:.1f} % in cost")
     text = report(results)

@@ -32,8 +32,8 @@ def score_matrix(rows: Sequence[Dict], policies: Sequence[str], key: str, refere
             raise ValueError(f"reference {reference!r} has no positive {key} on case {c!r}")
     seeds = sorted({r["seed"] for r in rows})
     out = []
-    if len(policies) == 1:
-        for s in seeds:
+    if len(policies) == 1:  # its own seeds: an oracle row may have run one noise seed only
+        for s in sorted({r["seed"] for r in rows if r["policy"] == policies[0]}):
             out.append([np.mean(by[(policies[0], c, s)]) / ref[c] for c in cases])
     else:
         for p in policies:

@@ -49,7 +49,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def register_evaluate(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("evaluate", help="run policies over a suite of contours and seeds")
     p.add_argument("--policy", nargs="+", default=["reference"],
-                   help="reference, random, ismc, vg-ccc, tuned, tuned:PATH, agent:PATH, agent-pickle:PATH, pretrained "
+                   help="reference, random, ismc, vg-ccc, tuned, tuned:PATH, family-tuned:FAMILY, agent:PATH, agent-pickle:PATH, pretrained "
                         "or frozen:PATH (several allowed). " + AGENT_HELP + "; frozen:PATH is agent:PATH frozen after "
                         "each run's first decision (it repeats that action to the run's end: the ablation that says "
                         "what moving the gains is worth)")

@@ -6,7 +6,11 @@ A policy spec is a string:
     ismc            plain ISMC (gamma = 0), the paper's a, b, kappa, mu
     vg-ccc          variable-gain cross-coupling control with the paper's gains
     tuned:PATH      fixed gains found by `contour-gym tune-gains` (a JSON file)
-    tuned           the tuned gains shipped with the package
+    tuned           the tuned gains shipped with the package (tuned on Randomized-like training scenarios)
+    family-tuned:FAMILY  the gains tuned on a scenario family's training draws (machining,
+                    disturbances, disturbances-v1, unknown-plant; shipped/tuned_family/FAMILY.json,
+                    copies of benchmarks/results/tuned_family/FAMILY/tuned_gains.json): the
+                    leaderboard's tuned-gains row of that family
     agent:PATH      a stable-baselines3 agent trained by `contour-gym train` (its output folder), loaded
                     from its safe files (no pickle: agents/safe_agent.py), so someone else's folder runs
                     none of its code
@@ -41,7 +45,7 @@ from contour_gym.envs.policies import ConstantPolicy, RandomPolicy
 from .frozen_policy import FrozenPolicy
 
 SHIPPED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "contour_gym", "shipped")
-POLICY_NAMES = ("reference", "random", "ismc", "vg-ccc", "tuned", "tuned:PATH", "agent:PATH", "agent-pickle:PATH",
+POLICY_NAMES = ("reference", "random", "ismc", "vg-ccc", "tuned", "tuned:PATH", "family-tuned:FAMILY", "agent:PATH", "agent-pickle:PATH",
                 "pretrained", "frozen:PATH")
 
 #: the gains an MF-ISMC policy tunes, in action order
@@ -149,6 +153,15 @@ def agent_task_kwargs(env_kwargs: dict) -> dict:
     return {k: v for k, v in split_env_kwargs(env_kwargs)[1].items() if k not in ("controller", "tuned_gains")}
 
 
+def family_tuned_path(family: str) -> str:
+    """The shipped gains tuned on ``family``'s training draws (a JSON file)."""
+    from contour_gym.envs.families import FAMILIES
+
+    if family not in FAMILIES:
+        raise ValueError(f"policy = 'family-tuned:{family}': the family must be one of {', '.join(FAMILIES)}")
+    return os.path.join(SHIPPED_DIR, "tuned_family", f"{family}.json")
+
+
 def make_policy(spec: str) -> NamedPolicy:
     """A NamedPolicy from a spec string (see the module docstring)."""
     if not isinstance(spec, str) or not spec:
@@ -167,6 +180,9 @@ def make_policy(spec: str) -> NamedPolicy:
                              "run `contour-gym tune-gains` and use tuned:PATH")
         # fixed from the first sample: the zero action of an env centred on the tuned gains
         return NamedPolicy(spec, load_tuned_gains(path), mf, ConstantPolicy(np.zeros(5)))
+    if spec.startswith("family-tuned:"):
+        return NamedPolicy(spec, load_tuned_gains(family_tuned_path(spec[len("family-tuned:"):])), mf,
+                           ConstantPolicy(np.zeros(5)))
     if spec == "pretrained" or spec.startswith("agent:") or spec.startswith("agent-pickle:"):
         return _agent_policy(spec)
     if spec.startswith("frozen:") and spec[len("frozen:"):]:

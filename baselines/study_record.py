@@ -90,6 +90,10 @@ def policy_files(spec: str) -> List[str]:
 
     if spec == "tuned" or spec.startswith("tuned:"):
         paths = [spec[len("tuned:"):] if spec.startswith("tuned:") else os.path.join(SHIPPED_DIR, "tuned_gains.json")]
+    elif spec.startswith("family-tuned:"):
+        from baselines.policies import family_tuned_path
+
+        paths = [family_tuned_path(spec[len("family-tuned:"):])]
     elif spec == "pretrained" or spec.startswith(("agent:", "agent-pickle:", "frozen:")):
         folder = spec.split(":", 1)[1] if ":" in spec else os.path.join(SHIPPED_DIR, "agent")
         if not os.path.isdir(folder):

@@ -33,7 +33,7 @@ from contour_gym.sim.margins import axis_margins, margin_summary
 from contour_gym.sim.metrics import mean_defined, report_metrics
 from contour_gym.progress import Progress
 from contour_gym.sim.batch import metric_contour
-from contour_gym.validation import check_choice
+from contour_gym.validation import check_choice, check_range
 
 from .gain_switches import switch_summary
 from .policies import POLICY_NAMES, NamedPolicy, make_policy
@@ -101,9 +101,11 @@ def run_seeded_draws(task: ContouringTask, act: Callable[[np.ndarray], np.ndarra
 
 
 def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[int],
-              record: bool = False, stop_time: float = 0.0) -> Tuple[List[Dict], List[Dict]]:
+              record: bool = False, stop_time: float = 0.0,
+              margin_decisions: int = MARGIN_DECISIONS) -> Tuple[List[Dict], List[Dict]]:
     """Rows {policy, suite, plant, contour, seed, metrics} and, with record, per-stage traces;
-    ``stop_time`` > 0 (s) ends each run with a stop (FeedConfig)."""
+    ``stop_time`` > 0 (s) ends each run with a stop (FeedConfig); ``margin_decisions``: how many
+    of a run's decisions its margins are read at (run_margins)."""
     n_cases = len(EVALUATION_CASES[suite_part]() if suite_part in EVALUATION_CASES else paper_cases())
     n = n_cases * len(seeds)
     stop = {"stop_time": stop_time} if stop_time > 0.0 else {}
@@ -134,7 +136,7 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
         switches = switch_summary(np.array(settings[i]).reshape(-1, len(GAIN_COLUMNS)), base[i], task.decision_period)
         rows.append({"policy": named.name, "suite": SUITE_LABELS[suite_part],
                      "plant": plant, "contour": task.scenarios[i].name, "seed": int(seeds[i // n_cases]),
-                     "metrics": dict(report_metrics(dict(task.episode_metrics(i), **run_margins(task, i, settings[i]))),
+                     "metrics": dict(report_metrics(dict(task.episode_metrics(i), **run_margins(task, i, settings[i], margin_decisions))),
                                      gain_rate=float(rate_sum[i] / max(decisions[i], 1.0)),
                                      cost_per_step=float(cost[i] / task.episode_steps(i)), **switches),
                      "feasible": reset_infos[i]["feasible"],
@@ -149,12 +151,14 @@ def run_suite(named: NamedPolicy, suite_part: str, plant: str, seeds: Sequence[i
     return rows, traces
 
 
-def run_margins(task: ContouringTask, index: int, settings: Sequence[np.ndarray]) -> Dict[str, float]:
+def run_margins(task: ContouringTask, index: int, settings: Sequence[np.ndarray],
+                margin_decisions: int = MARGIN_DECISIONS) -> Dict[str, float]:
     """The margins (margin_summary) of a run's gain settings on its plant: of the one setting of
-    fixed gains, or the least over up to MARGIN_DECISIONS of the decisions, evenly spaced."""
+    fixed gains, or the least over up to ``margin_decisions`` of the decisions, evenly spaced (a
+    moving agent's margins cost about 0.14 s a setting: fewer settings, a faster, coarser read)."""
     if not settings:
         settings = [task.batch.C[index, GAIN_COLUMNS].copy()]
-    picks = np.unique(np.linspace(0, len(settings) - 1, min(len(settings), MARGIN_DECISIONS)).round().astype(int))
+    picks = np.unique(np.linspace(0, len(settings) - 1, min(len(settings), margin_decisions)).round().astype(int))
     distinct = {tuple(settings[k]) for k in picks}
     plant = task.scenarios[index].plant
     base = task.controller
@@ -186,12 +190,15 @@ def infeasible_warnings(rows: List[Dict]) -> List[str]:
 
 def evaluate(policies: Sequence[str], suite: str = "test", plant: str = "bench", seeds: int = 3,
              record: bool = False, show_progress: bool = False,
-             stop_time: float = 0.0) -> Tuple[List[Dict], Dict[Tuple[str, str, int], Dict]]:
+             stop_time: float = 0.0,
+             margin_decisions: int = MARGIN_DECISIONS) -> Tuple[List[Dict], Dict[Tuple[str, str, int], Dict]]:
     """Every policy over every contour of the suite and seeds 0..seeds-1, on a plant preset
     ("bench" by default, "lab" or "ideal"). Prints a warning line (stderr) per infeasible case,
     and with show_progress a progress bar (stderr). ``stop_time`` > 0 (s) ends each run of a
-    constant-feed suite with a stop, scored by its overshoot and settling time."""
+    constant-feed suite with a stop, scored by its overshoot and settling time.
+    ``margin_decisions`` (in [1, 64]): the decisions of a run whose gains its margins are read at."""
     check_choice("suite", suite, SUITE_PARTS)
+    check_range("margin_decisions", margin_decisions, 1, 64)
     if suite in FAMILY_SUITES and plant != "bench":  # a family case's plant is drawn as changes from the bench
         raise ValueError(f"plant = {plant!r}: suite = {suite!r} draws its plants around the bench; the allowed "
                          f"plant is 'bench'")
@@ -211,7 +218,7 @@ def evaluate(policies: Sequence[str], suite: str = "test", plant: str = "bench",
     for pol in named:
         for part in SUITE_PARTS[suite]:
             bar.step(f"{pol.name} on {part}")
-            r, t = run_suite(pol, part, plant, list(range(seeds)), record, stop_time)
+            r, t = run_suite(pol, part, plant, list(range(seeds)), record, stop_time, int(margin_decisions))
             rows += r
             for row, trace in zip(r, t):
                 traces[(pol.name, row["contour"], row["seed"])] = trace

@@ -49,10 +49,10 @@ def iqm(scores: np.ndarray) -> float:
 
 
 def interval_estimates(score_dict: Dict[str, np.ndarray], reference: str, reps: int = 2000,
-                       seed: int = 0) -> Dict[str, Dict[str, float]]:
-    """Per group: IQM and its 95 % stratified-bootstrap interval, and the probability of
-    improvement over ``reference`` (P(score < reference's score), averaged over cases) with its
-    interval."""
+                       seed: int = 0, improvement: bool = True) -> Dict[str, Dict[str, float]]:
+    """Per group: IQM and its 95 % stratified-bootstrap interval, and (``improvement``) the
+    probability of improvement over ``reference`` (P(score < reference's score), averaged over
+    cases) with its interval, the slow part: its bootstrap compares every pair of runs."""
     from rliable import library, metrics
 
     with warnings.catch_warnings():  # arch 7 deprecates the RandomState that rliable 1.2 passes
@@ -63,7 +63,7 @@ def interval_estimates(score_dict: Dict[str, np.ndarray], reference: str, reps: 
         pairs = {name: [-s, -score_dict[reference]] for name, s in score_dict.items() if name != reference}
         p_point, p_interval = library.get_interval_estimates(
             pairs, lambda x, y: np.array([metrics.probability_of_improvement(x, y)]), reps=reps,
-            random_state=np.random.RandomState(seed + 1)) if pairs else ({}, {})
+            random_state=np.random.RandomState(seed + 1)) if pairs and improvement else ({}, {})
     out = {}
     for name in score_dict:
         entry = {"iqm": float(point[name][0]), "iqm_low": float(interval[name][0, 0]),

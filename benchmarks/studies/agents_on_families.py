@@ -2,7 +2,8 @@
 oracles and their own freeze-after-first ablation: round 10's table (docs/results/10-agents-that-move.md).
 
     python -m benchmarks.studies.agents_on_families --runs RUNS_DIR --suite SUITE --tuned GAINS.json
-        --out DIR [--configs NAME ...] [--frozen] [--headroom DIR] [--seeds 3] [--reps 2000] [--force]
+        --out DIR [--configs NAME ...] [--frozen] [--headroom DIR] [--seeds 3] [--reps 2000]
+        [--margin-decisions 16] [--force]
 
 RUNS_DIR holds `contour-gym train` folders named CONFIG_sSEED (the runs of one configuration
 share CONFIG). Every run is evaluated on SUITE (a family's `-val` or `-test` suite, `test`,
@@ -23,6 +24,9 @@ On a validation suite the rule's choice is applied and written (`selection`): th
 with the lowest median run score over its eligible runs (at least MIN_ELIGIBLE of them), a tie
 within TIE of the best going to the smaller training core-minutes, and its best run.
 
+--margin-decisions: the decisions of a run whose gains its margins are read at (evaluate's
+MARGIN_DECISIONS by default; the margins of a moving agent's 16 settings cost about 2 s a run,
+most of an evaluation, and the selection rule does not read them).
 Writes DIR/agents.json, DIR/agents.md and meta.json (baselines.study_record); a standing DIR is
 refused unless --force.
 """
@@ -138,7 +142,7 @@ def group_table(rows: List[Dict], groups: Dict[str, List[str]], references: Sequ
         else:
             pool, label = rows, ref_label
         scores = {name: score_matrix(pool, pols, KEY, label, cases)[0] for name, pols in groups.items()}
-        stats = interval_estimates(scores, ref, reps=reps)
+        stats = interval_estimates(scores, ref, reps=reps, improvement=False)
         for name in groups:
             out[name]["against"][ref] = {k: v for k, v in stats[name].items() if not k.startswith("p_improvement")}
     for name, pols in groups.items():
@@ -198,8 +202,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p.add_argument("--headroom", default=None, help="a family_headroom folder run on the same suite: its oracles")
     p.add_argument("--seeds", type=int, default=3, help="evaluation seeds, in [1, 20]")
     p.add_argument("--reps", type=int, default=2000, help="bootstrap repetitions, in [100, 50000]")
+    p.add_argument("--margin-decisions", type=int, default=None,
+                   help="the decisions of a run its margins are read at, in [1, 64] (default evaluate's 16)")
     add_out_arguments(p)
     args = p.parse_args(argv)
+    if args.margin_decisions is not None and not 1 <= args.margin_decisions <= 64:
+        p.error(f"--margin-decisions = {args.margin_decisions!r} must be in [1, 64]")
     if args.suite not in SUITE_PARTS:
         p.error(f"--suite {args.suite!r} must be one of {sorted(SUITE_PARTS)}")
     if not 1 <= args.seeds <= 20:
@@ -239,7 +247,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     specs = [f"agent:{d}" for ds in groups.values() for d in ds]
     if args.frozen:
         specs += [f"frozen:{d}" for ds in groups.values() for d in ds]
-    rows, _ = evaluate(specs + list(names), suite=args.suite, seeds=args.seeds, show_progress=True)
+    margins = {} if args.margin_decisions is None else {"margin_decisions": args.margin_decisions}
+    rows, _ = evaluate(specs + list(names), suite=args.suite, seeds=args.seeds, show_progress=True, **margins)
     rows = [dict(r, policy=names.get(r["policy"], r["policy"])) for r in rows]
     if headroom is not None:
         rows += oracle_rows(headroom, family)

@@ -60,6 +60,7 @@ nav:
       - "Round 7: preset2_ppo": results/07-preset2-ppo.md
       - "Round 8: a bench that does not sing": results/08-quiet-bench.md
       - "Round 9: scenario families and their headroom": results/09-families-headroom.md
+      - "Round 10: agents with memory on machining": results/10-agents-that-move.md
       - "Leaderboard (generated)": results/leaderboard.md
   - Speed: speed.md
   - Architecture: architecture.md

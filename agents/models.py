@@ -1,5 +1,6 @@
 """The stable-baselines3 side of training: the algorithms' classes, building a model, and the SB3
 view of the native vector env it trains on."""
+import copy
 from typing import Any, Dict, Mapping, Optional, Tuple, Type
 
 import numpy as np
@@ -68,7 +69,9 @@ def build_model(algo: str, env: Any, hp: Dict[str, Any], seed: int, tb_dir: Opti
 
 
 def _build(algo: str, env: Any, hp: Dict[str, Any], seed: int, tb_dir: Optional[str]) -> Any:
-    hp = dict(hp)
+    # a deep copy: SAC writes use_sde into the policy_kwargs dict it is given, which would then be
+    # recorded in config.json as if the configuration said it (round 10's SAC runs record it)
+    hp = copy.deepcopy(hp)
     if algo == "td3":
         from stable_baselines3.common.noise import NormalActionNoise
 

@@ -22,9 +22,14 @@ BUDGET = ("n_envs", "timesteps", "max_minutes", "checkpoint_freq", "eval_freq")
 #: recorded runs whose budget differs from their configuration's file by an option given with it
 #: (the file's header says so)
 BUDGET_OVERRIDES = {"probes/cen3_ppo_s1": {"max_minutes": 20.0}}
+#: runs whose config.json records a key SB3 wrote into the policy_kwargs it was given (SAC's
+#: use_sde = False), before agents.models built from a copy: the key is checked and set aside
+SB3_WROTE_USE_SDE = {f"runs/machining_sac_s{i}" for i in range(1, 6)}
 #: configurations written before any run of theirs is recorded (issue 25's agents with memory);
 #: each leaves this set when its first run's summary.json lands under benchmarks/results
-NOT_YET_TRAINED = {"machining_ppo", "machining_ppo_hist", "machining_rppo", "machining_sac"}
+NOT_YET_TRAINED: set = set()
+#: issue 25's four configurations (trained in round 10)
+MACHINING_CONFIGS = ("machining_ppo", "machining_ppo_hist", "machining_rppo", "machining_sac")
 
 
 def _json(path):
@@ -71,6 +76,9 @@ def test_each_recorded_run_is_its_named_configuration(where, name, recorded):
     assert os.path.isfile(os.path.join(CONFIGS_DIR, f"{name}.toml")), f"{where}: no agents/configs/{name}.toml"
     values, record = resolve_config(name, {})
     assert record["name"] == name and record["overrides"] == []
+    if where in SB3_WROTE_USE_SDE:
+        recorded = json.loads(json.dumps(recorded))
+        assert recorded["hyperparams"]["policy_kwargs"].pop("use_sde") is False, where
     assert values["history"] == recorded.get("history"), f"{where}: history"  # both None without a window
     for key in ("algo", "env_id", "hyperparams", "env_kwargs"):
         assert values[key] == recorded[key], f"{where}: {key}"
@@ -88,10 +96,10 @@ def test_every_named_configuration_reproduces_some_recorded_run():
         assert load_config(name).name == name
 
 
-@pytest.mark.parametrize("name", sorted(NOT_YET_TRAINED))
-def test_a_configuration_not_yet_trained_builds_its_envs_and_model(name):
-    """Nothing recorded to compare with yet: the file resolves, its env and the validation env
-    it is evaluated on build with the same observation (the task's MDP), and its model builds."""
+@pytest.mark.parametrize("name", MACHINING_CONFIGS)
+def test_a_machining_configuration_builds_its_envs_and_model(name):
+    """The file resolves, its env and the validation env it is evaluated on build with the same
+    observation (the task's MDP), and its model builds."""
     from agents.models import build_model, check_env_id, make_vec_env, validation_env_kwargs
 
     values, record = resolve_config(name, {})
@@ -239,12 +247,24 @@ def test_kernel_threads_out_of_range_is_refused_before_anything_is_written(tmp_p
     assert not out.exists()
 
 
-MACHINING_CONFIGS = ("machining_ppo", "machining_ppo_hist", "machining_rppo", "machining_sac")
-
-
 @pytest.mark.parametrize("name", MACHINING_CONFIGS)
 def test_a_machining_configuration_centres_its_box_on_the_machining_tuned_gains(name):
     """The configuration's controller is a copy of the family tuner's result file, digit for
     digit, so the zero action is the leaderboard's tuned-gains row."""
     tuned = _json(os.path.join(ROOT, "benchmarks", "results", "tuned_family", "machining", "tuned_gains.json"))
     assert load_config(name).env_kwargs["controller"] == tuned["gains"]
+
+
+def test_building_a_model_leaves_the_configuration_s_hyperparameters_as_they_were():
+    """SAC writes use_sde into the policy_kwargs it is given; config.json records the
+    hyperparameters after the model is built, so they must be the file's, not SB3's."""
+    import copy
+
+    from agents.models import build_model, make_vec_env
+
+    values, _ = resolve_config("machining_sac", {})
+    before = copy.deepcopy(values["hyperparams"])
+    env = make_vec_env(values["env_id"], 2, 0, values["env_kwargs"])
+    build_model("sac", env, values["hyperparams"], 0, None)
+    env.close()
+    assert values["hyperparams"] == before

@@ -126,7 +126,7 @@ def plot_gains(path_png: str, picks: Dict, styles: Dict[str, Dict], title: str) 
     for p, sp in own_boxes.items():
         handles.append(Line2D([], [], color=styles[p]["color"], ls=(0, (2, 2)), lw=1.0,
                               label=f"{p}'s own range: its base gains x[1/{sp:.3g}, {sp:.3g}]"))
-    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 5), fontsize=8, frameon=False)
+    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 3), fontsize=8, frameon=False)
     fig.suptitle(title)
     fig.savefig(path_png, dpi=DPI)
     plt.close(fig)

@@ -40,29 +40,19 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from baselines.comparison import find_runs
+from baselines.leaderboard import ORACLES, oracle_rows
 from baselines.statistics import interval_estimates, score_matrix
 from baselines.study_record import add_out_arguments, open_record
 
 MODULE = "benchmarks.studies.agents_on_families"
 KEY = "contour_error_ave_um"
 TUNED = "tuned gains"
-ORACLES = {"best per-run preset": "best_constant", "hindsight two-class schedule": "schedule"}
-HAND = "hand-written schedule"
+HAND = "hand-written schedule"  # the label baselines.leaderboard.oracle_rows gives the hand rule's rows
 FROZEN = " (frozen after first)"
 MAX_SATURATION = 0.01
 MAX_LINE_V = 0.15
 MIN_ELIGIBLE = 3
 TIE = 0.01
-
-
-def oracle_rows(headroom: Dict[str, Any], family: str) -> List[Dict]:
-    """The headroom study's per-case runs of ``family`` as evaluation rows (noise seed 0)."""
-    fam = headroom["families"][family]
-    rows = [{"policy": label, "contour": c["case"], "seed": 0, "metrics": dict(c[key])}
-            for label, key in ORACLES.items() for c in fam["cases"]]
-    for c in (fam.get("hand_schedule") or {}).get("cases", []):
-        rows.append({"policy": HAND, "contour": c["case"], "seed": 0, "metrics": {k: v for k, v in c.items() if k != "case"}})
-    return rows
 
 
 def eligible(metrics: Sequence[Dict]) -> Dict[str, Any]:
